@@ -1,0 +1,121 @@
+"""Runs a node graph as one process per node, without the ROS ``launch`` package.
+
+(``launch`` is not on PyPI; real ROS installs also get ``launch/*.launch.py``.)
+No ROS import: the children import rclpy, the launcher does not.
+
+Shutdown is clean: SIGINT to every node (rclpy's own handler), then SIGTERM,
+then SIGKILL for what is still alive after the grace period. A node that exits
+while the graph runs is reported by name and exit code; the others are then
+stopped (``on_failure='stop'``) or the node is started again (``'restart'``).
+"""
+from __future__ import annotations
+
+import dataclasses
+import os
+import signal
+import subprocess
+import sys
+import time
+from typing import Callable, Mapping, Sequence
+
+
+@dataclasses.dataclass
+class NodeSpec:
+    """One node process: ``python -m <module>`` with ROS arguments."""
+
+    name: str
+    module: str
+    parameters: Mapping[str, object] = dataclasses.field(default_factory=dict)
+    remappings: Mapping[str, str] = dataclasses.field(default_factory=dict)
+    params_file: str | None = None
+    on_failure: str = "stop"  # or "restart"
+
+    def command(self) -> list[str]:
+        cmd = [sys.executable, "-m", self.module, "--ros-args", "-r", f"__node:={self.name}"]
+        if self.params_file:
+            cmd += ["--params-file", self.params_file]
+        for key, value in self.parameters.items():
+            cmd += ["-p", f"{key}:={_ros_arg(value)}"]
+        for source, target in self.remappings.items():
+            cmd += ["-r", f"{source}:={target}"]
+        return cmd
+
+
+def _ros_arg(value: object) -> str:
+    if isinstance(value, bool):
+        return "true" if value else "false"
+    if isinstance(value, (list, tuple)):
+        return "[" + ", ".join(_ros_arg(v) for v in value) + "]"
+    return str(value)
+
+
+class NodeFailure(RuntimeError):
+    """A node of the graph exited on its own; names it."""
+
+
+class Launcher:
+    def __init__(self, specs: Sequence[NodeSpec], env: Mapping[str, str] | None = None,
+                 grace_period_s: float = 5.0, log: Callable[[str], None] | None = None):
+        self.specs = list(specs)
+        self.env = dict(os.environ if env is None else env)
+        self.grace_period_s = grace_period_s
+        self.log = log or (lambda text: print(f"[launcher] {text}", flush=True))
+        self.processes: dict[str, subprocess.Popen] = {}
+        self.restarts: dict[str, int] = {}
+
+    def start(self) -> None:
+        for spec in self.specs:
+            self._start(spec)
+
+    def _start(self, spec: NodeSpec) -> None:
+        self.processes[spec.name] = subprocess.Popen(spec.command(), env=self.env)
+        self.log(f"started {spec.name} (pid {self.processes[spec.name].pid})")
+
+    def poll(self) -> None:
+        """Check the nodes once; restart or raise NodeFailure for one that exited."""
+        for spec in self.specs:
+            process = self.processes.get(spec.name)
+            if process is None or process.poll() is None:
+                continue
+            code = process.returncode
+            if spec.on_failure == "restart":
+                self.restarts[spec.name] = self.restarts.get(spec.name, 0) + 1
+                self.log(f"{spec.name} exited with code {code}; restarting it")
+                self._start(spec)
+            else:
+                raise NodeFailure(f"node {spec.name} exited with code {code}")
+
+    def run(self, duration_s: float | None = None, poll_s: float = 0.2,
+            tick: Callable[[], None] | None = None) -> None:
+        """Start, watch until ``duration_s`` passes (forever when None), stop. Ctrl-C stops too."""
+        deadline = None if duration_s is None else time.monotonic() + duration_s
+        self.start()
+        try:
+            while deadline is None or time.monotonic() < deadline:
+                time.sleep(poll_s)
+                self.poll()
+                if tick is not None:
+                    tick()
+        except KeyboardInterrupt:
+            self.log("interrupted")
+        finally:
+            self.stop()
+
+    def stop(self) -> dict[str, int | None]:
+        """Stop every node; returns their exit codes."""
+        alive = {name: p for name, p in self.processes.items() if p.poll() is None}
+        for process in alive.values():
+            process.send_signal(signal.SIGINT)
+        deadline = time.monotonic() + self.grace_period_s
+        for name, process in alive.items():
+            try:
+                process.wait(max(0.0, deadline - time.monotonic()))
+            except subprocess.TimeoutExpired:
+                self.log(f"{name} did not stop on SIGINT; terminating it")
+                process.terminate()
+                try:
+                    process.wait(2.0)
+                except subprocess.TimeoutExpired:
+                    process.kill()
+                    process.wait()
+        return {name: p.returncode for name, p in self.processes.items()}

@@ -1,0 +1,228 @@
+"""NumPy <-> ROS message conversion, the one place it happens.
+
+Every conversion is vectorised (no per-point Python loop): arrays go into
+messages through ``array.array`` buffers and come out through
+``numpy.frombuffer``.
+"""
+from __future__ import annotations
+
+import array
+
+import numpy as np
+from geometry_msgs.msg import Point
+from sensor_msgs.msg import PointCloud2, PointField
+from std_msgs.msg import Header
+
+from radarpose_msgs.msg import RadarFrame, Skeleton
+
+from radarpose_ros.core.radar_config import IqOrder, Profile, RadarConfig
+from radarpose_ros.core.skeleton import LAYOUT_STUDY13, NUM_JOINTS
+
+# Our point clouds: float32 x, y, z (m, radar_link), velocity (m/s, radial,
+# positive away), intensity (dB), range (m).
+CLOUD_FIELDS = ("x", "y", "z", "velocity", "intensity", "range")
+CLOUD_DTYPE = np.dtype([(name, "<f4") for name in CLOUD_FIELDS])
+
+# PointField datatype -> NumPy type (sensor_msgs/PointField constants).
+_POINTFIELD_TYPES = {
+    PointField.INT8: "i1", PointField.UINT8: "u1", PointField.INT16: "i2", PointField.UINT16: "u2",
+    PointField.INT32: "i4", PointField.UINT32: "u4", PointField.FLOAT32: "f4", PointField.FLOAT64: "f8",
+}
+_NUMPY_TO_POINTFIELD = {np.dtype(v).str[1:]: k for k, v in _POINTFIELD_TYPES.items()}
+
+
+class ConversionError(ValueError):
+    """A message that cannot be converted: says which field is wrong."""
+
+
+def _buffer(typecode: str, values: np.ndarray) -> array.array:
+    """Copy a contiguous array into an ``array.array`` (what rclpy stores for sequences)."""
+    out = array.array(typecode)
+    out.frombytes(np.ascontiguousarray(values).tobytes())
+    return out
+
+
+# ---------------------------------------------------------------------------
+# PointCloud2
+# ---------------------------------------------------------------------------
+
+def pointcloud2_from_array(points: np.ndarray, header: Header) -> PointCloud2:
+    """Pack a structured array (one record per point) into an unorganised PointCloud2.
+
+    Field names, types and offsets come from ``points.dtype``; our standard
+    layout is CLOUD_DTYPE. Little-endian, dense.
+    """
+    if points.dtype.names is None:
+        raise ConversionError("points must be a structured array with named fields")
+    points = np.ascontiguousarray(points).ravel()
+    fields = []
+    for name in points.dtype.names:
+        field_dtype, offset = points.dtype.fields[name][:2]
+        base = field_dtype.base
+        key = base.newbyteorder("<").str[1:] if base.itemsize > 1 else base.str[1:]
+        if key not in _NUMPY_TO_POINTFIELD or base.byteorder == ">":
+            raise ConversionError(f"field '{name}' has type {field_dtype}, which PointCloud2 cannot carry")
+        count = int(np.prod(field_dtype.shape)) if field_dtype.shape else 1
+        fields.append(PointField(name=name, offset=offset, datatype=_NUMPY_TO_POINTFIELD[key], count=count))
+    msg = PointCloud2()
+    msg.header = header
+    msg.height = 1
+    msg.width = len(points)
+    msg.fields = fields
+    msg.is_bigendian = False
+    msg.point_step = points.dtype.itemsize
+    msg.row_step = msg.point_step * msg.width
+    msg.is_dense = True
+    msg.data = _buffer("B", points.view(np.uint8))
+    return msg
+
+
+def pointcloud2_dtype(msg: PointCloud2) -> np.dtype:
+    """The structured dtype of one point of ``msg``, honouring offsets, padding and endianness."""
+    order = ">" if msg.is_bigendian else "<"
+    names, formats, offsets = [], [], []
+    for field in msg.fields:
+        if field.datatype not in _POINTFIELD_TYPES:
+            raise ConversionError(f"field '{field.name}' has unknown PointField datatype {field.datatype}")
+        base = order + _POINTFIELD_TYPES[field.datatype]
+        formats.append(base if field.count <= 1 else (base, (field.count,)))
+        names.append(field.name)
+        offsets.append(field.offset)
+    try:
+        return np.dtype({"names": names, "formats": formats, "offsets": offsets, "itemsize": msg.point_step})
+    except ValueError as error:
+        raise ConversionError(f"inconsistent PointCloud2 fields for point_step {msg.point_step}: {error}") from None
+
+
+def array_from_pointcloud2(msg: PointCloud2, fields: tuple[str, ...] | None = None) -> np.ndarray:
+    """Unpack any PointCloud2 into a flat structured array (native byte order, packed).
+
+    ``fields`` selects and orders fields (all when None); a missing field is a
+    ConversionError. Organised clouds (height > 1) and row padding are handled.
+    """
+    dtype = pointcloud2_dtype(msg)
+    wanted = tuple(fields) if fields is not None else dtype.names
+    missing = [name for name in wanted if name not in dtype.names]
+    if missing:
+        raise ConversionError(f"PointCloud2 has no field(s) {missing}; it has {list(dtype.names)}")
+    data = np.frombuffer(msg.data, dtype=np.uint8)
+    need = msg.row_step * (msg.height - 1) + msg.point_step * msg.width if msg.height else 0
+    if data.size < need or msg.row_step < msg.point_step * msg.width:
+        raise ConversionError(
+            f"PointCloud2 data has {data.size} bytes, fewer than its {msg.height} x {msg.width} points need")
+    if msg.height == 0 or msg.width == 0:
+        points = np.zeros(0, dtype=dtype)
+    elif msg.height == 1 or msg.row_step == msg.point_step * msg.width:
+        points = np.frombuffer(data[: msg.point_step * msg.width * msg.height], dtype=dtype)
+    else:
+        rows = data[: msg.row_step * msg.height].reshape(msg.height, msg.row_step)[:, : msg.point_step * msg.width]
+        points = np.ascontiguousarray(rows).view(dtype).ravel()
+    out_dtype = np.dtype([(name, dtype.fields[name][0].newbyteorder("=")) for name in wanted])
+    out = np.empty(points.shape[0], dtype=out_dtype)
+    for name in wanted:
+        out[name] = points[name]
+    return out
+
+
+# ---------------------------------------------------------------------------
+# RadarFrame
+# ---------------------------------------------------------------------------
+
+def radar_frame_from_array(samples: np.ndarray, config: RadarConfig, header: Header, frame_number: int,
+                           lost_bytes: int = 0) -> RadarFrame:
+    """A RadarFrame from raw int16 LVDS words (any shape, LVDS order) and the capture's configuration."""
+    samples = np.asarray(samples)
+    if samples.dtype != np.int16:
+        raise ConversionError(f"raw samples must be int16, got {samples.dtype}")
+    expected = config.samples_per_frame * 2
+    if samples.size != expected:
+        raise ConversionError(f"a frame of this configuration has {expected} int16 words, got {samples.size}")
+    p = config.profile
+    msg = RadarFrame()
+    msg.header = header
+    msg.frame_number = int(frame_number)
+    msg.samples_per_chirp = config.samples_per_chirp
+    msg.chirp_loops = config.chirp_loops
+    msg.tx_order = _buffer("B", np.asarray(config.tx_order, dtype=np.uint8))
+    msg.rx_count = config.rx_count
+    msg.sample_rate_hz = p.sample_rate_hz
+    msg.slope_hz_per_s = p.slope_hz_per_s
+    msg.start_frequency_hz = p.start_frequency_hz
+    msg.idle_time_s = p.idle_time_s
+    msg.adc_start_time_s = p.adc_start_time_s
+    msg.ramp_end_time_s = p.ramp_end_time_s
+    msg.frame_period_s = config.frame_period_s
+    msg.iq_order = int(config.iq_order)
+    msg.samples = _buffer("h", samples.astype("<i2", copy=False))
+    msg.lost_bytes = int(lost_bytes)
+    msg.complete = lost_bytes == 0
+    return msg
+
+
+def radar_config_from_frame(msg: RadarFrame) -> RadarConfig:
+    """The RadarConfig a RadarFrame describes (so downstream nodes need no .cfg)."""
+    if msg.rx_count == 0 or msg.samples_per_chirp == 0 or msg.chirp_loops == 0 or len(msg.tx_order) == 0:
+        raise ConversionError("RadarFrame has an empty layout (rx_count, samples_per_chirp, chirp_loops, tx_order)")
+    if msg.iq_order not in (IqOrder.I_FIRST, IqOrder.Q_FIRST):
+        raise ConversionError(f"RadarFrame iq_order {msg.iq_order} is not one of IQ_ORDER_*")
+    profile = Profile(
+        profile_id=0, start_frequency_hz=msg.start_frequency_hz, idle_time_s=msg.idle_time_s,
+        adc_start_time_s=msg.adc_start_time_s, ramp_end_time_s=msg.ramp_end_time_s,
+        slope_hz_per_s=msg.slope_hz_per_s, tx_start_time_s=0.0, samples_per_chirp=msg.samples_per_chirp,
+        sample_rate_hz=msg.sample_rate_hz, rx_gain_db=0.0,
+    )
+    tx_order = tuple(int(t) for t in msg.tx_order)
+    tx_mask = 0
+    for t in tx_order:
+        tx_mask |= 1 << t
+    return RadarConfig(
+        profile=profile, rx_mask=(1 << msg.rx_count) - 1, tx_mask=tx_mask, tx_order=tx_order,
+        chirp_loops=msg.chirp_loops, frame_period_s=msg.frame_period_s, num_frames=0,
+        iq_order=IqOrder(msg.iq_order), complex_output=True, lvds_enabled=True, source="RadarFrame",
+    )
+
+
+def array_from_radar_frame(msg: RadarFrame) -> np.ndarray:
+    """The raw int16 LVDS words of a RadarFrame (a read-only view, no copy)."""
+    samples = np.frombuffer(msg.samples, dtype=np.int16)
+    expected = int(msg.chirp_loops) * len(msg.tx_order) * int(msg.rx_count) * int(msg.samples_per_chirp) * 2
+    if samples.size != expected:
+        raise ConversionError(f"RadarFrame {msg.frame_number} carries {samples.size} int16 words; its layout needs {expected}")
+    return samples
+
+
+# ---------------------------------------------------------------------------
+# Skeleton
+# ---------------------------------------------------------------------------
+
+def skeleton_from_array(joints: np.ndarray, header: Header, confidence: np.ndarray | None = None,
+                        score: float = 1.0, track_id: int = Skeleton.NO_TRACK, pose_label: str = "") -> Skeleton:
+    """A LAYOUT_STUDY13 Skeleton from a (13, 3) array of joint positions in metres."""
+    joints = np.asarray(joints, dtype=np.float64)
+    if joints.shape != (NUM_JOINTS, 3):
+        raise ConversionError(f"joints must have shape ({NUM_JOINTS}, 3), got {joints.shape}")
+    if confidence is None:
+        confidence = np.ones(NUM_JOINTS, dtype=np.float32)
+    confidence = np.asarray(confidence, dtype=np.float32)
+    if confidence.shape != (NUM_JOINTS,):
+        raise ConversionError(f"confidence must have shape ({NUM_JOINTS},), got {confidence.shape}")
+    msg = Skeleton()
+    msg.header = header
+    msg.layout = LAYOUT_STUDY13
+    msg.joints = [Point(x=x, y=y, z=z) for x, y, z in joints.tolist()]
+    msg.confidence = _buffer("f", confidence)
+    msg.score = float(score)
+    msg.track_id = int(track_id)
+    msg.pose_label = pose_label
+    return msg
+
+
+def array_from_skeleton(msg: Skeleton) -> tuple[np.ndarray, np.ndarray]:
+    """(joints (13, 3) float64 m, confidence (13,) float32) of a LAYOUT_STUDY13 Skeleton."""
+    if msg.layout != LAYOUT_STUDY13:
+        raise ConversionError(f"Skeleton layout {msg.layout} is not LAYOUT_STUDY13")
+    if len(msg.joints) != NUM_JOINTS or len(msg.confidence) != NUM_JOINTS:
+        raise ConversionError(
+            f"Skeleton has {len(msg.joints)} joints and {len(msg.confidence)} confidences; LAYOUT_STUDY13 needs {NUM_JOINTS}")
+    joints = np.array([(p.x, p.y, p.z) for p in msg.joints], dtype=np.float64)
+    return joints, np.frombuffer(msg.confidence, dtype=np.float32).copy()

@@ -1,0 +1,62 @@
+"""Parameter declaration with a description and a range, for every node.
+
+ROS enforces the numeric ranges of a descriptor itself when a parameter is set;
+``choices`` (strings) are checked here, both at declaration (values given on the
+command line or in YAML) and on later sets.
+"""
+from __future__ import annotations
+
+from typing import Any, Sequence
+
+from rcl_interfaces.msg import FloatingPointRange, IntegerRange, ParameterDescriptor, SetParametersResult
+from rclpy.node import Node
+
+
+class ParameterError(ValueError):
+    """A parameter value outside its declared range or choices."""
+
+
+class ParameterSet:
+    """Declares a node's parameters and validates them; one instance per node."""
+
+    def __init__(self, node: Node):
+        self._node = node
+        self._choices: dict[str, tuple[str, ...]] = {}
+        node.add_on_set_parameters_callback(self._on_set)
+
+    def declare(self, name: str, default: Any, description: str, *,
+                range: tuple[float, float] | None = None, step: float = 0,
+                choices: Sequence[str] | None = None, read_only: bool = False) -> Any:
+        """Declare ``name`` and return its value (after overrides from YAML or the command line)."""
+        descriptor = ParameterDescriptor(description=description, read_only=read_only)
+        if range is not None:
+            low, high = range
+            if isinstance(default, bool):
+                raise TypeError("a bool parameter has no range")
+            if isinstance(default, int):
+                descriptor.integer_range = [IntegerRange(from_value=int(low), to_value=int(high), step=int(step))]
+            else:
+                descriptor.floating_point_range = [FloatingPointRange(from_value=float(low), to_value=float(high),
+                                                                      step=float(step))]
+            descriptor.additional_constraints = f"range [{low}, {high}]"
+        if choices is not None:
+            self._choices[name] = tuple(choices)
+            descriptor.additional_constraints = "one of: " + ", ".join(choices)
+        try:
+            value = self._node.declare_parameter(name, default, descriptor).value
+        except Exception as error:  # rclpy raises InvalidParameterValueException and friends
+            raise ParameterError(f"parameter '{name}': {error}") from None
+        self._check(name, value)
+        return value
+
+    def _check(self, name: str, value: Any) -> None:
+        if name in self._choices and value not in self._choices[name]:
+            raise ParameterError(f"parameter '{name}' is '{value}'; it must be one of {list(self._choices[name])}")
+
+    def _on_set(self, parameters) -> SetParametersResult:
+        for parameter in parameters:
+            try:
+                self._check(parameter.name, parameter.value)
+            except ParameterError as error:
+                return SetParametersResult(successful=False, reason=str(error))
+        return SetParametersResult(successful=True)

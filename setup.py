@@ -1,0 +1,35 @@
+"""ament_python package radarpose_ros (colcon on a ROS install; pip -e in .venv)."""
+from glob import glob
+
+from setuptools import find_packages, setup
+
+PACKAGE = "radarpose_ros"
+
+# One console script per node: `ros2 run radarpose_ros <name>` on a ROS install.
+NODES = {
+    "adc_test_pattern": "radarpose_ros.nodes.adc_test_pattern:main",
+    "adc_monitor": "radarpose_ros.nodes.adc_monitor:main",
+}
+
+setup(
+    name=PACKAGE,
+    version="0.1.0",
+    packages=find_packages(exclude=["test", "test.*"]),
+    data_files=[
+        ("share/ament_index/resource_index/packages", [f"resource/{PACKAGE}"]),
+        (f"share/{PACKAGE}", ["package.xml"]),
+        (f"share/{PACKAGE}/config", glob("config/*.cfg") + glob("config/*.yaml")),
+        (f"share/{PACKAGE}/launch", glob("launch/*.launch.py")),
+    ],
+    install_requires=["setuptools"],
+    zip_safe=True,
+    maintainer="radarpose_ros maintainers",
+    maintainer_email="dev@radarpose.org",
+    description="Live 3D human pose estimation from TI AWR1843 mmWave radar on ROS 2.",
+    license="Apache-2.0",
+    tests_require=["pytest"],
+    entry_points={
+        "console_scripts": [f"{name} = {target}" for name, target in NODES.items()]
+        + ["radarpose = radarpose_ros.cli:main"],
+    },
+)
