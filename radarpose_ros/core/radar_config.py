@@ -340,9 +340,12 @@ def _numbers(line: _Line, count: int, source: str, kinds: str) -> list[float]:
     values: list[float] = []
     for index, (arg, kind) in enumerate(zip(line.args[:count], kinds)):
         try:
-            values.append(int(arg, 0) if kind == "i" else float(arg))
+            value = int(arg, 0) if kind == "i" else float(arg)
+            if not np.isfinite(value):
+                raise ValueError
+            values.append(value)
         except ValueError:
-            wanted = "an integer" if kind == "i" else "a number"
+            wanted = "an integer" if kind == "i" else "a finite number"
             raise ConfigError(
                 f"{line.command} argument {index + 1} must be {wanted}, got '{arg}'", source, line.number, line.text
             ) from None
@@ -475,6 +478,9 @@ def parse_cfg_text(text: str, source: str = "<cfg>", iq_order: IqOrder | None = 
             raise ConfigError(
                 f"chirpCfg txEnableMask {mask} must enable exactly one TX (TDM-MIMO); simultaneous TX (BPM) is not supported",
                 source, chirp_line.number, chirp_line.text)
+        if mask >= 1 << AWR1843_NUM_TX:
+            raise ConfigError(f"chirpCfg txEnableMask {mask} names TX{mask.bit_length()}; the AWR1843 has TX1..TX3",
+                              source, chirp_line.number, chirp_line.text)
         if mask & ~tx_mask:
             raise ConfigError(f"chirpCfg uses TX{mask.bit_length()}, which channelCfg does not enable (TX mask {tx_mask})",
                               source, chirp_line.number, chirp_line.text)
@@ -503,9 +509,13 @@ def parse_cfg_text(text: str, source: str = "<cfg>", iq_order: IqOrder | None = 
             f"{sampling_end_s * 1e6:.2f} us exceeds rampEndTime {profile.ramp_end_time_s * 1e6:.2f} us")
     if not AWR1843_MIN_FREQUENCY_HZ <= profile.start_frequency_hz < AWR1843_MAX_FREQUENCY_HZ:
         raise profile_error(f"startFreq {profile.start_frequency_hz / 1e9:g} GHz is outside the AWR1843's 76-81 GHz band")
-    stop_hz = profile.start_frequency_hz + profile.slope_hz_per_s * profile.ramp_end_time_s
-    if stop_hz > AWR1843_MAX_FREQUENCY_HZ + 1e3:
-        raise profile_error(f"the ramp ends at {stop_hz / 1e9:.3f} GHz, above the AWR1843's 81 GHz")
+    sampled_stop_hz = profile.start_frequency_hz + profile.slope_hz_per_s * sampling_end_s
+    if sampled_stop_hz > AWR1843_MAX_FREQUENCY_HZ + 1e3:
+        raise profile_error(f"the ADC samples up to {sampled_stop_hz / 1e9:.3f} GHz, above the AWR1843's 81 GHz")
+    ramp_stop_hz = profile.start_frequency_hz + profile.slope_hz_per_s * profile.ramp_end_time_s
+    if ramp_stop_hz > AWR1843_MAX_FREQUENCY_HZ + 1e3:
+        log(f"{source}:{profile_line.number}: the ramp runs on to {ramp_stop_hz / 1e9:.3f} GHz after the "
+            "samples are taken, above 81 GHz; check the device accepts it")
 
     lvds_enabled = False
     if "lvdsStreamCfg" in first:

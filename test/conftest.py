@@ -1,0 +1,53 @@
+"""Test-wide settings.
+
+DDS isolation: every pytest run gets its own ROS domain id and localhost-only
+discovery, set before rclpy is imported so that every node process the tests
+start inherits them. Two test runs on one machine therefore never see each
+other's topics.
+"""
+from __future__ import annotations
+
+import os
+import sys
+from pathlib import Path
+
+import pytest
+
+os.environ["ROS_DOMAIN_ID"] = os.environ.get("RADARPOSE_TEST_DOMAIN_ID", str(1 + os.getpid() % 100))
+os.environ["ROS_AUTOMATIC_DISCOVERY_RANGE"] = "LOCALHOST"
+os.environ.pop("ROS_LOCALHOST_ONLY", None)
+os.environ.setdefault("RCUTILS_LOGGING_BUFFERED_STREAM", "0")
+
+REPO = Path(__file__).resolve().parent.parent
+SHARED_DATA = REPO.parent / "shared" / "data"
+if not SHARED_DATA.is_dir():  # CI lays shared/ beside the clone
+    SHARED_DATA = Path(os.environ.get("RADARPOSE_SHARED_DATA", "/work/shared/data"))
+
+
+@pytest.fixture(scope="session")
+def shared_data() -> Path:
+    """../shared/data: real third-party recordings (see its README for sources and licenses)."""
+    if not SHARED_DATA.is_dir():
+        pytest.fail(f"third-party test data not found at {SHARED_DATA}")
+    return SHARED_DATA
+
+
+@pytest.fixture(scope="session")
+def study_cfg_path() -> Path:
+    return REPO / "config" / "awr1843_pose.cfg"
+
+
+@pytest.fixture
+def ros_context():
+    """A fresh rclpy context for one test (real DDS, the run's domain)."""
+    import rclpy
+
+    context = rclpy.Context()
+    rclpy.init(context=context)
+    yield context
+    rclpy.try_shutdown(context=context)
+
+
+def node_command(module: str, *ros_args: str) -> list[str]:
+    """Command line that runs a node module as its own process."""
+    return [sys.executable, "-m", module, "--ros-args", *ros_args]

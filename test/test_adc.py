@@ -1,0 +1,60 @@
+"""LVDS words <-> complex cube, both I/Q orders, on hand-built words and a real frame."""
+from __future__ import annotations
+
+import dataclasses
+
+import numpy as np
+import pytest
+
+from radarpose_ros.core.adc import cube_to_raw, raw_to_cube
+from radarpose_ros.core.radar_config import IqOrder, load_cfg
+
+
+@pytest.fixture(scope="module")
+def config(study_cfg_path):
+    return load_cfg(study_cfg_path)
+
+
+@pytest.mark.parametrize("order", [IqOrder.I_FIRST, IqOrder.Q_FIRST])
+def test_word_order_by_hand(config, order):
+    config = dataclasses.replace(config, iq_order=order)
+    words = np.zeros(config.samples_per_frame * 2, dtype=np.int16)
+    # First four words: two complex samples of loop 0, slot 0, RX 0.
+    words[:4] = [1, 2, 3, 4]
+    # Sample 5 of loop 1, slot 2, RX 3 (virtual channel 11): words of pair (4, 5).
+    chirp_words = config.rx_count * config.samples_per_chirp * 2
+    offset = (1 * config.num_tx_slots + 2) * chirp_words + 3 * config.samples_per_chirp * 2 + 2 * 4
+    words[offset:offset + 4] = [10, 11, 12, 13]
+    cube = raw_to_cube(words, config)
+    if order == IqOrder.I_FIRST:
+        assert cube[0, 0, :2].tolist() == [1 + 3j, 2 + 4j]
+        assert cube[1, 11, 4:6].tolist() == [10 + 12j, 11 + 13j]
+    else:
+        assert cube[0, 0, :2].tolist() == [3 + 1j, 4 + 2j]
+        assert cube[1, 11, 4:6].tolist() == [12 + 10j, 13 + 11j]
+    np.testing.assert_array_equal(cube_to_raw(cube, config), words)
+
+
+def test_round_trip_of_a_real_frame(shared_data):
+    """OpenRadar's doppler_example_1.npy (Apache-2.0): I and Q stored as uint16, cast to int16."""
+    raw = np.load(shared_data / "openradar" / "doppler_example_1.npy", allow_pickle=False)
+    cube = (raw.real.astype(np.uint16).view(np.int16) + 1j * raw.imag.astype(np.uint16).view(np.int16))
+    cube = cube.astype(np.complex64)
+    assert cube.shape == (128, 8, 128)
+    text = "\n".join([
+        "channelCfg 15 5 0", "adcCfg 2 1", "adcbufCfg -1 0 0 1 1",
+        "profileCfg 0 77.4201 30 6 62 0 0 60 1 128 2500 0 0 30",
+        "chirpCfg 0 0 0 0 0 0 0 1", "chirpCfg 1 1 0 0 0 0 0 4", "frameCfg 0 1 128 0 100 1 0",
+    ])
+    from radarpose_ros.core.radar_config import parse_cfg_text
+
+    config = parse_cfg_text(text, log=lambda _: None)
+    words = cube_to_raw(cube, config)
+    np.testing.assert_array_equal(raw_to_cube(words, config), cube)
+
+
+def test_wrong_sizes_are_refused(config):
+    with pytest.raises(ValueError, match="int16 words"):
+        raw_to_cube(np.zeros(10, dtype=np.int16), config)
+    with pytest.raises(ValueError, match="shape"):
+        cube_to_raw(np.zeros((2, 2, 2), dtype=np.complex64), config)

@@ -1,0 +1,157 @@
+"""NumPy <-> message conversion: our clouds, other drivers' clouds, frames, skeletons."""
+from __future__ import annotations
+
+import numpy as np
+import pytest
+from sensor_msgs.msg import PointCloud2, PointField
+from std_msgs.msg import Header
+
+from radarpose_msgs.msg import Skeleton
+
+from radarpose_ros.core.adc import raw_to_cube
+from radarpose_ros.core.radar_config import load_cfg
+from radarpose_ros.core.skeleton import JOINT_NAMES, NUM_JOINTS
+from radarpose_ros.core.test_pattern import point_target_frame
+from radarpose_ros.ros.conversions import (CLOUD_DTYPE, ConversionError, array_from_pointcloud2,
+                                           array_from_radar_frame, array_from_skeleton, pointcloud2_from_array,
+                                           radar_config_from_frame, radar_frame_from_array, skeleton_from_array)
+
+
+def random_cloud(n: int, seed: int = 0) -> np.ndarray:
+    rng = np.random.default_rng(seed)
+    cloud = np.zeros(n, dtype=CLOUD_DTYPE)
+    for name in CLOUD_DTYPE.names:
+        cloud[name] = rng.normal(size=n)
+    return cloud
+
+
+def test_cloud_round_trip():
+    cloud = random_cloud(1000)
+    msg = pointcloud2_from_array(cloud, Header(frame_id="radar_link"))
+    assert [f.name for f in msg.fields] == ["x", "y", "z", "velocity", "intensity", "range"]
+    assert all(f.datatype == PointField.FLOAT32 for f in msg.fields)
+    assert msg.point_step == 24 and msg.width == 1000 and msg.height == 1 and msg.row_step == 24000
+    back = array_from_pointcloud2(msg)
+    np.testing.assert_array_equal(back, cloud)
+    xyz = array_from_pointcloud2(msg, fields=("z", "x"))
+    assert xyz.dtype.names == ("z", "x")
+    np.testing.assert_array_equal(xyz["x"], cloud["x"])
+
+
+def test_empty_cloud():
+    msg = pointcloud2_from_array(np.zeros(0, dtype=CLOUD_DTYPE), Header())
+    assert array_from_pointcloud2(msg).shape == (0,)
+
+
+def other_driver_cloud(big_endian: bool = False, height: int = 1, row_pad: int = 0) -> tuple[PointCloud2, np.ndarray]:
+    """A cloud laid out like a lidar driver's: padding after xyz, uint16 ring, point_step 32."""
+    order = ">" if big_endian else "<"
+    dtype = np.dtype({"names": ["x", "y", "z", "intensity", "ring", "time"],
+                      "formats": [order + "f4"] * 3 + [order + "f4", order + "u2", order + "f8"],
+                      "offsets": [0, 4, 8, 16, 20, 24], "itemsize": 32})
+    width = 7
+    points = np.zeros(height * width, dtype=dtype)
+    points["x"] = np.arange(height * width)
+    points["y"] = -np.arange(height * width)
+    points["z"] = 0.5
+    points["intensity"] = 100.0
+    points["ring"] = np.arange(height * width) % 16
+    points["time"] = 1e-3 * np.arange(height * width)
+    rows = points.view(np.uint8).reshape(height, width * 32)
+    data = np.concatenate([rows, np.full((height, row_pad), 0xAB, dtype=np.uint8)], axis=1).ravel()
+    msg = PointCloud2(height=height, width=width, is_bigendian=big_endian, point_step=32,
+                      row_step=width * 32 + row_pad, is_dense=True)
+    msg.fields = [PointField(name="x", offset=0, datatype=PointField.FLOAT32, count=1),
+                  PointField(name="y", offset=4, datatype=PointField.FLOAT32, count=1),
+                  PointField(name="z", offset=8, datatype=PointField.FLOAT32, count=1),
+                  PointField(name="intensity", offset=16, datatype=PointField.FLOAT32, count=1),
+                  PointField(name="ring", offset=20, datatype=PointField.UINT16, count=1),
+                  PointField(name="time", offset=24, datatype=PointField.FLOAT64, count=1)]
+    msg.data = data.tobytes()
+    return msg, points
+
+
+@pytest.mark.parametrize("big_endian, height, row_pad", [(False, 1, 0), (True, 1, 0), (False, 3, 12), (True, 2, 4)])
+def test_reading_clouds_of_other_drivers(big_endian, height, row_pad):
+    msg, points = other_driver_cloud(big_endian, height, row_pad)
+    out = array_from_pointcloud2(msg, fields=("x", "y", "z", "ring", "time"))
+    assert out.shape == (height * 7,)
+    np.testing.assert_array_equal(out["x"], points["x"])
+    np.testing.assert_array_equal(out["y"], points["y"])
+    np.testing.assert_array_equal(out["ring"], points["ring"])
+    np.testing.assert_array_equal(out["time"], points["time"])
+    assert out.dtype["x"].isnative
+
+
+def test_bad_clouds_are_named():
+    msg, _ = other_driver_cloud()
+    with pytest.raises(ConversionError, match="no field"):
+        array_from_pointcloud2(msg, fields=("x", "velocity"))
+    msg.data = msg.data[:-40]
+    with pytest.raises(ConversionError, match="fewer than"):
+        array_from_pointcloud2(msg)
+    msg, _ = other_driver_cloud()
+    msg.fields[0].datatype = 99
+    with pytest.raises(ConversionError, match="unknown PointField datatype 99"):
+        array_from_pointcloud2(msg)
+    with pytest.raises(ConversionError, match="structured"):
+        pointcloud2_from_array(np.zeros((3, 3), dtype=np.float32), Header())
+
+
+def test_radar_frame_round_trip(study_cfg_path):
+    config = load_cfg(study_cfg_path)
+    words = point_target_frame(config, 1.5)
+    msg = radar_frame_from_array(words, config, Header(frame_id="radar_link"), frame_number=42, lost_bytes=1456)
+    assert msg.frame_number == 42 and msg.lost_bytes == 1456 and not msg.complete
+    assert list(msg.tx_order) == [0, 1, 2] and msg.rx_count == 4
+    np.testing.assert_array_equal(array_from_radar_frame(msg), words)
+    derived = radar_config_from_frame(msg)
+    for name in ("range_resolution_m", "max_velocity_m_s", "bytes_per_frame", "num_virtual_channels",
+                 "wavelength_m", "iq_order"):
+        assert getattr(derived, name) == pytest.approx(getattr(config, name)), name
+    np.testing.assert_array_equal(raw_to_cube(array_from_radar_frame(msg), derived), raw_to_cube(words, config))
+
+
+def test_radar_frame_errors(study_cfg_path):
+    config = load_cfg(study_cfg_path)
+    with pytest.raises(ConversionError, match="int16"):
+        radar_frame_from_array(np.zeros(10, dtype=np.float32), config, Header(), 0)
+    with pytest.raises(ConversionError, match="int16 words"):
+        radar_frame_from_array(np.zeros(10, dtype=np.int16), config, Header(), 0)
+    msg = radar_frame_from_array(point_target_frame(config, 1.0), config, Header(), 0)
+    msg.samples = msg.samples[:-4]
+    with pytest.raises(ConversionError, match="layout needs"):
+        array_from_radar_frame(msg)
+    msg.rx_count = 0
+    with pytest.raises(ConversionError, match="empty layout"):
+        radar_config_from_frame(msg)
+
+
+def test_skeleton_round_trip():
+    joints = np.arange(NUM_JOINTS * 3, dtype=float).reshape(NUM_JOINTS, 3) / 10
+    confidence = np.linspace(0, 1, NUM_JOINTS).astype(np.float32)
+    msg = skeleton_from_array(joints, Header(frame_id="radar_link"), confidence, score=0.8, track_id=3,
+                              pose_label="star")
+    assert msg.layout == Skeleton.LAYOUT_STUDY13 and msg.track_id == 3 and msg.pose_label == "star"
+    assert msg.joints[Skeleton.LEFT_WRIST].x == pytest.approx(joints[JOINT_NAMES.index("left_wrist"), 0])
+    back, conf = array_from_skeleton(msg)
+    np.testing.assert_array_equal(back, joints)
+    np.testing.assert_array_equal(conf, confidence)
+
+
+def test_skeleton_constants_match_the_core_joint_order():
+    for index, name in enumerate(JOINT_NAMES):
+        assert getattr(Skeleton, name.upper()) == index
+    assert Skeleton.NUM_JOINTS_STUDY13 == NUM_JOINTS
+
+
+def test_skeleton_errors():
+    with pytest.raises(ConversionError, match="shape"):
+        skeleton_from_array(np.zeros((12, 3)), Header())
+    msg = skeleton_from_array(np.zeros((13, 3)), Header())
+    msg.joints = msg.joints[:5]
+    with pytest.raises(ConversionError, match="LAYOUT_STUDY13 needs 13"):
+        array_from_skeleton(msg)
+    msg.layout = 7
+    with pytest.raises(ConversionError, match="layout 7"):
+        array_from_skeleton(msg)

@@ -1,0 +1,50 @@
+"""A node that cannot start says why in one line and exits non-zero; the launcher names it."""
+from __future__ import annotations
+
+import subprocess
+
+import pytest
+
+from radarpose_ros.launcher import Launcher, NodeFailure, NodeSpec
+
+from conftest import node_command
+
+
+def run_node(*ros_args: str) -> subprocess.CompletedProcess:
+    return subprocess.run(node_command("radarpose_ros.nodes.adc_test_pattern", *ros_args),
+                          capture_output=True, text=True, timeout=60)
+
+
+def test_missing_cfg_file(tmp_path):
+    result = run_node("-p", f"radar_cfg:={tmp_path}/missing.cfg")
+    assert result.returncode == 1
+    assert "[FATAL]" in result.stderr and "missing.cfg: file not found" in result.stderr
+    assert "Traceback" not in result.stderr
+
+
+def test_broken_cfg_file(tmp_path):
+    bad = tmp_path / "bad.cfg"
+    bad.write_text("channelCfg 15 7 0\nadcCfg 2 1\nprofileCfg 0 77 7 6 56.3 0 0 63.2 1 142 3000 0 0 30\n"
+                   "chirpCfg 0 0 0 0 0 0 0 8\nframeCfg 0 0 37 0 33.33 1 0\n")
+    result = run_node("-p", f"radar_cfg:={bad}")
+    assert result.returncode == 1
+    assert "bad.cfg:4" in result.stderr and "txEnableMask 8" in result.stderr
+    assert "Traceback" not in result.stderr
+
+
+def test_parameter_out_of_range():
+    result = run_node("-p", "target_range_m:=-5.0")
+    assert result.returncode == 1
+    assert "target_range_m" in result.stderr
+    assert "Traceback" not in result.stderr
+
+
+def test_launcher_names_the_node_that_failed(tmp_path):
+    launcher = Launcher([
+        NodeSpec("adc_monitor", "radarpose_ros.nodes.adc_monitor"),
+        NodeSpec("adc_test_pattern", "radarpose_ros.nodes.adc_test_pattern", {"radar_cfg": str(tmp_path / "no.cfg")}),
+    ], log=lambda _: None)
+    with pytest.raises(NodeFailure, match="node adc_test_pattern exited with code 1"):
+        launcher.run(duration_s=60.0)
+    # The other node was stopped, cleanly.
+    assert launcher.processes["adc_monitor"].returncode == 0
