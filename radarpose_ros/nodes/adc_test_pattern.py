@@ -24,8 +24,10 @@ class AdcTestPatternNode(Node):
     def __init__(self, **kwargs):
         super().__init__("adc_test_pattern", **kwargs)
         params = ParameterSet(self)
-        cfg_path = params.declare("radar_cfg", str(config_path(DEFAULT_RADAR_CFG)),
-                                  "mmWave SDK .cfg describing the frames to produce")
+        cfg_path = params.declare("radar_cfg", "",
+                                  "mmWave SDK .cfg describing the frames to produce "
+                                  "(empty: the package's config/awr1843_pose.cfg)")
+        cfg_path = cfg_path or str(config_path(DEFAULT_RADAR_CFG))
         self._range_m = params.declare("target_range_m", 2.0, "range of the point target, m", range=(0.1, 50.0))
         self._velocity = params.declare("target_velocity_m_s", 0.0, "radial velocity of the target, m/s",
                                         range=(-20.0, 20.0))

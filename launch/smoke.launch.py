@@ -1,0 +1,19 @@
+"""Smoke graph on a real ROS 2 install: adc_test_pattern -> /radar/adc -> adc_monitor.
+
+    ros2 launch radarpose_ros smoke.launch.py
+"""
+import os
+
+from ament_index_python.packages import get_package_share_directory
+from launch import LaunchDescription
+from launch_ros.actions import Node
+
+
+def generate_launch_description():
+    params = os.path.join(get_package_share_directory("radarpose_ros"), "config", "smoke.yaml")
+    return LaunchDescription([
+        Node(package="radarpose_ros", executable="adc_test_pattern", name="adc_test_pattern",
+             parameters=[params], output="screen"),
+        Node(package="radarpose_ros", executable="adc_monitor", name="adc_monitor",
+             parameters=[params], output="screen"),
+    ])
