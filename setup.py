@@ -9,6 +9,7 @@ PACKAGE = "radarpose_ros"
 NODES = {
     "adc_test_pattern": "radarpose_ros.nodes.adc_test_pattern:main",
     "adc_monitor": "radarpose_ros.nodes.adc_monitor:main",
+    "dca1000_ingest": "radarpose_ros.nodes.dca1000_ingest:main",
 }
 
 setup(

@@ -27,6 +27,58 @@ def _demo(args: argparse.Namespace) -> int:
     return run_smoke_demo(duration_s=args.duration)
 
 
+def _fake_dca(args: argparse.Namespace) -> int:
+    import time
+
+    from radarpose_ros.core.adc_bin import AdcBinError, bin_file_source
+    from radarpose_ros.core.fake_dca import FakeDca1000, Impairments
+    from radarpose_ros.core.test_pattern import pattern_frame_source
+    from radarpose_ros.paths import DEFAULT_RADAR_CFG, config_path
+
+    try:
+        config = load_cfg(args.cfg or config_path(DEFAULT_RADAR_CFG))
+        if args.source == "bin":
+            if not args.bin:
+                raise AdcBinError("--source bin needs --bin FILE")
+            source = bin_file_source(args.bin, config)
+        else:
+            source = pattern_frame_source(config, args.range, noise_std=args.noise)
+    except (ConfigError, AdcBinError) as error:
+        print(f"radarpose fake-dca: {error}", file=sys.stderr)
+        return 2
+    impairments = Impairments(loss=args.loss, burst_probability=args.burst_probability,
+                              burst_packets=args.burst_packets, duplicate=args.duplicate, reorder=args.reorder,
+                              pause_at_frame=args.pause_at, pause_s=args.pause_s, restart_at_frame=args.restart_at,
+                              seed=args.seed)
+    period = 1.0 / args.frame_rate if args.frame_rate else config.frame_period_s
+    try:
+        fake = FakeDca1000(source, period, host_ip=args.host_ip, host_data_port=args.data_port,
+                           bind_ip=args.bind_ip, config_port=args.config_port, impairments=impairments,
+                           max_frames=args.frames, autostart=args.autostart)
+    except OSError as error:
+        print(f"radarpose fake-dca: cannot bind {args.bind_ip}:{args.config_port}: {error.strerror}", file=sys.stderr)
+        return 2
+    fake.start()
+    print(f"fake DCA1000 on {args.bind_ip}:{args.config_port}, streaming {config.bytes_per_frame} bytes/frame at "
+          f"{1 / period:.2f} frames/s to {args.host_ip}:{args.data_port} "
+          f"({'now' if args.autostart else 'after RECORD_START'})", flush=True)
+    deadline = time.monotonic() + args.duration if args.duration else None
+    try:
+        while deadline is None or time.monotonic() < deadline:
+            if fake.wait_finished(0.2):
+                break
+    except KeyboardInterrupt:
+        pass
+    finally:
+        fake.close()
+        if args.ledger:
+            fake.write_ledger(args.ledger)
+    print(f"fake DCA1000: sent {fake.frames_sent} frames, {len(fake.ledger)} packets", flush=True)
+    if args.print_commands:
+        print("commands: " + " ".join(f"0x{code:02X}" for code in fake.commands), flush=True)
+    return 0
+
+
 def build_parser() -> argparse.ArgumentParser:
     parser = argparse.ArgumentParser(
         prog="radarpose",
@@ -40,6 +92,36 @@ def build_parser() -> argparse.ArgumentParser:
     inspect.add_argument("file", help="path to a .cfg file")
     inspect.add_argument("--json", action="store_true", help="print JSON instead of a table")
     inspect.set_defaults(func=_inspect)
+
+    fake = commands.add_parser("fake-dca", help="run a fake DCA1000EVM on UDP (commands and data stream)",
+                               description="Answer the DCA1000 command protocol and stream raw ADC frames as "
+                                           "data packets, with injectable loss, duplication and reordering.")
+    fake.add_argument("--cfg", help="radar .cfg of the streamed frames (default config/awr1843_pose.cfg)")
+    fake.add_argument("--source", choices=("pattern", "bin"), default="pattern",
+                      help="frames: a point-target test pattern, or an adc_data.bin file (--bin)")
+    fake.add_argument("--bin", help="adc_data.bin to replay in a loop (with --source bin)")
+    fake.add_argument("--range", type=float, default=2.0, help="test-pattern target range, m")
+    fake.add_argument("--noise", type=float, default=10.0, help="test-pattern noise, ADC counts")
+    fake.add_argument("--host-ip", default="127.0.0.1", help="where the data goes (the ingest node's host_ip)")
+    fake.add_argument("--data-port", type=int, default=4098)
+    fake.add_argument("--bind-ip", default="127.0.0.2", help="the fake card's own address (the node's dca_ip)")
+    fake.add_argument("--config-port", type=int, default=4096)
+    fake.add_argument("--frame-rate", type=float, default=0.0, help="frames/s (default: the .cfg's)")
+    fake.add_argument("--frames", type=int, default=None, help="stop after this many frames")
+    fake.add_argument("--duration", type=float, default=0.0, help="stop after this many seconds (0 = never)")
+    fake.add_argument("--autostart", action="store_true", help="stream without waiting for RECORD_START")
+    fake.add_argument("--loss", type=float, default=0.0, help="packet loss probability")
+    fake.add_argument("--burst-probability", type=float, default=0.0, help="probability a loss burst starts")
+    fake.add_argument("--burst-packets", type=int, default=20, help="packets lost per burst")
+    fake.add_argument("--duplicate", type=float, default=0.0, help="packet duplication probability")
+    fake.add_argument("--reorder", type=int, default=0, help="displace packets by up to this many positions")
+    fake.add_argument("--pause-at", type=int, default=None, help="pause before this frame ...")
+    fake.add_argument("--pause-s", type=float, default=0.0, help="... for this many seconds")
+    fake.add_argument("--restart-at", type=int, default=None, help="restart the stream at this frame")
+    fake.add_argument("--seed", type=int, default=0, help="seed of the impairments")
+    fake.add_argument("--ledger", help="write the packets really sent to this JSON file at exit")
+    fake.add_argument("--print-commands", action="store_true", help="list the commands received at exit")
+    fake.set_defaults(func=_fake_dca)
 
     demo = commands.add_parser("demo", help="run the live demo graph (no radar needed)",
                                description="Start the demo node graph, one process per node over DDS, and "

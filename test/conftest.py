@@ -37,9 +37,16 @@ def study_cfg_path() -> Path:
     return REPO / "config" / "awr1843_pose.cfg"
 
 
-@pytest.fixture
+@pytest.fixture(scope="session")
 def ros_context():
-    """A fresh rclpy context for one test (real DDS, the run's domain)."""
+    """The test process's rclpy context (real DDS, the run's domain).
+
+    One context, hence one DDS participant, for the whole run, as a real
+    program has: Fast DDS's shared-memory transport, which carries our large
+    RadarFrame samples between processes, did not always come up for a
+    second participant created in the same process after the first was
+    destroyed.
+    """
     import rclpy
 
     context = rclpy.Context()

@@ -70,7 +70,7 @@ def test_launcher_runs_a_graph_and_nodes_report_diagnostics(ros_context):
         def monitor_saw_frames() -> bool:
             launcher.poll()
             values = seen.get("adc_monitor: adc stream", {})
-            return int(values.get("frames", 0)) >= 30
+            return int(values.get("frames", 0)) >= 30 and "adc_test_pattern: test pattern" in seen
 
         assert spin_until(executor, monitor_saw_frames, 40.0), seen
     finally:

@@ -41,3 +41,12 @@ def point_target_cube(config: RadarConfig, range_m: float, velocity_m_s: float =
 def point_target_frame(config: RadarConfig, range_m: float, **kwargs) -> np.ndarray:
     """int16 LVDS words of one frame of a point target (see point_target_cube)."""
     return cube_to_raw(point_target_cube(config, range_m, **kwargs), config)
+
+
+def pattern_frame_source(config: RadarConfig, range_m: float = 2.0, cycle: int = 8, **kwargs):
+    """A fake-DCA frame source (frame index -> LVDS bytes) cycling through ``cycle`` precomputed frames.
+
+    Frame ``k`` is ``point_target_frame(config, range_m, frame_index=k % cycle, **kwargs)``.
+    """
+    frames = [point_target_frame(config, range_m, frame_index=k, **kwargs).tobytes() for k in range(cycle)]
+    return lambda k: frames[k % cycle]

@@ -1,0 +1,244 @@
+"""dca1000_ingest: the DCA1000EVM's UDP stream -> radarpose_msgs/RadarFrame on /radar/adc.
+
+Wiring only: the protocol, frame assembly and radar configuration live in
+radarpose_ros.core. UDP is received on a thread of its own, so the executor is
+never blocked; frames are published from that thread (rclpy publishers are
+thread-safe). Packets from any address other than ``dca_ip`` are counted and
+ignored, as are malformed ones.
+"""
+from __future__ import annotations
+
+import os
+import socket
+import threading
+import time
+
+import numpy as np
+from builtin_interfaces.msg import Time
+from rclpy.node import Node
+from std_msgs.msg import Header
+
+from radarpose_msgs.msg import RadarFrame
+
+from radarpose_ros.core.dca1000 import CONFIG_PORT, DATA_HEADER_BYTES, DATA_PORT, MAX_PAYLOAD_BYTES, DcaError
+from radarpose_ros.core.dca1000_client import Dca1000Client
+from radarpose_ros.core.frame_assembler import AssembledFrame, FrameAssembler
+from radarpose_ros.core.radar_config import IqOrder, load_cfg
+from radarpose_ros.paths import DEFAULT_RADAR_CFG, config_path
+from radarpose_ros.ros import diagnostics
+from radarpose_ros.ros.conversions import radar_frame_from_array
+from radarpose_ros.ros.params import ParameterSet
+from radarpose_ros.ros.qos import SENSOR_QOS
+from radarpose_ros.ros.spin import NodeStartError, run_nodes
+
+_PACKET_BUFFER_BYTES = 2048
+
+
+def kernel_udp_drops(sock: socket.socket) -> int | None:
+    """Datagrams the kernel dropped for this socket (receive buffer full), from /proc/net/udp."""
+    try:
+        inode = os.fstat(sock.fileno()).st_ino
+        with open("/proc/net/udp") as table:
+            next(table)
+            for line in table:
+                fields = line.split()
+                if len(fields) >= 13 and int(fields[9]) == inode:
+                    return int(fields[12])
+    except (OSError, ValueError, StopIteration):
+        return None
+    return None
+
+
+class Dca1000IngestNode(Node):
+    def __init__(self, **kwargs):
+        super().__init__("dca1000_ingest", **kwargs)
+        p = ParameterSet(self)
+        cfg_path = p.declare("radar_cfg", "", "mmWave SDK .cfg the radar runs (empty: the package's "
+                                              "config/awr1843_pose.cfg)") or str(config_path(DEFAULT_RADAR_CFG))
+        self._host_ip = p.declare("host_ip", "192.168.33.30", "local address to receive on (the host's DCA1000 NIC)")
+        self._dca_ip = p.declare("dca_ip", "192.168.33.180", "the DCA1000's address; data from others is ignored")
+        data_port = p.declare("data_port", DATA_PORT, "UDP port of the ADC data stream", range=(1, 65535))
+        config_port = p.declare("config_port", CONFIG_PORT, "UDP port of the DCA1000 command protocol",
+                                range=(1, 65535))
+        configure_dca = p.declare("configure_dca", True, "configure the DCA1000 and start recording at start; "
+                                                         "false = only listen")
+        uart_port = p.declare("uart_port", "", "AWR1843 CLI serial port ('' = do not configure the radar)")
+        uart_baud = p.declare("uart_baud", 115200, "CLI serial baud rate", range=(1200, 3_000_000))
+        self._policy = p.declare("incomplete_policy", "publish",
+                                 "frames with lost packets: 'publish' them flagged or 'drop' them",
+                                 choices=("publish", "drop"))
+        self._frame_id = p.declare("frame_id", "radar_link", "frame_id of the published frames")
+        iq_order = p.declare("iq_order", "auto", "LVDS I/Q order: 'auto' (from adcbufCfg), 'I_FIRST' or 'Q_FIRST'",
+                             choices=("auto", "I_FIRST", "Q_FIRST"))
+        receive_buffer = p.declare("receive_buffer_bytes", 8 << 20, "UDP receive buffer to ask the kernel for",
+                                   range=(65536, 1 << 30))
+        max_open = p.declare("max_open_frames", 4, "frames assembled at once (memory bound)", range=(2, 64))
+        reorder_packets = p.declare("reorder_window_packets", 64,
+                                    "packets a frame waits for reordered data before it is released incomplete",
+                                    range=(0, 100000))
+        self._stale_s = p.declare("stale_timeout_s", 0.5, "release open frames when the stream is quiet this long",
+                                  range=(0.01, 60.0))
+        dca_timeout = p.declare("dca_timeout_s", 1.0, "seconds to wait for each DCA1000 command response",
+                                range=(0.01, 30.0))
+        packet_delay = p.declare("packet_delay_us", 25.0, "DCA1000 inter-packet delay", range=(0.0, 500.0))
+
+        self._config = load_cfg(cfg_path, iq_order=None if iq_order == "auto" else IqOrder[iq_order],
+                                log=self.get_logger().info)
+        self._assembler = FrameAssembler(self._config.bytes_per_frame, max_open_frames=max_open,
+                                         reorder_window_bytes=reorder_packets * MAX_PAYLOAD_BYTES)
+        self._publisher = self.create_publisher(RadarFrame, "/radar/adc", SENSOR_QOS)
+
+        self.foreign_packets = 0
+        self.invalid_packets = 0
+        self.published_frames = 0
+        self.dropped_frames = 0
+        self._rate_window: list[tuple[float, int, int]] = [(time.monotonic(), 0, 0)]
+
+        self._socket = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
+        self._socket.setsockopt(socket.SOL_SOCKET, socket.SO_RCVBUF, receive_buffer)
+        granted = self._socket.getsockopt(socket.SOL_SOCKET, socket.SO_RCVBUF) // 2  # Linux reports double
+        self.receive_buffer_bytes = granted
+        if granted < receive_buffer:
+            self.get_logger().warning(
+                f"the kernel capped the UDP receive buffer at {granted} bytes (asked {receive_buffer}); "
+                f"raise net.core.rmem_max (sysctl -w net.core.rmem_max={receive_buffer}) to avoid drops")
+        try:
+            self._socket.bind((self._host_ip, data_port))
+        except OSError as error:
+            self._socket.close()
+            raise NodeStartError(f"cannot receive on {self._host_ip}:{data_port}: {error.strerror} "
+                                 "(set host_ip to an address of this machine, or free the port)") from None
+        self._socket.settimeout(0.1)
+
+        self._dca: Dca1000Client | None = None
+        self._stop = threading.Event()
+        self._thread = threading.Thread(target=self._receive, name="dca1000-receive", daemon=True)
+        self._thread.start()
+        self._diagnostics = diagnostics.DiagnosticsPublisher(self, "dca1000 stream", self._status,
+                                                             hardware_id=f"DCA1000 {self._dca_ip}")
+        if configure_dca:
+            self._start_dca(config_port, dca_timeout, packet_delay)
+        if uart_port:
+            self._configure_radar(uart_port, uart_baud, cfg_path)
+        self.get_logger().info(
+            f"receiving {self._config.bytes_per_frame} bytes/frame on {self._host_ip}:{data_port} from "
+            f"{self._dca_ip} ({cfg_path}); incomplete frames: {self._policy}")
+
+    # -- start and stop -------------------------------------------------
+
+    def _start_dca(self, config_port: int, timeout_s: float, packet_delay_us: float) -> None:
+        try:
+            self._dca = Dca1000Client(self._host_ip, self._dca_ip, config_port, timeout_s)
+            major, minor = self._dca.start_raw_capture(packet_delay_us)
+        except DcaError as error:
+            self.close()
+            raise NodeStartError(f"DCA1000 configuration failed: {error}") from None
+        self.get_logger().info(f"DCA1000 FPGA {major}.{minor} configured (2-lane 16-bit raw) and recording")
+
+    def _configure_radar(self, port: str, baud: int, cfg_path: str) -> None:
+        from radarpose_ros.core.mmwave_cli import MmwaveCliError, configure_radar
+
+        try:
+            configure_radar(port, cfg_path, baud=baud, log=self.get_logger().info)
+        except MmwaveCliError as error:
+            self.close()
+            raise NodeStartError(f"AWR1843 configuration failed: {error}") from None
+
+    def close(self) -> None:
+        """Stop receiving, stop the DCA1000 recording, release what is still assembling."""
+        if self._stop.is_set():
+            return
+        self._stop.set()
+        self._thread.join(2.0)
+        if self._dca is not None:
+            try:
+                self._dca.stop_capture()
+            except DcaError as error:
+                self.get_logger().warning(f"RECORD_STOP failed: {error}")
+            self._dca.close()
+        for frame in self._assembler.flush():
+            self._publish(frame)
+        self._socket.close()
+
+    # -- receive thread -------------------------------------------------
+
+    def _receive(self) -> None:
+        buffer = bytearray(_PACKET_BUFFER_BYTES)
+        view = memoryview(buffer)
+        sock, assembler, dca_ip = self._socket, self._assembler, self._dca_ip
+        while not self._stop.is_set():
+            try:
+                size, sender = sock.recvfrom_into(buffer)
+            except socket.timeout:
+                for frame in assembler.expire(time.time(), self._stale_s):
+                    self._publish(frame)
+                continue
+            except OSError:
+                return
+            arrival = time.time()
+            if sender[0] != dca_ip:
+                self.foreign_packets += 1
+                continue
+            if size <= DATA_HEADER_BYTES or size > DATA_HEADER_BYTES + MAX_PAYLOAD_BYTES:
+                self.invalid_packets += 1
+                continue
+            sequence = int.from_bytes(view[0:4], "little")
+            byte_count = int.from_bytes(view[4:10], "little")
+            for frame in assembler.add(byte_count, view[DATA_HEADER_BYTES:size], arrival, sequence):
+                self._publish(frame)
+
+    def _publish(self, frame: AssembledFrame) -> None:
+        if not frame.complete and self._policy == "drop":
+            self.dropped_frames += 1
+            return
+        seconds = int(frame.first_arrival_s)
+        header = Header(frame_id=self._frame_id,
+                        stamp=Time(sec=seconds, nanosec=int((frame.first_arrival_s - seconds) * 1e9)))
+        msg = radar_frame_from_array(frame.data.view(np.int16), self._config, header, frame.frame_number,
+                                     frame.lost_bytes)
+        self._publisher.publish(msg)
+        self.published_frames += 1
+
+    # -- diagnostics ----------------------------------------------------
+
+    def _status(self):
+        s = self._assembler.stats
+        now = time.monotonic()
+        self._rate_window.append((now, s.packets, s.complete_frames + s.incomplete_frames))
+        self._rate_window = self._rate_window[-6:]
+        t0, p0, f0 = self._rate_window[0]
+        elapsed = max(now - t0, 1e-9)
+        values = {
+            "packets_per_s": (s.packets - p0) / elapsed,
+            "frames_per_s": (s.complete_frames + s.incomplete_frames - f0) / elapsed,
+            "packets": s.packets,
+            "published_frames": self.published_frames,
+            "complete_frames": s.complete_frames,
+            "incomplete_frames": s.incomplete_frames,
+            "dropped_incomplete_frames": self.dropped_frames,
+            "missing_frames": s.missing_frames,
+            "lost_bytes": s.lost_bytes,
+            "out_of_order_packets": s.out_of_order_packets,
+            "duplicate_packets": s.duplicate_packets,
+            "late_packets": s.late_packets,
+            "stream_restarts": s.restarts,
+            "foreign_packets": self.foreign_packets,
+            "invalid_packets": self.invalid_packets,
+            "kernel_drops": kernel_udp_drops(self._socket) if not self._stop.is_set() else None,
+            "receive_buffer_bytes": self.receive_buffer_bytes,
+        }
+        if s.packets == 0:
+            return diagnostics.WARN, f"no data from {self._dca_ip} yet", values
+        if now - t0 > 0 and values["packets_per_s"] == 0:
+            return diagnostics.WARN, "stream stopped", values
+        if s.incomplete_frames or s.missing_frames:
+            return diagnostics.WARN, "receiving, with loss", values
+        return diagnostics.OK, "receiving", values
+
+
+def main(args=None) -> int:
+    return run_nodes([Dca1000IngestNode], args)
+
+
+if __name__ == "__main__":
+    raise SystemExit(main())

@@ -1,0 +1,213 @@
+"""dca1000_ingest over real UDP on loopback, fed by the fake DCA1000 in its own process.
+
+The fake card binds 127.0.0.2 (the node's dca_ip); the node receives on
+127.0.0.1. Every received RadarFrame is compared byte for byte with what the
+fake card's ledger says it sent.
+"""
+from __future__ import annotations
+
+import json
+import socket
+import subprocess
+import sys
+import time
+
+import numpy as np
+import pytest
+import rclpy
+from diagnostic_msgs.msg import DiagnosticArray
+from rclpy.executors import SingleThreadedExecutor
+
+from radarpose_msgs.msg import RadarFrame
+
+from radarpose_ros.core.fake_dca import delivered_mask
+from radarpose_ros.core.radar_config import load_cfg
+from radarpose_ros.core.test_pattern import pattern_frame_source
+from radarpose_ros.ros.conversions import array_from_radar_frame
+from radarpose_ros.ros.qos import SENSOR_QOS
+
+from conftest import REPO, node_command
+from ros_helpers import spin_until
+
+FAKE_IP, HOST_IP = "127.0.0.2", "127.0.0.1"
+
+
+def free_port(ip: str) -> int:
+    with socket.socket(socket.AF_INET, socket.SOCK_DGRAM) as probe:
+        probe.bind((ip, 0))
+        return probe.getsockname()[1]
+
+
+class Graph:
+    """A listener node in the test process plus the processes under test."""
+
+    def __init__(self, context):
+        self.node = rclpy.create_node("ingest_listener", context=context)
+        self.executor = SingleThreadedExecutor(context=context)
+        self.executor.add_node(self.node)
+        self.frames: list[RadarFrame] = []
+        self.diagnostics: dict[str, str] = {}
+        self.node.create_subscription(RadarFrame, "/radar/adc", self.frames.append, SENSOR_QOS)
+        self.node.create_subscription(DiagnosticArray, "/diagnostics", self._on_diagnostics, 10)
+        self.processes: list[subprocess.Popen] = []
+
+    def _on_diagnostics(self, msg: DiagnosticArray) -> None:
+        for status in msg.status:
+            if status.name.startswith("dca1000_ingest"):
+                self.diagnostics = {kv.key: kv.value for kv in status.values}
+                self.diagnostics["_message"] = status.message
+
+    def start(self, command: list[str]) -> subprocess.Popen:
+        process = subprocess.Popen(command, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
+        self.processes.append(process)
+        return process
+
+    def wait_for_node(self, timeout_s: float = 20.0) -> None:
+        """Wait until DDS discovery connected us to the node's /radar/adc publisher.
+
+        Discovery can take a few seconds (a missed initial announcement waits for
+        the next periodic one); frames published before it are not ours to see.
+        """
+        assert self.spin_until(lambda: self.node.count_publishers("/radar/adc") > 0, timeout_s), \
+            "the node's /radar/adc publisher was not discovered"
+
+    def spin_until(self, done, timeout_s: float) -> bool:
+        return spin_until(self.executor, done, timeout_s)
+
+    def close(self) -> None:
+        for process in self.processes:
+            if process.poll() is None:
+                process.send_signal(2)
+        for process in self.processes:
+            try:
+                process.wait(10)
+            except subprocess.TimeoutExpired:
+                process.kill()
+        self.node.destroy_node()
+
+
+@pytest.fixture
+def graph(ros_context):
+    g = Graph(ros_context)
+    yield g
+    g.close()
+
+
+def ingest_command(data_port: int, config_port: int, *extra: str) -> list[str]:
+    return node_command("radarpose_ros.nodes.dca1000_ingest", "-p", f"host_ip:={HOST_IP}", "-p",
+                        f"dca_ip:={FAKE_IP}", "-p", f"data_port:={data_port}", "-p", f"config_port:={config_port}",
+                        *extra)
+
+
+def fake_command(data_port: int, config_port: int, frames: int, ledger, *extra: str) -> list[str]:
+    return [sys.executable, "-m", "radarpose_ros.cli", "fake-dca", "--host-ip", HOST_IP, "--bind-ip", FAKE_IP,
+            "--data-port", str(data_port), "--config-port", str(config_port), "--frames", str(frames),
+            "--ledger", str(ledger), *extra]
+
+
+@pytest.mark.parametrize("loss", [0.01, 0.05, 0.20])
+def test_lossy_stream_frames_are_exact(graph, tmp_path, study_cfg_path, loss):
+    frames_sent = 45
+    data_port, config_port = free_port(HOST_IP), free_port(FAKE_IP)
+    ledger = tmp_path / "ledger.json"
+    node = graph.start(ingest_command(data_port, config_port, "-p", "configure_dca:=false"))
+    graph.wait_for_node()
+    fake = graph.start(fake_command(data_port, config_port, frames_sent, ledger, "--autostart", "--loss", str(loss),
+                                    "--reorder", "12", "--duplicate", "0.03", "--seed", str(int(loss * 100))))
+    assert graph.spin_until(lambda: fake.poll() is not None, 60.0), "fake DCA1000 did not finish"
+    assert fake.returncode == 0, fake.stderr.read()
+    assert node.poll() is None, node.stderr.read()
+    # The node releases the last frame when the stream has been quiet for stale_timeout_s.
+    graph.spin_until(lambda: graph.frames and graph.frames[-1].frame_number >= frames_sent - 1, 5.0)
+
+    config = load_cfg(study_cfg_path)
+    frame_bytes = config.bytes_per_frame
+    sent = json.loads(ledger.read_text())
+    delivered = delivered_mask(sent["packets"], frames_sent * frame_bytes)
+    source = pattern_frame_source(config, 2.0)
+    assert len(graph.frames) >= 0.9 * frames_sent, \
+        f"only {len(graph.frames)} of {frames_sent} frames arrived; node diagnostics: {graph.diagnostics}"
+    for msg in graph.frames:
+        k = msg.frame_number
+        mask = delivered[k * frame_bytes:(k + 1) * frame_bytes]
+        expected = np.where(mask, np.frombuffer(source(k), dtype=np.uint8), 0)
+        got = array_from_radar_frame(msg).view(np.uint8)
+        np.testing.assert_array_equal(got, expected, err_msg=f"frame {k} misaligned")
+        assert msg.lost_bytes == int((~mask).sum()), f"frame {k} lost-byte count"
+        assert msg.complete == (msg.lost_bytes == 0)
+    assert any(not m.complete for m in graph.frames)
+    graph.spin_until(lambda: int(graph.diagnostics.get("duplicate_packets", 0)) > 0, 3.0)
+    assert int(graph.diagnostics["lost_bytes"]) > 0
+    assert int(graph.diagnostics["out_of_order_packets"]) > 0
+
+
+def test_node_configures_the_card_and_stops_it(graph, tmp_path):
+    """configure_dca:=true: connect, version, FPGA and packet config, record start; record stop at shutdown."""
+    data_port, config_port = free_port(HOST_IP), free_port(FAKE_IP)
+    fake = graph.start(fake_command(data_port, config_port, 300, tmp_path / "l.json", "--print-commands"))
+    time.sleep(1.0)  # the fake card must listen before the node configures it
+    node = graph.start(ingest_command(data_port, config_port))
+    assert graph.spin_until(lambda: len(graph.frames) >= 5, 30.0), node.stderr.read() if node.poll() else ""
+    node.send_signal(2)
+    assert node.wait(15) == 0
+    fake.send_signal(2)
+    out, _ = fake.communicate(timeout=15)
+    assert "commands: 0x09 0x0E 0x03 0x0B 0x05 0x06" in out
+
+def test_drop_policy_publishes_only_complete_frames(graph, tmp_path):
+    data_port, config_port = free_port(HOST_IP), free_port(FAKE_IP)
+    graph.start(ingest_command(data_port, config_port, "-p", "configure_dca:=false", "-p", "incomplete_policy:=drop"))
+    graph.wait_for_node()
+    fake = graph.start(fake_command(data_port, config_port, 30, tmp_path / "l.json", "--autostart", "--loss", "0.01",
+                                    "--seed", "3"))
+    assert graph.spin_until(lambda: fake.poll() is not None, 60.0)
+    graph.spin_until(lambda: int(graph.diagnostics.get("dropped_incomplete_frames", 0)) > 0, 5.0)
+    assert graph.frames and all(m.complete for m in graph.frames)
+    assert int(graph.diagnostics["dropped_incomplete_frames"]) > 0
+
+
+def test_foreign_truncated_and_garbage_packets_are_counted_and_ignored(graph, tmp_path):
+    data_port, config_port = free_port(HOST_IP), free_port(FAKE_IP)
+    graph.start(ingest_command(data_port, config_port, "-p", "configure_dca:=false"))
+    graph.wait_for_node()
+    fake = graph.start(fake_command(data_port, config_port, 40, tmp_path / "l.json", "--autostart"))
+    assert graph.spin_until(lambda: len(graph.frames) >= 3, 30.0)
+    rng = np.random.default_rng(0)
+    with socket.socket(socket.AF_INET, socket.SOCK_DGRAM) as stranger, \
+            socket.socket(socket.AF_INET, socket.SOCK_DGRAM) as spoof:
+        stranger.bind(("127.0.0.3", 0))
+        spoof.bind((FAKE_IP, 0))  # the right address, broken packets
+        for _ in range(500):
+            stranger.sendto(rng.bytes(int(rng.integers(1, 1466))), (HOST_IP, data_port))
+        for size in (1, 4, 10, 1467, 1500):
+            spoof.sendto(rng.bytes(size), (HOST_IP, data_port))
+    assert graph.spin_until(lambda: fake.poll() is not None, 60.0)
+    graph.spin_until(lambda: int(graph.diagnostics.get("foreign_packets", 0)) >= 500, 5.0)
+    assert int(graph.diagnostics["foreign_packets"]) == 500
+    assert int(graph.diagnostics["invalid_packets"]) == 5
+    # Nothing reached a frame: every frame is complete and exact.
+    config = load_cfg(REPO / "config" / "awr1843_pose.cfg")
+    source = pattern_frame_source(config, 2.0)
+    for msg in graph.frames:
+        assert msg.complete
+        assert array_from_radar_frame(msg).tobytes() == source(msg.frame_number)
+    assert graph.processes[0].poll() is None, "the node died"
+
+
+def test_unreachable_dca_is_one_clear_error(tmp_path):
+    result = subprocess.run(
+        node_command("radarpose_ros.nodes.dca1000_ingest", "-p", f"host_ip:={HOST_IP}", "-p", "dca_ip:=127.0.0.9",
+                     "-p", f"data_port:={free_port(HOST_IP)}", "-p", f"config_port:={free_port(HOST_IP)}",
+                     "-p", "dca_timeout_s:=0.3"),
+        capture_output=True, text=True, timeout=60)
+    assert result.returncode == 1
+    assert "[FATAL] DCA1000 configuration failed: DCA1000 at 127.0.0.9" in result.stderr
+    assert "SYSTEM_CONNECT" in result.stderr and "Traceback" not in result.stderr
+
+
+def test_unbindable_host_address_is_one_clear_error():
+    result = subprocess.run(node_command("radarpose_ros.nodes.dca1000_ingest", "-p", "host_ip:=192.0.2.55",
+                                         "-p", "configure_dca:=false"),
+                            capture_output=True, text=True, timeout=60)
+    assert result.returncode == 1
+    assert "cannot receive on 192.0.2.55:4098" in result.stderr and "Traceback" not in result.stderr
