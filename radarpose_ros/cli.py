@@ -79,6 +79,34 @@ def _fake_dca(args: argparse.Namespace) -> int:
     return 0
 
 
+def _import_bin(args: argparse.Namespace) -> int:
+    from radarpose_ros.bags import BagError
+    from radarpose_ros.core.adc_bin import AdcBinError
+    from radarpose_ros.raw_import import import_bin
+
+    try:
+        count = import_bin(args.bin, args.cfg, args.out, frame_id=args.frame_id, storage=args.storage)
+    except (ConfigError, AdcBinError, BagError) as error:
+        print(f"radarpose import-bin: {error}", file=sys.stderr)
+        return 2
+    print(f"wrote {count} RadarFrame messages on /radar/adc to {args.out}")
+    return 0
+
+
+def _import_hdf5(args: argparse.Namespace) -> int:
+    from radarpose_ros.bags import BagError
+    from radarpose_ros.raw_import import RawImportError, import_hdf5
+
+    tx_order = tuple(int(t) for t in args.tx_order.split(",")) if args.tx_order else None
+    try:
+        count = import_hdf5(args.h5, args.out, tx_order=tx_order, frame_id=args.frame_id, storage=args.storage)
+    except (RawImportError, BagError) as error:
+        print(f"radarpose import-hdf5: {error}", file=sys.stderr)
+        return 2
+    print(f"wrote {count} RadarFrame messages on /radar/adc to {args.out}")
+    return 0
+
+
 def build_parser() -> argparse.ArgumentParser:
     parser = argparse.ArgumentParser(
         prog="radarpose",
@@ -122,6 +150,26 @@ def build_parser() -> argparse.ArgumentParser:
     fake.add_argument("--ledger", help="write the packets really sent to this JSON file at exit")
     fake.add_argument("--print-commands", action="store_true", help="list the commands received at exit")
     fake.set_defaults(func=_fake_dca)
+
+    imp = commands.add_parser("import-bin", help="adc_data.bin (DCA1000 / mmWave Studio) -> bag of RadarFrame",
+                              description="Turn a raw adc_data.bin capture and its .cfg into a rosbag2 of "
+                                          "radarpose_msgs/RadarFrame on /radar/adc.")
+    imp.add_argument("--bin", required=True, help="the adc_data.bin file")
+    imp.add_argument("--cfg", required=True, help="the .cfg the radar ran during the capture")
+    imp.add_argument("--out", required=True, help="output bag folder (must not exist)")
+    imp.add_argument("--frame-id", default="radar_link")
+    imp.add_argument("--storage", choices=("mcap", "sqlite3"), default="mcap")
+    imp.set_defaults(func=_import_bin)
+
+    h5 = commands.add_parser("import-hdf5", help="the study's HDF5 capture -> bag of RadarFrame (needs h5py)",
+                             description="Turn an HDF5 capture in the study's layout (/Sensors/TI_Radar/...) "
+                                         "into a rosbag2 of radarpose_msgs/RadarFrame on /radar/adc.")
+    h5.add_argument("--h5", required=True, help="the HDF5 file")
+    h5.add_argument("--out", required=True, help="output bag folder (must not exist)")
+    h5.add_argument("--tx-order", help="TX of each chirp slot, e.g. 1,2,3 (default from the channel count)")
+    h5.add_argument("--frame-id", default="radar_link")
+    h5.add_argument("--storage", choices=("mcap", "sqlite3"), default="mcap")
+    h5.set_defaults(func=_import_hdf5)
 
     demo = commands.add_parser("demo", help="run the live demo graph (no radar needed)",
                                description="Start the demo node graph, one process per node over DDS, and "

@@ -15,7 +15,8 @@ from std_msgs.msg import Header
 
 from radarpose_msgs.msg import RadarFrame, Skeleton
 
-from radarpose_ros.core.radar_config import IqOrder, Profile, RadarConfig
+from radarpose_ros.core.frame_fields import config_from_frame, radar_frame_fields
+from radarpose_ros.core.radar_config import RadarConfig
 from radarpose_ros.core.skeleton import LAYOUT_STUDY13, NUM_JOINTS
 
 # Our point clouds: float32 x, y, z (m, radar_link), velocity (m/s, radial,
@@ -131,55 +132,25 @@ def array_from_pointcloud2(msg: PointCloud2, fields: tuple[str, ...] | None = No
 def radar_frame_from_array(samples: np.ndarray, config: RadarConfig, header: Header, frame_number: int,
                            lost_bytes: int = 0) -> RadarFrame:
     """A RadarFrame from raw int16 LVDS words (any shape, LVDS order) and the capture's configuration."""
-    samples = np.asarray(samples)
-    if samples.dtype != np.int16:
-        raise ConversionError(f"raw samples must be int16, got {samples.dtype}")
-    expected = config.samples_per_frame * 2
-    if samples.size != expected:
-        raise ConversionError(f"a frame of this configuration has {expected} int16 words, got {samples.size}")
-    p = config.profile
+    try:
+        fields = radar_frame_fields(samples, config, frame_number, lost_bytes)
+    except ValueError as error:
+        raise ConversionError(str(error)) from None
     msg = RadarFrame()
     msg.header = header
-    msg.frame_number = int(frame_number)
-    msg.samples_per_chirp = config.samples_per_chirp
-    msg.chirp_loops = config.chirp_loops
-    msg.tx_order = _buffer("B", np.asarray(config.tx_order, dtype=np.uint8))
-    msg.rx_count = config.rx_count
-    msg.sample_rate_hz = p.sample_rate_hz
-    msg.slope_hz_per_s = p.slope_hz_per_s
-    msg.start_frequency_hz = p.start_frequency_hz
-    msg.idle_time_s = p.idle_time_s
-    msg.adc_start_time_s = p.adc_start_time_s
-    msg.ramp_end_time_s = p.ramp_end_time_s
-    msg.frame_period_s = config.frame_period_s
-    msg.iq_order = int(config.iq_order)
-    msg.samples = _buffer("h", samples.astype("<i2", copy=False))
-    msg.lost_bytes = int(lost_bytes)
-    msg.complete = lost_bytes == 0
+    for name, value in fields.items():
+        if isinstance(value, np.ndarray):
+            value = _buffer("h" if value.dtype == np.int16 else "B", value)
+        setattr(msg, name, value)
     return msg
 
 
 def radar_config_from_frame(msg: RadarFrame) -> RadarConfig:
     """The RadarConfig a RadarFrame describes (so downstream nodes need no .cfg)."""
-    if msg.rx_count == 0 or msg.samples_per_chirp == 0 or msg.chirp_loops == 0 or len(msg.tx_order) == 0:
-        raise ConversionError("RadarFrame has an empty layout (rx_count, samples_per_chirp, chirp_loops, tx_order)")
-    if msg.iq_order not in (IqOrder.I_FIRST, IqOrder.Q_FIRST):
-        raise ConversionError(f"RadarFrame iq_order {msg.iq_order} is not one of IQ_ORDER_*")
-    profile = Profile(
-        profile_id=0, start_frequency_hz=msg.start_frequency_hz, idle_time_s=msg.idle_time_s,
-        adc_start_time_s=msg.adc_start_time_s, ramp_end_time_s=msg.ramp_end_time_s,
-        slope_hz_per_s=msg.slope_hz_per_s, tx_start_time_s=0.0, samples_per_chirp=msg.samples_per_chirp,
-        sample_rate_hz=msg.sample_rate_hz, rx_gain_db=0.0,
-    )
-    tx_order = tuple(int(t) for t in msg.tx_order)
-    tx_mask = 0
-    for t in tx_order:
-        tx_mask |= 1 << t
-    return RadarConfig(
-        profile=profile, rx_mask=(1 << msg.rx_count) - 1, tx_mask=tx_mask, tx_order=tx_order,
-        chirp_loops=msg.chirp_loops, frame_period_s=msg.frame_period_s, num_frames=0,
-        iq_order=IqOrder(msg.iq_order), complex_output=True, lvds_enabled=True, source="RadarFrame",
-    )
+    try:
+        return config_from_frame(msg)
+    except ValueError as error:
+        raise ConversionError(str(error)) from None
 
 
 def array_from_radar_frame(msg: RadarFrame) -> np.ndarray:

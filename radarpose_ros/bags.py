@@ -1,0 +1,134 @@
+"""rosbag2 files (MCAP by default, sqlite3 as an option) through rosbags, without ROS.
+
+Our message types are registered from the same .msg text that generates the
+live type support (``msg_defs/msg``, installed as ``share/radarpose_msgs/msg``),
+so a bag written here plays in ``ros2 bag play`` and Foxglove, and a bag
+recorded by ROS reads here. Nothing in a bag is executed: types come only from
+the standard Jazzy store and our own .msg files, never from a bag's metadata.
+"""
+from __future__ import annotations
+
+import functools
+import sys
+from pathlib import Path
+from typing import Any, Iterator
+
+from rosbags.interfaces import Qos, QosDurability, QosHistory, QosLiveliness, QosReliability, QosTime
+from rosbags.rosbag2 import StoragePlugin, Writer
+from rosbags.typesys import Stores, get_types_from_msg, get_typestore
+
+OUR_PACKAGE = "radarpose_msgs"
+_SOURCE_MSG_DIR = Path(__file__).resolve().parent.parent / "msg_defs" / "msg"
+
+_ZERO = QosTime(sec=0, nsec=0)
+_DEFAULT_LEASE = QosTime(sec=0, nsec=0)
+SENSOR_QOS = Qos(QosHistory.KEEP_LAST, 5, QosReliability.BEST_EFFORT, QosDurability.VOLATILE, _ZERO, _ZERO,
+                 QosLiveliness.AUTOMATIC, _DEFAULT_LEASE, False)
+RELIABLE_QOS = Qos(QosHistory.KEEP_LAST, 10, QosReliability.RELIABLE, QosDurability.VOLATILE, _ZERO, _ZERO,
+                   QosLiveliness.AUTOMATIC, _DEFAULT_LEASE, False)
+
+
+class BagError(RuntimeError):
+    """A bag that cannot be written or read; names the file and the cause."""
+
+
+def msg_dir() -> Path:
+    """Where radarpose_msgs' .msg files are: the installed share directory, else the source tree."""
+    candidates = []
+    try:
+        from ament_index_python.packages import get_package_share_directory
+
+        candidates.append(Path(get_package_share_directory(OUR_PACKAGE)) / "msg")
+    except Exception:  # not a ROS environment, or the package is not installed
+        pass
+    candidates += [Path(sys.prefix) / "share" / OUR_PACKAGE / "msg", _SOURCE_MSG_DIR]
+    for candidate in candidates:
+        if (candidate / "RadarFrame.msg").is_file():
+            return candidate
+    raise BagError(f"radarpose_msgs .msg files not found (looked in {', '.join(map(str, candidates))})")
+
+
+@functools.lru_cache(maxsize=1)
+def typestore():
+    """The ROS 2 Jazzy type store with radarpose_msgs added."""
+    store = get_typestore(Stores.ROS2_JAZZY)
+    types: dict = {}
+    for path in sorted(msg_dir().glob("*.msg")):
+        types.update(get_types_from_msg(path.read_text(), f"{OUR_PACKAGE}/msg/{path.stem}"))
+    store.register(types)
+    return store
+
+
+def message_class(msgtype: str):
+    """The rosbags dataclass of a message type, e.g. 'radarpose_msgs/msg/RadarFrame'."""
+    try:
+        return typestore().types[msgtype]
+    except KeyError:
+        raise BagError(f"unknown message type {msgtype}") from None
+
+
+def stamp(ns: int) -> Any:
+    """builtin_interfaces/Time of a nanosecond timestamp."""
+    Time = message_class("builtin_interfaces/msg/Time")
+    return Time(sec=int(ns // 1_000_000_000), nanosec=int(ns % 1_000_000_000))
+
+
+def header(ns: int, frame_id: str) -> Any:
+    Header = message_class("std_msgs/msg/Header")
+    return Header(stamp=stamp(ns), frame_id=frame_id)
+
+
+def stamp_ns(msg_header: Any) -> int:
+    return int(msg_header.stamp.sec) * 1_000_000_000 + int(msg_header.stamp.nanosec)
+
+
+class BagWriter:
+    """A rosbag2 writer for a fixed set of topics; ``write`` takes rosbags messages or raw CDR."""
+
+    def __init__(self, path: str | Path, storage: str = "mcap"):
+        if storage not in ("mcap", "sqlite3"):
+            raise BagError(f"storage must be 'mcap' or 'sqlite3', got '{storage}'")
+        self.path = Path(path)
+        if self.path.exists():
+            raise BagError(f"{self.path} exists already; choose another output")
+        plugin = StoragePlugin.MCAP if storage == "mcap" else StoragePlugin.SQLITE3
+        self._writer = Writer(self.path, version=9, storage_plugin=plugin)
+        self._connections: dict[str, Any] = {}
+        self._types: dict[str, str] = {}
+        self._writer.open()
+
+    def add_topic(self, topic: str, msgtype: str, qos: Qos = SENSOR_QOS) -> None:
+        message_class(msgtype)
+        self._connections[topic] = self._writer.add_connection(topic, msgtype, typestore=typestore(),
+                                                               offered_qos_profiles=[qos])
+        self._types[topic] = msgtype
+
+    def write(self, topic: str, timestamp_ns: int, message: Any) -> None:
+        data = message if isinstance(message, (bytes, bytearray, memoryview)) else \
+            typestore().serialize_cdr(message, self._types[topic])
+        self._writer.write(self._connections[topic], int(timestamp_ns), data)
+
+    def close(self) -> None:
+        self._writer.close()
+
+    def __enter__(self) -> "BagWriter":
+        return self
+
+    def __exit__(self, *exc) -> None:
+        self.close()
+
+
+def read_messages(path: str | Path, topics: tuple[str, ...] | None = None) -> Iterator[tuple[str, int, Any]]:
+    """(topic, timestamp ns, message) of every message, in time order. BagError for a bad bag."""
+    from rosbags.highlevel import AnyReader, AnyReaderError
+
+    path = Path(path)
+    if not path.exists():
+        raise BagError(f"{path}: no such bag")
+    try:
+        with AnyReader([path], default_typestore=typestore()) as reader:
+            connections = [c for c in reader.connections if topics is None or c.topic in topics]
+            for connection, timestamp, raw in reader.messages(connections=connections):
+                yield connection.topic, timestamp, reader.deserialize(raw, connection.msgtype)
+    except AnyReaderError as error:
+        raise BagError(f"{path}: cannot read the bag: {error}") from None
