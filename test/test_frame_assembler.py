@@ -134,3 +134,32 @@ def test_real_capture_assembles_to_the_exact_payload_bytes(shared_data):
     assert len(frames) == 1 and frames[0].complete
     assert frames[0].data.tobytes() == expected
     assert frames[0].first_arrival_s == pytest.approx(datagrams[0].timestamp_s)
+
+
+@pytest.mark.parametrize("loss, duplicate, reorder", [(0, 0, 0), (0.02, 0.02, 6), (0.2, 0.1, 20)])
+def test_batches_give_the_same_frames_as_packet_by_packet(loss, duplicate, reorder):
+    """add_batch (runs written in one copy) and add (one packet at a time) agree exactly."""
+    from radarpose_ros.core.dca1000 import DATA_HEADER_BYTES, encode_data_packet
+
+    stream = stream_bytes(12, STUDY_FRAME_BYTES, seed=5)
+    packets, _ = impaired_packets(stream, loss, duplicate, reorder, seed=9)
+    reference, expected = assemble(packets, STUDY_FRAME_BYTES)
+    assembler = FrameAssembler(STUDY_FRAME_BYTES)
+    frames = []
+    rng = np.random.default_rng(0)
+    i = 0
+    while i < len(packets):
+        batch = packets[i:i + int(rng.integers(1, 70))]
+        i += len(batch)
+        data = np.zeros((len(batch), 2048), dtype=np.uint8)
+        for row, (seq, count, payload) in enumerate(batch):
+            raw = encode_data_packet(seq, count, payload)
+            data[row, :len(raw)] = np.frombuffer(raw, dtype=np.uint8)
+        frames += assembler.add_batch(data, np.array([len(p) for _, _, p in batch]),
+                                      np.array([c for _, c, _ in batch]), np.array([s for s, _, _ in batch]), 0.0)
+    frames += assembler.flush()
+    assert [f.frame_number for f in frames] == [f.frame_number for f in expected]
+    for got, want in zip(frames, expected):
+        np.testing.assert_array_equal(got.data, want.data)
+        assert got.lost_bytes == want.lost_bytes
+    assert assembler.stats == reference.stats

@@ -29,7 +29,7 @@ import dataclasses
 
 import numpy as np
 
-from radarpose_ros.core.dca1000 import MAX_PAYLOAD_BYTES
+from radarpose_ros.core.dca1000 import DATA_HEADER_BYTES, MAX_PAYLOAD_BYTES
 
 
 @dataclasses.dataclass
@@ -137,10 +137,65 @@ class FrameAssembler:
         released += self._release_ready()
         return released
 
+    def add_batch(self, data: np.ndarray, payload_bytes: np.ndarray, byte_counts: np.ndarray,
+                  sequences: np.ndarray, arrival_s: float) -> list[AssembledFrame]:
+        """Place a batch of packets: ``data[i, DATA_HEADER_BYTES:DATA_HEADER_BYTES + payload_bytes[i]]``.
+
+        Runs of full, back-to-back packets (the normal, loss-free stream) are
+        written with one copy per run; anything else goes packet by packet
+        through ``add``. The result is the same either way.
+        """
+        n = len(payload_bytes)
+        if n == 0:
+            return []
+        released: list[AssembledFrame] = []
+        full = payload_bytes == MAX_PAYLOAD_BYTES
+        joined = full[:-1] & full[1:] & (byte_counts[1:] == byte_counts[:-1] + MAX_PAYLOAD_BYTES) & \
+            (sequences[1:] == sequences[:-1] + 1)
+        bounds = np.concatenate(([0], np.flatnonzero(~joined) + 1, [n]))
+        for a, b in zip(bounds[:-1].tolist(), bounds[1:].tolist()):
+            if b - a > 1:
+                run = self._add_run(data, a, b, int(byte_counts[a]), int(sequences[a]), int(sequences[b - 1]),
+                                    arrival_s)
+                if run is not None:
+                    released += run
+                    continue
+            for i in range(a, b):
+                payload = data[i, DATA_HEADER_BYTES:DATA_HEADER_BYTES + int(payload_bytes[i])]
+                released += self.add(int(byte_counts[i]), payload, arrival_s, int(sequences[i]))
+        return released
+
+    def _add_run(self, data: np.ndarray, a: int, b: int, start: int, first_sequence: int, last_sequence: int,
+                 arrival_s: float) -> list[AssembledFrame] | None:
+        """Packets a..b-1, full and back to back; None when they need the packet-by-packet path."""
+        size = (b - a) * MAX_PAYLOAD_BYTES
+        end = start + size
+        if start < self._base * self.frame_bytes or size > self._ring.size // 2:
+            return None  # late, a restart, or straddling a released frame
+        if (end - 1) // self.frame_bytes >= self._base + self.capacity or self._overlaps(start, end):
+            return None  # frames to evict, or duplicates: the careful path counts them
+        stats = self.stats
+        stats.packets += b - a
+        stats.payload_bytes += size
+        stats.out_of_order_packets += max(0, min(b - a, self._highest_sequence - first_sequence))
+        self._highest_sequence = max(self._highest_sequence, last_sequence)
+        flat = np.ascontiguousarray(data[a:b, DATA_HEADER_BYTES:DATA_HEADER_BYTES + MAX_PAYLOAD_BYTES]).reshape(-1)
+        self._write(start, end, flat, arrival_s)
+        self._highest_end = max(self._highest_end, end)
+        return self._release_ready()
+
+    def _overlaps(self, start: int, end: int) -> bool:
+        """Whether any byte of [start, end) has arrived already (a duplicate inside the run)."""
+        ring_len = self._ring.size
+        lo, hi = start % ring_len, start % ring_len + (end - start)
+        if hi <= ring_len:
+            return bool(self._mask[lo:hi].any())
+        return bool(self._mask[lo:].any() or self._mask[:hi - ring_len].any())
+
     def _write(self, start: int, end: int, payload, arrival_s: float) -> int:
         fb = self.frame_bytes
         ring_len = self._ring.size
-        data = np.frombuffer(payload, dtype=np.uint8)
+        data = payload if isinstance(payload, np.ndarray) else np.frombuffer(payload, dtype=np.uint8)
         new_total = 0
         frame = start // fb
         position = start

@@ -1,8 +1,8 @@
 """dca1000_ingest: the DCA1000EVM's UDP stream -> radarpose_msgs/RadarFrame on /radar/adc.
 
 Wiring only: the protocol, frame assembly and radar configuration live in
-radarpose_ros.core. UDP is received on a thread of its own, so the executor is
-never blocked; frames are published from that thread (rclpy publishers are
+radarpose_ros.core. UDP is received on a thread of its own (many datagrams per
+system call, see core.udp_batch), so the executor is never blocked; frames are published from that thread (rclpy publishers are
 thread-safe). Packets from any address other than ``dca_ip`` are counted and
 ignored, as are malformed ones.
 """
@@ -24,15 +24,13 @@ from radarpose_ros.core.dca1000 import CONFIG_PORT, DATA_HEADER_BYTES, DATA_PORT
 from radarpose_ros.core.dca1000_client import Dca1000Client
 from radarpose_ros.core.frame_assembler import AssembledFrame, FrameAssembler
 from radarpose_ros.core.radar_config import IqOrder, load_cfg
+from radarpose_ros.core.udp_batch import BatchReceiver, ipv4_to_int
 from radarpose_ros.paths import DEFAULT_RADAR_CFG, config_path
 from radarpose_ros.ros import diagnostics
 from radarpose_ros.ros.conversions import radar_frame_from_array
 from radarpose_ros.ros.params import ParameterSet
 from radarpose_ros.ros.qos import SENSOR_QOS
 from radarpose_ros.ros.spin import NodeStartError, run_nodes
-
-_PACKET_BUFFER_BYTES = 2048
-
 
 def kernel_udp_drops(sock: socket.socket) -> int | None:
     """Datagrams the kernel dropped for this socket (receive buffer full), from /proc/net/udp."""
@@ -108,7 +106,7 @@ class Dca1000IngestNode(Node):
             self._socket.close()
             raise NodeStartError(f"cannot receive on {self._host_ip}:{data_port}: {error.strerror} "
                                  "(set host_ip to an address of this machine, or free the port)") from None
-        self._socket.settimeout(0.1)
+        self._socket.setblocking(False)
 
         self._dca: Dca1000Client | None = None
         self._stop = threading.Event()
@@ -163,28 +161,35 @@ class Dca1000IngestNode(Node):
     # -- receive thread -------------------------------------------------
 
     def _receive(self) -> None:
-        buffer = bytearray(_PACKET_BUFFER_BYTES)
-        view = memoryview(buffer)
-        sock, assembler, dca_ip = self._socket, self._assembler, self._dca_ip
+        receiver = BatchReceiver(self._socket)
+        assembler, dca = self._assembler, ipv4_to_int(self._dca_ip)
+        header_and_count = np.zeros((receiver.batch, 8), dtype=np.uint8)
         while not self._stop.is_set():
             try:
-                size, sender = sock.recvfrom_into(buffer)
-            except socket.timeout:
+                n = receiver.receive(timeout_s=0.1)
+            except OSError:
+                return
+            if n == 0:
                 for frame in assembler.expire(time.time(), self._stale_s):
                     self._publish(frame)
                 continue
-            except OSError:
-                return
             arrival = time.time()
-            if sender[0] != dca_ip:
-                self.foreign_packets += 1
+            sizes = receiver.lengths[:n]
+            accepted = receiver.sources[:n] == dca
+            foreign = n - int(accepted.sum())
+            valid = accepted & (sizes > DATA_HEADER_BYTES) & (sizes <= DATA_HEADER_BYTES + MAX_PAYLOAD_BYTES)
+            self.foreign_packets += foreign
+            self.invalid_packets += int(accepted.sum() - valid.sum())
+            index = np.flatnonzero(valid)
+            if index.size == 0:
                 continue
-            if size <= DATA_HEADER_BYTES or size > DATA_HEADER_BYTES + MAX_PAYLOAD_BYTES:
-                self.invalid_packets += 1
-                continue
-            sequence = int.from_bytes(view[0:4], "little")
-            byte_count = int.from_bytes(view[4:10], "little")
-            for frame in assembler.add(byte_count, view[DATA_HEADER_BYTES:size], arrival, sequence):
+            data = receiver.data[:n] if index.size == n else receiver.data[index]
+            # u32 sequence number and u48 byte count of every packet, as columns.
+            header_and_count[:index.size, :6] = data[:, 4:10]
+            byte_counts = header_and_count[:index.size].copy().view("<u8").ravel().astype(np.int64)
+            sequences = np.ascontiguousarray(data[:, 0:4]).view("<u4").ravel().astype(np.int64)
+            frames = assembler.add_batch(data, sizes[index] - DATA_HEADER_BYTES, byte_counts, sequences, arrival)
+            for frame in frames:
                 self._publish(frame)
 
     def _publish(self, frame: AssembledFrame) -> None:

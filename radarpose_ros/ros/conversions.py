@@ -39,7 +39,7 @@ class ConversionError(ValueError):
 def _buffer(typecode: str, values: np.ndarray) -> array.array:
     """Copy a contiguous array into an ``array.array`` (what rclpy stores for sequences)."""
     out = array.array(typecode)
-    out.frombytes(np.ascontiguousarray(values).tobytes())
+    out.frombytes(memoryview(np.ascontiguousarray(values)).cast("B"))
     return out
 
 

@@ -1,0 +1,85 @@
+"""Benchmark: the DCA1000 ingest path on loopback at the study's frame size, next to xwr.
+
+    .venv/bin/python benchmarks/bench_ingest.py [--xwr-python /path/to/venv-with-xwr/bin/python]
+
+For each receiver (our core loop, the real dca1000_ingest node, and xwr's
+DCA1000EVM.stream when an interpreter with xwr is given) and each frame rate,
+a fake DCA1000 in its own process streams the study's 252,192-byte frames
+(173.2 packets each) over UDP on loopback; the receiver, in its own process,
+counts frames, lost bytes and its own CPU time. Sustained rate = the highest
+rate at which every frame arrived complete. Results go to stdout as a
+Markdown table and to bench_out/ingest.json.
+"""
+from __future__ import annotations
+
+import argparse
+import json
+import socket
+import subprocess
+import sys
+import threading
+import time
+from pathlib import Path
+
+REPO = Path(__file__).resolve().parent.parent
+sys.path.insert(0, str(REPO))
+
+from radarpose_ros.core.fake_dca import FakeDca1000  # noqa: E402
+from radarpose_ros.core.radar_config import load_cfg  # noqa: E402
+from radarpose_ros.core.test_pattern import pattern_frame_source  # noqa: E402
+
+
+def free_port() -> int:
+    with socket.socket(socket.AF_INET, socket.SOCK_DGRAM) as s:
+        s.bind(("127.0.0.1", 0))
+        return s.getsockname()[1]
+
+
+def run(python: str, impl: str, rate: float, frames: int, frame_bytes: int, source) -> dict:
+    port = free_port()
+    receiver = subprocess.Popen([python, str(REPO / "benchmarks" / "ingest_receiver.py"), "--impl", impl, "--port",
+                                 str(port), "--frames", str(frames), "--frame-bytes", str(frame_bytes)],
+                                stdout=subprocess.PIPE, text=True, cwd=REPO)
+    assert receiver.stdout.readline().strip() == "ready"
+    time.sleep(0.3)
+    fake = FakeDca1000(source, 1.0 / rate, host_ip="127.0.0.1", host_data_port=port, bind_ip="127.0.0.2",
+                       config_port=free_port(), max_frames=frames, autostart=True)
+    start = time.monotonic()
+    fake.start()
+    fake.wait_finished(frames / rate * 3 + 10)
+    send_s = time.monotonic() - start
+    out, _ = receiver.communicate(timeout=60)
+    fake.close()
+    result = json.loads(out.strip().splitlines()[-1])
+    result.update(impl=impl, rate=rate, sent=frames, sender_rate=frames / send_s)
+    return result
+
+
+def main() -> None:
+    parser = argparse.ArgumentParser(description=__doc__.split("\n")[0])
+    parser.add_argument("--xwr-python", help="an interpreter with xwr==0.5.1 installed")
+    parser.add_argument("--rates", default="30,100,300,500,800")
+    parser.add_argument("--seconds", type=float, default=3.0, help="stream length per rate")
+    args = parser.parse_args()
+    config = load_cfg(REPO / "config" / "awr1843_pose.cfg")
+    source = pattern_frame_source(config, 2.0)
+    impls = [(sys.executable, "core"), (sys.executable, "node")]
+    if args.xwr_python:
+        impls.append((args.xwr_python, "xwr"))
+    results = []
+    for rate in (float(r) for r in args.rates.split(",")):
+        frames = max(60, int(rate * args.seconds))
+        for python, impl in impls:
+            result = run(python, impl, rate, frames, config.bytes_per_frame, source)
+            results.append(result)
+            cpu_per_frame = result["cpu_s"] / max(result["frames"], 1) * 1e3
+            print(f"{impl:5s} {rate:6.0f} fps (sent at {result['sender_rate']:6.1f}): {result['complete']:5d}/"
+                  f"{frames} complete, CPU {cpu_per_frame:.3f} ms/frame, "
+                  f"{result['cpu_s'] / max(result['wall_s'], 1e-9) * 100:5.1f}% of a core", flush=True)
+    out = REPO / "bench_out"
+    out.mkdir(exist_ok=True)
+    (out / "ingest.json").write_text(json.dumps(results, indent=2))
+
+
+if __name__ == "__main__":
+    main()
