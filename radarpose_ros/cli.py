@@ -22,9 +22,9 @@ def _inspect(args: argparse.Namespace) -> int:
 
 
 def _demo(args: argparse.Namespace) -> int:
-    from radarpose_ros.demo import run_smoke_demo
+    from radarpose_ros.demo import run_demo
 
-    return run_smoke_demo(duration_s=args.duration)
+    return run_demo(duration_s=args.duration)
 
 
 def _fake_dca(args: argparse.Namespace) -> int:

@@ -29,6 +29,7 @@ class NodeSpec:
     remappings: Mapping[str, str] = dataclasses.field(default_factory=dict)
     params_file: str | None = None
     on_failure: str = "stop"  # or "restart"
+    delay_s: float = 0.0  # wait this long before starting it (after the specs before it)
 
     def command(self) -> list[str]:
         cmd = [sys.executable, "-m", self.module, "--ros-args", "-r", f"__node:={self.name}"]
@@ -49,12 +50,25 @@ def _ros_arg(value: object) -> str:
     return str(value)
 
 
+@dataclasses.dataclass
+class ProcessSpec:
+    """Any other process of the graph (the fake DCA1000, say): a plain argv."""
+
+    name: str
+    argv: Sequence[str]
+    on_failure: str = "stop"
+    delay_s: float = 0.0
+
+    def command(self) -> list[str]:
+        return list(self.argv)
+
+
 class NodeFailure(RuntimeError):
     """A node of the graph exited on its own; names it."""
 
 
 class Launcher:
-    def __init__(self, specs: Sequence[NodeSpec], env: Mapping[str, str] | None = None,
+    def __init__(self, specs: Sequence[NodeSpec | ProcessSpec], env: Mapping[str, str] | None = None,
                  grace_period_s: float = 5.0, log: Callable[[str], None] | None = None):
         self.specs = list(specs)
         self.env = dict(os.environ if env is None else env)
@@ -65,9 +79,12 @@ class Launcher:
 
     def start(self) -> None:
         for spec in self.specs:
+            if spec.delay_s:
+                time.sleep(spec.delay_s)
+                self.poll()
             self._start(spec)
 
-    def _start(self, spec: NodeSpec) -> None:
+    def _start(self, spec: NodeSpec | ProcessSpec) -> None:
         self.processes[spec.name] = subprocess.Popen(spec.command(), env=self.env)
         self.log(f"started {spec.name} (pid {self.processes[spec.name].pid})")
 

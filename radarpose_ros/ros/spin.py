@@ -3,6 +3,7 @@ from __future__ import annotations
 
 import signal
 import sys
+import threading
 from typing import Callable
 
 import rclpy
@@ -19,28 +20,39 @@ class NodeStartError(RuntimeError):
 
 
 def run_nodes(factories: list[Callable[[], Node]], args: list[str] | None = None, threads: int = 1) -> int:
-    """Create the nodes, spin them in one executor until Ctrl-C or shutdown, clean up.
+    """Create the nodes, spin them in one executor until Ctrl-C, SIGTERM or shutdown, clean up.
 
     Returns a process exit code: 0 on a clean stop, 1 when a node could not start
     (its error is printed as one line, no traceback).
+
+    The executor spins on a thread of its own while the main thread waits for a
+    signal. On a signal each node's ``close()`` (when it has one) runs first, with
+    the context still valid, so that a node can still publish what it holds
+    (a DCA1000 frame being assembled); then the executor and the context stop.
+    rclpy's own signal handler would shut the context down first.
     """
-    # Our own SIGINT/SIGTERM handling instead of rclpy's: rclpy's handler shuts the
-    # context down at once, and a node could then no longer publish what it still
-    # holds (a DCA1000 frame being assembled) when it closes.
     rclpy.init(args=args, signal_handler_options=SignalHandlerOptions.NO)
+    stop = threading.Event()
+
+    def request_stop(signum, frame) -> None:
+        stop.set()
+
     # Installed explicitly: a process started in the background inherits SIGINT ignored.
-    previous = {sig: signal.signal(sig, _raise_keyboard_interrupt) for sig in (signal.SIGINT, signal.SIGTERM)}
+    previous = {sig: signal.signal(sig, request_stop) for sig in (signal.SIGINT, signal.SIGTERM)}
     nodes: list[Node] = []
     code = 0
+    executor = None
+    spinner = None
     try:
         for factory in factories:
             nodes.append(factory())
         executor = MultiThreadedExecutor(threads) if threads > 1 else SingleThreadedExecutor()
         for node in nodes:
             executor.add_node(node)
-        # Short waits so that a signal (handled between waits) stops the node promptly.
-        while executor.context.ok():
-            executor.spin_once(timeout_sec=0.1)
+        spinner = threading.Thread(target=_spin, args=(executor, stop), name="executor", daemon=True)
+        spinner.start()
+        while not stop.wait(1.0):
+            pass
     except (KeyboardInterrupt, ExternalShutdownException):
         pass
     except (NodeStartError, ParameterError, ConfigError) as error:
@@ -51,6 +63,11 @@ def run_nodes(factories: list[Callable[[], Node]], args: list[str] | None = None
             close = getattr(node, "close", None)
             if close is not None:
                 close()
+        if executor is not None:
+            executor.shutdown(timeout_sec=2.0)
+        if spinner is not None:
+            spinner.join(2.0)
+        for node in nodes:
             node.destroy_node()
         rclpy.try_shutdown()
         for sig, handler in previous.items():
@@ -58,5 +75,10 @@ def run_nodes(factories: list[Callable[[], Node]], args: list[str] | None = None
     return code
 
 
-def _raise_keyboard_interrupt(signum, frame) -> None:
-    raise KeyboardInterrupt
+def _spin(executor, stop: threading.Event) -> None:
+    try:
+        executor.spin()
+    except ExternalShutdownException:
+        pass
+    finally:
+        stop.set()  # the context was shut down from elsewhere: stop the process too

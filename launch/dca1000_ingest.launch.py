@@ -1,0 +1,20 @@
+"""A live AWR1843 + DCA1000EVM on a real ROS 2 install: dca1000_ingest with config/dca1000_ingest.yaml.
+
+    ros2 launch radarpose_ros dca1000_ingest.launch.py uart_port:=/dev/ttyACM0
+"""
+import os
+
+from ament_index_python.packages import get_package_share_directory
+from launch import LaunchDescription
+from launch.actions import DeclareLaunchArgument
+from launch.substitutions import LaunchConfiguration
+from launch_ros.actions import Node
+
+
+def generate_launch_description():
+    params = os.path.join(get_package_share_directory("radarpose_ros"), "config", "dca1000_ingest.yaml")
+    return LaunchDescription([
+        DeclareLaunchArgument("uart_port", default_value="", description="AWR1843 CLI port ('' = do not configure)"),
+        Node(package="radarpose_ros", executable="dca1000_ingest", name="dca1000_ingest", output="screen",
+             parameters=[params, {"uart_port": LaunchConfiguration("uart_port")}]),
+    ])

@@ -1,0 +1,19 @@
+"""The demo graph on a real ROS 2 install (what `radarpose demo` runs without `launch`).
+
+    ros2 launch radarpose_ros demo.launch.py
+"""
+from launch import LaunchDescription
+from launch.actions import ExecuteProcess, TimerAction
+from launch_ros.actions import Node
+
+
+def generate_launch_description():
+    return LaunchDescription([
+        ExecuteProcess(cmd=["radarpose", "fake-dca", "--host-ip", "127.0.0.1", "--bind-ip", "127.0.0.2"],
+                       output="screen"),
+        TimerAction(period=1.0, actions=[
+            Node(package="radarpose_ros", executable="dca1000_ingest", name="dca1000_ingest", output="screen",
+                 parameters=[{"host_ip": "127.0.0.1", "dca_ip": "127.0.0.2", "dca_timeout_s": 3.0}]),
+        ]),
+        Node(package="radarpose_ros", executable="adc_monitor", name="adc_monitor", output="screen"),
+    ])
