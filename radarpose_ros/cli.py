@@ -107,6 +107,12 @@ def _import_hdf5(args: argparse.Namespace) -> int:
     return 0
 
 
+def _add_bag_output_arguments(parser: argparse.ArgumentParser) -> None:
+    parser.add_argument("--out", required=True, help="output bag folder (must not exist)")
+    parser.add_argument("--frame-id", default="radar_link", help="frame_id of the messages")
+    parser.add_argument("--storage", choices=("mcap", "sqlite3"), default="mcap", help="rosbag2 storage")
+
+
 def build_parser() -> argparse.ArgumentParser:
     parser = argparse.ArgumentParser(
         prog="radarpose",
@@ -156,19 +162,15 @@ def build_parser() -> argparse.ArgumentParser:
                                           "radarpose_msgs/RadarFrame on /radar/adc.")
     imp.add_argument("--bin", required=True, help="the adc_data.bin file")
     imp.add_argument("--cfg", required=True, help="the .cfg the radar ran during the capture")
-    imp.add_argument("--out", required=True, help="output bag folder (must not exist)")
-    imp.add_argument("--frame-id", default="radar_link")
-    imp.add_argument("--storage", choices=("mcap", "sqlite3"), default="mcap")
+    _add_bag_output_arguments(imp)
     imp.set_defaults(func=_import_bin)
 
     h5 = commands.add_parser("import-hdf5", help="the study's HDF5 capture -> bag of RadarFrame (needs h5py)",
                              description="Turn an HDF5 capture in the study's layout (/Sensors/TI_Radar/...) "
                                          "into a rosbag2 of radarpose_msgs/RadarFrame on /radar/adc.")
     h5.add_argument("--h5", required=True, help="the HDF5 file")
-    h5.add_argument("--out", required=True, help="output bag folder (must not exist)")
     h5.add_argument("--tx-order", help="TX of each chirp slot, e.g. 1,2,3 (default from the channel count)")
-    h5.add_argument("--frame-id", default="radar_link")
-    h5.add_argument("--storage", choices=("mcap", "sqlite3"), default="mcap")
+    _add_bag_output_arguments(h5)
     h5.set_defaults(func=_import_hdf5)
 
     demo = commands.add_parser("demo", help="run the live demo graph (no radar needed)",
