@@ -15,14 +15,11 @@ from std_msgs.msg import Header
 
 from radarpose_msgs.msg import RadarFrame, Skeleton
 
+from radarpose_ros.core.pointcloud import CLOUD_DTYPE, CLOUD_FIELDS  # noqa: F401 (re-exported)
 from radarpose_ros.core.frame_fields import config_from_frame, radar_frame_fields
 from radarpose_ros.core.radar_config import RadarConfig
 from radarpose_ros.core.skeleton import LAYOUT_STUDY13, NUM_JOINTS
 
-# Our point clouds: float32 x, y, z (m, radar_link), velocity (m/s, radial,
-# positive away), intensity (dB), range (m).
-CLOUD_FIELDS = ("x", "y", "z", "velocity", "intensity", "range")
-CLOUD_DTYPE = np.dtype([(name, "<f4") for name in CLOUD_FIELDS])
 
 # PointField datatype -> NumPy type (sensor_msgs/PointField constants).
 _POINTFIELD_TYPES = {

@@ -1,0 +1,62 @@
+"""Detections + angles -> points in radar_link, region of interest, multi-frame window. No ROS import.
+
+A detection at range ``r`` with direction cosines ``(u, w)`` (core.mvdr) is the point
+``x = r sqrt(1 - u^2 - w^2)`` (boresight), ``y = r u`` (left), ``z = r w`` (up),
+REP 103. This is the study's spherical-to-Cartesian transform (its equation 4.1)
+written for radar_link's axes.
+"""
+from __future__ import annotations
+
+import collections
+import dataclasses
+
+import numpy as np
+
+# Point fields of /radar/points: x, y, z (m, radar_link), radial velocity (m/s,
+# positive away), intensity (dB, the MVDR power of the point's angle), range (m).
+CLOUD_FIELDS = ("x", "y", "z", "velocity", "intensity", "range")
+CLOUD_DTYPE = np.dtype([(name, "<f4") for name in CLOUD_FIELDS])
+
+
+@dataclasses.dataclass(frozen=True)
+class RegionOfInterest:
+    """Axis-aligned box in radar_link, metres. Defaults: the study's subspace (thesis 4.5.7),
+    depth 0.5-4 m along boresight and [-1, 2] m on the two other axes."""
+
+    x: tuple[float, float] = (0.5, 4.0)
+    y: tuple[float, float] = (-1.0, 2.0)
+    z: tuple[float, float] = (-1.0, 2.0)
+
+    def contains(self, points: np.ndarray) -> np.ndarray:
+        return ((points["x"] >= self.x[0]) & (points["x"] <= self.x[1]) & (points["y"] >= self.y[0])
+                & (points["y"] <= self.y[1]) & (points["z"] >= self.z[0]) & (points["z"] <= self.z[1]))
+
+
+def points_from_angles(range_m: np.ndarray, velocity_m_s: np.ndarray, u: np.ndarray, w: np.ndarray,
+                       power: np.ndarray) -> np.ndarray:
+    """A CLOUD_DTYPE array, one point per (range, u, w)."""
+    points = np.empty(len(range_m), dtype=CLOUD_DTYPE)
+    cos_x = np.sqrt(np.maximum(1.0 - u ** 2 - w ** 2, 0.0))
+    points["x"] = range_m * cos_x
+    points["y"] = range_m * u
+    points["z"] = range_m * w
+    points["velocity"] = velocity_m_s
+    points["intensity"] = 10.0 * np.log10(np.maximum(power, 1e-30))
+    points["range"] = range_m
+    return points
+
+
+class SlidingWindow:
+    """The points of the last ``frames`` frames, superimposed (the study superimposes 9)."""
+
+    def __init__(self, frames: int = 9):
+        if frames < 1:
+            raise ValueError("the window needs at least one frame")
+        self._frames: collections.deque[np.ndarray] = collections.deque(maxlen=frames)
+
+    def push(self, points: np.ndarray) -> np.ndarray:
+        self._frames.append(points)
+        return np.concatenate(self._frames) if len(self._frames) > 1 else points.copy()
+
+    def clear(self) -> None:
+        self._frames.clear()

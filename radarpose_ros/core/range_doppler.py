@@ -1,0 +1,88 @@
+"""Range-Doppler processing of one radar frame (thesis 4.5.2-4.5.4). No ROS import.
+
+Input: the complex cube ``[chirp_loops, virtual_channels, samples]`` of core.adc.
+Steps: optional static-clutter removal (mean over chirp loops), a window and a
+(zero-padded) range FFT along samples, a window and a Doppler FFT along chirp
+loops per virtual channel, fftshift in Doppler, and the non-coherent sum of
+power over channels that CFAR runs on.
+
+Output maps are ``[doppler_bins, range_bins]`` with Doppler bin ``d`` (row
+``d + doppler_bins // 2``) at radial velocity ``d * velocity_bin_m_s``,
+positive moving away. The complex map keeps channels:
+``[doppler_bins, channels, range_bins]``.
+"""
+from __future__ import annotations
+
+import dataclasses
+
+import numpy as np
+import scipy.fft
+import scipy.signal
+
+from radarpose_ros.core.radar_config import SPEED_OF_LIGHT_M_S, RadarConfig
+
+WINDOWS = ("hann", "hamming", "blackman", "none")
+
+
+def fast_fft_length(n: int) -> int:
+    """The smallest length >= n whose FFT is fast (only factors 2, 3, 5): 142 -> 144."""
+    return scipy.fft.next_fast_len(n, real=False)
+
+
+def _window(name: str, n: int) -> np.ndarray:
+    if name == "none":
+        return np.ones(n, dtype=np.float32)
+    if name not in WINDOWS:
+        raise ValueError(f"unknown window '{name}'; one of {WINDOWS}")
+    return scipy.signal.get_window(name, n, fftbins=False).astype(np.float32)
+
+
+@dataclasses.dataclass(frozen=True)
+class RangeDopplerParams:
+    range_fft: int = 0  # 0: the fast length >= samples per chirp (144 for the study's 142)
+    range_window: str = "hann"
+    doppler_window: str = "hann"
+    clutter_removal: bool = False  # off in the study: its poses are static
+
+
+class RangeDopplerProcessor:
+    """Range-Doppler maps for one configuration; preallocates what it can."""
+
+    def __init__(self, config: RadarConfig, params: RangeDopplerParams = RangeDopplerParams()):
+        self.config = config
+        self.params = params
+        self.range_fft = params.range_fft or fast_fft_length(config.samples_per_chirp)
+        if self.range_fft < config.samples_per_chirp:
+            raise ValueError(f"range_fft {self.range_fft} is shorter than the {config.samples_per_chirp} samples")
+        self.doppler_bins = config.chirp_loops
+        self._range_window = _window(params.range_window, config.samples_per_chirp)
+        self._doppler_window = _window(params.doppler_window, config.chirp_loops)[:, None, None]
+        # Beat frequency of range bin k is k * fs / n_fft.
+        self.range_bin_m = SPEED_OF_LIGHT_M_S * config.sample_rate_hz / (2 * config.slope_hz_per_s * self.range_fft)
+        self.velocity_bin_m_s = config.velocity_resolution_m_s
+        self.doppler_offset = self.doppler_bins // 2  # row of Doppler bin 0 after fftshift
+
+    @property
+    def range_m(self) -> np.ndarray:
+        return np.arange(self.range_fft) * self.range_bin_m
+
+    @property
+    def velocity_m_s(self) -> np.ndarray:
+        return (np.arange(self.doppler_bins) - self.doppler_offset) * self.velocity_bin_m_s
+
+    def process(self, cube: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        """(complex map [doppler, channels, range] complex64, summed power [doppler, range] float32)."""
+        cube = np.asarray(cube, dtype=np.complex64)
+        if self.params.clutter_removal:
+            cube = cube - cube.mean(axis=0, keepdims=True)
+        windowed = cube * self._range_window
+        range_map = scipy.fft.fft(windowed, n=self.range_fft, axis=-1, workers=1)
+        range_map *= self._doppler_window
+        rd = scipy.fft.fftshift(scipy.fft.fft(range_map, axis=0, workers=1), axes=0)
+        power = np.einsum("dcr,dcr->dr", rd.real, rd.real) + np.einsum("dcr,dcr->dr", rd.imag, rd.imag)
+        return rd, power.astype(np.float32)
+
+
+def power_db(power: np.ndarray) -> np.ndarray:
+    """10 log10 of a power map, with a floor instead of -inf."""
+    return (10.0 * np.log10(np.maximum(power, 1e-12))).astype(np.float32)
