@@ -10,6 +10,8 @@ NODES = {
     "adc_test_pattern": "radarpose_ros.nodes.adc_test_pattern:main",
     "adc_monitor": "radarpose_ros.nodes.adc_monitor:main",
     "dca1000_ingest": "radarpose_ros.nodes.dca1000_ingest:main",
+    "range_doppler": "radarpose_ros.nodes.range_doppler:main",
+    "mvdr_pointcloud": "radarpose_ros.nodes.mvdr_pointcloud:main",
 }
 
 setup(

@@ -2,8 +2,10 @@
 
 Today: a fake DCA1000 streams the study's raw frames (a point-target test
 pattern) over UDP on loopback -> dca1000_ingest (configures the fake card,
-assembles frames by byte count) -> /radar/adc -> adc_monitor, which decodes
-every frame and prints what it sees. The pipeline nodes join as they land.
+assembles frames by byte count) -> /radar/adc -> range_doppler (CFAR) ->
+/radar/detections -> mvdr_pointcloud -> /radar/points; adc_monitor decodes
+the frames and the clouds and prints what it sees. The CNN and camera nodes
+join as they land.
 """
 from __future__ import annotations
 
@@ -22,13 +24,16 @@ def demo_specs(target_range_m: float = 2.0) -> list:
         NodeSpec("dca1000_ingest", "radarpose_ros.nodes.dca1000_ingest",
                  {"host_ip": HOST_IP, "dca_ip": FAKE_DCA_IP, "configure_dca": True, "dca_timeout_s": 3.0},
                  delay_s=1.0),
+        NodeSpec("range_doppler", "radarpose_ros.nodes.range_doppler"),
+        NodeSpec("mvdr_pointcloud", "radarpose_ros.nodes.mvdr_pointcloud"),
         NodeSpec("adc_monitor", "radarpose_ros.nodes.adc_monitor"),
     ]
 
 
 def run_demo(duration_s: float = 10.0) -> int:
     launcher = Launcher(demo_specs())
-    print("radarpose demo: fake DCA1000 (target at 2.0 m) --UDP--> dca1000_ingest --/radar/adc--> adc_monitor, "
+    print("radarpose demo: fake DCA1000 (target at 2.0 m) --UDP--> dca1000_ingest --/radar/adc--> range_doppler "
+          "--/radar/detections--> mvdr_pointcloud --/radar/points--> adc_monitor, "
           f"{'until Ctrl-C' if not duration_s else f'for {duration_s:g} s'}", flush=True)
     try:
         launcher.run(duration_s or None)

@@ -1,8 +1,9 @@
-"""adc_monitor: checks RadarFrame messages on /radar/adc and reports what it sees.
+"""adc_monitor: checks what flows on /radar/adc (and /radar/points) and reports what it sees.
 
 Decodes every frame into its complex cube, finds the strongest range bin of
 the channel-summed range profile, and logs once per period: frames/s, lost
-bytes, incomplete frames and the strongest range.
+bytes, incomplete frames and the strongest range; and, when point clouds
+arrive, their rate, size and centroid.
 """
 from __future__ import annotations
 
@@ -12,11 +13,14 @@ import numpy as np
 import scipy.fft
 from rclpy.node import Node
 
+from sensor_msgs.msg import PointCloud2
+
 from radarpose_msgs.msg import RadarFrame
 
 from radarpose_ros.core.adc import raw_to_cube
 from radarpose_ros.ros import diagnostics
-from radarpose_ros.ros.conversions import ConversionError, array_from_radar_frame, radar_config_from_frame
+from radarpose_ros.ros.conversions import (ConversionError, array_from_pointcloud2, array_from_radar_frame,
+                                           radar_config_from_frame)
 from radarpose_ros.ros.params import ParameterSet
 from radarpose_ros.ros.qos import SENSOR_QOS
 from radarpose_ros.ros.spin import run_nodes
@@ -28,6 +32,12 @@ class AdcMonitorNode(Node):
         params = ParameterSet(self)
         period = params.declare("report_period_s", 1.0, "seconds between report lines", range=(0.1, 60.0))
         self._subscription = self.create_subscription(RadarFrame, "/radar/adc", self._on_frame, SENSOR_QOS)
+        self.create_subscription(PointCloud2, "/radar/points", self._on_cloud, SENSOR_QOS)
+        self.clouds = 0
+        self._window_clouds = 0
+        self._cloud_rate = 0.0
+        self.last_cloud_size = 0
+        self.last_centroid = (float("nan"),) * 3
         self.frames = 0
         self.bad_frames = 0
         self.lost_bytes = 0
@@ -54,20 +64,38 @@ class AdcMonitorNode(Node):
         self.lost_bytes += msg.lost_bytes
         self.incomplete += not msg.complete
 
+    def _on_cloud(self, msg: PointCloud2) -> None:
+        try:
+            points = array_from_pointcloud2(msg, fields=("x", "y", "z"))
+        except ConversionError:
+            return
+        self.clouds += 1
+        self._window_clouds += 1
+        self.last_cloud_size = len(points)
+        if len(points):
+            self.last_centroid = tuple(float(np.mean(points[axis])) for axis in ("x", "y", "z"))
+
     def _report(self) -> None:
         now = time.monotonic()
-        self._rate = self._window_frames / max(now - self._window_start, 1e-9)
-        self._window_frames, self._window_start = 0, now
-        self.get_logger().info(
-            f"{self._rate:5.1f} frames/s, {self.frames} frames, {self.lost_bytes} lost bytes, "
-            f"{self.incomplete} incomplete, strongest range {self.last_range_m:.2f} m")
+        elapsed = max(now - self._window_start, 1e-9)
+        self._rate = self._window_frames / elapsed
+        self._cloud_rate = self._window_clouds / elapsed
+        self._window_frames, self._window_clouds, self._window_start = 0, 0, now
+        line = (f"{self._rate:5.1f} frames/s, {self.frames} frames, {self.lost_bytes} lost bytes, "
+                f"{self.incomplete} incomplete, strongest range {self.last_range_m:.2f} m")
+        if self.clouds:
+            x, y, z = self.last_centroid
+            line += (f"; {self._cloud_rate:5.1f} clouds/s, {self.last_cloud_size} points, "
+                     f"centroid ({x:.2f}, {y:.2f}, {z:.2f}) m")
+        self.get_logger().info(line)
 
     def _status(self):
         level = diagnostics.OK if self.frames and not self.bad_frames else diagnostics.WARN
         message = "receiving" if self.frames else "no frames yet"
         return level, message, {"frames_per_s": self._rate, "frames": self.frames, "bad_frames": self.bad_frames,
                                 "lost_bytes": self.lost_bytes, "incomplete_frames": self.incomplete,
-                                "strongest_range_m": self.last_range_m}
+                                "strongest_range_m": self.last_range_m, "clouds": self.clouds,
+                                "clouds_per_s": self._cloud_rate, "cloud_points": self.last_cloud_size}
 
 
 def main(args=None) -> int:

@@ -10,13 +10,14 @@ import array
 
 import numpy as np
 from geometry_msgs.msg import Point
-from sensor_msgs.msg import PointCloud2, PointField
+from sensor_msgs.msg import Image, PointCloud2, PointField
 from std_msgs.msg import Header
 
-from radarpose_msgs.msg import RadarFrame, Skeleton
+from radarpose_msgs.msg import RadarDetections, RadarFrame, Skeleton
 
 from radarpose_ros.core.pointcloud import CLOUD_DTYPE, CLOUD_FIELDS  # noqa: F401 (re-exported)
 from radarpose_ros.core.frame_fields import config_from_frame, radar_frame_fields
+from radarpose_ros.core.detections import Detections
 from radarpose_ros.core.radar_config import RadarConfig
 from radarpose_ros.core.skeleton import LAYOUT_STUDY13, NUM_JOINTS
 
@@ -194,3 +195,84 @@ def array_from_skeleton(msg: Skeleton) -> tuple[np.ndarray, np.ndarray]:
             f"Skeleton has {len(msg.joints)} joints and {len(msg.confidence)} confidences; LAYOUT_STUDY13 needs {NUM_JOINTS}")
     joints = np.array([(p.x, p.y, p.z) for p in msg.joints], dtype=np.float64)
     return joints, np.frombuffer(msg.confidence, dtype=np.float32).copy()
+
+
+# ---------------------------------------------------------------------------
+# RadarDetections
+# ---------------------------------------------------------------------------
+
+def detections_to_msg(detections: Detections, header: Header) -> RadarDetections:
+    """RadarDetections with snapshots laid out row-major [detection][snapshot][channel]."""
+    snapshots = np.ascontiguousarray(detections.snapshots, dtype=np.complex64)
+    n, m, c = snapshots.shape if snapshots.ndim == 3 else (0, 0, len(detections.channel_azimuth_index))
+    msg = RadarDetections()
+    msg.header = header
+    msg.frame_number = int(detections.frame_number)
+    msg.channel_azimuth_index = _buffer("h", detections.channel_azimuth_index.astype(np.int16))
+    msg.channel_elevation_index = _buffer("h", detections.channel_elevation_index.astype(np.int16))
+    msg.wavelength_m = float(detections.wavelength_m)
+    msg.range_bin = _buffer("H", detections.range_bin.astype(np.uint16))
+    msg.doppler_bin = _buffer("h", detections.doppler_bin.astype(np.int16))
+    for name in ("range_m", "velocity_m_s", "snr_db", "power_db"):
+        setattr(msg, name, _buffer("f", getattr(detections, name).astype(np.float32)))
+    msg.snapshots = m
+    msg.channels = c
+    msg.snapshot_real = _buffer("f", np.ascontiguousarray(snapshots.real).ravel())
+    msg.snapshot_imag = _buffer("f", np.ascontiguousarray(snapshots.imag).ravel())
+    return msg
+
+
+def detections_from_msg(msg: RadarDetections) -> Detections:
+    """The Detections a RadarDetections carries; ConversionError when its arrays disagree."""
+    n = len(msg.range_bin)
+    m, c = int(msg.snapshots), int(msg.channels)
+    lengths = {name: len(getattr(msg, name)) for name in ("doppler_bin", "range_m", "velocity_m_s", "snr_db",
+                                                          "power_db")}
+    if any(length != n for length in lengths.values()):
+        raise ConversionError(f"RadarDetections arrays disagree on the number of detections: {n} range bins, {lengths}")
+    if len(msg.snapshot_real) != n * m * c or len(msg.snapshot_imag) != n * m * c:
+        raise ConversionError(f"RadarDetections snapshots have {len(msg.snapshot_real)} values; "
+                              f"{n} detections x {m} snapshots x {c} channels need {n * m * c}")
+    if len(msg.channel_azimuth_index) != c or len(msg.channel_elevation_index) != c:
+        raise ConversionError(f"RadarDetections channel layout has {len(msg.channel_azimuth_index)} entries, "
+                              f"not {c}")
+    snapshots = np.empty((n, m, c), dtype=np.complex64)
+    snapshots.real = np.frombuffer(msg.snapshot_real, dtype=np.float32).reshape(n, m, c)
+    snapshots.imag = np.frombuffer(msg.snapshot_imag, dtype=np.float32).reshape(n, m, c)
+    return Detections(
+        frame_number=int(msg.frame_number),
+        range_bin=np.frombuffer(msg.range_bin, dtype=np.uint16).copy(),
+        doppler_bin=np.frombuffer(msg.doppler_bin, dtype=np.int16).copy(),
+        range_m=np.frombuffer(msg.range_m, dtype=np.float32).copy(),
+        velocity_m_s=np.frombuffer(msg.velocity_m_s, dtype=np.float32).copy(),
+        snr_db=np.frombuffer(msg.snr_db, dtype=np.float32).copy(),
+        power_db=np.frombuffer(msg.power_db, dtype=np.float32).copy(),
+        snapshots=snapshots,
+        channel_azimuth_index=np.frombuffer(msg.channel_azimuth_index, dtype=np.int16).copy(),
+        channel_elevation_index=np.frombuffer(msg.channel_elevation_index, dtype=np.int16).copy(),
+        wavelength_m=float(msg.wavelength_m),
+    )
+
+
+# ---------------------------------------------------------------------------
+# Image (range-Doppler map)
+# ---------------------------------------------------------------------------
+
+def image_from_map(values: np.ndarray, header: Header) -> Image:
+    """A 32FC1 Image of a 2D float map (rows = Doppler bins, columns = range bins)."""
+    values = np.ascontiguousarray(values, dtype="<f4")
+    if values.ndim != 2:
+        raise ConversionError(f"an image needs a 2D map, got shape {values.shape}")
+    msg = Image(header=header, height=values.shape[0], width=values.shape[1], encoding="32FC1",
+                is_bigendian=0, step=values.shape[1] * 4)
+    msg.data = _buffer("B", values.view(np.uint8))
+    return msg
+
+
+def map_from_image(msg: Image) -> np.ndarray:
+    if msg.encoding != "32FC1":
+        raise ConversionError(f"image encoding is '{msg.encoding}', not 32FC1")
+    if msg.step < msg.width * 4 or len(msg.data) < msg.step * msg.height:
+        raise ConversionError(f"image data of {len(msg.data)} bytes does not fit {msg.height} x {msg.width} 32FC1")
+    rows = np.frombuffer(msg.data, dtype=np.uint8)[: msg.step * msg.height].reshape(msg.height, msg.step)
+    return np.ascontiguousarray(rows[:, : msg.width * 4]).view(">f4" if msg.is_bigendian else "<f4").astype(np.float32)
