@@ -15,5 +15,7 @@ def generate_launch_description():
             Node(package="radarpose_ros", executable="dca1000_ingest", name="dca1000_ingest", output="screen",
                  parameters=[{"host_ip": "127.0.0.1", "dca_ip": "127.0.0.2", "dca_timeout_s": 3.0}]),
         ]),
+        Node(package="radarpose_ros", executable="range_doppler", name="range_doppler", output="screen"),
+        Node(package="radarpose_ros", executable="mvdr_pointcloud", name="mvdr_pointcloud", output="screen"),
         Node(package="radarpose_ros", executable="adc_monitor", name="adc_monitor", output="screen"),
     ])

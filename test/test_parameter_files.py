@@ -12,6 +12,8 @@ NODE_FILES = {
     "adc_test_pattern": ("smoke.yaml", "adc_test_pattern.py"),
     "adc_monitor": ("smoke.yaml", "adc_monitor.py"),
     "dca1000_ingest": ("dca1000_ingest.yaml", "dca1000_ingest.py"),
+    "range_doppler": ("range_doppler.yaml", "range_doppler.py"),
+    "mvdr_pointcloud": ("mvdr_pointcloud.yaml", "mvdr_pointcloud.py"),
 }
 
 

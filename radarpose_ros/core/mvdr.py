@@ -6,8 +6,8 @@ along +y (left) and ``w = sin(el)`` along +z (up). A virtual channel at
 ``pi (a u + e w)`` (core.test_pattern and the simulator use the same sign).
 
 1. Covariance per detection from its M snapshots, ``R = X^H X / M``, with
-   diagonal loading ``delta * trace(R) / C`` (and forward-backward averaging of
-   the azimuth ULA as an option).
+   diagonal loading ``delta * trace(R) / C``, and forward-backward averaging of
+   the azimuth ULA (on by default: it decorrelates coherent reflections).
 2. Azimuth: the MVDR spectrum ``P(u) = 1 / (a(u)^H R^-1 a(u))`` of the
    8-element half-wavelength ULA over a grid of azimuth angles, for all
    detections with one batched inverse and one matrix product.
@@ -36,7 +36,10 @@ class MvdrParams:
     azimuth_step_deg: float = 1.0
     elevation_limit_deg: float = 45.0  # |elevation| at most this
     diagonal_loading: float = 0.01  # delta, relative to the mean channel power
-    forward_backward: bool = False
+    # On: the reflections of a static body are coherent from frame to frame, and
+    # without it two coherent targets 20 degrees apart give spurious peaks at
+    # +-30 degrees only 4 dB down (measured, test_dsp.py); with it, a 19 dB dip.
+    forward_backward: bool = True
     selection: str = "top_k"  # the study's K highest-power angles; or "peaks"
     angles_per_detection: int = 10  # K
     peak_threshold_db: float = 6.0  # "peaks": keep maxima within this of the highest

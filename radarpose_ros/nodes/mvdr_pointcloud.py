@@ -34,7 +34,9 @@ class MvdrPointCloudNode(Node):
                                           range=(0.0, 90.0)),
             diagonal_loading=p.declare("diagonal_loading", 0.01, "MVDR diagonal loading, relative to channel power",
                                        range=(0.0, 10.0)),
-            forward_backward=p.declare("forward_backward", False, "forward-backward averaging of the ULA covariance"),
+            forward_backward=p.declare("forward_backward", True,
+                                       "forward-backward averaging of the ULA covariance (decorrelates "
+                                       "coherent reflections)"),
             selection=p.declare("angle_selection", "top_k", "top_k (the study's K strongest angles) or peaks",
                                 choices=SELECTIONS),
             angles_per_detection=p.declare("angles_per_detection", 10, "K", range=(1, 64)),

@@ -1,0 +1,24 @@
+"""The radar pipeline on a real ROS 2 install: dca1000_ingest -> range_doppler -> mvdr_pointcloud.
+
+    ros2 launch radarpose_ros pipeline.launch.py uart_port:=/dev/ttyACM0
+"""
+import os
+
+from ament_index_python.packages import get_package_share_directory
+from launch import LaunchDescription
+from launch.actions import DeclareLaunchArgument
+from launch.substitutions import LaunchConfiguration
+from launch_ros.actions import Node
+
+
+def generate_launch_description():
+    config = os.path.join(get_package_share_directory("radarpose_ros"), "config")
+    return LaunchDescription([
+        DeclareLaunchArgument("uart_port", default_value="", description="AWR1843 CLI port ('' = do not configure)"),
+        Node(package="radarpose_ros", executable="dca1000_ingest", name="dca1000_ingest", output="screen",
+             parameters=[os.path.join(config, "dca1000_ingest.yaml"), {"uart_port": LaunchConfiguration("uart_port")}]),
+        Node(package="radarpose_ros", executable="range_doppler", name="range_doppler", output="screen",
+             parameters=[os.path.join(config, "range_doppler.yaml")]),
+        Node(package="radarpose_ros", executable="mvdr_pointcloud", name="mvdr_pointcloud", output="screen",
+             parameters=[os.path.join(config, "mvdr_pointcloud.yaml")]),
+    ])

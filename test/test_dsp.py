@@ -1,0 +1,159 @@
+"""The signal chain against physics: range, Doppler, angles, resolution, false alarms, a real frame."""
+from __future__ import annotations
+
+import dataclasses
+
+import numpy as np
+import pytest
+
+from radarpose_ros.core.cfar import Cfar2D, CfarParams
+from radarpose_ros.core.detections import FrontEndParams, RangeDopplerFrontEnd
+from radarpose_ros.core.mvdr import MvdrEstimator, MvdrParams
+from radarpose_ros.core.pointcloud import points_from_angles
+from radarpose_ros.core.radar_config import load_cfg, parse_cfg_text
+from radarpose_ros.core.range_doppler import RangeDopplerParams, RangeDopplerProcessor, fast_fft_length
+from radarpose_ros.core.test_pattern import point_target_cube
+
+
+@pytest.fixture(scope="module")
+def config(study_cfg_path):
+    return load_cfg(study_cfg_path)
+
+
+def run_chain(config, cube_for_frame, frames: int = 9, mvdr: MvdrParams = MvdrParams(angles_per_detection=1)):
+    front = RangeDopplerFrontEnd(config)
+    for k in range(frames):
+        detections = front.process(cube_for_frame(k), k)
+    estimator = MvdrEstimator(detections.channel_azimuth_index, detections.channel_elevation_index, mvdr)
+    return front, detections, estimator
+
+
+def test_fast_fft_length():
+    assert fast_fft_length(142) == 144 and fast_fft_length(128) == 128
+
+
+@pytest.mark.parametrize("range_m, velocity, azimuth_deg, elevation_deg", [
+    (1.2, 0.0, 0.0, 0.0), (2.0, 0.0, 20.0, 10.0), (3.1, 0.0, -35.0, -5.0), (4.4, 0.0, 45.0, 0.0),
+    (2.5, 1.0, -20.0, 15.0), (3.3, -2.0, 30.0, -10.0),
+])
+def test_point_target_lands_where_physics_says(config, range_m, velocity, azimuth_deg, elevation_deg):
+    az, el = np.radians(azimuth_deg), np.radians(elevation_deg)
+    front, det, estimator = run_chain(config, lambda k: point_target_cube(
+        config, range_m, velocity_m_s=velocity, azimuth_rad=az, elevation_rad=el, frame_index=k))
+    strongest = 0  # detections come strongest first
+    processor = front.processor
+    assert abs(det.range_m[strongest] - range_m) <= processor.range_bin_m  # within one range cell
+    assert abs(det.velocity_m_s[strongest] - velocity) <= processor.velocity_bin_m_s
+    angles = estimator.estimate(det.snapshots[:1])
+    azimuth = np.degrees(np.arcsin(angles.u[0] / np.cos(np.arcsin(angles.w[0]))))
+    assert azimuth == pytest.approx(azimuth_deg, abs=2.0)
+    assert np.degrees(np.arcsin(angles.w[0])) == pytest.approx(elevation_deg, abs=3.0)
+    point = points_from_angles(det.range_m[:1], det.velocity_m_s[:1], angles.u, angles.w, angles.power)[0]
+    expected = range_m * np.array([np.cos(el) * np.cos(az), np.cos(el) * np.sin(az), np.sin(el)])
+    assert np.linalg.norm(np.array([point["x"], point["y"], point["z"]]) - expected) < 0.15
+
+
+@pytest.mark.parametrize("tx_channels", ["TX1,TX3", "TX1,TX2,TX3"])
+def test_each_tx_order_gives_the_same_azimuth(tx_channels):
+    chirps = {"TX1,TX3": [1, 4], "TX1,TX2,TX3": [4, 1, 2]}[tx_channels]  # also an unusual slot order
+    lines = ["channelCfg 15 7 0", "adcCfg 2 1", "adcbufCfg -1 0 1 1 1",
+             "profileCfg 0 77 7 6 56.3 0 0 63.2 1 142 3000 0 0 30"]
+    lines += [f"chirpCfg {i} {i} 0 0 0 0 0 {mask}" for i, mask in enumerate(chirps)]
+    lines.append(f"frameCfg 0 {len(chirps) - 1} 37 0 33.33 1 0")
+    config = parse_cfg_text("\n".join(lines), log=lambda _: None)
+    _, det, estimator = run_chain(config, lambda k: point_target_cube(
+        config, 2.2, velocity_m_s=0.8, azimuth_rad=np.radians(-25), frame_index=k))
+    angles = estimator.estimate(det.snapshots[:1])
+    assert np.degrees(np.arcsin(angles.u[0])) == pytest.approx(-25, abs=2.0)
+
+
+def test_two_targets_20_degrees_apart_are_resolved(config):
+    def two_targets(k):
+        return (point_target_cube(config, 2.0, azimuth_rad=np.radians(-10), frame_index=k, noise_std=5)
+                + point_target_cube(config, 2.0, azimuth_rad=np.radians(10), frame_index=k + 1000, noise_std=5))
+
+    _, det, _ = run_chain(config, two_targets)  # static, so the two reflections are coherent
+    estimator = MvdrEstimator(det.channel_azimuth_index, det.channel_elevation_index,
+                              MvdrParams(selection="peaks", angles_per_detection=4, peak_threshold_db=10))
+    spectrum = estimator.azimuth_spectrum(det.snapshots[:1].astype(np.complex128))[0]
+    angles = estimator.estimate(det.snapshots[:1])
+    found = sorted(np.degrees(np.arcsin(angles.u)))
+    assert len(found) == 2, found
+    assert found[0] == pytest.approx(-10, abs=2) and found[1] == pytest.approx(10, abs=2)
+    # A real dip between them: the spectrum at 0 degrees is well below both peaks.
+    grid = estimator.azimuth_grid_deg
+    dip = spectrum[np.argmin(np.abs(grid))]
+    assert 10 * np.log10(min(spectrum[np.argmin(np.abs(grid + 10))], spectrum[np.argmin(np.abs(grid - 10))]) / dip) > 3
+
+
+@pytest.mark.parametrize("pfa", [1e-2, 1e-3])
+def test_cfar_false_alarms_on_pure_noise_match_pfa(config, pfa):
+    """No window and no zero padding: cells are independent and the Gamma threshold is exact."""
+    processor = RangeDopplerProcessor(config, RangeDopplerParams(range_fft=config.samples_per_chirp,
+                                                                 range_window="none", doppler_window="none"))
+    cfar = Cfar2D(CfarParams(pfa=pfa, max_detections=100_000), channels=config.num_virtual_channels)
+    rng = np.random.default_rng(3)
+    edge = cfar.outer[0] // 2  # range cells whose window would reach past the map
+    tested = alarms = 0
+    for _ in range(30):
+        shape = (config.chirp_loops, config.num_virtual_channels, config.samples_per_chirp)
+        noise = (rng.standard_normal(shape) + 1j * rng.standard_normal(shape)).astype(np.complex64)
+        _, power = processor.process(noise)
+        rows, cols, _ = cfar.detect(power, slice(edge, config.samples_per_chirp - edge))
+        alarms += len(rows)
+        tested += power.shape[0] * (config.samples_per_chirp - 2 * edge)
+    expected = pfa * tested
+    assert abs(alarms - expected) < 4 * np.sqrt(expected) + 2, (alarms, expected)
+
+
+def test_os_cfar_false_alarms_on_pure_noise(config):
+    processor = RangeDopplerProcessor(config, RangeDopplerParams(range_fft=config.samples_per_chirp,
+                                                                 range_window="none", doppler_window="none"))
+    cfar = Cfar2D(CfarParams(pfa=1e-2, method="os", max_detections=100_000), channels=config.num_virtual_channels)
+    rng = np.random.default_rng(4)
+    edge = cfar.outer[0] // 2
+    tested = alarms = 0
+    for _ in range(20):
+        shape = (config.chirp_loops, config.num_virtual_channels, config.samples_per_chirp)
+        noise = (rng.standard_normal(shape) + 1j * rng.standard_normal(shape)).astype(np.complex64)
+        _, power = processor.process(noise)
+        alarms += len(cfar.detect(power, slice(edge, config.samples_per_chirp - edge))[0])
+        tested += power.shape[0] * (config.samples_per_chirp - 2 * edge)
+    expected = 1e-2 * tested
+    assert abs(alarms - expected) < 4 * np.sqrt(expected) + 2, (alarms, expected)
+
+
+def test_real_frame_matches_a_direct_numpy_fft(shared_data):
+    """OpenRadar's doppler_example_1.npy (Apache-2.0) through our range-Doppler processing."""
+    raw = np.load(shared_data / "openradar" / "doppler_example_1.npy", allow_pickle=False)
+    cube = (raw.real.astype(np.uint16).view(np.int16) + 1j * raw.imag.astype(np.uint16).view(np.int16))
+    cube = cube.astype(np.complex64)  # [128 chirps, 8 channels, 128 samples]
+    config = parse_cfg_text("\n".join([
+        "channelCfg 15 5 0", "adcCfg 2 1", "profileCfg 0 77.4201 30 6 62 0 0 60 1 128 2500 0 0 30",
+        "chirpCfg 0 0 0 0 0 0 0 1", "chirpCfg 1 1 0 0 0 0 0 4", "frameCfg 0 1 128 0 100 1 0"]), log=lambda _: None)
+    for params in (RangeDopplerParams(range_window="none", doppler_window="none"), RangeDopplerParams()):
+        processor = RangeDopplerProcessor(config, params)
+        rd, power = processor.process(cube)
+        w_range = np.hanning(128) if params.range_window == "hann" else np.ones(128)
+        w_doppler = np.hanning(128) if params.doppler_window == "hann" else np.ones(128)
+        reference = np.fft.fft(cube.astype(np.complex128) * w_range, axis=-1)
+        reference = np.fft.fftshift(np.fft.fft(reference * w_doppler[:, None, None], axis=0), axes=0)
+        scale = np.abs(reference).max()
+        np.testing.assert_allclose(rd, reference, atol=1e-5 * scale)
+        np.testing.assert_allclose(power, (np.abs(reference) ** 2).sum(axis=1), rtol=1e-3, atol=1e-6 * scale ** 2)
+    # The frame is real radar data: CFAR finds targets in it and does not flood.
+    front = RangeDopplerFrontEnd(config, RangeDopplerParams(), CfarParams(),
+                                 FrontEndParams(snapshots=1))
+    detections = front.process(cube, 0)
+    assert 0 < len(detections) < 256
+    assert np.all(detections.range_m >= 0.3)
+
+
+def test_clutter_removal_removes_static_targets(config):
+    cube = point_target_cube(config, 2.0, velocity_m_s=0.0, frame_index=0, noise_std=1)
+    cube += point_target_cube(config, 3.0, velocity_m_s=1.5, frame_index=1, noise_std=1)
+    processor = RangeDopplerProcessor(config, RangeDopplerParams(clutter_removal=True))
+    _, power = processor.process(cube)
+    r_static = int(round(2.0 / processor.range_bin_m))
+    r_moving = int(round(3.0 / processor.range_bin_m))
+    assert power[:, r_moving].max() > 1e4 * power[processor.doppler_offset, r_static]
