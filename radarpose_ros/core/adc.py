@@ -20,13 +20,14 @@ def raw_to_cube(words: np.ndarray, config: RadarConfig, dtype: np.dtype = np.com
     words = np.asarray(words)
     if words.size != config.samples_per_frame * 2:
         raise ValueError(f"a frame has {config.samples_per_frame * 2} int16 words, got {words.size}")
-    quads = words.reshape(-1, 4)
-    first, second = (quads[:, 0:2], quads[:, 2:4])
-    real, imag = (first, second) if config.iq_order == IqOrder.I_FIRST else (second, first)
-    cube = np.empty(quads.shape[0] * 2, dtype=dtype)
-    cube.real = real.ravel()
-    cube.imag = imag.ravel()
-    return cube.reshape(config.chirp_loops, config.num_virtual_channels, config.samples_per_chirp)
+    groups = words.reshape(-1, 2, 2)  # [sample pairs, (first, second) half of the group, sample in pair]
+    if config.iq_order == IqOrder.Q_FIRST:
+        groups = groups[:, ::-1, :]  # -> (I, Q)
+    # [pairs, sample in pair, (I, Q)] as float: the memory layout of complex numbers.
+    interleaved = np.ascontiguousarray(groups.transpose(0, 2, 1)).astype(np.float32 if dtype == np.complex64
+                                                                       else np.float64)
+    return interleaved.view(dtype).reshape(config.chirp_loops, config.num_virtual_channels,
+                                           config.samples_per_chirp)
 
 
 def cube_to_raw(cube: np.ndarray, config: RadarConfig) -> np.ndarray:

@@ -6,10 +6,10 @@ for every detected cell its channel values over those frames, TDM-MIMO
 phase-compensated.
 
 TDM-MIMO compensation: a target in Doppler bin ``d`` turns its phase by
-``2 pi d / L`` per chirp loop (``L`` loops). Chirp slot ``t`` of a loop starts
-``t / T`` of a loop later than slot 0 (``T`` slots), so its virtual channels
-carry an extra ``2 pi d t / (L T)``; it is removed so that the channels differ
-only by the angle of arrival.
+``2 pi d / D`` per chirp loop (``D`` Doppler bins). Chirp slot ``t`` of a loop
+starts ``t / T`` of a loop later than slot 0 (``T`` slots), so its virtual
+channels carry an extra ``2 pi d t / (D T)``; it is removed so that the
+channels differ only by the angle of arrival.
 """
 from __future__ import annotations
 
@@ -65,7 +65,9 @@ class RangeDopplerFrontEnd:
                                  dtype=np.complex64)
         self._frames_seen = 0
         slots = np.repeat(np.arange(config.num_tx_slots), config.rx_count)  # slot of each virtual channel
-        self._slot_fraction = slots / (config.num_tx_slots * config.chirp_loops)
+        doppler = np.arange(p.doppler_bins) - p.doppler_offset  # Doppler bin of each map row
+        self._tdm_phase = np.exp(-2j * np.pi * np.outer(doppler, slots) / (config.num_tx_slots * p.doppler_bins)
+                                 ).astype(np.complex64)  # [rows, channels]
         self.azimuth_index, self.elevation_index = config.virtual_array()
         self.power_map: np.ndarray | None = None
 
@@ -80,9 +82,8 @@ class RangeDopplerFrontEnd:
         # Until M frames were seen the oldest slots hold zeros; MVDR's diagonal loading copes.
         snapshots = self._history[order[None, :], rows[:, None], :, cols[:, None]]  # [N, M, C]
         doppler = rows.astype(np.int16) - self.processor.doppler_offset
-        if self.params.tdm_compensation and len(rows):
-            phase = np.exp(-2j * np.pi * doppler[:, None].astype(np.float64) * self._slot_fraction[None, :])
-            snapshots = snapshots * phase[:, None, :].astype(np.complex64)
+        if self.params.tdm_compensation:
+            snapshots = snapshots * self._tdm_phase[rows][:, None, :]
         p = self.processor
         return Detections(
             frame_number=frame_number,

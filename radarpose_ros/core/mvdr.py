@@ -74,10 +74,16 @@ class MvdrEstimator:
         self.azimuth_grid_deg = np.arange(params.azimuth_min_deg, params.azimuth_max_deg + 1e-9,
                                           params.azimuth_step_deg)
         self.u_grid = np.sin(np.radians(self.azimuth_grid_deg))
-        self._a_ula = steering(self.azimuth_index[self.ula] - self.azimuth_index[self.ula][0], self.u_grid)
+        self._a_ula = steering(self.azimuth_index[self.ula] - self.azimuth_index[self.ula][0],
+                               self.u_grid).astype(np.complex64)
+        a = self._a_ula
+        self._quadratic_ula = (a.conj()[:, None, :] * a[None, :, :]).reshape(-1, len(self.u_grid))  # [C*C, grid]
         self.has_elevation = bool((self.elevation_index == 1).any())
         self.lower = np.flatnonzero(self.elevation_index == 0)
         self.upper = np.flatnonzero(self.elevation_index == 1)
+        b = steering(self.azimuth_index, self.u_grid).astype(np.complex64)  # [C, grid]
+        self._quadratic_elevation = (b[self.lower].conj()[:, None, :] * b[self.upper][None, :, :]).reshape(
+            -1, len(self.u_grid))  # [L*U, grid]
 
     def _ula_channels(self) -> np.ndarray:
         """The longest run of consecutive azimuth positions in the bottom row, one channel per position."""
@@ -90,25 +96,32 @@ class MvdrEstimator:
 
     @staticmethod
     def covariance(snapshots: np.ndarray, loading: float) -> np.ndarray:
-        """[N, C, C] loaded sample covariance of snapshots [N, M, C]."""
+        """[N, C, C] loaded sample covariance R = X^H X / M of snapshots X [N, M, C] (one batched GEMM)."""
         m = snapshots.shape[1]
-        r = np.einsum("nmi,nmj->nij", snapshots, snapshots.conj()) / m
+        r = np.matmul(snapshots.transpose(0, 2, 1), snapshots.conj()) / m
         c = r.shape[-1]
-        level = np.real(np.trace(r, axis1=1, axis2=2)) / c
-        r[:, np.arange(c), np.arange(c)] += (loading * level + 1e-12)[:, None]
+        diagonal = np.arange(c)
+        level = r[:, diagonal, diagonal].real.mean(axis=1)
+        r[:, diagonal, diagonal] += (loading * level + 1e-12)[:, None]
         return r
+
+    def _ula_inverse(self, r_full: np.ndarray) -> np.ndarray:
+        r = r_full[:, self.ula[:, None], self.ula[None, :]]
+        if self.params.forward_backward:
+            r = 0.5 * (r + np.flip(r.conj(), axis=(1, 2)))
+        return np.linalg.inv(r)
 
     def azimuth_spectrum(self, snapshots: np.ndarray) -> np.ndarray:
         """[N, grid] MVDR azimuth power of every detection (ULA channels only)."""
-        x = snapshots[:, :, self.ula]
-        r = self.covariance(x, self.params.diagonal_loading)
-        if self.params.forward_backward:
-            r = 0.5 * (r + np.flip(r.conj(), axis=(1, 2)))
-        r_inv = np.linalg.inv(r)
-        n, c, _ = r_inv.shape
-        a = self._a_ula
-        quad = np.einsum("ncg,ncg->ng", a.conj()[None], (r_inv.reshape(n * c, c) @ a).reshape(n, c, -1))
-        return 1.0 / np.maximum(quad.real, 1e-30)
+        r = self.covariance(np.asarray(snapshots, dtype=np.complex64), self.params.diagonal_loading)
+        return self._spectrum(self._ula_inverse(r))
+
+    def _spectrum(self, r_inv: np.ndarray) -> np.ndarray:
+        # a^H Q a = sum_ij Q_ij conj(a_i) a_j: the flattened Q of every detection times the
+        # precomputed [C*C, grid] matrix of conj(a_i) a_j, one GEMM for all detections and angles.
+        n = r_inv.shape[0]
+        quad = (r_inv.reshape(n, -1) @ self._quadratic_ula).real
+        return 1.0 / np.maximum(quad, 1e-30)
 
     def _select(self, spectrum: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
         """(detection index, grid index) of the selected angles."""
@@ -127,27 +140,25 @@ class MvdrEstimator:
 
     def estimate(self, snapshots: np.ndarray) -> AngleEstimates:
         """Angles of every detection; snapshots [N, M, C] complex."""
-        snapshots = np.asarray(snapshots, dtype=np.complex128)
+        snapshots = np.asarray(snapshots, dtype=np.complex64)
         if len(snapshots) == 0:
             empty = np.zeros(0)
             return AngleEstimates(np.zeros(0, dtype=np.int64), empty, empty, empty)
-        spectrum = self.azimuth_spectrum(snapshots)
+        r = self.covariance(snapshots, self.params.diagonal_loading)
+        spectrum = self._spectrum(self._ula_inverse(r))
         det, grid = self._select(spectrum)
         u = self.u_grid[grid]
         w = np.zeros_like(u)
         if self.has_elevation and len(det):
-            w = self._elevation(snapshots, det, u)
+            w = self._elevation(np.linalg.inv(r), det, grid, u)
         return AngleEstimates(det, u, w, spectrum[det, grid])
 
-    def _elevation(self, snapshots: np.ndarray, det: np.ndarray, u: np.ndarray) -> np.ndarray:
-        q = np.linalg.inv(self.covariance(snapshots, self.params.diagonal_loading))  # [N, C, C]
-        b = np.exp(1j * np.pi * self.azimuth_index[None, :] * u[:, None])  # [P, C] azimuth part
-        bl, bu = b[:, self.lower], b[:, self.upper]
-        q_lu = q[det][:, self.lower][:, :, self.upper]  # [P, L, U]
-        gamma = np.einsum("pl,plu,pu->p", bl.conj(), q_lu, bu)
+    def _elevation(self, q: np.ndarray, det: np.ndarray, grid: np.ndarray, u: np.ndarray) -> np.ndarray:
+        """Closed-form MVDR elevation (module docstring, step 4) for each (detection, u)."""
+        q_lu = q[:, self.lower[:, None], self.upper[None, :]].reshape(len(q), -1)  # [N, L*U]
+        gamma = (q_lu @ self._quadratic_elevation)[det, grid]  # sum_lu conj(b_l) Q_lu b_u at each grid u
         w = (np.pi - np.angle(gamma)) / np.pi
         w = (w + 1.0) % 2.0 - 1.0
-        limit = np.sin(np.radians(self.params.elevation_limit_deg))
-        # Keep (u, w) a real direction: u^2 + w^2 <= 1.
-        w = np.clip(w, -limit, limit)
-        return np.clip(w, -np.sqrt(np.maximum(1 - u ** 2, 0)), np.sqrt(np.maximum(1 - u ** 2, 0)))
+        limit = min(np.sin(np.radians(self.params.elevation_limit_deg)), 1.0)
+        bound = np.minimum(limit, np.sqrt(np.maximum(1.0 - u ** 2, 0.0)))  # (u, w) stays a real direction
+        return np.clip(w, -bound, bound)

@@ -2,9 +2,11 @@
 
 Input: the complex cube ``[chirp_loops, virtual_channels, samples]`` of core.adc.
 Steps: optional static-clutter removal (mean over chirp loops), a window and a
-(zero-padded) range FFT along samples, a window and a Doppler FFT along chirp
-loops per virtual channel, fftshift in Doppler, and the non-coherent sum of
-power over channels that CFAR runs on.
+(zero-padded) range FFT along samples, a window and a (zero-padded) Doppler
+FFT along chirp loops per virtual channel, fftshift in Doppler, and the
+non-coherent sum of power over channels that CFAR runs on. Both FFT lengths
+default to the next fast length: 142 samples -> 144 range bins, 37 loops -> 40
+Doppler bins (37 is prime, and its FFT costs 2.4 times that of 40).
 
 Output maps are ``[doppler_bins, range_bins]`` with Doppler bin ``d`` (row
 ``d + doppler_bins // 2``) at radial velocity ``d * velocity_bin_m_s``,
@@ -40,6 +42,7 @@ def _window(name: str, n: int) -> np.ndarray:
 @dataclasses.dataclass(frozen=True)
 class RangeDopplerParams:
     range_fft: int = 0  # 0: the fast length >= samples per chirp (144 for the study's 142)
+    doppler_fft: int = 0  # 0: the fast length >= chirp loops (40 for the study's 37)
     range_window: str = "hann"
     doppler_window: str = "hann"
     clutter_removal: bool = False  # off in the study: its poses are static
@@ -54,12 +57,16 @@ class RangeDopplerProcessor:
         self.range_fft = params.range_fft or fast_fft_length(config.samples_per_chirp)
         if self.range_fft < config.samples_per_chirp:
             raise ValueError(f"range_fft {self.range_fft} is shorter than the {config.samples_per_chirp} samples")
-        self.doppler_bins = config.chirp_loops
-        self._range_window = _window(params.range_window, config.samples_per_chirp)
-        self._doppler_window = _window(params.doppler_window, config.chirp_loops)[:, None, None]
+        self.doppler_bins = params.doppler_fft or fast_fft_length(config.chirp_loops)
+        if self.doppler_bins < config.chirp_loops:
+            raise ValueError(f"doppler_fft {self.doppler_bins} is shorter than the {config.chirp_loops} chirp loops")
+        # One window for both axes, applied once to the input.
+        self._window = (_window(params.doppler_window, config.chirp_loops)[:, None, None]
+                        * _window(params.range_window, config.samples_per_chirp)[None, None, :]).astype(np.float32)
         # Beat frequency of range bin k is k * fs / n_fft.
         self.range_bin_m = SPEED_OF_LIGHT_M_S * config.sample_rate_hz / (2 * config.slope_hz_per_s * self.range_fft)
-        self.velocity_bin_m_s = config.velocity_resolution_m_s
+        # Doppler bin d turns the phase by 2 pi d / doppler_bins per loop.
+        self.velocity_bin_m_s = config.wavelength_m / (2 * self.doppler_bins * config.tdm_chirp_interval_s)
         self.doppler_offset = self.doppler_bins // 2  # row of Doppler bin 0 after fftshift
 
     @property
@@ -75,12 +82,12 @@ class RangeDopplerProcessor:
         cube = np.asarray(cube, dtype=np.complex64)
         if self.params.clutter_removal:
             cube = cube - cube.mean(axis=0, keepdims=True)
-        windowed = cube * self._range_window
-        range_map = scipy.fft.fft(windowed, n=self.range_fft, axis=-1, workers=1)
-        range_map *= self._doppler_window
-        rd = scipy.fft.fftshift(scipy.fft.fft(range_map, axis=0, workers=1), axes=0)
-        power = np.einsum("dcr,dcr->dr", rd.real, rd.real) + np.einsum("dcr,dcr->dr", rd.imag, rd.imag)
-        return rd, power.astype(np.float32)
+        windowed = cube * self._window
+        range_map = scipy.fft.fft(windowed, n=self.range_fft, axis=-1, overwrite_x=True, workers=1)
+        rd = scipy.fft.fftshift(scipy.fft.fft(range_map, n=self.doppler_bins, axis=0, overwrite_x=True, workers=1),
+                                axes=0)
+        power = (np.square(rd.real) + np.square(rd.imag)).sum(axis=1)
+        return rd, power
 
 
 def power_db(power: np.ndarray) -> np.ndarray:

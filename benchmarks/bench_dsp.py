@@ -1,0 +1,157 @@
+"""Benchmark: the range-Doppler / CFAR / MVDR chain per frame, next to OpenRadar, in one process.
+
+    python3 -m venv /tmp/orvenv && /tmp/orvenv/bin/pip install openradar==1.0.1 numpy scipy numba scikit-learn
+    OPENBLAS_NUM_THREADS=1 OMP_NUM_THREADS=1 PYTHONPATH=. /tmp/orvenv/bin/python benchmarks/bench_dsp.py
+
+Our core modules need only NumPy and SciPy, so both chains run in the same
+interpreter on the same frames: the study's configuration (37 loops x 12
+virtual channels x 142 samples), a scene of point targets giving about 100
+CFAR detections per frame, 9 frames of snapshots. Times are medians over
+``--frames`` frames, one thread.
+"""
+from __future__ import annotations
+
+import argparse
+import json
+import statistics
+import sys
+import time
+from pathlib import Path
+
+import numpy as np
+
+REPO = Path(__file__).resolve().parent.parent
+sys.path.insert(0, str(REPO))
+
+from radarpose_ros.core.adc import cube_to_raw, raw_to_cube  # noqa: E402
+from radarpose_ros.core.cfar import CfarParams  # noqa: E402
+from radarpose_ros.core.detections import RangeDopplerFrontEnd  # noqa: E402
+from radarpose_ros.core.mvdr import MvdrEstimator  # noqa: E402
+from radarpose_ros.core.pointcloud import points_from_angles  # noqa: E402
+from radarpose_ros.core.radar_config import load_cfg  # noqa: E402
+from radarpose_ros.core.test_pattern import point_target_cube  # noqa: E402
+
+
+def scene(config, frames: int, targets: int = 30, seed: int = 0) -> list[np.ndarray]:
+    rng = np.random.default_rng(seed)
+    ranges = rng.uniform(1.0, 4.5, targets)
+    azimuths = np.radians(rng.uniform(-50, 50, targets))
+    elevations = np.radians(rng.uniform(-20, 20, targets))
+    velocities = rng.uniform(-1.0, 1.0, targets)
+    amplitudes = rng.uniform(100, 1000, targets)
+    cubes = []
+    for k in range(frames):
+        cube = sum(point_target_cube(config, r, velocity_m_s=v, azimuth_rad=a, elevation_rad=e, amplitude=amp,
+                                     frame_index=k * 1000 + i, noise_std=0.0)
+                   for i, (r, v, a, e, amp) in enumerate(zip(ranges, velocities, azimuths, elevations, amplitudes)))
+        cube += (rng.standard_normal(cube.shape) + 1j * rng.standard_normal(cube.shape)) * 7
+        cubes.append(cube_to_raw(cube, config))
+    return cubes
+
+
+def run_ours(config, raws, detections_wanted: int) -> dict[str, list[float]]:
+    """The node's code path: raw_to_cube, RangeDopplerFrontEnd.process, MvdrEstimator.estimate, points.
+
+    The range-Doppler and CFAR stages are timed again on their own (same input)
+    for the breakdown; "snapshots" is the rest of the front end.
+    """
+    front = RangeDopplerFrontEnd(config, cfar=CfarParams(max_detections=detections_wanted))
+    estimator = MvdrEstimator(front.azimuth_index, front.elevation_index)
+    times: dict[str, list[float]] = {k: [] for k in ("raw_to_cube", "range_doppler", "cfar", "snapshots", "mvdr",
+                                                      "points", "total", "detections")}
+    for k, raw in enumerate(raws):
+        t0 = time.perf_counter()
+        cube = raw_to_cube(raw, config)
+        t1 = time.perf_counter()
+        det = front.process(cube, k)
+        t2 = time.perf_counter()
+        angles = estimator.estimate(det.snapshots)
+        t3 = time.perf_counter()
+        points_from_angles(det.range_m[angles.detection], det.velocity_m_s[angles.detection], angles.u, angles.w,
+                           angles.power)
+        t4 = time.perf_counter()
+        s0 = time.perf_counter()
+        _, power = front.processor.process(cube)
+        s1 = time.perf_counter()
+        front.cfar.detect(power, front.range_slice)
+        s2 = time.perf_counter()
+        if k >= 9:  # full snapshot history
+            for name, value in (("raw_to_cube", t1 - t0), ("range_doppler", s1 - s0), ("cfar", s2 - s1),
+                                ("snapshots", (t2 - t1) - (s2 - s0)), ("mvdr", t3 - t2), ("points", t4 - t3),
+                                ("total", t4 - t0)):
+                times[name].append(value * 1e3)
+            times["detections"].append(len(det))
+    return times
+
+
+def run_openradar(config, raws, detections_wanted: int) -> dict[str, list[float]]:
+    import mmwave.dsp as dsp
+    from mmwave.dsp.utils import Window
+
+    ula = config.azimuth_ula_channels()
+    grid = np.radians(np.arange(-70, 71, 1.0))
+    steering = np.exp(1j * np.pi * np.outer(np.arange(len(ula)), np.sin(grid))).T.astype(np.complex64)  # [G, 8]
+    history = []
+    times: dict[str, list[float]] = {k: [] for k in ("range", "doppler", "cfar", "capon", "total", "detections")}
+    for k, raw in enumerate(raws):
+        cube = raw_to_cube(raw, config)  # [loops, channels, samples]; not timed (same input as ours)
+        # OpenRadar wants chirps in TX order along axis 0: [loops * slots, rx, samples].
+        chirps = cube.reshape(config.chirp_loops, config.num_tx_slots, config.rx_count, -1).reshape(
+            config.chirp_loops * config.num_tx_slots, config.rx_count, -1)
+        t0 = time.perf_counter()
+        radar_cube = dsp.range_processing(chirps, window_type_1d=Window.HANNING)
+        t1 = time.perf_counter()
+        det_matrix, aoa_input = dsp.doppler_processing(radar_cube, num_tx_antennas=config.num_tx_slots,
+                                                       clutter_removal_enabled=False, window_type_2d=Window.HANNING,
+                                                       interleaved=True, accumulate=True)
+        t2 = time.perf_counter()
+        # OpenRadar's 2D CA-CFAR as in its examples: 1D CA-CFAR along each axis, both must fire.
+        fft2d_sum = det_matrix.astype(np.float64)
+        thresh_range, _ = np.apply_along_axis(func1d=dsp.ca_, axis=0, arr=fft2d_sum.T, l_bound=1.5, guard_len=4,
+                                              noise_len=16)
+        thresh_doppler, _ = np.apply_along_axis(func1d=dsp.ca_, axis=0, arr=fft2d_sum, l_bound=1.5, guard_len=1,
+                                                noise_len=2)
+        hits = (fft2d_sum > thresh_doppler) & (fft2d_sum.T > thresh_range).T
+        rows, cols = np.nonzero(hits)
+        strongest = np.argsort(-fft2d_sum[rows, cols])[:detections_wanted]
+        rows, cols = rows[strongest], cols[strongest]  # rows: range bins, cols: Doppler bins
+        t3 = time.perf_counter()
+        history.append(aoa_input)
+        history = history[-9:]
+        for r, d in zip(rows, cols) if len(history) == 9 else ():
+            x = np.stack([h[r, :, d] for h in history], axis=1)[ula]  # [8 channels, 9 snapshots]
+            dsp.aoa_capon(x, steering)
+        t4 = time.perf_counter()
+        if k >= 9:
+            for name, a, b in (("range", t0, t1), ("doppler", t1, t2), ("cfar", t2, t3), ("capon", t3, t4),
+                               ("total", t0, t4)):
+                times[name].append((b - a) * 1e3)
+            times["detections"].append(len(rows))
+    return times
+
+
+def main() -> None:
+    parser = argparse.ArgumentParser(description=__doc__.split("\n")[0])
+    parser.add_argument("--frames", type=int, default=60)
+    parser.add_argument("--detections", type=int, default=100)
+    parser.add_argument("--skip-openradar", action="store_true")
+    args = parser.parse_args()
+    config = load_cfg(REPO / "config" / "awr1843_pose.cfg")
+    raws = scene(config, args.frames + 9)
+    results = {"ours": run_ours(config, raws, args.detections)}
+    if not args.skip_openradar:
+        results["openradar"] = run_openradar(config, raws, args.detections)
+    summary = {impl: {stage: statistics.median(values) for stage, values in times.items()}
+               for impl, times in results.items()}
+    for impl, stages in summary.items():
+        print(impl + ": " + ", ".join(f"{stage} {value:.3f}" + ("" if stage == "detections" else " ms")
+                                      for stage, value in stages.items()))
+    if "openradar" in summary:
+        print(f"ratio ours/openradar total: {summary['ours']['total'] / summary['openradar']['total']:.3f}")
+    out = REPO / "bench_out"
+    out.mkdir(exist_ok=True)
+    (out / "dsp.json").write_text(json.dumps(summary, indent=2))
+
+
+if __name__ == "__main__":
+    main()
