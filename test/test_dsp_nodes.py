@@ -65,5 +65,5 @@ def test_chain_from_raw_frames_to_points(ros_context):
     assert det.snapshots.shape[1:] == (9, 12) and len(det) > 0
     assert abs(det.range_m[0] - 2.5) < 0.05
     image = map_from_image(images[-1])
-    assert image.shape == (37, 144)
+    assert image.shape == (40, 144)  # Doppler FFT 37 -> 40, range FFT 142 -> 144
     assert np.unravel_index(np.argmax(image), image.shape)[1] == pytest.approx(2.5 / 0.0494, abs=1.5)
