@@ -107,6 +107,23 @@ def _import_hdf5(args: argparse.Namespace) -> int:
     return 0
 
 
+def _import_mars(args: argparse.Namespace) -> int:
+    from radarpose_ros.bags import BagError
+    from radarpose_ros.mars import MarsError, import_mars
+
+    if len(args.radar) != len(args.kinect):
+        print("radarpose import-mars: give one --kinect for every --radar", file=sys.stderr)
+        return 2
+    try:
+        count = import_mars(list(zip(args.radar, args.kinect)), args.out, frame_id=args.frame_id,
+                            storage=args.storage)
+    except (MarsError, BagError) as error:
+        print(f"radarpose import-mars: {error}", file=sys.stderr)
+        return 2
+    print(f"wrote {count} frames (PointCloud2 on /radar/points, Skeleton on /ground_truth/skeleton) to {args.out}")
+    return 0
+
+
 def _add_bag_output_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--out", required=True, help="output bag folder (must not exist)")
     parser.add_argument("--frame-id", default="radar_link", help="frame_id of the messages")
@@ -172,6 +189,14 @@ def build_parser() -> argparse.ArgumentParser:
     h5.add_argument("--tx-order", help="TX of each chirp slot, e.g. 1,2,3 (default from the channel count)")
     _add_bag_output_arguments(h5)
     h5.set_defaults(func=_import_hdf5)
+
+    mars = commands.add_parser("import-mars", help="MARS CSV (radar points + Kinect skeletons) -> bag",
+                               description="Turn MARS recordings into a rosbag2 of PointCloud2 on /radar/points "
+                                           "and Skeleton (13 joints, radar_link) on /ground_truth/skeleton.")
+    mars.add_argument("--radar", action="append", required=True, help="subjectN_radar_*.csv (repeatable)")
+    mars.add_argument("--kinect", action="append", required=True, help="the matching subjectN_kinect_*.csv")
+    _add_bag_output_arguments(mars)
+    mars.set_defaults(func=_import_mars)
 
     demo = commands.add_parser("demo", help="run the live demo graph (no radar needed)",
                                description="Start the demo node graph, one process per node over DDS, and "

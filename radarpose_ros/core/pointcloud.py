@@ -17,6 +17,26 @@ import numpy as np
 CLOUD_FIELDS = ("x", "y", "z", "velocity", "intensity", "range")
 CLOUD_DTYPE = np.dtype([(name, "<f4") for name in CLOUD_FIELDS])
 
+# sensor_msgs/PointField datatype constants.
+POINTFIELD_TYPES = {1: "i1", 2: "u1", 3: "i2", 4: "u2", 5: "i4", 6: "u4", 7: "f4", 8: "f8"}
+_NUMPY_TO_POINTFIELD = {code: datatype for datatype, code in POINTFIELD_TYPES.items()}
+
+
+def pointfield_layout(dtype: np.dtype) -> list[tuple[str, int, int, int]]:
+    """(name, offset, PointField datatype, count) of every field of a little-endian structured dtype."""
+    if dtype.names is None:
+        raise ValueError("points must be a structured array with named fields")
+    layout = []
+    for name in dtype.names:
+        field_dtype, offset = dtype.fields[name][:2]
+        base = field_dtype.base
+        code = base.str[1:]
+        if code not in _NUMPY_TO_POINTFIELD or (base.itemsize > 1 and base.byteorder == ">"):
+            raise ValueError(f"field '{name}' has type {field_dtype}, which PointCloud2 cannot carry")
+        count = int(np.prod(field_dtype.shape)) if field_dtype.shape else 1
+        layout.append((name, int(offset), _NUMPY_TO_POINTFIELD[code], count))
+    return layout
+
 
 @dataclasses.dataclass(frozen=True)
 class RegionOfInterest:

@@ -15,19 +15,11 @@ from std_msgs.msg import Header
 
 from radarpose_msgs.msg import RadarDetections, RadarFrame, Skeleton
 
-from radarpose_ros.core.pointcloud import CLOUD_DTYPE, CLOUD_FIELDS  # noqa: F401 (re-exported)
+from radarpose_ros.core.pointcloud import CLOUD_DTYPE, CLOUD_FIELDS, POINTFIELD_TYPES, pointfield_layout  # noqa: F401
 from radarpose_ros.core.frame_fields import config_from_frame, radar_frame_fields
 from radarpose_ros.core.detections import Detections
 from radarpose_ros.core.radar_config import RadarConfig
 from radarpose_ros.core.skeleton import LAYOUT_STUDY13, NUM_JOINTS
-
-
-# PointField datatype -> NumPy type (sensor_msgs/PointField constants).
-_POINTFIELD_TYPES = {
-    PointField.INT8: "i1", PointField.UINT8: "u1", PointField.INT16: "i2", PointField.UINT16: "u2",
-    PointField.INT32: "i4", PointField.UINT32: "u4", PointField.FLOAT32: "f4", PointField.FLOAT64: "f8",
-}
-_NUMPY_TO_POINTFIELD = {np.dtype(v).str[1:]: k for k, v in _POINTFIELD_TYPES.items()}
 
 
 class ConversionError(ValueError):
@@ -51,18 +43,13 @@ def pointcloud2_from_array(points: np.ndarray, header: Header) -> PointCloud2:
     Field names, types and offsets come from ``points.dtype``; our standard
     layout is CLOUD_DTYPE. Little-endian, dense.
     """
-    if points.dtype.names is None:
-        raise ConversionError("points must be a structured array with named fields")
     points = np.ascontiguousarray(points).ravel()
-    fields = []
-    for name in points.dtype.names:
-        field_dtype, offset = points.dtype.fields[name][:2]
-        base = field_dtype.base
-        key = base.newbyteorder("<").str[1:] if base.itemsize > 1 else base.str[1:]
-        if key not in _NUMPY_TO_POINTFIELD or base.byteorder == ">":
-            raise ConversionError(f"field '{name}' has type {field_dtype}, which PointCloud2 cannot carry")
-        count = int(np.prod(field_dtype.shape)) if field_dtype.shape else 1
-        fields.append(PointField(name=name, offset=offset, datatype=_NUMPY_TO_POINTFIELD[key], count=count))
+    try:
+        layout = pointfield_layout(points.dtype)
+    except ValueError as error:
+        raise ConversionError(str(error)) from None
+    fields = [PointField(name=name, offset=offset, datatype=datatype, count=count)
+              for name, offset, datatype, count in layout]
     msg = PointCloud2()
     msg.header = header
     msg.height = 1
@@ -81,9 +68,9 @@ def pointcloud2_dtype(msg: PointCloud2) -> np.dtype:
     order = ">" if msg.is_bigendian else "<"
     names, formats, offsets = [], [], []
     for field in msg.fields:
-        if field.datatype not in _POINTFIELD_TYPES:
+        if field.datatype not in POINTFIELD_TYPES:
             raise ConversionError(f"field '{field.name}' has unknown PointField datatype {field.datatype}")
-        base = order + _POINTFIELD_TYPES[field.datatype]
+        base = order + POINTFIELD_TYPES[field.datatype]
         formats.append(base if field.count <= 1 else (base, (field.count,)))
         names.append(field.name)
         offsets.append(field.offset)

@@ -1,0 +1,146 @@
+"""The MARS dataset (CSV) -> bags of PointCloud2 on /radar/points and Skeleton on /ground_truth/skeleton.
+
+No ROS import. MARS (Sizhe An et al., MIT licence) pairs TI IWR1443 point clouds
+with Kinect V2 skeletons. Its axes are TI's: X lateral (to the right, seen from
+behind the radar), Y depth, Z height. In radar_link (REP 103) that is
+``x = Y, y = -X, z = Z``; the same for the joints. (A subject facing the radar
+then has its left shoulder at smaller y than its right one, which the tests check.)
+
+- ``subjectN_radar_validate.csv``: ``Frame #, # Obj, X, Y, Z, Doppler, Intensity, Abs Time``,
+  one row per point; consecutive rows with one frame number are one frame.
+- ``subjectN_kinect_validate.csv``: one row per radar frame, in the same order:
+  ``<Joint>_X`` for 25 Kinect joints, then the ``_Y``, then the ``_Z``.
+
+Stamps: the CSV's absolute times carry only five significant digits, so frames
+are stamped ``start + frame_number * frame_period`` (MARS records at 10 Hz).
+"""
+from __future__ import annotations
+
+import csv
+from pathlib import Path
+
+import numpy as np
+
+from radarpose_ros.bags import RELIABLE_QOS, SENSOR_QOS, BagWriter, header, message_class
+from radarpose_ros.core.pointcloud import CLOUD_DTYPE, pointfield_layout
+from radarpose_ros.core.skeleton import JOINT_NAMES, LAYOUT_STUDY13
+
+KINECT_JOINTS = ("SpineBase", "SpineMid", "Neck", "Head", "ShoulderLeft", "ElbowLeft", "WristLeft", "HandLeft",
+                 "ShoulderRight", "ElbowRight", "WristRight", "HandRight", "HipLeft", "KneeLeft", "AnkleLeft",
+                 "FootLeft", "HipRight", "KneeRight", "AnkleRight", "FootRight", "SpineShoulder", "HandTipLeft",
+                 "ThumbLeft", "HandTipRight", "ThumbRight")
+# Our 13 joints from Kinect's 25 (the head for the head: Kinect has no nose).
+STUDY13_FROM_KINECT = tuple(KINECT_JOINTS.index(name) for name in (
+    "Head", "ShoulderRight", "ShoulderLeft", "ElbowRight", "ElbowLeft", "WristRight", "WristLeft", "HipRight",
+    "HipLeft", "KneeRight", "KneeLeft", "AnkleRight", "AnkleLeft"))
+MARS_FRAME_PERIOD_S = 0.1
+RADAR_COLUMNS = ("Frame #", "# Obj", "X", "Y", "Z", "Doppler", "Intensity", "Abs Time")
+
+
+class MarsError(ValueError):
+    """A MARS CSV that does not have the documented layout; names the file and the cause."""
+
+
+def _mars_to_radar_link(x: np.ndarray, y: np.ndarray, z: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    return y, -x, z
+
+
+def read_radar_csv(path: str | Path) -> tuple[np.ndarray, list[np.ndarray]]:
+    """(frame numbers [F], clouds: one CLOUD_DTYPE array per frame, in radar_link)."""
+    path = Path(path)
+    try:
+        with path.open(newline="") as handle:
+            header_row = next(csv.reader(handle))
+    except (OSError, StopIteration) as error:
+        raise MarsError(f"{path}: cannot read a header ({error})") from None
+    if tuple(h.strip() for h in header_row) != RADAR_COLUMNS:
+        raise MarsError(f"{path}: columns {header_row} are not MARS radar columns {list(RADAR_COLUMNS)}")
+    try:
+        table = np.loadtxt(path, delimiter=",", skiprows=1, ndmin=2, comments=None)
+    except ValueError as error:
+        raise MarsError(f"{path}: {error}") from None
+    frame = table[:, 0].astype(np.int64)
+    starts = np.flatnonzero(np.concatenate(([True], frame[1:] != frame[:-1])))
+    bounds = np.append(starts, len(frame))
+    x, y, z = _mars_to_radar_link(table[:, 2], table[:, 3], table[:, 4])
+    points = np.zeros(len(table), dtype=CLOUD_DTYPE)
+    points["x"], points["y"], points["z"] = x, y, z
+    points["velocity"] = table[:, 5]
+    points["intensity"] = table[:, 6]
+    points["range"] = np.sqrt(x ** 2 + y ** 2 + z ** 2)
+    clouds = [points[a:b] for a, b in zip(bounds[:-1], bounds[1:])]
+    return frame[starts], clouds
+
+
+def read_kinect_csv(path: str | Path) -> np.ndarray:
+    """[F, 13, 3] joints in radar_link, in our joint order."""
+    path = Path(path)
+    try:
+        with path.open(newline="") as handle:
+            header_row = [h.strip() for h in next(csv.reader(handle))]
+    except (OSError, StopIteration) as error:
+        raise MarsError(f"{path}: cannot read a header ({error})") from None
+    expected = [f"{joint}_{axis}" for axis in "XYZ" for joint in KINECT_JOINTS]
+    if header_row != expected:
+        raise MarsError(f"{path}: the 75 columns are not <Joint>_X for 25 Kinect joints, then _Y, then _Z")
+    try:
+        table = np.loadtxt(path, delimiter=",", skiprows=1, ndmin=2)
+    except ValueError as error:
+        raise MarsError(f"{path}: {error}") from None
+    joints = table.reshape(len(table), 3, 25).transpose(0, 2, 1)[:, STUDY13_FROM_KINECT]  # [F, 13, (X, Y, Z)]
+    x, y, z = _mars_to_radar_link(joints[..., 0], joints[..., 1], joints[..., 2])
+    return np.stack([x, y, z], axis=-1)
+
+
+def read_pair(radar_csv: str | Path, kinect_csv: str | Path):
+    """(frame numbers, clouds, joints [F, 13, 3]) of one recording; MarsError if they do not pair up."""
+    frames, clouds = read_radar_csv(radar_csv)
+    joints = read_kinect_csv(kinect_csv)
+    if len(clouds) != len(joints):
+        raise MarsError(f"{radar_csv} has {len(clouds)} frames but {kinect_csv} has {len(joints)} skeletons")
+    return frames, clouds, joints
+
+
+def pointcloud2_message(points: np.ndarray, stamp_ns: int, frame_id: str):
+    """A rosbags sensor_msgs/PointCloud2 of a structured array."""
+    PointCloud2 = message_class("sensor_msgs/msg/PointCloud2")
+    PointField = message_class("sensor_msgs/msg/PointField")
+    fields = [PointField(name=n, offset=o, datatype=d, count=c) for n, o, d, c in pointfield_layout(points.dtype)]
+    data = np.ascontiguousarray(points).view(np.uint8).ravel()
+    return PointCloud2(header=header(stamp_ns, frame_id), height=1, width=len(points), fields=fields,
+                       is_bigendian=False, point_step=points.dtype.itemsize,
+                       row_step=points.dtype.itemsize * len(points), data=data, is_dense=True)
+
+
+def skeleton_message(joints: np.ndarray, stamp_ns: int, frame_id: str, confidence: np.ndarray | None = None,
+                     score: float = 1.0, track_id: int = -1, pose_label: str = ""):
+    """A rosbags radarpose_msgs/Skeleton of a [13, 3] joint array."""
+    Skeleton = message_class("radarpose_msgs/msg/Skeleton")
+    Point = message_class("geometry_msgs/msg/Point")
+    confidence = np.ones(len(JOINT_NAMES), dtype=np.float32) if confidence is None else confidence
+    return Skeleton(header=header(stamp_ns, frame_id), layout=LAYOUT_STUDY13,
+                    joints=[Point(x=float(x), y=float(y), z=float(z)) for x, y, z in joints],
+                    confidence=np.asarray(confidence, dtype=np.float32), score=float(score), track_id=int(track_id),
+                    pose_label=pose_label)
+
+
+def import_mars(pairs: list[tuple[str | Path, str | Path]], out: str | Path, start_ns: int = 1_600_000_000 * 10**9,
+                frame_id: str = "radar_link", storage: str = "mcap") -> int:
+    """Write every (radar CSV, Kinect CSV) pair to one bag, one after the other; returns the frame count."""
+    recordings = [read_pair(radar, kinect) for radar, kinect in pairs]  # validate all before writing
+    period_ns = int(MARS_FRAME_PERIOD_S * 1e9)
+    count = 0
+    offset_ns = start_ns
+    with BagWriter(out, storage=storage) as writer:
+        writer.add_topic("/radar/points", "sensor_msgs/msg/PointCloud2", SENSOR_QOS)
+        writer.add_topic("/ground_truth/skeleton", "radarpose_msgs/msg/Skeleton", RELIABLE_QOS)
+        for index, (frames, clouds, joints) in enumerate(recordings):
+            first = int(frames[0])
+            for frame, cloud, skeleton in zip(frames, clouds, joints):
+                stamp_ns = offset_ns + (int(frame) - first) * period_ns
+                writer.write("/radar/points", stamp_ns, pointcloud2_message(cloud, stamp_ns, frame_id))
+                writer.write("/ground_truth/skeleton", stamp_ns,
+                             skeleton_message(skeleton, stamp_ns, frame_id, track_id=index))
+                count += 1
+            offset_ns += (int(frames[-1]) - first + 10) * period_ns  # the next recording starts 1 s later
+    return count

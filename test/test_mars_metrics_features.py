@@ -1,0 +1,114 @@
+"""MARS import on the real data, the study's metrics by hand, the feature map."""
+from __future__ import annotations
+
+import subprocess
+import sys
+
+import numpy as np
+import pytest
+
+from radarpose_ros.bags import read_messages
+from radarpose_ros.core.features import FeatureSpec, feature_map, normalise
+from radarpose_ros.core.metrics import mae, mae_per_axis, mpjpe, pje, pje_per_label
+from radarpose_ros.core.pointcloud import CLOUD_DTYPE
+from radarpose_ros.core.skeleton import JOINT_INDEX
+from radarpose_ros.mars import MarsError, read_pair
+
+
+@pytest.fixture(scope="module")
+def subject4(shared_data):
+    """MARS (MIT licence, Sizhe An et al.), the validate split of subject 4."""
+    return read_pair(shared_data / "mars" / "subject4_radar_validate.csv",
+                     shared_data / "mars" / "subject4_kinect_validate.csv")
+
+
+def test_mars_pairs_and_axes(subject4):
+    frames, clouds, joints = subject4
+    assert len(clouds) == len(joints) == 1536  # data/README.md
+    sizes = np.array([len(c) for c in clouds])
+    assert sizes.min() >= 1 and sizes.max() <= 64 and 20 <= np.median(sizes) <= 60
+    # radar_link: x is depth (MARS Y, about 2 m), z up (head above ankles).
+    assert 1.0 < np.median(joints[:, :, 0]) < 3.5
+    head, l_ankle = JOINT_INDEX["head"], JOINT_INDEX["left_ankle"]
+    assert np.all(joints[:, head, 2] > joints[:, l_ankle, 2])
+    # Facing the radar, the subject's left side is on the radar's right: smaller y.
+    left, right = JOINT_INDEX["left_shoulder"], JOINT_INDEX["right_shoulder"]
+    assert np.mean(joints[:, left, 1] < joints[:, right, 1]) > 0.95
+    # The points lie on the person: near the skeleton in depth and height.
+    cloud = np.concatenate(clouds[:200])
+    assert abs(np.median(cloud["x"]) - np.median(joints[:200, :, 0])) < 0.3
+    assert abs(np.median(cloud["y"]) - np.median(joints[:200, :, 1])) < 0.3
+    assert np.allclose(cloud["range"], np.sqrt(cloud["x"] ** 2 + cloud["y"] ** 2 + cloud["z"] ** 2), atol=1e-5)
+
+
+def test_import_mars_writes_a_bag(shared_data, tmp_path):
+    out = tmp_path / "mars"
+    mars = shared_data / "mars"
+    result = subprocess.run([sys.executable, "-m", "radarpose_ros.cli", "import-mars",
+                             "--radar", str(mars / "subject4_radar_validate.csv"),
+                             "--kinect", str(mars / "subject4_kinect_validate.csv"), "--out", str(out)],
+                            capture_output=True, text=True, timeout=300)
+    assert result.returncode == 0, result.stderr
+    messages = list(read_messages(out))
+    points = [m for t, _, m in messages if t == "/radar/points"]
+    skeletons = [m for t, _, m in messages if t == "/ground_truth/skeleton"]
+    assert len(points) == len(skeletons) == 1536
+    first = skeletons[0]
+    assert first.layout == 0 and len(first.joints) == 13 and first.header.frame_id == "radar_link"
+    cloud = np.frombuffer(points[0].data.tobytes(), dtype=CLOUD_DTYPE)
+    assert len(cloud) == points[0].width and [f.name for f in points[0].fields] == list(CLOUD_DTYPE.names)
+
+
+def test_mismatched_mars_files_are_named(shared_data, tmp_path):
+    mars = shared_data / "mars"
+    with pytest.raises(MarsError, match="1536 frames but .* has 2365 skeletons"):
+        read_pair(mars / "subject4_radar_validate.csv", mars / "subject1_kinect_validate.csv")
+    bad = tmp_path / "bad.csv"
+    bad.write_text("a,b,c\n1,2,3\n")
+    with pytest.raises(MarsError, match="not MARS radar columns"):
+        read_pair(bad, mars / "subject1_kinect_validate.csv")
+
+
+def test_metrics_against_hand_computed_values():
+    truth = np.zeros((2, 13, 3))
+    predicted = np.zeros((2, 13, 3))
+    predicted[0, 0] = [3.0, 4.0, 0.0]  # frame 0, joint 0: error 5 (|dx|=3, |dy|=4)
+    predicted[1, 0] = [0.0, 0.0, 1.0]  # frame 1, joint 0: error 1
+    predicted[1, 5] = [0.0, 2.0, 0.0]  # frame 1, joint 5: error 2
+    assert mpjpe(predicted, truth) == pytest.approx((5 + 1 + 2) / 26)
+    assert mae(predicted, truth) == pytest.approx((3 + 4 + 1 + 2) / 78)
+    np.testing.assert_allclose(mae_per_axis(predicted, truth), [3 / 26, 6 / 26, 1 / 26])
+    errors = pje(predicted, truth)
+    assert errors[0] == pytest.approx(3.0) and errors[5] == pytest.approx(1.0) and errors[1] == 0
+    valid = np.ones((2, 13), dtype=bool)
+    valid[0, 0] = False  # a missing ground-truth joint is left out
+    assert pje(predicted, truth, valid)[0] == pytest.approx(1.0)
+    assert mpjpe(predicted, truth, valid) == pytest.approx(3 / 25)
+    per_label = pje_per_label(predicted, truth, ["star", "freeze"])
+    assert per_label["star"][0] == pytest.approx(5.0) and per_label["freeze"][5] == pytest.approx(2.0)
+    with pytest.raises(ValueError, match="frames, joints, 3"):
+        mpjpe(np.zeros((2, 13, 2)), np.zeros((2, 13, 2)))
+
+
+def test_feature_map_is_the_studys_mapping():
+    rng = np.random.default_rng(0)
+    cloud = np.zeros(100, dtype=CLOUD_DTYPE)
+    for name in ("x", "y", "z"):
+        cloud[name] = rng.integers(0, 3, 100)  # ties, so that y and z break them
+    cloud["intensity"] = rng.permutation(100)
+    spec = FeatureSpec()
+    fmap = feature_map(cloud, spec)
+    assert fmap.shape == (4, 8, 8)
+    flat = fmap.reshape(4, 64).T  # row-major cells
+    # The 64 strongest points, ...
+    assert sorted(flat[:, 3]) == list(range(36, 100))
+    # ... in x, then y, then z order.
+    keys = [tuple(row[:3]) for row in flat]
+    assert keys == sorted(keys)
+    sparse = feature_map(cloud[:10], FeatureSpec(channels=("x", "y", "z", "intensity", "velocity")))
+    assert sparse.shape == (5, 8, 8) and np.all(sparse.reshape(5, 64)[:, 10:] == 0)
+    assert feature_map(np.zeros(0, dtype=CLOUD_DTYPE)).sum() == 0
+    mean, std = np.array([1, 1, 1, 50.0]), np.array([1, 1, 1, 10.0])
+    assert normalise(fmap, mean, std)[3].max() == pytest.approx((99 - 50) / 10)
+    with pytest.raises(ValueError, match="do not fill"):
+        FeatureSpec(points=60)
