@@ -12,6 +12,7 @@ NODES = {
     "dca1000_ingest": "radarpose_ros.nodes.dca1000_ingest:main",
     "range_doppler": "radarpose_ros.nodes.range_doppler:main",
     "mvdr_pointcloud": "radarpose_ros.nodes.mvdr_pointcloud:main",
+    "pose_inference": "radarpose_ros.nodes.pose_inference:main",
 }
 
 setup(
@@ -22,6 +23,7 @@ setup(
         ("share/ament_index/resource_index/packages", [f"resource/{PACKAGE}"]),
         (f"share/{PACKAGE}", ["package.xml"]),
         (f"share/{PACKAGE}/config", glob("config/*.cfg") + glob("config/*.yaml")),
+        (f"share/{PACKAGE}/config/models", glob("config/models/*")),
         (f"share/{PACKAGE}/launch", glob("launch/*.launch.py")),
     ],
     install_requires=["setuptools"],

@@ -124,6 +124,41 @@ def _import_mars(args: argparse.Namespace) -> int:
     return 0
 
 
+def _train(args: argparse.Namespace) -> int:
+    try:
+        from radarpose_ros.training.train import TrainParams, train
+    except ImportError as error:
+        print(f"radarpose train needs PyTorch and onnx (pip install torch==2.13.0 onnx): {error}", file=sys.stderr)
+        return 2
+    from radarpose_ros.bags import BagError
+    from radarpose_ros.core.features import FeatureSpec
+    from radarpose_ros.dataset import Dataset, dataset_from_bag
+
+    spec = FeatureSpec(channels=tuple(args.channels.split(",")))
+    try:
+        parts = [dataset_from_bag(bag, spec, group=i, max_slop_s=args.max_slop) for i, bag in enumerate(args.bag or [])]
+        parts += [Dataset.load(path) for path in args.dataset or []]
+        if not parts:
+            raise ValueError("give at least one --bag or --dataset")
+        dataset = Dataset.concatenate(parts)
+    except (BagError, ValueError, OSError) as error:
+        print(f"radarpose train: {error}", file=sys.stderr)
+        return 2
+    if args.save_dataset:
+        dataset.save(args.save_dataset)
+    params = TrainParams(epochs=args.epochs, seed=args.seed, progress=not args.no_progress)
+    try:
+        report = train(dataset, args.out, params, test_groups=tuple(args.test_group or ()),
+                       description=args.description)
+    except ValueError as error:
+        print(f"radarpose train: {error}", file=sys.stderr)
+        return 2
+    held = report["test"] or report["validation"]
+    print(f"wrote {args.out}: {'test' if report['test'] else 'validation'} MPJPE {held['mpjpe_m'] * 100:.1f} cm, "
+          f"MAE {held['mae_m'] * 100:.1f} cm over {held['frames']} frames ({report['epochs_run']} epochs)")
+    return 0
+
+
 def _add_bag_output_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--out", required=True, help="output bag folder (must not exist)")
     parser.add_argument("--frame-id", default="radar_link", help="frame_id of the messages")
@@ -197,6 +232,23 @@ def build_parser() -> argparse.ArgumentParser:
     mars.add_argument("--kinect", action="append", required=True, help="the matching subjectN_kinect_*.csv")
     _add_bag_output_arguments(mars)
     mars.set_defaults(func=_import_mars)
+
+    tr = commands.add_parser("train", help="train the skeleton CNN to an ONNX model (needs PyTorch)",
+                             description="Train the study's CNN on bags (clouds + ground-truth skeletons) or "
+                                         "datasets (.npz), export ONNX with metadata and a training report.")
+    tr.add_argument("--bag", action="append", help="a bag with /radar/points and /ground_truth/skeleton; each is "
+                                                   "one group (recording)")
+    tr.add_argument("--dataset", action="append", help="a dataset .npz (radarpose_ros.dataset)")
+    tr.add_argument("--out", required=True, help="the .onnx to write (report: <out>_report.json, plots)")
+    tr.add_argument("--epochs", type=int, default=150)
+    tr.add_argument("--test-group", type=int, action="append", help="hold this group out as the test set")
+    tr.add_argument("--channels", default="x,y,z,intensity", help="feature channels (add velocity to use Doppler)")
+    tr.add_argument("--max-slop", type=float, default=0.05, help="cloud-to-skeleton pairing tolerance, s")
+    tr.add_argument("--save-dataset", help="also write the paired dataset as .npz")
+    tr.add_argument("--description", default="", help="stored in the model's metadata")
+    tr.add_argument("--seed", type=int, default=0)
+    tr.add_argument("--no-progress", action="store_true")
+    tr.set_defaults(func=_train)
 
     demo = commands.add_parser("demo", help="run the live demo graph (no radar needed)",
                                description="Start the demo node graph, one process per node over DDS, and "

@@ -31,3 +31,5 @@ def config_path(name: str) -> Path:
 
 
 DEFAULT_RADAR_CFG = "awr1843_pose.cfg"
+# Until the simulator's pose_sim.onnx exists, the shipped MARS model is the default.
+DEFAULT_POSE_MODEL = "pose_mars.onnx"

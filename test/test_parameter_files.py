@@ -14,6 +14,7 @@ NODE_FILES = {
     "dca1000_ingest": ("dca1000_ingest.yaml", "dca1000_ingest.py"),
     "range_doppler": ("range_doppler.yaml", "range_doppler.py"),
     "mvdr_pointcloud": ("mvdr_pointcloud.yaml", "mvdr_pointcloud.py"),
+    "pose_inference": ("pose_inference.yaml", "pose_inference.py"),
 }
 
 

@@ -1,0 +1,106 @@
+"""The dataset format for the skeleton CNN, and building it from bags. No ROS import.
+
+A dataset is one ``.npz`` file (read with ``allow_pickle=False``):
+
+| array | shape, type | meaning |
+|---|---|---|
+| ``features`` | [N, C, 8, 8] float32 | the CNN input of each sample (core.features, un-normalised) |
+| ``joints`` | [N, 13, 3] float32 | ground-truth joints in radar_link, m |
+| ``valid`` | [N, 13] bool | ground-truth joint present (confidence > 0) |
+| ``groups`` | [N] int32 | recording / subject of each sample (splits never cut a group) |
+| ``stamps_ns`` | [N] int64 | time of each sample |
+| ``labels`` | [N] str (unicode) | pose label, '' when unknown |
+| ``channels`` | [C] str | the feature channels (x, y, z, intensity[, velocity]) |
+
+A sample pairs a point-cloud message (a window of frames, as /radar/points carries)
+with the ground-truth skeleton nearest in time, within ``max_slop_s``.
+"""
+from __future__ import annotations
+
+import dataclasses
+from pathlib import Path
+
+import numpy as np
+
+from radarpose_ros.bags import read_messages, stamp_ns
+from radarpose_ros.core.features import FeatureSpec, feature_map
+from radarpose_ros.core.pointcloud import CLOUD_DTYPE
+from radarpose_ros.core.skeleton import NUM_JOINTS
+
+
+@dataclasses.dataclass
+class Dataset:
+    features: np.ndarray
+    joints: np.ndarray
+    valid: np.ndarray
+    groups: np.ndarray
+    stamps_ns: np.ndarray
+    labels: np.ndarray
+    channels: tuple[str, ...]
+
+    def __len__(self) -> int:
+        return len(self.features)
+
+    def save(self, path: str | Path) -> None:
+        np.savez_compressed(path, features=self.features, joints=self.joints, valid=self.valid, groups=self.groups,
+                            stamps_ns=self.stamps_ns, labels=self.labels.astype(str),
+                            channels=np.array(self.channels, dtype=str))
+
+    @classmethod
+    def load(cls, path: str | Path) -> "Dataset":
+        with np.load(path, allow_pickle=False) as data:
+            return cls(data["features"], data["joints"], data["valid"], data["groups"], data["stamps_ns"],
+                       data["labels"], tuple(str(c) for c in data["channels"]))
+
+    def subset(self, index: np.ndarray) -> "Dataset":
+        return Dataset(self.features[index], self.joints[index], self.valid[index], self.groups[index],
+                       self.stamps_ns[index], self.labels[index], self.channels)
+
+    @classmethod
+    def concatenate(cls, parts: list["Dataset"]) -> "Dataset":
+        return cls(*(np.concatenate([getattr(p, f) for p in parts]) for f in
+                     ("features", "joints", "valid", "groups", "stamps_ns", "labels")), parts[0].channels)
+
+
+def cloud_from_message(msg) -> np.ndarray:
+    """A CLOUD_DTYPE array from a rosbags PointCloud2 with our fields (other layouts: via ros.conversions)."""
+    names = [f.name for f in msg.fields]
+    if names[: len(CLOUD_DTYPE.names)] != list(CLOUD_DTYPE.names) or msg.point_step != CLOUD_DTYPE.itemsize:
+        raise ValueError(f"PointCloud2 fields {names} are not the radarpose layout {list(CLOUD_DTYPE.names)}")
+    return np.frombuffer(np.asarray(msg.data, dtype=np.uint8).tobytes(), dtype=CLOUD_DTYPE)
+
+
+def dataset_from_bag(path: str | Path, spec: FeatureSpec = FeatureSpec(), group: int = 0,
+                     points_topic: str = "/radar/points", truth_topic: str = "/ground_truth/skeleton",
+                     max_slop_s: float = 0.05) -> Dataset:
+    """Pair every cloud with the nearest ground-truth skeleton within ``max_slop_s``."""
+    clouds, truths = [], []
+    for topic, _, msg in read_messages(path, (points_topic, truth_topic)):
+        if topic == points_topic:
+            clouds.append((stamp_ns(msg.header), cloud_from_message(msg)))
+        else:
+            joints = np.array([(p.x, p.y, p.z) for p in msg.joints], dtype=np.float32)
+            if joints.shape == (NUM_JOINTS, 3):
+                truths.append((stamp_ns(msg.header), joints, np.asarray(msg.confidence) > 0, msg.pose_label))
+    if not clouds or not truths:
+        raise ValueError(f"{path}: needs both {points_topic} and {truth_topic} messages")
+    truth_stamps = np.array([t[0] for t in truths])
+    order = np.argsort(truth_stamps)
+    truth_stamps = truth_stamps[order]
+    features, joints, valid, stamps, labels = [], [], [], [], []
+    for stamp, cloud in clouds:
+        i = int(np.searchsorted(truth_stamps, stamp))
+        candidates = [j for j in (i - 1, i) if 0 <= j < len(truth_stamps)]
+        best = min(candidates, key=lambda j: abs(truth_stamps[j] - stamp))
+        if abs(truth_stamps[best] - stamp) > max_slop_s * 1e9:
+            continue
+        _, skeleton, present, label = truths[order[best]]
+        features.append(feature_map(cloud, spec))
+        joints.append(skeleton)
+        valid.append(present)
+        stamps.append(stamp)
+        labels.append(label)
+    n = len(features)
+    return Dataset(np.array(features, dtype=np.float32).reshape(n, *spec.shape), np.array(joints, dtype=np.float32),
+                   np.array(valid, dtype=bool).reshape(n, NUM_JOINTS), np.full(n, group, dtype=np.int32),
+                   np.array(stamps, dtype=np.int64), np.array(labels, dtype=str), spec.channels)

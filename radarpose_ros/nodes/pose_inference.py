@@ -1,0 +1,86 @@
+"""pose_inference: /radar/points -> /radar/skeleton (radarpose_msgs/Skeleton) + /radar/skeleton/markers.
+
+Wiring only; the model is radarpose_ros.pose_model (onnxruntime). Clouds with
+fewer than ``min_points`` points give no skeleton (counted); otherwise the
+skeleton's score grows with the number of points, up to 1 at a full feature map.
+"""
+from __future__ import annotations
+
+import time
+
+import numpy as np
+from rclpy.node import Node
+from sensor_msgs.msg import PointCloud2
+from visualization_msgs.msg import MarkerArray
+
+from radarpose_msgs.msg import Skeleton
+
+from radarpose_ros.pose_model import ModelError, PoseModel
+from radarpose_ros.paths import DEFAULT_POSE_MODEL, config_path
+from radarpose_ros.ros import diagnostics
+from radarpose_ros.ros.conversions import ConversionError, array_from_pointcloud2, skeleton_from_array
+from radarpose_ros.ros.markers import skeleton_markers
+from radarpose_ros.ros.params import ParameterSet
+from radarpose_ros.ros.qos import RELIABLE_QOS, SENSOR_QOS
+from radarpose_ros.ros.spin import NodeStartError, run_nodes
+
+
+class PoseInferenceNode(Node):
+    def __init__(self, **kwargs):
+        super().__init__("pose_inference", **kwargs)
+        p = ParameterSet(self)
+        model_path = p.declare("model", "", "skeleton model (.onnx with radarpose metadata); empty: the package's "
+                                            f"config/models/{DEFAULT_POSE_MODEL}") or str(config_path(
+                                                f"models/{DEFAULT_POSE_MODEL}"))
+        providers = p.declare("providers", ["cpu"], "onnxruntime execution providers in order of preference: "
+                                                    "cpu, cuda, tensorrt (or full provider names)")
+        self._min_points = p.declare("min_points", 10, "clouds with fewer points give no skeleton", range=(1, 10000))
+        try:
+            self._model = PoseModel(model_path, list(providers), log=self.get_logger().warning)
+        except ModelError as error:
+            raise NodeStartError(f"pose model refused: {error}") from None
+        self._skeleton_pub = self.create_publisher(Skeleton, "/radar/skeleton", RELIABLE_QOS)
+        self._marker_pub = self.create_publisher(MarkerArray, "/radar/skeleton/markers", RELIABLE_QOS)
+        self.create_subscription(PointCloud2, "/radar/points", self._on_cloud, SENSOR_QOS)
+        self.skeletons = 0
+        self.skipped = 0
+        self.rejected = 0
+        self._busy_s = 0.0
+        self._diagnostics = diagnostics.DiagnosticsPublisher(self, "pose inference", self._status)
+        self.get_logger().info(f"model {model_path} on {self._model.providers}, input {self._model.spec.shape}")
+
+    def _on_cloud(self, msg: PointCloud2) -> None:
+        start = time.perf_counter()
+        try:
+            cloud = array_from_pointcloud2(msg, fields=tuple(dict.fromkeys(("x", "y", "z", "intensity")
+                                                                           + self._model.spec.channels)))
+        except ConversionError as error:
+            self.rejected += 1
+            self.get_logger().warning(f"cloud rejected: {error}", throttle_duration_sec=5.0)
+            return
+        if len(cloud) < self._min_points:
+            self.skipped += 1
+            return
+        joints = self._model.predict(cloud)
+        score = min(1.0, len(cloud) / self._model.spec.points)
+        confidence = np.full(len(joints), score, dtype=np.float32)
+        self._skeleton_pub.publish(skeleton_from_array(joints, msg.header, confidence, score=score))
+        self._marker_pub.publish(skeleton_markers(joints, confidence, msg.header))
+        self.skeletons += 1
+        self._busy_s += time.perf_counter() - start
+
+    def _status(self):
+        values = {"skeletons": self.skeletons, "skipped_small_clouds": self.skipped, "rejected_clouds": self.rejected,
+                  "mean_inference_ms": 1e3 * self._busy_s / max(self.skeletons, 1),
+                  "providers": ",".join(self._model.providers)}
+        if not self.skeletons:
+            return diagnostics.WARN, "no skeleton yet", values
+        return diagnostics.OK, "estimating", values
+
+
+def main(args=None) -> int:
+    return run_nodes([PoseInferenceNode], args)
+
+
+if __name__ == "__main__":
+    raise SystemExit(main())

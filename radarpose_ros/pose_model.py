@@ -1,0 +1,121 @@
+"""The skeleton CNN at run time: an ONNX model with radarpose metadata, run by onnxruntime. No ROS import.
+
+A model carries, in its ONNX ``metadata_props`` under ``radarpose``, a JSON
+``ModelMetadata``: feature channels and map size, the normalisation learnt in
+training, joint names and order, frame id, a data summary and metrics. A model
+without it, or whose input or output does not match it, is refused with a
+``ModelError`` that says what does not match.
+"""
+from __future__ import annotations
+
+import dataclasses
+import json
+from pathlib import Path
+from typing import Callable
+
+import numpy as np
+
+from radarpose_ros.core.features import FeatureSpec, feature_map, normalise
+from radarpose_ros.core.skeleton import JOINT_NAMES, NUM_JOINTS
+
+METADATA_KEY = "radarpose"
+PROVIDER_ALIASES = {"cpu": "CPUExecutionProvider", "cuda": "CUDAExecutionProvider",
+                    "tensorrt": "TensorrtExecutionProvider"}
+
+
+class ModelError(ValueError):
+    """A model file that cannot be used; names the file and the mismatch."""
+
+
+@dataclasses.dataclass
+class ModelMetadata:
+    channels: list[str]
+    points: int
+    side: int
+    mean: list[float]
+    std: list[float]
+    joint_names: list[str]
+    frame_id: str = "radar_link"
+    data_summary: dict = dataclasses.field(default_factory=dict)
+    metrics: dict = dataclasses.field(default_factory=dict)
+
+    def to_json(self) -> str:
+        return json.dumps(dataclasses.asdict(self))
+
+    @classmethod
+    def from_json(cls, text: str) -> "ModelMetadata":
+        data = json.loads(text)
+        fields = {f.name for f in dataclasses.fields(cls)}
+        return cls(**{k: v for k, v in data.items() if k in fields})
+
+    @property
+    def spec(self) -> FeatureSpec:
+        return FeatureSpec(points=self.points, side=self.side, channels=tuple(self.channels))
+
+
+def resolve_providers(requested: list[str], available: list[str]) -> tuple[list[str], list[str]]:
+    """(providers to use, requested ones that are not available); CPU is always the last resort."""
+    wanted = [PROVIDER_ALIASES.get(p.lower(), p) for p in requested] or ["CPUExecutionProvider"]
+    use = [p for p in wanted if p in available]
+    missing = [p for p in wanted if p not in available]
+    if "CPUExecutionProvider" not in use:
+        use.append("CPUExecutionProvider")
+    return use, missing
+
+
+class PoseModel:
+    def __init__(self, path: str | Path, providers: list[str] | None = None,
+                 log: Callable[[str], None] | None = None):
+        import onnxruntime as ort
+
+        log = log or (lambda _: None)
+        self.path = Path(path)
+        if not self.path.is_file():
+            raise ModelError(f"{self.path}: model file not found")
+        use, missing = resolve_providers(providers or ["cpu"], ort.get_available_providers())
+        if missing:
+            log(f"execution providers {missing} are not available here; running on {use}")
+        options = ort.SessionOptions()
+        options.intra_op_num_threads = 1
+        try:
+            self.session = ort.InferenceSession(str(self.path), options, providers=use)
+        except Exception as error:  # onnxruntime raises its own exception types for bad files
+            raise ModelError(f"{self.path}: not a loadable ONNX model ({str(error).splitlines()[0][:200]})") from None
+        self.providers = self.session.get_providers()
+        props = self.session.get_modelmeta().custom_metadata_map
+        if METADATA_KEY not in props:
+            raise ModelError(f"{self.path}: no '{METADATA_KEY}' metadata; not a radarpose skeleton model "
+                             "(train one with `radarpose train`)")
+        try:
+            self.metadata = ModelMetadata.from_json(props[METADATA_KEY])
+            self.spec = self.metadata.spec
+        except (ValueError, TypeError, KeyError) as error:
+            raise ModelError(f"{self.path}: unreadable radarpose metadata ({error})") from None
+        if self.metadata.joint_names != list(JOINT_NAMES):
+            raise ModelError(f"{self.path}: joints {self.metadata.joint_names} are not the study's 13 in our order")
+        inputs, outputs = self.session.get_inputs(), self.session.get_outputs()
+        if len(inputs) != 1 or len(outputs) != 1:
+            raise ModelError(f"{self.path}: needs one input and one output, has {len(inputs)} and {len(outputs)}")
+        expected_in = list(self.spec.shape)
+        if list(inputs[0].shape[1:]) != expected_in:
+            raise ModelError(f"{self.path}: input shape {inputs[0].shape} does not match its metadata "
+                             f"[batch, {', '.join(map(str, expected_in))}]")
+        if list(outputs[0].shape[1:]) != [NUM_JOINTS, 3]:
+            raise ModelError(f"{self.path}: output shape {outputs[0].shape} is not [batch, 13, 3]")
+        if len(self.metadata.mean) != len(self.spec.channels) or len(self.metadata.std) != len(self.spec.channels):
+            raise ModelError(f"{self.path}: normalisation has {len(self.metadata.mean)} values for "
+                             f"{len(self.spec.channels)} channels")
+        self._input = inputs[0].name
+        self._mean = np.array(self.metadata.mean, dtype=np.float32)
+        self._std = np.array(self.metadata.std, dtype=np.float32)
+
+    def features(self, cloud: np.ndarray) -> np.ndarray:
+        return normalise(feature_map(cloud, self.spec), self._mean, self._std)
+
+    def predict(self, cloud: np.ndarray) -> np.ndarray:
+        """[13, 3] joints in the model's frame for one cloud."""
+        return self.predict_features(self.features(cloud)[None])[0]
+
+    def predict_features(self, features: np.ndarray) -> np.ndarray:
+        """[N, 13, 3] for normalised features [N, C, side, side]."""
+        return self.session.run(None, {self._input: np.ascontiguousarray(features, dtype=np.float32)})[0]

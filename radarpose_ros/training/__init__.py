@@ -1,0 +1,4 @@
+"""Training the skeleton CNN (PyTorch, an optional extra: `pip install torch==2.13.0 onnx matplotlib`).
+
+Nothing here is imported by the nodes; `pose_inference` only needs onnxruntime.
+"""

@@ -1,0 +1,240 @@
+"""`radarpose train`: the study's CNN on a dataset, to an ONNX model with metadata and a report.
+
+The architecture (thesis 4.7.1): convolution blocks with batch normalisation and
+max pooling on the 8 x 8 point map, dense layers of 512 and 256 units with
+dropout and L2 (weight decay), 39 outputs (13 joints x 3). Adam at 5e-4, MAE
+(L1) loss, early stopping on the validation loss and learning-rate reduction on
+plateau. Inputs are normalised per channel with statistics of the training set,
+stored in the model.
+
+Splits never put frames of one recording group on both sides: validation (and
+test) groups are held out whole, or, with a single group, the last part of the
+recording in time is held out (``split_by_time``).
+"""
+from __future__ import annotations
+
+import dataclasses
+import json
+import sys
+import time
+from pathlib import Path
+
+import numpy as np
+import torch
+from torch import nn
+
+from radarpose_ros.core.metrics import mae, mae_per_axis, mpjpe, pje
+from radarpose_ros.core.skeleton import JOINT_NAMES, NUM_JOINTS
+from radarpose_ros.dataset import Dataset
+from radarpose_ros.pose_model import METADATA_KEY, ModelMetadata
+
+MODEL_VERSION = 1
+
+
+class StudyCnn(nn.Module):
+    """Conv(32)-BN-ReLU, Conv(64)-BN-ReLU-MaxPool, Conv(128)-BN-ReLU-MaxPool, Dense 512, Dense 256, 39 outputs."""
+
+    def __init__(self, channels: int, side: int = 8, dropout: float = 0.3):
+        super().__init__()
+
+        def block(cin, cout, pool):
+            layers = [nn.Conv2d(cin, cout, 3, padding=1), nn.BatchNorm2d(cout), nn.ReLU()]
+            return layers + ([nn.MaxPool2d(2)] if pool else [])
+
+        self.features = nn.Sequential(*block(channels, 32, False), *block(32, 64, True), *block(64, 128, True))
+        flat = 128 * (side // 4) ** 2
+        self.head = nn.Sequential(nn.Flatten(), nn.Linear(flat, 512), nn.ReLU(), nn.Dropout(dropout),
+                                  nn.Linear(512, 256), nn.ReLU(), nn.Dropout(dropout), nn.Linear(256, NUM_JOINTS * 3))
+
+    def forward(self, x):
+        return self.head(self.features(x)).view(-1, NUM_JOINTS, 3)
+
+
+@dataclasses.dataclass
+class TrainParams:
+    epochs: int = 150
+    batch_size: int = 64
+    learning_rate: float = 5e-4
+    weight_decay: float = 1e-4  # L2
+    dropout: float = 0.3
+    patience: int = 20  # early stopping
+    lr_patience: int = 8  # learning-rate reduction on plateau (factor 0.5)
+    seed: int = 0
+    progress: bool = True
+
+
+def split(dataset: Dataset, validation_fraction: float = 0.2, test_groups: tuple[int, ...] = ()
+          ) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """(train, validation, test) indices: test = the given groups; validation = the last
+    ``validation_fraction`` in time of every other group (frames of one time span never on both sides)."""
+    index = np.arange(len(dataset))
+    test = index[np.isin(dataset.groups, test_groups)]
+    rest = index[~np.isin(dataset.groups, test_groups)]
+    train, validation = [], []
+    for group in np.unique(dataset.groups[rest]):
+        members = rest[dataset.groups[rest] == group]
+        members = members[np.argsort(dataset.stamps_ns[members], kind="stable")]
+        cut = int(round(len(members) * (1 - validation_fraction)))
+        train.append(members[:cut])
+        validation.append(members[cut:])
+    return np.concatenate(train), np.concatenate(validation), test
+
+
+def _progress(epoch: int, epochs: int, train_loss: float, val_loss: float, enabled: bool) -> None:
+    if not enabled:
+        return
+    done = int(30 * (epoch + 1) / epochs)
+    sys.stderr.write(f"\r[{'#' * done}{'.' * (30 - done)}] epoch {epoch + 1}/{epochs} "
+                     f"train MAE {train_loss * 100:.2f} cm, validation MAE {val_loss * 100:.2f} cm")
+    sys.stderr.flush()
+
+
+def train_model(dataset: Dataset, train_idx: np.ndarray, val_idx: np.ndarray, params: TrainParams):
+    """Train; returns (model in eval mode, normalisation mean, std, history dict)."""
+    torch.manual_seed(params.seed)
+    np.random.seed(params.seed)
+    torch.set_num_threads(max(1, torch.get_num_threads()))
+    x = dataset.features
+    mean = x[train_idx].mean(axis=(0, 2, 3))
+    std = x[train_idx].std(axis=(0, 2, 3)) + 1e-6
+
+    def tensors(idx):
+        features = (x[idx] - mean[None, :, None, None]) / std[None, :, None, None]
+        return (torch.from_numpy(features.astype(np.float32)), torch.from_numpy(dataset.joints[idx]),
+                torch.from_numpy(dataset.valid[idx]))
+
+    xt, yt, vt = tensors(train_idx)
+    xv, yv, vv = tensors(val_idx)
+    model = StudyCnn(x.shape[1], x.shape[2], params.dropout)
+    optimiser = torch.optim.Adam(model.parameters(), lr=params.learning_rate, weight_decay=params.weight_decay)
+    scheduler = torch.optim.lr_scheduler.ReduceLROnPlateau(optimiser, factor=0.5, patience=params.lr_patience)
+
+    def l1(pred, truth, valid):
+        return ((pred - truth).abs() * valid[..., None]).sum() / (valid.sum() * 3).clamp(min=1)
+
+    history = {"train_mae_m": [], "validation_mae_m": [], "learning_rate": []}
+    best_state, best_loss, since_best = None, float("inf"), 0
+    generator = torch.Generator().manual_seed(params.seed)
+    for epoch in range(params.epochs):
+        model.train()
+        order = torch.randperm(len(xt), generator=generator)
+        total, count = 0.0, 0
+        for start in range(0, len(xt), params.batch_size):
+            batch = order[start:start + params.batch_size]
+            if len(batch) < 2:
+                continue  # batch norm needs two samples
+            optimiser.zero_grad()
+            loss = l1(model(xt[batch]), yt[batch], vt[batch])
+            loss.backward()
+            optimiser.step()
+            total += loss.item() * len(batch)
+            count += len(batch)
+        model.eval()
+        with torch.no_grad():
+            val_loss = float(l1(model(xv), yv, vv)) if len(xv) else total / max(count, 1)
+        scheduler.step(val_loss)
+        history["train_mae_m"].append(total / max(count, 1))
+        history["validation_mae_m"].append(val_loss)
+        history["learning_rate"].append(optimiser.param_groups[0]["lr"])
+        _progress(epoch, params.epochs, total / max(count, 1), val_loss, params.progress)
+        if val_loss < best_loss - 1e-5:
+            best_loss, since_best = val_loss, 0
+            best_state = {k: v.clone() for k, v in model.state_dict().items()}
+        else:
+            since_best += 1
+            if since_best >= params.patience:
+                break
+    if params.progress:
+        sys.stderr.write("\n")
+    model.load_state_dict(best_state)
+    model.eval()
+    return model, mean.astype(np.float32), std.astype(np.float32), history
+
+
+def predict(model, dataset: Dataset, idx: np.ndarray, mean: np.ndarray, std: np.ndarray) -> np.ndarray:
+    features = (dataset.features[idx] - mean[None, :, None, None]) / std[None, :, None, None]
+    with torch.no_grad():
+        return model(torch.from_numpy(features.astype(np.float32))).numpy()
+
+
+def evaluation(predicted: np.ndarray, dataset: Dataset, idx: np.ndarray) -> dict:
+    truth, valid = dataset.joints[idx], dataset.valid[idx]
+    return {"frames": int(len(idx)), "mpjpe_m": mpjpe(predicted, truth, valid), "mae_m": mae(predicted, truth, valid),
+            "mae_axis_m": mae_per_axis(predicted, truth, valid).tolist(),
+            "pje_m": np.nan_to_num(pje(predicted, truth, valid), nan=-1.0).tolist()}
+
+
+def export_onnx(model, path: Path, metadata: ModelMetadata, channels: int, side: int) -> None:
+    import onnx
+
+    dummy = torch.zeros(1, channels, side, side)
+    torch.onnx.export(model, dummy, str(path), input_names=["features"], output_names=["joints"],
+                      dynamic_axes={"features": {0: "batch"}, "joints": {0: "batch"}}, dynamo=False)
+    proto = onnx.load(str(path))
+    entry = proto.metadata_props.add()
+    entry.key, entry.value = METADATA_KEY, metadata.to_json()
+    proto.doc_string = "radarpose_ros skeleton CNN (13 joints in radar_link)"
+    onnx.save(proto, str(path))
+
+
+def write_plots(report: dict, history: dict, out_prefix: Path) -> list[str]:
+    """Loss curves and PJE per joint as PNG; returns the file names."""
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    files = []
+    fig, ax = plt.subplots(figsize=(6, 4))
+    ax.plot(np.array(history["train_mae_m"]) * 100, label="train")
+    ax.plot(np.array(history["validation_mae_m"]) * 100, label="validation")
+    ax.set_xlabel("epoch")
+    ax.set_ylabel("MAE (cm)")
+    ax.legend()
+    ax.set_title("loss curves")
+    fig.tight_layout()
+    name = out_prefix.with_name(out_prefix.name + "_loss.png")
+    fig.savefig(name, dpi=100)
+    plt.close(fig)
+    files.append(name.name)
+    held_out = report.get("test") or report["validation"]
+    fig, ax = plt.subplots(figsize=(7, 4))
+    ax.bar(range(NUM_JOINTS), np.array(held_out["pje_m"]) * 100)
+    ax.set_xticks(range(NUM_JOINTS), [n.replace("_", "\n") for n in JOINT_NAMES], fontsize=7)
+    ax.set_ylabel("PJE (cm)")
+    ax.set_title(f"per-joint error ({'test' if report.get('test') else 'validation'})")
+    fig.tight_layout()
+    name = out_prefix.with_name(out_prefix.name + "_pje.png")
+    fig.savefig(name, dpi=100)
+    plt.close(fig)
+    files.append(name.name)
+    return files
+
+
+def train(dataset: Dataset, out: str | Path, params: TrainParams = TrainParams(), test_groups: tuple[int, ...] = (),
+          description: str = "") -> dict:
+    """Train, evaluate on the held-out parts, export ``out`` (.onnx) with ``out``_report.json and plots."""
+    out = Path(out)
+    started = time.time()
+    train_idx, val_idx, test_idx = split(dataset, test_groups=test_groups)
+    if len(train_idx) < 4 or len(val_idx) < 1:
+        raise ValueError(f"too little data to train: {len(train_idx)} training and {len(val_idx)} validation frames")
+    model, mean, std, history = train_model(dataset, train_idx, val_idx, params)
+    report = {"model_version": MODEL_VERSION, "description": description,
+              "train_frames": int(len(train_idx)),
+              "validation": evaluation(predict(model, dataset, val_idx, mean, std), dataset, val_idx),
+              "test": evaluation(predict(model, dataset, test_idx, mean, std), dataset, test_idx) if len(test_idx)
+              else None,
+              "epochs_run": len(history["train_mae_m"]), "params": dataclasses.asdict(params),
+              "seconds": time.time() - started, "history": history}
+    side = dataset.features.shape[2]
+    metadata = ModelMetadata(channels=list(dataset.channels), points=side * side, side=side, mean=mean.tolist(),
+                             std=std.tolist(), joint_names=list(JOINT_NAMES), frame_id="radar_link",
+                             data_summary={"frames": int(len(dataset)), "groups": int(len(np.unique(dataset.groups))),
+                                           "description": description},
+                             metrics={k: report[k] and {m: report[k][m] for m in ("mpjpe_m", "mae_m", "frames")}
+                                      for k in ("validation", "test")})
+    export_onnx(model, out, metadata, len(dataset.channels), side)
+    report["plots"] = write_plots(report, history, out.with_suffix(""))
+    out.with_name(out.stem + "_report.json").write_text(json.dumps(report, indent=2))
+    return report
