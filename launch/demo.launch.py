@@ -17,5 +17,6 @@ def generate_launch_description():
         ]),
         Node(package="radarpose_ros", executable="range_doppler", name="range_doppler", output="screen"),
         Node(package="radarpose_ros", executable="mvdr_pointcloud", name="mvdr_pointcloud", output="screen"),
+        Node(package="radarpose_ros", executable="pose_inference", name="pose_inference", output="screen"),
         Node(package="radarpose_ros", executable="adc_monitor", name="adc_monitor", output="screen"),
     ])

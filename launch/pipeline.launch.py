@@ -1,4 +1,4 @@
-"""The radar pipeline on a real ROS 2 install: dca1000_ingest -> range_doppler -> mvdr_pointcloud.
+"""The radar pipeline on a real ROS 2 install: dca1000_ingest -> range_doppler -> mvdr_pointcloud -> pose_inference.
 
     ros2 launch radarpose_ros pipeline.launch.py uart_port:=/dev/ttyACM0
 """
@@ -21,4 +21,6 @@ def generate_launch_description():
              parameters=[os.path.join(config, "range_doppler.yaml")]),
         Node(package="radarpose_ros", executable="mvdr_pointcloud", name="mvdr_pointcloud", output="screen",
              parameters=[os.path.join(config, "mvdr_pointcloud.yaml")]),
+        Node(package="radarpose_ros", executable="pose_inference", name="pose_inference", output="screen",
+             parameters=[os.path.join(config, "pose_inference.yaml")]),
     ])

@@ -136,7 +136,8 @@ def _train(args: argparse.Namespace) -> int:
 
     spec = FeatureSpec(channels=tuple(args.channels.split(",")))
     try:
-        parts = [dataset_from_bag(bag, spec, group=i, max_slop_s=args.max_slop) for i, bag in enumerate(args.bag or [])]
+        parts = [dataset_from_bag(bag, spec, group=i, max_slop_s=args.max_slop, window=args.window)
+                 for i, bag in enumerate(args.bag or [])]
         parts += [Dataset.load(path) for path in args.dataset or []]
         if not parts:
             raise ValueError("give at least one --bag or --dataset")
@@ -146,7 +147,8 @@ def _train(args: argparse.Namespace) -> int:
         return 2
     if args.save_dataset:
         dataset.save(args.save_dataset)
-    params = TrainParams(epochs=args.epochs, seed=args.seed, progress=not args.no_progress)
+    params = TrainParams(epochs=args.epochs, seed=args.seed, progress=not args.no_progress,
+                         augment_shift_m=args.augment_shift)
     try:
         report = train(dataset, args.out, params, test_groups=tuple(args.test_group or ()),
                        description=args.description)
@@ -245,6 +247,8 @@ def build_parser() -> argparse.ArgumentParser:
     tr.add_argument("--channels", default="x,y,z,intensity", help="feature channels (add velocity to use Doppler)")
     tr.add_argument("--max-slop", type=float, default=0.05, help="cloud-to-skeleton pairing tolerance, s")
     tr.add_argument("--save-dataset", help="also write the paired dataset as .npz")
+    tr.add_argument("--window", type=int, default=1, help="superimpose this many consecutive clouds per sample")
+    tr.add_argument("--augment-shift", type=float, default=0.0, help="random translation of samples, up to m")
     tr.add_argument("--description", default="", help="stored in the model's metadata")
     tr.add_argument("--seed", type=int, default=0)
     tr.add_argument("--no-progress", action="store_true")

@@ -72,8 +72,12 @@ def cloud_from_message(msg) -> np.ndarray:
 
 def dataset_from_bag(path: str | Path, spec: FeatureSpec = FeatureSpec(), group: int = 0,
                      points_topic: str = "/radar/points", truth_topic: str = "/ground_truth/skeleton",
-                     max_slop_s: float = 0.05) -> Dataset:
-    """Pair every cloud with the nearest ground-truth skeleton within ``max_slop_s``."""
+                     max_slop_s: float = 0.05, window: int = 1) -> Dataset:
+    """Pair every cloud with the nearest ground-truth skeleton within ``max_slop_s``.
+
+    ``window`` > 1 superimposes each cloud with the ``window - 1`` clouds before it
+    (for single-frame clouds such as MARS's; our /radar/points already carries 9 frames).
+    """
     clouds, truths = [], []
     for topic, _, msg in read_messages(path, (points_topic, truth_topic)):
         if topic == points_topic:
@@ -88,6 +92,9 @@ def dataset_from_bag(path: str | Path, spec: FeatureSpec = FeatureSpec(), group:
     order = np.argsort(truth_stamps)
     truth_stamps = truth_stamps[order]
     features, joints, valid, stamps, labels = [], [], [], [], []
+    if window > 1:
+        clouds = [(stamp, np.concatenate([c for _, c in clouds[max(0, i - window + 1):i + 1]]))
+                  for i, (stamp, _) in enumerate(clouds)]
     for stamp, cloud in clouds:
         i = int(np.searchsorted(truth_stamps, stamp))
         candidates = [j for j in (i - 1, i) if 0 <= j < len(truth_stamps)]

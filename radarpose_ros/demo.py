@@ -3,9 +3,10 @@
 Today: a fake DCA1000 streams the study's raw frames (a point-target test
 pattern) over UDP on loopback -> dca1000_ingest (configures the fake card,
 assembles frames by byte count) -> /radar/adc -> range_doppler (CFAR) ->
-/radar/detections -> mvdr_pointcloud -> /radar/points; adc_monitor decodes
-the frames and the clouds and prints what it sees. The CNN and camera nodes
-join as they land.
+/radar/detections -> mvdr_pointcloud -> /radar/points -> pose_inference ->
+/radar/skeleton; adc_monitor decodes the frames and the clouds and prints what
+it sees. The scene is a point target, not a person, until the simulator
+exists: the skeletons show the graph running, not pose accuracy.
 """
 from __future__ import annotations
 
@@ -26,6 +27,7 @@ def demo_specs(target_range_m: float = 2.0) -> list:
                  delay_s=1.0),
         NodeSpec("range_doppler", "radarpose_ros.nodes.range_doppler"),
         NodeSpec("mvdr_pointcloud", "radarpose_ros.nodes.mvdr_pointcloud"),
+        NodeSpec("pose_inference", "radarpose_ros.nodes.pose_inference"),
         NodeSpec("adc_monitor", "radarpose_ros.nodes.adc_monitor"),
     ]
 
@@ -33,7 +35,8 @@ def demo_specs(target_range_m: float = 2.0) -> list:
 def run_demo(duration_s: float = 10.0) -> int:
     launcher = Launcher(demo_specs())
     print("radarpose demo: fake DCA1000 (target at 2.0 m) --UDP--> dca1000_ingest --/radar/adc--> range_doppler "
-          "--/radar/detections--> mvdr_pointcloud --/radar/points--> adc_monitor, "
+          "--/radar/detections--> mvdr_pointcloud --/radar/points--> pose_inference --/radar/skeleton--> "
+          "adc_monitor, "
           f"{'until Ctrl-C' if not duration_s else f'for {duration_s:g} s'}", flush=True)
     try:
         launcher.run(duration_s or None)

@@ -1,4 +1,4 @@
-"""adc_monitor: checks what flows on /radar/adc (and /radar/points) and reports what it sees.
+"""adc_monitor: checks what flows on /radar/adc (and /radar/points, /radar/skeleton) and reports what it sees.
 
 Decodes every frame into its complex cube, finds the strongest range bin of
 the channel-summed range profile, and logs once per period: frames/s, lost
@@ -15,14 +15,14 @@ from rclpy.node import Node
 
 from sensor_msgs.msg import PointCloud2
 
-from radarpose_msgs.msg import RadarFrame
+from radarpose_msgs.msg import RadarFrame, Skeleton
 
 from radarpose_ros.core.adc import raw_to_cube
 from radarpose_ros.ros import diagnostics
 from radarpose_ros.ros.conversions import (ConversionError, array_from_pointcloud2, array_from_radar_frame,
                                            radar_config_from_frame)
 from radarpose_ros.ros.params import ParameterSet
-from radarpose_ros.ros.qos import SENSOR_QOS
+from radarpose_ros.ros.qos import RELIABLE_QOS, SENSOR_QOS
 from radarpose_ros.ros.spin import run_nodes
 
 
@@ -33,6 +33,9 @@ class AdcMonitorNode(Node):
         period = params.declare("report_period_s", 1.0, "seconds between report lines", range=(0.1, 60.0))
         self._subscription = self.create_subscription(RadarFrame, "/radar/adc", self._on_frame, SENSOR_QOS)
         self.create_subscription(PointCloud2, "/radar/points", self._on_cloud, SENSOR_QOS)
+        self.create_subscription(Skeleton, "/radar/skeleton", self._on_skeleton, RELIABLE_QOS)
+        self.skeletons = 0
+        self._window_skeletons = 0
         self.clouds = 0
         self._window_clouds = 0
         self._cloud_rate = 0.0
@@ -75,18 +78,25 @@ class AdcMonitorNode(Node):
         if len(points):
             self.last_centroid = tuple(float(np.mean(points[axis])) for axis in ("x", "y", "z"))
 
+    def _on_skeleton(self, msg: Skeleton) -> None:
+        self.skeletons += 1
+        self._window_skeletons += 1
+
     def _report(self) -> None:
         now = time.monotonic()
         elapsed = max(now - self._window_start, 1e-9)
         self._rate = self._window_frames / elapsed
         self._cloud_rate = self._window_clouds / elapsed
-        self._window_frames, self._window_clouds, self._window_start = 0, 0, now
+        skeleton_rate = self._window_skeletons / elapsed
+        self._window_frames, self._window_clouds, self._window_skeletons, self._window_start = 0, 0, 0, now
         line = (f"{self._rate:5.1f} frames/s, {self.frames} frames, {self.lost_bytes} lost bytes, "
                 f"{self.incomplete} incomplete, strongest range {self.last_range_m:.2f} m")
         if self.clouds:
             x, y, z = self.last_centroid
             line += (f"; {self._cloud_rate:5.1f} clouds/s, {self.last_cloud_size} points, "
                      f"centroid ({x:.2f}, {y:.2f}, {z:.2f}) m")
+        if self.skeletons:
+            line += f"; {skeleton_rate:5.1f} skeletons/s"
         self.get_logger().info(line)
 
     def _status(self):

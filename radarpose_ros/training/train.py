@@ -61,6 +61,7 @@ class TrainParams:
     lr_patience: int = 8  # learning-rate reduction on plateau (factor 0.5)
     seed: int = 0
     progress: bool = True
+    augment_shift_m: float = 0.0  # random translation of each training sample (cloud and joints), up to this
 
 
 def split(dataset: Dataset, validation_fraction: float = 0.2, test_groups: tuple[int, ...] = ()
@@ -104,6 +105,7 @@ def train_model(dataset: Dataset, train_idx: np.ndarray, val_idx: np.ndarray, pa
                 torch.from_numpy(dataset.valid[idx]))
 
     xt, yt, vt = tensors(train_idx)
+    xyz = [dataset.channels.index(c) for c in ("x", "y", "z")]
     xv, yv, vv = tensors(val_idx)
     model = StudyCnn(x.shape[1], x.shape[2], params.dropout)
     optimiser = torch.optim.Adam(model.parameters(), lr=params.learning_rate, weight_decay=params.weight_decay)
@@ -124,7 +126,10 @@ def train_model(dataset: Dataset, train_idx: np.ndarray, val_idx: np.ndarray, pa
             if len(batch) < 2:
                 continue  # batch norm needs two samples
             optimiser.zero_grad()
-            loss = l1(model(xt[batch]), yt[batch], vt[batch])
+            inputs, targets = xt[batch], yt[batch]
+            if params.augment_shift_m > 0:
+                inputs, targets = _shift(inputs, targets, params.augment_shift_m, xyz, mean, std, generator)
+            loss = l1(model(inputs), targets, vt[batch])
             loss.backward()
             optimiser.step()
             total += loss.item() * len(batch)
@@ -149,6 +154,20 @@ def train_model(dataset: Dataset, train_idx: np.ndarray, val_idx: np.ndarray, pa
     model.load_state_dict(best_state)
     model.eval()
     return model, mean.astype(np.float32), std.astype(np.float32), history
+
+
+def _shift(inputs, targets, limit_m: float, xyz: list[int], mean, std, generator):
+    """Translate every sample's points (not the zero padding) and joints by one random offset."""
+    n = len(inputs)
+    offset = (torch.rand(n, 3, generator=generator) * 2 - 1) * limit_m
+    raw = inputs.clone()
+    padding = torch.ones(inputs.shape[0], inputs.shape[2], inputs.shape[3], dtype=torch.bool)
+    for c in range(inputs.shape[1]):
+        padding &= (inputs[:, c] * float(std[c]) + float(mean[c])).abs() < 1e-6
+    for axis, c in enumerate(xyz):
+        shifted = raw[:, c] + (offset[:, axis] / float(std[c]))[:, None, None]
+        raw[:, c] = torch.where(padding, raw[:, c], shifted)
+    return raw, targets + offset[:, None, :]
 
 
 def predict(model, dataset: Dataset, idx: np.ndarray, mean: np.ndarray, std: np.ndarray) -> np.ndarray:

@@ -1,0 +1,66 @@
+"""pose_inference over DDS in its own process, with the shipped MARS model."""
+from __future__ import annotations
+
+import subprocess
+
+import numpy as np
+import rclpy
+from rclpy.executors import SingleThreadedExecutor
+from std_msgs.msg import Header
+from sensor_msgs.msg import PointCloud2
+from visualization_msgs.msg import MarkerArray
+
+from radarpose_msgs.msg import Skeleton
+
+from radarpose_ros.mars import read_pair
+from radarpose_ros.ros.conversions import array_from_skeleton, pointcloud2_from_array
+from radarpose_ros.ros.qos import RELIABLE_QOS, SENSOR_QOS
+
+from conftest import REPO, node_command
+from ros_helpers import spin_until
+
+
+def test_skeletons_from_real_mars_clouds(ros_context, shared_data):
+    _, clouds, joints = read_pair(shared_data / "mars" / "subject4_radar_validate.csv",
+                                  shared_data / "mars" / "subject4_kinect_validate.csv")
+    node = rclpy.create_node("pose_listener", context=ros_context)
+    executor = SingleThreadedExecutor(context=ros_context)
+    executor.add_node(node)
+    skeletons, markers = [], []
+    node.create_subscription(Skeleton, "/radar/skeleton", skeletons.append, RELIABLE_QOS)
+    node.create_subscription(MarkerArray, "/radar/skeleton/markers", markers.append, RELIABLE_QOS)
+    publisher = node.create_publisher(PointCloud2, "/radar/points", SENSOR_QOS)
+    process = subprocess.Popen(node_command("radarpose_ros.nodes.pose_inference"))
+    try:
+        assert spin_until(executor, lambda: node.count_subscribers("/radar/points") > 0, 30.0)
+        frame = 1000
+        tiny = clouds[frame][:3]
+        header = Header(frame_id="radar_link")
+
+        def publish_and_wait() -> bool:
+            publisher.publish(pointcloud2_from_array(tiny, header))  # too few points: no skeleton
+            publisher.publish(pointcloud2_from_array(clouds[frame], header))
+            return len(skeletons) >= 3 and bool(markers)
+
+        assert spin_until(executor, publish_and_wait, 30.0)
+    finally:
+        process.send_signal(2)
+        code = process.wait(20)
+        node.destroy_node()
+    assert code == 0
+    predicted, confidence = array_from_skeleton(skeletons[-1])
+    assert len(clouds[frame]) >= 10 and np.all(confidence > 0)
+    # The shipped model puts the skeleton on the person (within 30 cm per joint on average).
+    assert np.linalg.norm(predicted - joints[frame], axis=1).mean() < 0.3
+    assert {m.type for m in markers[-1].markers} == {7, 5}  # SPHERE_LIST, LINE_LIST
+    assert all(s.header.frame_id == "radar_link" for s in skeletons)
+
+
+def test_a_wrong_model_is_one_clear_error(tmp_path):
+    (tmp_path / "bad.onnx").write_text("nope")
+    result = subprocess.run(node_command("radarpose_ros.nodes.pose_inference", "-p", f"model:={tmp_path}/bad.onnx"),
+                            capture_output=True, text=True, timeout=60)
+    assert result.returncode == 1
+    assert "[FATAL] pose model refused:" in result.stderr and "not a loadable ONNX model" in result.stderr
+    assert "Traceback" not in result.stderr
+    assert (REPO / "config" / "models" / "pose_mars.onnx").is_file()
