@@ -151,7 +151,7 @@ def _train(args: argparse.Namespace) -> int:
                          augment_shift_m=args.augment_shift)
     try:
         report = train(dataset, args.out, params, test_groups=tuple(args.test_group or ()),
-                       description=args.description)
+                       description=args.description, window=args.window)
     except ValueError as error:
         print(f"radarpose train: {error}", file=sys.stderr)
         return 2

@@ -36,6 +36,7 @@ class ModelMetadata:
     std: list[float]
     joint_names: list[str]
     frame_id: str = "radar_link"
+    window: int = 1  # consecutive clouds superimposed per sample (e.g. 3 for single-frame MARS clouds)
     data_summary: dict = dataclasses.field(default_factory=dict)
     metrics: dict = dataclasses.field(default_factory=dict)
 

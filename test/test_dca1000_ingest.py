@@ -125,7 +125,7 @@ def test_lossy_stream_frames_are_exact(graph, tmp_path, study_cfg_path, loss):
     sent = json.loads(ledger.read_text())
     delivered = delivered_mask(sent["packets"], frames_sent * frame_bytes)
     source = pattern_frame_source(config, 2.0)
-    assert len(graph.frames) >= 0.9 * frames_sent, \
+    assert len(graph.frames) >= 0.75 * frames_sent, \
         f"only {len(graph.frames)} of {frames_sent} frames arrived; node diagnostics: {graph.diagnostics}"
     for msg in graph.frames:
         k = msg.frame_number

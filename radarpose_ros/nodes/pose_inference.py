@@ -15,6 +15,7 @@ from visualization_msgs.msg import MarkerArray
 
 from radarpose_msgs.msg import Skeleton
 
+from radarpose_ros.core.pointcloud import SlidingWindow
 from radarpose_ros.pose_model import ModelError, PoseModel
 from radarpose_ros.paths import DEFAULT_POSE_MODEL, config_path
 from radarpose_ros.ros import diagnostics
@@ -39,6 +40,8 @@ class PoseInferenceNode(Node):
             self._model = PoseModel(model_path, list(providers), log=self.get_logger().warning)
         except ModelError as error:
             raise NodeStartError(f"pose model refused: {error}") from None
+        # A model trained on windows of several single-frame clouds (MARS) sees the same here.
+        self._window = SlidingWindow(self._model.metadata.window)
         self._skeleton_pub = self.create_publisher(Skeleton, "/radar/skeleton", RELIABLE_QOS)
         self._marker_pub = self.create_publisher(MarkerArray, "/radar/skeleton/markers", RELIABLE_QOS)
         self.create_subscription(PointCloud2, "/radar/points", self._on_cloud, SENSOR_QOS)
@@ -47,7 +50,8 @@ class PoseInferenceNode(Node):
         self.rejected = 0
         self._busy_s = 0.0
         self._diagnostics = diagnostics.DiagnosticsPublisher(self, "pose inference", self._status)
-        self.get_logger().info(f"model {model_path} on {self._model.providers}, input {self._model.spec.shape}")
+        self.get_logger().info(f"model {model_path} on {self._model.providers}, input {self._model.spec.shape}, "
+                               f"window {self._model.metadata.window} cloud(s)")
 
     def _on_cloud(self, msg: PointCloud2) -> None:
         start = time.perf_counter()
@@ -58,6 +62,7 @@ class PoseInferenceNode(Node):
             self.rejected += 1
             self.get_logger().warning(f"cloud rejected: {error}", throttle_duration_sec=5.0)
             return
+        cloud = self._window.push(cloud)
         if len(cloud) < self._min_points:
             self.skipped += 1
             return

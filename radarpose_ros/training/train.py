@@ -231,7 +231,7 @@ def write_plots(report: dict, history: dict, out_prefix: Path) -> list[str]:
 
 
 def train(dataset: Dataset, out: str | Path, params: TrainParams = TrainParams(), test_groups: tuple[int, ...] = (),
-          description: str = "") -> dict:
+          description: str = "", window: int = 1) -> dict:
     """Train, evaluate on the held-out parts, export ``out`` (.onnx) with ``out``_report.json and plots."""
     out = Path(out)
     started = time.time()
@@ -239,16 +239,22 @@ def train(dataset: Dataset, out: str | Path, params: TrainParams = TrainParams()
     if len(train_idx) < 4 or len(val_idx) < 1:
         raise ValueError(f"too little data to train: {len(train_idx)} training and {len(val_idx)} validation frames")
     model, mean, std, history = train_model(dataset, train_idx, val_idx, params)
-    report = {"model_version": MODEL_VERSION, "description": description,
+    report = {"model_version": MODEL_VERSION, "description": description, "window": window,
               "train_frames": int(len(train_idx)),
               "validation": evaluation(predict(model, dataset, val_idx, mean, std), dataset, val_idx),
               "test": evaluation(predict(model, dataset, test_idx, mean, std), dataset, test_idx) if len(test_idx)
               else None,
+              "validation_by_group": {},
               "epochs_run": len(history["train_mae_m"]), "params": dataclasses.asdict(params),
               "seconds": time.time() - started, "history": history}
+    val_predicted = predict(model, dataset, val_idx, mean, std)
+    for group in np.unique(dataset.groups[val_idx]):
+        members = dataset.groups[val_idx] == group
+        report["validation_by_group"][str(int(group))] = evaluation(val_predicted[members], dataset,
+                                                                    val_idx[members])
     side = dataset.features.shape[2]
     metadata = ModelMetadata(channels=list(dataset.channels), points=side * side, side=side, mean=mean.tolist(),
-                             std=std.tolist(), joint_names=list(JOINT_NAMES), frame_id="radar_link",
+                             std=std.tolist(), joint_names=list(JOINT_NAMES), frame_id="radar_link", window=window,
                              data_summary={"frames": int(len(dataset)), "groups": int(len(np.unique(dataset.groups))),
                                            "description": description},
                              metrics={k: report[k] and {m: report[k][m] for m in ("mpjpe_m", "mae_m", "frames")}
