@@ -8,6 +8,15 @@ import sys
 from radarpose_ros.core.radar_config import ConfigError, format_summary, load_cfg
 
 
+def _run_reporting(command: str, call, errors: tuple[type[Exception], ...]):
+    """``call()``, or None after printing one line for an expected error (exit code 2 for the caller)."""
+    try:
+        return call()
+    except errors as error:
+        print(f"radarpose {command}: {error}", file=sys.stderr)
+        return None
+
+
 def _inspect(args: argparse.Namespace) -> int:
     try:
         config = load_cfg(args.file)
@@ -84,10 +93,9 @@ def _import_bin(args: argparse.Namespace) -> int:
     from radarpose_ros.core.adc_bin import AdcBinError
     from radarpose_ros.raw_import import import_bin
 
-    try:
-        count = import_bin(args.bin, args.cfg, args.out, frame_id=args.frame_id, storage=args.storage)
-    except (ConfigError, AdcBinError, BagError) as error:
-        print(f"radarpose import-bin: {error}", file=sys.stderr)
+    count = _run_reporting("import-bin", lambda: import_bin(args.bin, args.cfg, args.out, frame_id=args.frame_id,
+                                                            storage=args.storage), (ConfigError, AdcBinError, BagError))
+    if count is None:
         return 2
     print(f"wrote {count} RadarFrame messages on /radar/adc to {args.out}")
     return 0
@@ -98,10 +106,10 @@ def _import_hdf5(args: argparse.Namespace) -> int:
     from radarpose_ros.raw_import import RawImportError, import_hdf5
 
     tx_order = tuple(int(t) for t in args.tx_order.split(",")) if args.tx_order else None
-    try:
-        count = import_hdf5(args.h5, args.out, tx_order=tx_order, frame_id=args.frame_id, storage=args.storage)
-    except (RawImportError, BagError) as error:
-        print(f"radarpose import-hdf5: {error}", file=sys.stderr)
+    count = _run_reporting("import-hdf5", lambda: import_hdf5(args.h5, args.out, tx_order=tx_order,
+                                                              frame_id=args.frame_id, storage=args.storage),
+                           (RawImportError, BagError))
+    if count is None:
         return 2
     print(f"wrote {count} RadarFrame messages on /radar/adc to {args.out}")
     return 0
@@ -114,11 +122,10 @@ def _import_mars(args: argparse.Namespace) -> int:
     if len(args.radar) != len(args.kinect):
         print("radarpose import-mars: give one --kinect for every --radar", file=sys.stderr)
         return 2
-    try:
-        count = import_mars(list(zip(args.radar, args.kinect)), args.out, frame_id=args.frame_id,
-                            storage=args.storage)
-    except (MarsError, BagError) as error:
-        print(f"radarpose import-mars: {error}", file=sys.stderr)
+    count = _run_reporting("import-mars", lambda: import_mars(list(zip(args.radar, args.kinect)), args.out,
+                                                              frame_id=args.frame_id, storage=args.storage),
+                           (MarsError, BagError))
+    if count is None:
         return 2
     print(f"wrote {count} frames (PointCloud2 on /radar/points, Skeleton on /ground_truth/skeleton) to {args.out}")
     return 0
