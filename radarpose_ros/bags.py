@@ -132,3 +132,24 @@ def read_messages(path: str | Path, topics: tuple[str, ...] | None = None) -> It
                 yield connection.topic, timestamp, reader.deserialize(raw, connection.msgtype)
     except AnyReaderError as error:
         raise BagError(f"{path}: cannot read the bag: {error}") from None
+
+
+def bag_topics(path: str | Path) -> dict[str, dict[str, Any]]:
+    """{topic: {type, count, rate_hz}} of a bag, from its index (no message is read)."""
+    from rosbags.highlevel import AnyReader, AnyReaderError
+
+    path = Path(path)
+    if not path.exists():
+        raise BagError(f"{path}: no such bag")
+    try:
+        with AnyReader([path], default_typestore=typestore()) as reader:
+            duration_s = max((reader.end_time - reader.start_time) / 1e9, 1e-9)
+            out: dict[str, dict[str, Any]] = {}
+            for connection in reader.connections:
+                entry = out.setdefault(connection.topic, {"type": connection.msgtype, "count": 0})
+                entry["count"] += connection.msgcount
+            for entry in out.values():
+                entry["rate_hz"] = (entry["count"] - 1) / duration_s if entry["count"] > 1 else 0.0
+            return out
+    except AnyReaderError as error:
+        raise BagError(f"{path}: cannot read the bag: {error}") from None

@@ -18,15 +18,42 @@ def _run_reporting(command: str, call, errors: tuple[type[Exception], ...]):
 
 
 def _inspect(args: argparse.Namespace) -> int:
-    try:
-        config = load_cfg(args.file)
-    except ConfigError as error:
-        print(f"radarpose inspect: {error}", file=sys.stderr)
+    from pathlib import Path
+
+    if Path(args.file).is_dir() or args.file.endswith((".mcap", ".db3")):
+        from radarpose_ros.bags import BagError, bag_topics
+
+        topics = _run_reporting("inspect", lambda: bag_topics(args.file), (BagError,))
+        if topics is None:
+            return 2
+        if args.json:
+            print(json.dumps(topics, indent=2))
+        else:
+            for topic, entry in sorted(topics.items()):
+                print(f"{topic:<28} {entry['type']:<36} {entry['count']:>7} messages {entry['rate_hz']:8.2f} Hz")
+        return 0
+    config = _run_reporting("inspect", lambda: load_cfg(args.file), (ConfigError,))
+    if config is None:
+        return 2
+    print(json.dumps(config.summary(), indent=2) if args.json else format_summary(config))
+    return 0
+
+
+def _evaluate(args: argparse.Namespace) -> int:
+    from radarpose_ros.bags import BagError
+    from radarpose_ros.evaluate import EvaluationError, evaluate, write_report
+    from radarpose_ros.paths import DEFAULT_POSE_MODEL, config_path
+    from radarpose_ros.pose_model import ModelError
+
+    model = args.model or str(config_path(f"models/{DEFAULT_POSE_MODEL}"))
+    report = _run_reporting("evaluate", lambda: evaluate(args.bag, model, progress=not args.no_progress),
+                            (EvaluationError, BagError, ModelError))
+    if report is None:
         return 2
     if args.json:
-        print(json.dumps(config.summary(), indent=2))
-    else:
-        print(format_summary(config))
+        write_report(report, args.json)
+    print(f"{report['bag']}: MPJPE {report['mpjpe_m'] * 100:.1f} cm, MAE {report['mae_m'] * 100:.1f} cm over "
+          f"{report['frames']} frames ({report['source_topic']}, {report['frames_per_s']:.0f} frames/s)")
     return 0
 
 
@@ -180,11 +207,11 @@ def build_parser() -> argparse.ArgumentParser:
         description="Human pose estimation from TI AWR1843 mmWave radar on ROS 2 Jazzy.")
     commands = parser.add_subparsers(dest="command", required=True, metavar="COMMAND")
 
-    inspect = commands.add_parser("inspect", help="print the derived radar parameters of a mmWave SDK .cfg",
-                                  description="Parse a TI mmWave SDK .cfg and print its derived quantities "
-                                              "(range and velocity resolution, timing, LVDS bytes per frame, "
-                                              "virtual array).")
-    inspect.add_argument("file", help="path to a .cfg file")
+    inspect = commands.add_parser("inspect", help="a .cfg's derived radar parameters, or a bag's topics",
+                                  description="For a TI mmWave SDK .cfg: its derived quantities (range and "
+                                              "velocity resolution, timing, LVDS bytes per frame, virtual "
+                                              "array). For a bag: its topics, types, counts and rates.")
+    inspect.add_argument("file", help="a .cfg file or a bag (folder, .mcap or .db3)")
     inspect.add_argument("--json", action="store_true", help="print JSON instead of a table")
     inspect.set_defaults(func=_inspect)
 
@@ -260,6 +287,16 @@ def build_parser() -> argparse.ArgumentParser:
     tr.add_argument("--seed", type=int, default=0)
     tr.add_argument("--no-progress", action="store_true")
     tr.set_defaults(func=_train)
+
+    ev = commands.add_parser("evaluate", help="run the pipeline over a bag against its ground truth",
+                             description="Deterministic offline evaluation without DDS: from raw frames "
+                                         "(/radar/adc) or point clouds (/radar/points) to skeletons, against "
+                                         "/ground_truth/skeleton: MPJPE, MAE, PJE per joint and per pose label.")
+    ev.add_argument("bag", help="the bag to evaluate")
+    ev.add_argument("--model", help="skeleton model (default: the shipped config/models/pose_mars.onnx)")
+    ev.add_argument("--json", help="write the report here (+ .md and .png beside it)")
+    ev.add_argument("--no-progress", action="store_true")
+    ev.set_defaults(func=_evaluate)
 
     demo = commands.add_parser("demo", help="run the live demo graph (no radar needed)",
                                description="Start the demo node graph, one process per node over DDS, and "

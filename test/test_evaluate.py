@@ -1,0 +1,74 @@
+"""`radarpose evaluate` and `radarpose inspect BAG` on a point-cloud bag and a raw-frame bag."""
+from __future__ import annotations
+
+import json
+import subprocess
+import sys
+
+import numpy as np
+import pytest
+
+from radarpose_ros.bags import BagWriter, RELIABLE_QOS, bag_topics
+from radarpose_ros.core.radar_config import load_cfg
+from radarpose_ros.core.test_pattern import point_target_frame
+from radarpose_ros.evaluate import EvaluationError, evaluate
+from radarpose_ros.mars import read_pair, skeleton_message
+from radarpose_ros.raw_import import ADC_TOPIC, FRAME_TYPE, radar_frame_message
+
+from conftest import REPO
+
+SAMPLE = REPO / "bags" / "mars_subject4_validate"
+MODEL = REPO / "config" / "models" / "pose_mars.onnx"
+
+
+def test_evaluate_a_point_cloud_bag(tmp_path, shared_data):
+    out = tmp_path / "report.json"
+    result = subprocess.run([sys.executable, "-m", "radarpose_ros.cli", "evaluate", str(SAMPLE), "--json", str(out),
+                             "--no-progress"], capture_output=True, text=True, timeout=300)
+    assert result.returncode == 0, result.stderr
+    report = json.loads(out.read_text())
+    for key in ("mpjpe_m", "mae_m", "pje_m", "frames", "frames_per_s"):
+        assert key in report
+    assert report["frames"] == 1536 and len(report["pje_m"]) == 13
+    assert (tmp_path / "report.md").is_file() and (tmp_path / "report.png").is_file()
+    # The same numbers as computing the metric by hand from the CSV: predictions are deterministic.
+    again = evaluate(SAMPLE, MODEL, progress=False)
+    assert again["mpjpe_m"] == pytest.approx(report["mpjpe_m"], rel=1e-9)
+    _, _, joints = read_pair(shared_data / "mars" / "subject4_radar_validate.csv",
+                             shared_data / "mars" / "subject4_kinect_validate.csv")
+    assert report["mpjpe_m"] < np.linalg.norm(joints - joints.mean(axis=0), axis=-1).mean()  # better than the mean pose
+
+
+def test_evaluate_runs_the_whole_chain_from_raw_frames(tmp_path, study_cfg_path):
+    config = load_cfg(study_cfg_path)
+    bag = tmp_path / "raw"
+    truth = np.zeros((13, 3))
+    truth[:, 0] = 2.0
+    with BagWriter(bag) as writer:
+        writer.add_topic(ADC_TOPIC, FRAME_TYPE)
+        writer.add_topic("/ground_truth/skeleton", "radarpose_msgs/msg/Skeleton", RELIABLE_QOS)
+        for k in range(15):
+            stamp = 1_000_000_000 + k * 33_333_333
+            writer.write(ADC_TOPIC, stamp, radar_frame_message(point_target_frame(config, 2.0, frame_index=k), config,
+                                                               stamp, k))
+            writer.write("/ground_truth/skeleton", stamp, skeleton_message(truth, stamp, "radar_link"))
+    report = evaluate(bag, MODEL, progress=False)
+    assert report["source_topic"] == "/radar/adc" and report["frames"] == 15
+    assert np.isfinite(report["mpjpe_m"])
+    topics = bag_topics(bag)
+    assert topics[ADC_TOPIC]["count"] == 15 and topics[ADC_TOPIC]["rate_hz"] == pytest.approx(30.0, rel=0.01)
+    result = subprocess.run([sys.executable, "-m", "radarpose_ros.cli", "inspect", str(bag)], capture_output=True,
+                            text=True, timeout=60)
+    assert result.returncode == 0 and "/radar/adc" in result.stdout and "30.00 Hz" in result.stdout
+
+
+def test_bags_that_cannot_be_evaluated(tmp_path):
+    bag = tmp_path / "empty"
+    with BagWriter(bag) as writer:
+        writer.add_topic("/ground_truth/skeleton", "radarpose_msgs/msg/Skeleton", RELIABLE_QOS)
+        writer.write("/ground_truth/skeleton", 1, skeleton_message(np.zeros((13, 3)), 1, "radar_link"))
+    with pytest.raises(EvaluationError, match="no /radar/adc or /radar/points messages"):
+        evaluate(bag, MODEL, progress=False)
+    result = subprocess.run([sys.executable, "-m", "radarpose_ros.cli", "evaluate", str(tmp_path / "missing")],
+                            capture_output=True, text=True, timeout=60)
+    assert result.returncode == 2 and "no such bag" in result.stderr and "Traceback" not in result.stderr
