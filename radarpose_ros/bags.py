@@ -153,3 +153,19 @@ def bag_topics(path: str | Path) -> dict[str, dict[str, Any]]:
             return out
     except AnyReaderError as error:
         raise BagError(f"{path}: cannot read the bag: {error}") from None
+
+
+def read_raw(path: str | Path, topics: tuple[str, ...] | None = None) -> Iterator[tuple[str, str, int, bytes]]:
+    """(topic, message type, timestamp ns, CDR bytes) of every message, in time order, not deserialised."""
+    from rosbags.highlevel import AnyReader, AnyReaderError
+
+    path = Path(path)
+    if not path.exists():
+        raise BagError(f"{path}: no such bag")
+    try:
+        with AnyReader([path], default_typestore=typestore()) as reader:
+            connections = [c for c in reader.connections if topics is None or c.topic in topics]
+            for connection, timestamp, raw in reader.messages(connections=connections):
+                yield connection.topic, connection.msgtype, timestamp, bytes(raw)
+    except AnyReaderError as error:
+        raise BagError(f"{path}: cannot read the bag: {error}") from None

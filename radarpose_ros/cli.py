@@ -195,6 +195,49 @@ def _train(args: argparse.Namespace) -> int:
     return 0
 
 
+def _record(args: argparse.Namespace) -> int:
+    import time
+
+    from radarpose_ros.bags import BagError
+    from radarpose_ros.ros.record_replay import Recorder
+    from radarpose_ros.ros.spin import run_nodes
+
+    deadline = time.monotonic() + args.duration if args.duration else None
+    holder: list = []
+
+    def make():
+        try:
+            holder.append(Recorder(args.out, args.topics, storage=args.storage))
+        except BagError as error:
+            from radarpose_ros.ros.spin import NodeStartError
+
+            raise NodeStartError(str(error)) from None
+        return holder[0]
+
+    code = run_nodes([make], stop_when=(lambda: time.monotonic() > deadline) if deadline else None)
+    if holder:
+        counts = ", ".join(f"{topic} {n}" for topic, n in holder[0].counts.items()) or "nothing"
+        print(f"recorded to {args.out}: {counts}")
+    return code
+
+
+def _replay(args: argparse.Namespace) -> int:
+    from radarpose_ros.ros.record_replay import Replayer
+    from radarpose_ros.ros.spin import run_nodes
+
+    remap = dict(item.split(":=", 1) for item in args.remap or [])
+    holder: list = []
+
+    def make():
+        holder.append(Replayer(args.bag, args.topics, rate=args.rate, loop=args.loop, remap=remap))
+        return holder[0]
+
+    code = run_nodes([make], stop_when=lambda: bool(holder) and holder[0].finished.is_set())
+    if holder:
+        print(f"replayed {holder[0].published} messages from {args.bag}")
+    return code
+
+
 def _add_bag_output_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--out", required=True, help="output bag folder (must not exist)")
     parser.add_argument("--frame-id", default="radar_link", help="frame_id of the messages")
@@ -297,6 +340,24 @@ def build_parser() -> argparse.ArgumentParser:
     ev.add_argument("--json", help="write the report here (+ .md and .png beside it)")
     ev.add_argument("--no-progress", action="store_true")
     ev.set_defaults(func=_evaluate)
+
+    rec = commands.add_parser("record", help="record topics to rosbag2 (MCAP) as raw CDR",
+                              description="Subscribe to topics (best effort, raw CDR, no deserialisation) and "
+                                          "write them to a rosbag2 with MCAP storage (or sqlite3).")
+    rec.add_argument("topics", nargs="+", help="topics to record")
+    rec.add_argument("--out", required=True, help="output bag folder (must not exist)")
+    rec.add_argument("--storage", choices=("mcap", "sqlite3"), default="mcap")
+    rec.add_argument("--duration", type=float, default=0.0, help="stop after this many seconds (0: at Ctrl-C)")
+    rec.set_defaults(func=_record)
+
+    rep = commands.add_parser("replay", help="publish a bag's topics with their original timing",
+                              description="Publish a bag's messages as raw CDR with their original timing.")
+    rep.add_argument("bag")
+    rep.add_argument("--rate", type=float, default=1.0, help="time factor (2 = twice as fast)")
+    rep.add_argument("--loop", action="store_true")
+    rep.add_argument("--topics", nargs="+", help="only these topics")
+    rep.add_argument("--remap", nargs="+", help="FROM:=TO topic renames")
+    rep.set_defaults(func=_replay)
 
     demo = commands.add_parser("demo", help="run the live demo graph (no radar needed)",
                                description="Start the demo node graph, one process per node over DDS, and "

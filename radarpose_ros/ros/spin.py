@@ -19,11 +19,13 @@ class NodeStartError(RuntimeError):
     """A node that cannot start (bad parameter, unreadable file, ...); its message is the whole report."""
 
 
-def run_nodes(factories: list[Callable[[], Node]], args: list[str] | None = None, threads: int = 1) -> int:
+def run_nodes(factories: list[Callable[[], Node]], args: list[str] | None = None, threads: int = 1,
+              stop_when: Callable[[], bool] | None = None) -> int:
     """Create the nodes, spin them in one executor until Ctrl-C, SIGTERM or shutdown, clean up.
 
     Returns a process exit code: 0 on a clean stop, 1 when a node could not start
-    (its error is printed as one line, no traceback).
+    (its error is printed as one line, no traceback). ``stop_when`` (polled five
+    times a second) ends the run too, for tools that finish on their own.
 
     The executor spins on a thread of its own while the main thread waits for a
     signal. On a signal each node's ``close()`` (when it has one) runs first, with
@@ -51,8 +53,9 @@ def run_nodes(factories: list[Callable[[], Node]], args: list[str] | None = None
             executor.add_node(node)
         spinner = threading.Thread(target=_spin, args=(executor, stop), name="executor", daemon=True)
         spinner.start()
-        while not stop.wait(1.0):
-            pass
+        while not stop.wait(0.2):
+            if stop_when is not None and stop_when():
+                break
     except (KeyboardInterrupt, ExternalShutdownException):
         pass
     except (NodeStartError, ParameterError, ConfigError) as error:

@@ -1,0 +1,71 @@
+"""`radarpose replay` and `radarpose record` over real DDS, each its own process."""
+from __future__ import annotations
+
+import subprocess
+import sys
+import time
+
+import numpy as np
+import rclpy
+from rclpy.executors import SingleThreadedExecutor
+from sensor_msgs.msg import PointCloud2
+
+from radarpose_msgs.msg import Skeleton
+
+from radarpose_ros.bags import read_messages, read_raw
+from radarpose_ros.ros.conversions import array_from_pointcloud2
+from radarpose_ros.ros.qos import RELIABLE_QOS, SENSOR_QOS
+
+from conftest import REPO
+from ros_helpers import spin_until
+
+SAMPLE = REPO / "bags" / "mars_subject4_validate"
+
+
+def cli(*args: str) -> list[str]:
+    return [sys.executable, "-m", "radarpose_ros.cli", *args]
+
+
+def test_replay_publishes_the_bag(ros_context):
+    node = rclpy.create_node("replay_listener", context=ros_context)
+    executor = SingleThreadedExecutor(context=ros_context)
+    executor.add_node(node)
+    clouds, skeletons = [], []
+    node.create_subscription(PointCloud2, "/replayed/points", clouds.append, SENSOR_QOS)
+    node.create_subscription(Skeleton, "/ground_truth/skeleton", skeletons.append, RELIABLE_QOS)
+    process = subprocess.Popen(cli("replay", str(SAMPLE), "--rate", "1000", "--loop", "--remap",
+                                   "/radar/points:=/replayed/points"), stdout=subprocess.PIPE, text=True)
+    try:
+        assert spin_until(executor, lambda: len(clouds) > 50 and len(skeletons) > 50, 60.0)
+    finally:
+        process.send_signal(2)
+        process.wait(20)
+        node.destroy_node()
+    source = {bytes(data) for topic, _, _, data in read_raw(SAMPLE, ("/radar/points",))}
+    assert len(source) > 1000
+    points = array_from_pointcloud2(clouds[-1])
+    assert len(points) > 0 and set(points.dtype.names) >= {"x", "y", "z", "intensity"}
+
+
+def test_record_writes_what_was_published(tmp_path):
+    out = tmp_path / "recorded"
+    recorder = subprocess.Popen(cli("record", "/radar/points", "/ground_truth/skeleton", "--out", str(out)),
+                                stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
+    time.sleep(3.0)  # let the recorder come up before the data flows
+    replay = subprocess.run(cli("replay", str(SAMPLE), "--rate", "300"), capture_output=True, text=True, timeout=120)
+    assert replay.returncode == 0, replay.stderr
+    time.sleep(1.0)
+    recorder.send_signal(2)
+    stdout, stderr = recorder.communicate(timeout=30)
+    assert recorder.returncode == 0, stderr
+    assert "recorded to" in stdout
+    recorded = list(read_raw(out))
+    topics = {topic for topic, *_ in recorded}
+    assert topics == {"/radar/points", "/ground_truth/skeleton"}
+    assert len(recorded) > 200
+    # The recorded clouds carry exactly the points the bag held (DDS may pad the CDR's tail differently).
+    source = {bytes(msg.data) for topic, _, msg in read_messages(SAMPLE) if topic == "/radar/points"}
+    got = [bytes(msg.data) for topic, _, msg in read_messages(out) if topic == "/radar/points"]
+    assert got and all(data in source for data in got)
+    skeleton = next(msg for topic, _, msg in read_messages(out) if topic == "/ground_truth/skeleton")
+    assert len(skeleton.joints) == 13 and np.isfinite(skeleton.joints[0].x)
