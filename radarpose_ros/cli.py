@@ -185,13 +185,17 @@ def _train(args: argparse.Namespace) -> int:
                          augment_shift_m=args.augment_shift)
     try:
         report = train(dataset, args.out, params, test_groups=tuple(args.test_group or ()),
-                       description=args.description, window=args.window)
+                       description=args.description, window=args.window, k_folds=args.folds)
     except ValueError as error:
         print(f"radarpose train: {error}", file=sys.stderr)
         return 2
     held = report["test"] or report["validation"]
     print(f"wrote {args.out}: {'test' if report['test'] else 'validation'} MPJPE {held['mpjpe_m'] * 100:.1f} cm, "
           f"MAE {held['mae_m'] * 100:.1f} cm over {held['frames']} frames ({report['epochs_run']} epochs)")
+    if "cross_validation" in report:
+        cv = report["cross_validation"]
+        print(f"{len(cv['folds'])}-fold cross-validation: MPJPE {cv['mpjpe_m_mean'] * 100:.1f} "
+              f"+- {cv['mpjpe_m_std'] * 100:.1f} cm")
     return 0
 
 
@@ -324,6 +328,7 @@ def build_parser() -> argparse.ArgumentParser:
     tr.add_argument("--channels", default="x,y,z,intensity", help="feature channels (add velocity to use Doppler)")
     tr.add_argument("--max-slop", type=float, default=0.05, help="cloud-to-skeleton pairing tolerance, s")
     tr.add_argument("--save-dataset", help="also write the paired dataset as .npz")
+    tr.add_argument("--folds", type=int, default=0, help="also run k-fold cross-validation (by group or time)")
     tr.add_argument("--window", type=int, default=1, help="superimpose this many consecutive clouds per sample")
     tr.add_argument("--augment-shift", type=float, default=0.0, help="random translation of samples, up to m")
     tr.add_argument("--description", default="", help="stored in the model's metadata")

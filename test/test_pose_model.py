@@ -101,3 +101,16 @@ def test_provider_fallback():
     assert use == ["CPUExecutionProvider"] and missing == ["TensorrtExecutionProvider", "CUDAExecutionProvider"]
     assert resolve_providers(["cuda"], ["CUDAExecutionProvider", "CPUExecutionProvider"])[0] == [
         "CUDAExecutionProvider", "CPUExecutionProvider"]
+
+
+def test_k_fold_cross_validation(mars_dataset, tmp_path):
+    from radarpose_ros.training.train import folds
+
+    small = mars_dataset.subset(np.arange(300))
+    parts = folds(small, 3)
+    assert sorted(np.concatenate(parts).tolist()) == list(range(300))  # a partition
+    assert all(np.all(np.diff(small.stamps_ns[p]) >= 0) for p in parts)  # contiguous time blocks
+    report = train(small, tmp_path / "cv.onnx", TrainParams(epochs=2, progress=False), k_folds=3)
+    cv = report["cross_validation"]
+    assert len(cv["folds"]) == 3 and sum(f["frames"] for f in cv["folds"]) == 300
+    assert cv["mpjpe_m_mean"] > 0

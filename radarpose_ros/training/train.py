@@ -81,6 +81,35 @@ def split(dataset: Dataset, validation_fraction: float = 0.2, test_groups: tuple
     return np.concatenate(train), np.concatenate(validation), test
 
 
+def folds(dataset: Dataset, k: int) -> list[np.ndarray]:
+    """k held-out index sets: whole groups when there are at least k, else k consecutive time blocks per group."""
+    groups = np.unique(dataset.groups)
+    if len(groups) >= k:
+        return [np.flatnonzero(np.isin(dataset.groups, part)) for part in np.array_split(groups, k)]
+    blocks: list[list[np.ndarray]] = [[] for _ in range(k)]
+    for group in groups:
+        members = np.flatnonzero(dataset.groups == group)
+        members = members[np.argsort(dataset.stamps_ns[members], kind="stable")]
+        for i, part in enumerate(np.array_split(members, k)):
+            blocks[i].append(part)
+    return [np.concatenate(parts) for parts in blocks]
+
+
+def cross_validate(dataset: Dataset, k: int, params: TrainParams) -> dict:
+    """k-fold cross-validation: train on k-1 folds (last 20 % in time of them for early stopping), test on one."""
+    results = []
+    for i, held_out in enumerate(folds(dataset, k)):
+        rest = np.setdiff1d(np.arange(len(dataset)), held_out)
+        sub = dataset.subset(rest)
+        train_idx, val_idx, _ = split(sub)
+        model, mean, std, _ = train_model(sub, train_idx, val_idx, dataclasses.replace(params, progress=False))
+        results.append(evaluation(predict(model, dataset, held_out, mean, std), dataset, held_out))
+        if params.progress:
+            sys.stderr.write(f"fold {i + 1}/{k}: MPJPE {results[-1]['mpjpe_m'] * 100:.1f} cm\n")
+    mpjpes = np.array([r["mpjpe_m"] for r in results])
+    return {"folds": results, "mpjpe_m_mean": float(mpjpes.mean()), "mpjpe_m_std": float(mpjpes.std())}
+
+
 def _progress(epoch: int, epochs: int, train_loss: float, val_loss: float, enabled: bool) -> None:
     if not enabled:
         return
@@ -231,7 +260,7 @@ def write_plots(report: dict, history: dict, out_prefix: Path) -> list[str]:
 
 
 def train(dataset: Dataset, out: str | Path, params: TrainParams = TrainParams(), test_groups: tuple[int, ...] = (),
-          description: str = "", window: int = 1) -> dict:
+          description: str = "", window: int = 1, k_folds: int = 0) -> dict:
     """Train, evaluate on the held-out parts, export ``out`` (.onnx) with ``out``_report.json and plots."""
     out = Path(out)
     started = time.time()
@@ -261,5 +290,7 @@ def train(dataset: Dataset, out: str | Path, params: TrainParams = TrainParams()
                                       for k in ("validation", "test")})
     export_onnx(model, out, metadata, len(dataset.channels), side)
     report["plots"] = write_plots(report, history, out.with_suffix(""))
+    if k_folds > 1:
+        report["cross_validation"] = cross_validate(dataset, k_folds, params)
     out.with_name(out.stem + "_report.json").write_text(json.dumps(report, indent=2))
     return report
