@@ -9,10 +9,11 @@ from std_msgs.msg import Header
 from radarpose_msgs.msg import Skeleton
 
 from radarpose_ros.core.adc import raw_to_cube
+from radarpose_ros.core.pointcloud import CLOUD_DTYPE
 from radarpose_ros.core.radar_config import load_cfg
 from radarpose_ros.core.skeleton import JOINT_NAMES, NUM_JOINTS
 from radarpose_ros.core.test_pattern import point_target_frame
-from radarpose_ros.ros.conversions import (CLOUD_DTYPE, ConversionError, array_from_pointcloud2,
+from radarpose_ros.ros.conversions import (ConversionError, array_from_pointcloud2,
                                            array_from_radar_frame, array_from_skeleton, pointcloud2_from_array,
                                            radar_config_from_frame, radar_frame_from_array, skeleton_from_array)
 

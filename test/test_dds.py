@@ -14,8 +14,9 @@ from std_msgs.msg import Header
 from radarpose_msgs.msg import RadarFrame, Skeleton, SkeletonArray
 
 from radarpose_ros.core.adc import raw_to_cube
+from radarpose_ros.core.pointcloud import CLOUD_DTYPE
 from radarpose_ros.launcher import Launcher, NodeSpec
-from radarpose_ros.ros.conversions import (CLOUD_DTYPE, array_from_pointcloud2, array_from_radar_frame,
+from radarpose_ros.ros.conversions import (array_from_pointcloud2, array_from_radar_frame,
                                            array_from_skeleton, pointcloud2_from_array, radar_config_from_frame,
                                            skeleton_from_array)
 from radarpose_ros.ros.qos import RECORDER_QOS, RELIABLE_QOS, SENSOR_QOS

@@ -1,7 +1,6 @@
 """The signal chain against physics: range, Doppler, angles, resolution, false alarms, a real frame."""
 from __future__ import annotations
 
-import dataclasses
 
 import numpy as np
 import pytest

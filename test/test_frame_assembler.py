@@ -139,7 +139,7 @@ def test_real_capture_assembles_to_the_exact_payload_bytes(shared_data):
 @pytest.mark.parametrize("loss, duplicate, reorder", [(0, 0, 0), (0.02, 0.02, 6), (0.2, 0.1, 20)])
 def test_batches_give_the_same_frames_as_packet_by_packet(loss, duplicate, reorder):
     """add_batch (runs written in one copy) and add (one packet at a time) agree exactly."""
-    from radarpose_ros.core.dca1000 import DATA_HEADER_BYTES, encode_data_packet
+    from radarpose_ros.core.dca1000 import encode_data_packet
 
     stream = stream_bytes(12, STUDY_FRAME_BYTES, seed=5)
     packets, _ = impaired_packets(stream, loss, duplicate, reorder, seed=9)

@@ -14,7 +14,7 @@ from radarpose_ros.core.adc_bin import AdcBinError, read_bin_frames, write_bin
 from radarpose_ros.core.frame_fields import config_from_frame
 from radarpose_ros.core.radar_config import load_cfg
 from radarpose_ros.core.test_pattern import point_target_cube, point_target_frame
-from radarpose_ros.raw_import import RawImportError, import_bin, import_hdf5
+from radarpose_ros.raw_import import RawImportError, import_hdf5
 
 
 @pytest.fixture(scope="module")

@@ -4,7 +4,6 @@ A stand-in radar for smoke tests and the smoke demo: no UDP, no hardware.
 """
 from __future__ import annotations
 
-import numpy as np
 from rclpy.node import Node
 from std_msgs.msg import Header
 

@@ -15,7 +15,7 @@ from std_msgs.msg import Header
 
 from radarpose_msgs.msg import RadarDetections, RadarFrame, Skeleton
 
-from radarpose_ros.core.pointcloud import CLOUD_DTYPE, CLOUD_FIELDS, POINTFIELD_TYPES, pointfield_layout  # noqa: F401
+from radarpose_ros.core.pointcloud import POINTFIELD_TYPES, pointfield_layout
 from radarpose_ros.core.frame_fields import config_from_frame, radar_frame_fields
 from radarpose_ros.core.detections import Detections
 from radarpose_ros.core.radar_config import RadarConfig
