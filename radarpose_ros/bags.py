@@ -120,18 +120,13 @@ class BagWriter:
 
 def read_messages(path: str | Path, topics: tuple[str, ...] | None = None) -> Iterator[tuple[str, int, Any]]:
     """(topic, timestamp ns, message) of every message, in time order. BagError for a bad bag."""
-    from rosbags.highlevel import AnyReader, AnyReaderError
-
-    path = Path(path)
-    if not path.exists():
-        raise BagError(f"{path}: no such bag")
-    try:
-        with AnyReader([path], default_typestore=typestore()) as reader:
-            connections = [c for c in reader.connections if topics is None or c.topic in topics]
-            for connection, timestamp, raw in reader.messages(connections=connections):
-                yield connection.topic, timestamp, reader.deserialize(raw, connection.msgtype)
-    except AnyReaderError as error:
-        raise BagError(f"{path}: cannot read the bag: {error}") from None
+    for topic, msgtype, timestamp, raw, reader in _iterate(path, topics):
+        try:
+            message = reader.deserialize(raw, msgtype)
+        except Exception as error:  # a corrupt message: rosbags raises whatever its decoder hit
+            raise BagError(f"{path}: message on {topic} at {timestamp} cannot be decoded "
+                           f"({type(error).__name__}: {error})") from None
+        yield topic, timestamp, message
 
 
 def bag_topics(path: str | Path) -> dict[str, dict[str, Any]]:
@@ -157,15 +152,27 @@ def bag_topics(path: str | Path) -> dict[str, dict[str, Any]]:
 
 def read_raw(path: str | Path, topics: tuple[str, ...] | None = None) -> Iterator[tuple[str, str, int, bytes]]:
     """(topic, message type, timestamp ns, CDR bytes) of every message, in time order, not deserialised."""
-    from rosbags.highlevel import AnyReader, AnyReaderError
+    for topic, msgtype, timestamp, raw, _ in _iterate(path, topics):
+        yield topic, msgtype, timestamp, bytes(raw)
+
+
+def _iterate(path: str | Path, topics: tuple[str, ...] | None):
+    """The messages of a bag with their reader. Any failure of the file is one BagError that says how
+    far reading got; the messages yielded before it stay with the caller."""
+    from rosbags.highlevel import AnyReader
 
     path = Path(path)
     if not path.exists():
         raise BagError(f"{path}: no such bag")
+    count = 0
     try:
         with AnyReader([path], default_typestore=typestore()) as reader:
             connections = [c for c in reader.connections if topics is None or c.topic in topics]
             for connection, timestamp, raw in reader.messages(connections=connections):
-                yield connection.topic, connection.msgtype, timestamp, bytes(raw)
-    except AnyReaderError as error:
-        raise BagError(f"{path}: cannot read the bag: {error}") from None
+                yield connection.topic, connection.msgtype, timestamp, raw, reader
+                count += 1
+    except BagError:
+        raise
+    except Exception as error:  # truncated or corrupt files surface as many exception types
+        where = f"after {count} messages" if count else "at the start"
+        raise BagError(f"{path}: cannot read the bag {where}: {type(error).__name__}: {error}") from None

@@ -115,3 +115,25 @@ def test_corrupt_and_missing_bags(tmp_path):
     (bag / "metadata.yaml").write_text("not: [a, bag")
     with pytest.raises(BagError, match="cannot read the bag"):
         list(read_messages(bag))
+
+
+@pytest.mark.parametrize("damage", ["truncate", "overwrite"])
+def test_damaged_mcap_is_one_bag_error(tmp_path, damage):
+    """A truncated or overwritten copy of the sample bag: BagError naming the bag, nothing else."""
+    import shutil
+
+    from conftest import REPO
+
+    bag = tmp_path / "bag"
+    shutil.copytree(REPO / "bags" / "mars_subject4_validate", bag)
+    mcap = bag / "mars_subject4_validate.mcap"
+    size = mcap.stat().st_size
+    with open(mcap, "r+b") as handle:
+        if damage == "truncate":
+            handle.truncate(size // 2)
+        else:
+            handle.seek(size // 3)
+            handle.write(np.random.default_rng(0).bytes(5000))
+    with pytest.raises(BagError, match=str(bag)):
+        for _ in read_messages(bag):
+            pass
