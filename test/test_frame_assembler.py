@@ -163,3 +163,26 @@ def test_batches_give_the_same_frames_as_packet_by_packet(loss, duplicate, reord
         np.testing.assert_array_equal(got.data, want.data)
         assert got.lost_bytes == want.lost_bytes
     assert assembler.stats == reference.stats
+
+
+def test_100k_random_packets_never_break_the_assembler():
+    """Garbage from the card's own address: random sequence numbers, byte counts and sizes."""
+    rng = np.random.default_rng(11)
+    assembler = FrameAssembler(STUDY_FRAME_BYTES)
+    released = 0
+    for _ in range(400):  # 400 batches of 250 = 100,000 packets
+        n = 250
+        data = rng.integers(0, 256, size=(n, 2048), dtype=np.uint8)
+        sizes = rng.integers(1, MAX_PAYLOAD_BYTES + 1, size=n)
+        sizes[rng.random(n) < 0.5] = MAX_PAYLOAD_BYTES
+        # Mostly plausible byte counts near a moving position, sometimes anywhere in 48 bits.
+        base = int(rng.integers(0, 50)) * STUDY_FRAME_BYTES
+        counts = base + np.cumsum(sizes) - sizes
+        wild = rng.random(n) < 0.05
+        counts[wild] = rng.integers(0, 2 ** 48, size=int(wild.sum()))
+        sequences = rng.integers(0, 2 ** 32, size=n)
+        for frame in assembler.add_batch(data, sizes, counts.astype(np.int64), sequences.astype(np.int64), 0.0):
+            assert frame.data.shape == (STUDY_FRAME_BYTES,) and 0 <= frame.lost_bytes <= STUDY_FRAME_BYTES
+            released += 1
+        assert assembler.open_frames <= assembler.capacity
+    assert assembler.stats.packets <= 100_000 and released > 0
