@@ -133,19 +133,10 @@ def write_report(report: dict, json_path: str | Path) -> list[Path]:
     markdown.write_text("\n".join(lines) + "\n")
     files = [json_path, markdown]
     try:
-        import matplotlib
+        from radarpose_ros.plots import plot_pje
 
-        matplotlib.use("Agg")
-        import matplotlib.pyplot as plt
+        png = plot_pje(report["pje_m"], f"MPJPE {report['mpjpe_m'] * 100:.1f} cm over {report['frames']} frames",
+                       json_path.with_suffix(".png"))
     except ImportError:
         return files
-    fig, ax = plt.subplots(figsize=(7, 4))
-    ax.bar(range(NUM_JOINTS), np.array(report["pje_m"]) * 100)
-    ax.set_xticks(range(NUM_JOINTS), [n.replace("_", "\n") for n in JOINT_NAMES], fontsize=7)
-    ax.set_ylabel("PJE (cm)")
-    ax.set_title(f"MPJPE {report['mpjpe_m'] * 100:.1f} cm over {report['frames']} frames")
-    fig.tight_layout()
-    png = json_path.with_suffix(".png")
-    fig.savefig(png, dpi=100)
-    plt.close(fig)
     return files + [png]

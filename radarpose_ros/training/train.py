@@ -227,36 +227,14 @@ def export_onnx(model, path: Path, metadata: ModelMetadata, channels: int, side:
 
 def write_plots(report: dict, history: dict, out_prefix: Path) -> list[str]:
     """Loss curves and PJE per joint as PNG; returns the file names."""
-    import matplotlib
+    from radarpose_ros.plots import plot_losses, plot_pje
 
-    matplotlib.use("Agg")
-    import matplotlib.pyplot as plt
-
-    files = []
-    fig, ax = plt.subplots(figsize=(6, 4))
-    ax.plot(np.array(history["train_mae_m"]) * 100, label="train")
-    ax.plot(np.array(history["validation_mae_m"]) * 100, label="validation")
-    ax.set_xlabel("epoch")
-    ax.set_ylabel("MAE (cm)")
-    ax.legend()
-    ax.set_title("loss curves")
-    fig.tight_layout()
-    name = out_prefix.with_name(out_prefix.name + "_loss.png")
-    fig.savefig(name, dpi=100)
-    plt.close(fig)
-    files.append(name.name)
     held_out = report.get("test") or report["validation"]
-    fig, ax = plt.subplots(figsize=(7, 4))
-    ax.bar(range(NUM_JOINTS), np.array(held_out["pje_m"]) * 100)
-    ax.set_xticks(range(NUM_JOINTS), [n.replace("_", "\n") for n in JOINT_NAMES], fontsize=7)
-    ax.set_ylabel("PJE (cm)")
-    ax.set_title(f"per-joint error ({'test' if report.get('test') else 'validation'})")
-    fig.tight_layout()
-    name = out_prefix.with_name(out_prefix.name + "_pje.png")
-    fig.savefig(name, dpi=100)
-    plt.close(fig)
-    files.append(name.name)
-    return files
+    which = "test" if report.get("test") else "validation"
+    files = [plot_losses(history, out_prefix.with_name(out_prefix.name + "_loss.png")),
+             plot_pje(held_out["pje_m"], f"per-joint error ({which})",
+                      out_prefix.with_name(out_prefix.name + "_pje.png"))]
+    return [f.name for f in files]
 
 
 def train(dataset: Dataset, out: str | Path, params: TrainParams = TrainParams(), test_groups: tuple[int, ...] = (),
