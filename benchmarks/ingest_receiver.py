@@ -28,8 +28,7 @@ def user_sys() -> tuple[float, float]:
 
 def run_core(args) -> dict:
     """The node's receive path without ROS: batched recvmmsg + FrameAssembler.add_batch."""
-    import numpy as np
-
+    from radarpose_ros.core.dca1000 import data_packet_headers
     from radarpose_ros.core.frame_assembler import FrameAssembler
     from radarpose_ros.core.udp_batch import BatchReceiver
 
@@ -39,7 +38,6 @@ def run_core(args) -> dict:
     sock.setblocking(False)
     receiver = BatchReceiver(sock, use_recvmmsg=not args.no_recvmmsg, gather_s=args.gather_ms / 1e3)
     assembler = FrameAssembler(args.frame_bytes)
-    counts = np.zeros((receiver.batch, 8), dtype=np.uint8)  # same parsing as the node
     frames = complete = 0
     print("ready", flush=True)
     start = cpu = None
@@ -50,9 +48,7 @@ def run_core(args) -> dict:
         if start is None:
             start, cpu, split = time.monotonic(), cpu_s(), user_sys()
         data = receiver.data[:n]
-        counts[:n, :6] = data[:, 4:10]
-        byte_counts = counts[:n].copy().view("<u8").ravel().astype(np.int64)
-        sequences = np.ascontiguousarray(data[:, 0:4]).view("<u4").ravel().astype(np.int64)
+        sequences, byte_counts = data_packet_headers(data)  # the node's parsing
         for frame in assembler.add_batch(data, receiver.lengths[:n] - 10, byte_counts, sequences, time.time()):
             frames += 1
             complete += frame.complete

@@ -26,6 +26,7 @@ from radarpose_ros.bags import read_messages, stamp_ns
 from radarpose_ros.core.features import FeatureSpec, feature_map
 from radarpose_ros.core.pointcloud import CLOUD_DTYPE
 from radarpose_ros.core.skeleton import NUM_JOINTS
+from radarpose_ros.core.timesync import nearest_in_time
 
 
 @dataclasses.dataclass
@@ -88,20 +89,15 @@ def dataset_from_bag(path: str | Path, spec: FeatureSpec = FeatureSpec(), group:
                 truths.append((stamp_ns(msg.header), joints, np.asarray(msg.confidence) > 0, msg.pose_label))
     if not clouds or not truths:
         raise ValueError(f"{path}: needs both {points_topic} and {truth_topic} messages")
-    truth_stamps = np.array([t[0] for t in truths])
-    order = np.argsort(truth_stamps)
-    truth_stamps = truth_stamps[order]
-    features, joints, valid, stamps, labels = [], [], [], [], []
     if window > 1:
         clouds = [(stamp, np.concatenate([c for _, c in clouds[max(0, i - window + 1):i + 1]]))
                   for i, (stamp, _) in enumerate(clouds)]
-    for stamp, cloud in clouds:
-        i = int(np.searchsorted(truth_stamps, stamp))
-        candidates = [j for j in (i - 1, i) if 0 <= j < len(truth_stamps)]
-        best = min(candidates, key=lambda j: abs(truth_stamps[j] - stamp))
-        if abs(truth_stamps[best] - stamp) > max_slop_s * 1e9:
+    match = nearest_in_time([t[0] for t in truths], [stamp for stamp, _ in clouds], max_slop_s)
+    features, joints, valid, stamps, labels = [], [], [], [], []
+    for (stamp, cloud), k in zip(clouds, match):
+        if k < 0:
             continue
-        _, skeleton, present, label = truths[order[best]]
+        _, skeleton, present, label = truths[k]
         features.append(feature_map(cloud, spec))
         joints.append(skeleton)
         valid.append(present)

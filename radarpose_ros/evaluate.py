@@ -25,6 +25,7 @@ from radarpose_ros.core.metrics import mae, mae_per_axis, mpjpe, pje, pje_per_la
 from radarpose_ros.core.mvdr import MvdrEstimator
 from radarpose_ros.core.pointcloud import RegionOfInterest, SlidingWindow, points_from_angles
 from radarpose_ros.core.skeleton import JOINT_NAMES, NUM_JOINTS
+from radarpose_ros.core.timesync import nearest_in_time
 from radarpose_ros.dataset import cloud_from_message
 from radarpose_ros.pose_model import PoseModel
 
@@ -89,20 +90,12 @@ def evaluate(bag: str | Path, model_path: str | Path, max_slop_s: float = 0.05, 
         sys.stderr.write("\n")
     if not truth_stamps:
         raise EvaluationError(f"{bag}: no ground truth on {TRUTH}")
-    stamps = np.array(truth_stamps)
-    order = np.argsort(stamps)
-    stamps = stamps[order]
-    predicted, truth, valid, labels = [], [], [], []
-    for stamp, joints in estimates:
-        i = int(np.searchsorted(stamps, stamp))
-        best = min((j for j in (i - 1, i) if 0 <= j < len(stamps)), key=lambda j: abs(stamps[j] - stamp))
-        if abs(stamps[best] - stamp) > max_slop_s * 1e9:
-            continue
-        k = order[best]
-        predicted.append(joints)
-        truth.append(truth_joints[k])
-        valid.append(truth_valid[k])
-        labels.append(truth_labels[k])
+    match = nearest_in_time(truth_stamps, [stamp for stamp, _ in estimates], max_slop_s)
+    kept = [(joints, k) for (_, joints), k in zip(estimates, match) if k >= 0]
+    predicted = [joints for joints, _ in kept]
+    truth = [truth_joints[k] for _, k in kept]
+    valid = [truth_valid[k] for _, k in kept]
+    labels = [truth_labels[k] for _, k in kept]
     if not predicted:
         raise EvaluationError(f"{bag}: no estimate has ground truth within {max_slop_s} s")
     predicted, truth, valid = np.array(predicted), np.array(truth), np.array(valid)

@@ -87,3 +87,18 @@ def test_bad_pcap_files(tmp_path):
     bad.write_bytes(b"\x0a\x0d\x0d\x0a" + bytes(40))
     with pytest.raises(PcapError, match="not a classic pcap"):
         list(read_udp(bad))
+
+
+def test_batched_header_parsing_matches_the_packet_decoder(shared_data):
+    import numpy as np
+
+    from radarpose_ros.core.dca1000 import data_packet_headers
+
+    payloads = [d.payload for d in read_udp(shared_data / "dca1000" / "test_one_frame.pcap") if d.dst_port == 4098]
+    rows = np.zeros((len(payloads), 2048), dtype=np.uint8)
+    for i, payload in enumerate(payloads):
+        rows[i, :len(payload)] = np.frombuffer(payload, dtype=np.uint8)
+    sequences, counts = data_packet_headers(rows)
+    decoded = [decode_data_packet(p) for p in payloads]
+    assert sequences.tolist() == [p.sequence for p in decoded]
+    assert counts.tolist() == [p.byte_count for p in decoded]

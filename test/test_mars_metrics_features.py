@@ -112,3 +112,12 @@ def test_feature_map_is_the_studys_mapping():
     assert normalise(fmap, mean, std)[3].max() == pytest.approx((99 - 50) / 10)
     with pytest.raises(ValueError, match="do not fill"):
         FeatureSpec(points=60)
+
+
+def test_nearest_in_time():
+    from radarpose_ros.core.timesync import nearest_in_time
+
+    reference = [300, 100, 200]  # unsorted on purpose
+    got = nearest_in_time(reference, [90, 149, 151, 260, 1000, 210], max_slop_s=50e-9)
+    assert got.tolist() == [1, 1, 2, 0, -1, 2]
+    assert nearest_in_time([], [1, 2], 1.0).tolist() == [-1, -1]

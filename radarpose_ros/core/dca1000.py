@@ -28,6 +28,8 @@ import dataclasses
 import enum
 import struct
 
+import numpy as np
+
 HEADER = 0xA55A
 FOOTER = 0xEEAA
 CONFIG_PORT = 4096
@@ -218,6 +220,14 @@ def decode_data_packet(data: bytes | bytearray | memoryview) -> DataPacket:
     (sequence,) = _SEQUENCE.unpack_from(data)
     byte_count = int.from_bytes(bytes(data[4:10]), "little")
     return DataPacket(sequence, byte_count, memoryview(data)[DATA_HEADER_BYTES:])
+
+
+def data_packet_headers(packets: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """(sequence numbers, byte counts) as int64 columns of packets stacked as rows of a uint8 array."""
+    sequences = np.ascontiguousarray(packets[:, 0:4]).view("<u4").ravel().astype(np.int64)
+    counts = np.zeros((len(packets), 8), dtype=np.uint8)
+    counts[:, :6] = packets[:, 4:10]
+    return sequences, counts.view("<u8").ravel().astype(np.int64)
 
 
 def encode_data_packet(sequence: int, byte_count: int, payload: bytes | memoryview) -> bytes:

@@ -26,6 +26,8 @@ import dataclasses
 
 import numpy as np
 
+from radarpose_ros.core.radar_config import longest_ula
+
 SELECTIONS = ("top_k", "peaks")
 
 
@@ -70,7 +72,7 @@ class MvdrEstimator:
         self.elevation_index = np.asarray(channel_elevation_index)
         if set(np.unique(self.elevation_index)) - {0, 1}:
             raise ValueError("the closed-form elevation needs elevation indices 0 and 1 (AWR1843BOOST)")
-        self.ula = self._ula_channels()
+        self.ula = longest_ula(self.azimuth_index, self.elevation_index)
         self.azimuth_grid_deg = np.arange(params.azimuth_min_deg, params.azimuth_max_deg + 1e-9,
                                           params.azimuth_step_deg)
         self.u_grid = np.sin(np.radians(self.azimuth_grid_deg))
@@ -84,15 +86,6 @@ class MvdrEstimator:
         b = steering(self.azimuth_index, self.u_grid).astype(np.complex64)  # [C, grid]
         self._quadratic_elevation = (b[self.lower].conj()[:, None, :] * b[self.upper][None, :, :]).reshape(
             -1, len(self.u_grid))  # [L*U, grid]
-
-    def _ula_channels(self) -> np.ndarray:
-        """The longest run of consecutive azimuth positions in the bottom row, one channel per position."""
-        row = np.flatnonzero(self.elevation_index == 0)
-        order = row[np.argsort(self.azimuth_index[row], kind="stable")]
-        _, first = np.unique(self.azimuth_index[order], return_index=True)
-        order = order[first]
-        breaks = np.flatnonzero(np.diff(self.azimuth_index[order]) != 1) + 1
-        return max(np.split(order, breaks), key=len)
 
     @staticmethod
     def covariance(snapshots: np.ndarray, loading: float) -> np.ndarray:

@@ -259,17 +259,7 @@ class RadarConfig:
 
         With TX1 + TX3 (any order) this is the 8-element row of the study.
         """
-        azimuth, elevation = self.virtual_array()
-        row = np.flatnonzero(elevation == 0)
-        order = row[np.argsort(azimuth[row], kind="stable")]
-        positions = azimuth[order]
-        # Keep the first channel at each position, then the longest contiguous run.
-        _, first = np.unique(positions, return_index=True)
-        order, positions = order[first], positions[first]
-        breaks = np.flatnonzero(np.diff(positions) != 1) + 1
-        runs = np.split(np.arange(len(order)), breaks)
-        best = max(runs, key=len)
-        return order[best]
+        return longest_ula(*self.virtual_array())
 
     def elevation_pairs(self) -> np.ndarray:
         """Pairs (lower channel, upper channel) at the same azimuth, shape [P, 2]."""
@@ -317,6 +307,18 @@ class RadarConfig:
             "virtual_elevation_index": elevation.tolist(),
             "azimuth_ula_channels": self.azimuth_ula_channels().tolist(),
         }
+
+
+def longest_ula(azimuth_index: np.ndarray, elevation_index: np.ndarray) -> np.ndarray:
+    """Channels of the longest run of consecutive azimuth positions in the bottom row (elevation 0),
+    one channel per position, sorted by position."""
+    azimuth_index, elevation_index = np.asarray(azimuth_index), np.asarray(elevation_index)
+    row = np.flatnonzero(elevation_index == 0)
+    order = row[np.argsort(azimuth_index[row], kind="stable")]
+    _, first = np.unique(azimuth_index[order], return_index=True)
+    order = order[first]
+    breaks = np.flatnonzero(np.diff(azimuth_index[order]) != 1) + 1
+    return max(np.split(order, breaks), key=len)
 
 
 # ----------------------------------------------------------------------------

@@ -20,7 +20,8 @@ from std_msgs.msg import Header
 
 from radarpose_msgs.msg import RadarFrame
 
-from radarpose_ros.core.dca1000 import CONFIG_PORT, DATA_HEADER_BYTES, DATA_PORT, MAX_PAYLOAD_BYTES, DcaError
+from radarpose_ros.core.dca1000 import (CONFIG_PORT, DATA_HEADER_BYTES, DATA_PORT, MAX_PAYLOAD_BYTES, DcaError,
+                                        data_packet_headers)
 from radarpose_ros.core.dca1000_client import Dca1000Client
 from radarpose_ros.core.frame_assembler import AssembledFrame, FrameAssembler
 from radarpose_ros.core.radar_config import IqOrder, load_cfg
@@ -163,7 +164,6 @@ class Dca1000IngestNode(Node):
     def _receive(self) -> None:
         receiver = BatchReceiver(self._socket)
         assembler, dca = self._assembler, ipv4_to_int(self._dca_ip)
-        header_and_count = np.zeros((receiver.batch, 8), dtype=np.uint8)
         while not self._stop.is_set():
             try:
                 n = receiver.receive(timeout_s=0.1)
@@ -184,10 +184,7 @@ class Dca1000IngestNode(Node):
             if index.size == 0:
                 continue
             data = receiver.data[:n] if index.size == n else receiver.data[index]
-            # u32 sequence number and u48 byte count of every packet, as columns.
-            header_and_count[:index.size, :6] = data[:, 4:10]
-            byte_counts = header_and_count[:index.size].copy().view("<u8").ravel().astype(np.int64)
-            sequences = np.ascontiguousarray(data[:, 0:4]).view("<u4").ravel().astype(np.int64)
+            sequences, byte_counts = data_packet_headers(data)
             frames = assembler.add_batch(data, sizes[index] - DATA_HEADER_BYTES, byte_counts, sequences, arrival)
             for frame in frames:
                 self._publish(frame)
