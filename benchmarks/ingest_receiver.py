@@ -88,8 +88,7 @@ def run_node(args) -> dict:
     end, cpu_end = time.monotonic(), cpu_s()
     result = {"frames": node.published_frames, "complete": stats.complete_frames, "lost_bytes": stats.lost_bytes,
               "missing_frames": stats.missing_frames, "wall_s": end - start, "cpu_s": cpu_end - cpu,
-              "kernel_drops": __import__("radarpose_ros.nodes.dca1000_ingest", fromlist=["x"]).kernel_udp_drops(
-                  node._socket)}
+              "kernel_drops": node.kernel_drops}
     node.close()
     executor.shutdown()
     node.destroy_node()

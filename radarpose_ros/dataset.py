@@ -24,7 +24,7 @@ import numpy as np
 
 from radarpose_ros.bags import read_messages, stamp_ns
 from radarpose_ros.core.features import FeatureSpec, feature_map
-from radarpose_ros.core.pointcloud import CLOUD_DTYPE
+from radarpose_ros.core.pointcloud import CLOUD_DTYPE, points_from_cloud_message
 from radarpose_ros.core.skeleton import NUM_JOINTS
 from radarpose_ros.core.timesync import nearest_in_time
 
@@ -64,11 +64,9 @@ class Dataset:
 
 
 def cloud_from_message(msg) -> np.ndarray:
-    """A CLOUD_DTYPE array from a rosbags PointCloud2 with our fields (other layouts: via ros.conversions)."""
-    names = [f.name for f in msg.fields]
-    if names[: len(CLOUD_DTYPE.names)] != list(CLOUD_DTYPE.names) or msg.point_step != CLOUD_DTYPE.itemsize:
-        raise ValueError(f"PointCloud2 fields {names} are not the radarpose layout {list(CLOUD_DTYPE.names)}")
-    return np.frombuffer(np.asarray(msg.data, dtype=np.uint8).tobytes(), dtype=CLOUD_DTYPE)
+    """A CLOUD_DTYPE array from a PointCloud2 of any layout that has our fields (ValueError otherwise)."""
+    points = points_from_cloud_message(msg, CLOUD_DTYPE.names)
+    return points.astype(CLOUD_DTYPE) if points.dtype != CLOUD_DTYPE else points
 
 
 def dataset_from_bag(path: str | Path, spec: FeatureSpec = FeatureSpec(), group: int = 0,

@@ -22,8 +22,7 @@ from radarpose_ros.core.adc import raw_to_cube
 from radarpose_ros.core.detections import RangeDopplerFrontEnd
 from radarpose_ros.core.frame_fields import config_from_frame
 from radarpose_ros.core.metrics import mae, mae_per_axis, mpjpe, pje, pje_per_label
-from radarpose_ros.core.mvdr import MvdrEstimator
-from radarpose_ros.core.pointcloud import RegionOfInterest, SlidingWindow, points_from_angles
+from radarpose_ros.core.pointcloud import PointCloudBuilder, SlidingWindow
 from radarpose_ros.core.skeleton import JOINT_NAMES, NUM_JOINTS
 from radarpose_ros.core.timesync import nearest_in_time
 from radarpose_ros.dataset import cloud_from_message
@@ -37,24 +36,18 @@ class EvaluationError(RuntimeError):
 
 
 class _RawChain:
-    """RadarFrame -> cloud through the same core stages as the nodes (default parameters)."""
+    """RadarFrame -> cloud through the nodes' core stages with their default parameters."""
 
     def __init__(self):
         self.front = None
-        self.mvdr = None
-        self.window = SlidingWindow(9)
-        self.roi = RegionOfInterest()
+        self.clouds = PointCloudBuilder()
 
     def cloud(self, msg) -> np.ndarray:
         config = config_from_frame(msg)
         if self.front is None:
             self.front = RangeDopplerFrontEnd(config)
-            self.mvdr = MvdrEstimator(*config.virtual_array())
-        detections = self.front.process(raw_to_cube(np.asarray(msg.samples), config), int(msg.frame_number))
-        angles = self.mvdr.estimate(detections.snapshots)
-        points = points_from_angles(detections.range_m[angles.detection], detections.velocity_m_s[angles.detection],
-                                    angles.u, angles.w, angles.power)
-        return self.window.push(points[self.roi.contains(points)])
+        return self.clouds.push(self.front.process(raw_to_cube(np.asarray(msg.samples), config),
+                                                   int(msg.frame_number)))
 
 
 def evaluate(bag: str | Path, model_path: str | Path, max_slop_s: float = 0.05, progress: bool = True) -> dict:

@@ -107,7 +107,7 @@ class FrameAssembler:
         base_byte = self._base * self.frame_bytes
         if end <= base_byte:
             if base_byte - end > self.restart_gap_bytes:
-                released += self._release_all()
+                released += self.flush()
                 stats.restarts += 1
                 self._stream += 1
                 self._reset_stream()
@@ -251,9 +251,6 @@ class FrameAssembler:
         self._base = max(self._base, frame_number)
         return released
 
-    def _release_all(self) -> list[AssembledFrame]:
-        return self._release_until(self._newest() + 1) if self._open else []
-
     def _pop(self, number: int) -> AssembledFrame:
         state = self._open.pop(number)
         lo = (number * self.frame_bytes) % self._ring.size
@@ -280,8 +277,7 @@ class FrameAssembler:
 
     def flush(self) -> list[AssembledFrame]:
         """Release every open frame (at shutdown, or when the stream went quiet)."""
-        released = self._release_all()
-        return released
+        return self._release_until(self._newest() + 1) if self._open else []
 
     @property
     def open_frames(self) -> int:

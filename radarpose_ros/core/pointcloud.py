@@ -12,6 +12,8 @@ import dataclasses
 
 import numpy as np
 
+from radarpose_ros.core.mvdr import MvdrEstimator, MvdrParams
+
 # Point fields of /radar/points: x, y, z (m, radar_link), radial velocity (m/s,
 # positive away), intensity (dB, the MVDR power of the point's angle), range (m).
 CLOUD_FIELDS = ("x", "y", "z", "velocity", "intensity", "range")
@@ -52,6 +54,54 @@ class RegionOfInterest:
                 & (points["y"] <= self.y[1]) & (points["z"] >= self.z[0]) & (points["z"] <= self.z[1]))
 
 
+def cloud_message_dtype(msg) -> np.dtype:
+    """The structured dtype of one point of ``msg``, honouring offsets, padding and endianness."""
+    order = ">" if msg.is_bigendian else "<"
+    names, formats, offsets = [], [], []
+    for field in msg.fields:
+        if field.datatype not in POINTFIELD_TYPES:
+            raise ValueError(f"field '{field.name}' has unknown PointField datatype {field.datatype}")
+        base = order + POINTFIELD_TYPES[field.datatype]
+        formats.append(base if field.count <= 1 else (base, (field.count,)))
+        names.append(field.name)
+        offsets.append(field.offset)
+    try:
+        return np.dtype({"names": names, "formats": formats, "offsets": offsets, "itemsize": msg.point_step})
+    except ValueError as error:
+        raise ValueError(f"inconsistent PointCloud2 fields for point_step {msg.point_step}: {error}") from None
+
+
+def points_from_cloud_message(msg, fields: tuple[str, ...] | None = None) -> np.ndarray:
+    """Unpack any sensor_msgs/PointCloud2 (an rclpy or a rosbags message) into a flat structured
+    array in native byte order, packed.
+
+    ``fields`` selects and orders fields (all when None); a missing field is a
+    ValueError. Organised clouds (height > 1) and row padding are handled.
+    """
+    dtype = cloud_message_dtype(msg)
+    wanted = tuple(fields) if fields is not None else dtype.names
+    missing = [name for name in wanted if name not in dtype.names]
+    if missing:
+        raise ValueError(f"PointCloud2 has no field(s) {missing}; it has {list(dtype.names)}")
+    data = np.frombuffer(msg.data, dtype=np.uint8)
+    need = msg.row_step * (msg.height - 1) + msg.point_step * msg.width if msg.height else 0
+    if data.size < need or msg.row_step < msg.point_step * msg.width:
+        raise ValueError(
+            f"PointCloud2 data has {data.size} bytes, fewer than its {msg.height} x {msg.width} points need")
+    if msg.height == 0 or msg.width == 0:
+        points = np.zeros(0, dtype=dtype)
+    elif msg.height == 1 or msg.row_step == msg.point_step * msg.width:
+        points = np.frombuffer(data[: msg.point_step * msg.width * msg.height], dtype=dtype)
+    else:
+        rows = data[: msg.row_step * msg.height].reshape(msg.height, msg.row_step)[:, : msg.point_step * msg.width]
+        points = np.ascontiguousarray(rows).view(dtype).ravel()
+    out_dtype = np.dtype([(name, dtype.fields[name][0].newbyteorder("=")) for name in wanted])
+    out = np.empty(points.shape[0], dtype=out_dtype)
+    for name in wanted:
+        out[name] = points[name]
+    return out
+
+
 def points_from_angles(range_m: np.ndarray, velocity_m_s: np.ndarray, u: np.ndarray, w: np.ndarray,
                        power: np.ndarray) -> np.ndarray:
     """A CLOUD_DTYPE array, one point per (range, u, w)."""
@@ -80,3 +130,33 @@ class SlidingWindow:
 
     def clear(self) -> None:
         self._frames.clear()
+
+
+class PointCloudBuilder:
+    """Detections -> MVDR angles -> points inside the region of interest -> the window of the last frames.
+
+    What mvdr_pointcloud publishes for every frame, and what offline evaluation
+    computes from raw frames. The estimator follows the detections' virtual-array
+    layout; a new layout starts a new window.
+    """
+
+    def __init__(self, mvdr: MvdrParams | None = None, roi: RegionOfInterest = RegionOfInterest(),
+                 window_frames: int = 9):
+        self.mvdr_params = mvdr or MvdrParams()
+        self.roi = roi
+        self.window = SlidingWindow(window_frames)
+        self._estimator: MvdrEstimator | None = None
+        self._layout: tuple[bytes, bytes] | None = None
+
+    def push(self, detections) -> np.ndarray:
+        """The cloud (CLOUD_DTYPE) after adding one frame's Detections (core.detections)."""
+        layout = (detections.channel_azimuth_index.tobytes(), detections.channel_elevation_index.tobytes())
+        if layout != self._layout:
+            self._estimator = MvdrEstimator(detections.channel_azimuth_index, detections.channel_elevation_index,
+                                            self.mvdr_params)
+            self._layout = layout
+            self.window.clear()
+        angles = self._estimator.estimate(detections.snapshots)
+        points = points_from_angles(detections.range_m[angles.detection], detections.velocity_m_s[angles.detection],
+                                    angles.u, angles.w, angles.power)
+        return self.window.push(points[self.roi.contains(points)])

@@ -87,6 +87,7 @@ class Dca1000IngestNode(Node):
                                          reorder_window_bytes=reorder_packets * MAX_PAYLOAD_BYTES)
         self._publisher = self.create_publisher(RadarFrame, "/radar/adc", SENSOR_QOS)
 
+        self.kernel_drops: int | None = None  # read on the receive thread: no file I/O on the executor
         self.foreign_packets = 0
         self.invalid_packets = 0
         self.published_frames = 0
@@ -164,7 +165,11 @@ class Dca1000IngestNode(Node):
     def _receive(self) -> None:
         receiver = BatchReceiver(self._socket)
         assembler, dca = self._assembler, ipv4_to_int(self._dca_ip)
+        next_drops_read = 0.0
         while not self._stop.is_set():
+            if time.monotonic() >= next_drops_read:
+                self.kernel_drops = kernel_udp_drops(self._socket)
+                next_drops_read = time.monotonic() + 1.0
             try:
                 n = receiver.receive(timeout_s=0.1)
             except OSError:
@@ -226,7 +231,7 @@ class Dca1000IngestNode(Node):
             "stream_restarts": s.restarts,
             "foreign_packets": self.foreign_packets,
             "invalid_packets": self.invalid_packets,
-            "kernel_drops": kernel_udp_drops(self._socket) if not self._stop.is_set() else None,
+            "kernel_drops": self.kernel_drops,
             "receive_buffer_bytes": self.receive_buffer_bytes,
         }
         if s.packets == 0:

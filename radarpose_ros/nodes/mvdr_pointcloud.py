@@ -13,8 +13,8 @@ from sensor_msgs.msg import PointCloud2
 
 from radarpose_msgs.msg import RadarDetections
 
-from radarpose_ros.core.mvdr import SELECTIONS, MvdrEstimator, MvdrParams
-from radarpose_ros.core.pointcloud import RegionOfInterest, SlidingWindow, points_from_angles
+from radarpose_ros.core.mvdr import SELECTIONS, MvdrParams
+from radarpose_ros.core.pointcloud import PointCloudBuilder, RegionOfInterest
 from radarpose_ros.ros import diagnostics
 from radarpose_ros.ros.conversions import ConversionError, detections_from_msg, pointcloud2_from_array
 from radarpose_ros.ros.params import ParameterSet
@@ -26,7 +26,7 @@ class MvdrPointCloudNode(Node):
     def __init__(self, **kwargs):
         super().__init__("mvdr_pointcloud", **kwargs)
         p = ParameterSet(self)
-        self._params = MvdrParams(
+        mvdr = MvdrParams(
             azimuth_min_deg=p.declare("azimuth_min_deg", -70.0, "azimuth grid start, deg", range=(-90.0, 0.0)),
             azimuth_max_deg=p.declare("azimuth_max_deg", 70.0, "azimuth grid end, deg", range=(0.0, 90.0)),
             azimuth_step_deg=p.declare("azimuth_step_deg", 1.0, "azimuth grid step, deg", range=(0.05, 10.0)),
@@ -43,7 +43,7 @@ class MvdrPointCloudNode(Node):
             peak_threshold_db=p.declare("peak_threshold_db", 6.0, "peaks: within this of the strongest, dB",
                                         range=(0.0, 60.0)),
         )
-        self._roi = RegionOfInterest(
+        roi = RegionOfInterest(
             x=(p.declare("roi_x_min", 0.5, "region of interest, radar_link x min, m", range=(-100.0, 100.0)),
                p.declare("roi_x_max", 4.0, "region of interest, radar_link x max, m", range=(-100.0, 100.0))),
             y=(p.declare("roi_y_min", -1.0, "region of interest, radar_link y min, m", range=(-100.0, 100.0)),
@@ -51,10 +51,8 @@ class MvdrPointCloudNode(Node):
             z=(p.declare("roi_z_min", -1.0, "region of interest, radar_link z min, m", range=(-100.0, 100.0)),
                p.declare("roi_z_max", 2.0, "region of interest, radar_link z max, m", range=(-100.0, 100.0))),
         )
-        self._window = SlidingWindow(p.declare("window_frames", 9, "frames superimposed in each cloud",
-                                               range=(1, 100)))
-        self._estimator: MvdrEstimator | None = None
-        self._layout = None
+        self._builder = PointCloudBuilder(mvdr, roi, p.declare("window_frames", 9,
+                                                                "frames superimposed in each cloud", range=(1, 100)))
         self._publisher = self.create_publisher(PointCloud2, "/radar/points", SENSOR_QOS)
         self.create_subscription(RadarDetections, "/radar/detections", self._on_detections, SENSOR_QOS)
         self.frames = 0
@@ -72,17 +70,7 @@ class MvdrPointCloudNode(Node):
             self.get_logger().warning(f"detections of frame {msg.frame_number} rejected: {error}",
                                       throttle_duration_sec=5.0)
             return
-        layout = (detections.channel_azimuth_index.tobytes(), detections.channel_elevation_index.tobytes())
-        if layout != self._layout:
-            self._estimator = MvdrEstimator(detections.channel_azimuth_index, detections.channel_elevation_index,
-                                            self._params)
-            self._layout = layout
-            self._window.clear()
-        angles = self._estimator.estimate(detections.snapshots)
-        points = points_from_angles(detections.range_m[angles.detection], detections.velocity_m_s[angles.detection],
-                                    angles.u, angles.w, angles.power)
-        points = points[self._roi.contains(points)]
-        cloud = self._window.push(points)
+        cloud = self._builder.push(detections)
         self._publisher.publish(pointcloud2_from_array(cloud, msg.header))
         self.frames += 1
         self.last_points = len(cloud)

@@ -15,7 +15,7 @@ from std_msgs.msg import Header
 
 from radarpose_msgs.msg import RadarDetections, RadarFrame, Skeleton
 
-from radarpose_ros.core.pointcloud import POINTFIELD_TYPES, pointfield_layout
+from radarpose_ros.core.pointcloud import pointfield_layout, points_from_cloud_message
 from radarpose_ros.core.frame_fields import config_from_frame, radar_frame_fields
 from radarpose_ros.core.detections import Detections
 from radarpose_ros.core.radar_config import RadarConfig
@@ -63,51 +63,12 @@ def pointcloud2_from_array(points: np.ndarray, header: Header) -> PointCloud2:
     return msg
 
 
-def pointcloud2_dtype(msg: PointCloud2) -> np.dtype:
-    """The structured dtype of one point of ``msg``, honouring offsets, padding and endianness."""
-    order = ">" if msg.is_bigendian else "<"
-    names, formats, offsets = [], [], []
-    for field in msg.fields:
-        if field.datatype not in POINTFIELD_TYPES:
-            raise ConversionError(f"field '{field.name}' has unknown PointField datatype {field.datatype}")
-        base = order + POINTFIELD_TYPES[field.datatype]
-        formats.append(base if field.count <= 1 else (base, (field.count,)))
-        names.append(field.name)
-        offsets.append(field.offset)
-    try:
-        return np.dtype({"names": names, "formats": formats, "offsets": offsets, "itemsize": msg.point_step})
-    except ValueError as error:
-        raise ConversionError(f"inconsistent PointCloud2 fields for point_step {msg.point_step}: {error}") from None
-
-
 def array_from_pointcloud2(msg: PointCloud2, fields: tuple[str, ...] | None = None) -> np.ndarray:
-    """Unpack any PointCloud2 into a flat structured array (native byte order, packed).
-
-    ``fields`` selects and orders fields (all when None); a missing field is a
-    ConversionError. Organised clouds (height > 1) and row padding are handled.
-    """
-    dtype = pointcloud2_dtype(msg)
-    wanted = tuple(fields) if fields is not None else dtype.names
-    missing = [name for name in wanted if name not in dtype.names]
-    if missing:
-        raise ConversionError(f"PointCloud2 has no field(s) {missing}; it has {list(dtype.names)}")
-    data = np.frombuffer(msg.data, dtype=np.uint8)
-    need = msg.row_step * (msg.height - 1) + msg.point_step * msg.width if msg.height else 0
-    if data.size < need or msg.row_step < msg.point_step * msg.width:
-        raise ConversionError(
-            f"PointCloud2 data has {data.size} bytes, fewer than its {msg.height} x {msg.width} points need")
-    if msg.height == 0 or msg.width == 0:
-        points = np.zeros(0, dtype=dtype)
-    elif msg.height == 1 or msg.row_step == msg.point_step * msg.width:
-        points = np.frombuffer(data[: msg.point_step * msg.width * msg.height], dtype=dtype)
-    else:
-        rows = data[: msg.row_step * msg.height].reshape(msg.height, msg.row_step)[:, : msg.point_step * msg.width]
-        points = np.ascontiguousarray(rows).view(dtype).ravel()
-    out_dtype = np.dtype([(name, dtype.fields[name][0].newbyteorder("=")) for name in wanted])
-    out = np.empty(points.shape[0], dtype=out_dtype)
-    for name in wanted:
-        out[name] = points[name]
-    return out
+    """Unpack any PointCloud2 into a flat structured array (core.pointcloud.points_from_cloud_message)."""
+    try:
+        return points_from_cloud_message(msg, fields)
+    except ValueError as error:
+        raise ConversionError(str(error)) from None
 
 
 # ---------------------------------------------------------------------------
