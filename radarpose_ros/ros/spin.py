@@ -66,10 +66,14 @@ def run_nodes(factories: list[Callable[[], Node]], args: list[str] | None = None
             close = getattr(node, "close", None)
             if close is not None:
                 close()
+        stop.set()
+        if spinner is not None:
+            # The spinner ends its own loop; only then is the executor shut down,
+            # since shutting it down under a running spin_once destroys handles
+            # that spin_once is still using.
+            spinner.join(5.0)
         if executor is not None:
             executor.shutdown(timeout_sec=2.0)
-        if spinner is not None:
-            spinner.join(2.0)
         for node in nodes:
             node.destroy_node()
         rclpy.try_shutdown()
@@ -80,7 +84,8 @@ def run_nodes(factories: list[Callable[[], Node]], args: list[str] | None = None
 
 def _spin(executor, stop: threading.Event) -> None:
     try:
-        executor.spin()
+        while not stop.is_set() and executor.context.ok():
+            executor.spin_once(timeout_sec=0.1)
     except ExternalShutdownException:
         pass
     finally:
