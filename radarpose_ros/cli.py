@@ -77,9 +77,14 @@ def _fake_dca(args: argparse.Namespace) -> int:
             if not args.bin:
                 raise AdcBinError("--source bin needs --bin FILE")
             source = bin_file_source(args.bin, config)
+        elif args.source == "simulate":
+            from radarpose_ros.core.scene import SimulatedScene
+
+            scene = SimulatedScene(config, _scene_spec(args, args.scene_seed))
+            source = scene.frame_source()
         else:
             source = pattern_frame_source(config, args.range, noise_std=args.noise)
-    except (ConfigError, AdcBinError) as error:
+    except (ConfigError, AdcBinError, ValueError) as error:
         print(f"radarpose fake-dca: {error}", file=sys.stderr)
         return 2
     impairments = Impairments(loss=args.loss, burst_probability=args.burst_probability,
@@ -139,6 +144,55 @@ def _import_hdf5(args: argparse.Namespace) -> int:
     if count is None:
         return 2
     print(f"wrote {count} RadarFrame messages on /radar/adc to {args.out}")
+    return 0
+
+
+def _poses(text: str) -> tuple[str, ...]:
+    from radarpose_ros.core.body import POSES
+
+    poses = tuple(p.strip() for p in text.split(",") if p.strip())
+    unknown = [p for p in poses if p not in POSES]
+    if unknown or not poses:
+        raise argparse.ArgumentTypeError(f"unknown pose(s) {unknown or text!r}; known: {','.join(sorted(POSES))}")
+    return poses
+
+
+def _add_scene_arguments(parser: argparse.ArgumentParser, duration_help: str, duration_flag: str = "--duration") -> None:
+    from radarpose_ros.core.body import STUDY_POSES
+
+    parser.add_argument(duration_flag, dest="scene_duration", type=float, default=20.0, help=duration_help)
+    parser.add_argument("--subjects", type=int, default=1, help="people in the scene (0 = an empty room)")
+    parser.add_argument("--poses", type=_poses, default=STUDY_POSES,
+                        help=f"poses to cycle through (default the study's: {','.join(STUDY_POSES)})")
+    parser.add_argument("--multipath", action="store_true", help="add first-order floor-bounce multipath")
+    parser.add_argument("--no-room", action="store_true", help="no walls, floor or furniture (free space)")
+
+
+def _scene_spec(args: argparse.Namespace, seed: int):
+    from radarpose_ros.core.scene import Room, SceneSpec
+
+    if args.subjects < 0:
+        raise ValueError("--subjects must be 0 or more")
+    if args.scene_duration <= 0:
+        raise ValueError("the session duration must be positive")
+    return SceneSpec(duration_s=args.scene_duration, seed=seed, subjects=args.subjects, poses=args.poses,
+                     room=None if args.no_room else Room(), multipath=args.multipath)
+
+
+def _simulate(args: argparse.Namespace) -> int:
+    from radarpose_ros.bags import BagError
+    from radarpose_ros.paths import DEFAULT_RADAR_CFG, config_path
+    from radarpose_ros.simulate import simulate_bag
+
+    def run() -> int:
+        config = load_cfg(args.cfg or config_path(DEFAULT_RADAR_CFG))
+        return simulate_bag(args.out, config, _scene_spec(args, args.seed), storage=args.storage,
+                            frame_id=args.frame_id, progress=not args.no_progress)
+
+    count = _run_reporting("simulate", run, (ConfigError, BagError, ValueError))
+    if count is None:
+        return 2
+    print(f"wrote {count} frames (RadarFrame on /radar/adc, Skeleton on /ground_truth/skeleton) to {args.out}")
     return 0
 
 
@@ -266,8 +320,9 @@ def build_parser() -> argparse.ArgumentParser:
                                description="Answer the DCA1000 command protocol and stream raw ADC frames as "
                                            "data packets, with injectable loss, duplication and reordering.")
     fake.add_argument("--cfg", help="radar .cfg of the streamed frames (default config/awr1843_pose.cfg)")
-    fake.add_argument("--source", choices=("pattern", "bin"), default="pattern",
-                      help="frames: a point-target test pattern, or an adc_data.bin file (--bin)")
+    fake.add_argument("--source", choices=("pattern", "bin", "simulate"), default="pattern",
+                      help="frames: a point-target test pattern, an adc_data.bin file (--bin), or a simulated "
+                           "session of people (looped; see --subjects, --poses, --scene-seed)")
     fake.add_argument("--bin", help="adc_data.bin to replay in a loop (with --source bin)")
     fake.add_argument("--range", type=float, default=2.0, help="test-pattern target range, m")
     fake.add_argument("--noise", type=float, default=10.0, help="test-pattern noise, ADC counts")
@@ -288,6 +343,9 @@ def build_parser() -> argparse.ArgumentParser:
     fake.add_argument("--pause-s", type=float, default=0.0, help="... for this many seconds")
     fake.add_argument("--restart-at", type=int, default=None, help="restart the stream at this frame")
     fake.add_argument("--seed", type=int, default=0, help="seed of the impairments")
+    fake.add_argument("--scene-seed", type=int, default=0, help="seed of the simulated scene (--source simulate)")
+    _add_scene_arguments(fake, duration_help="length of the simulated session before it loops, s",
+                         duration_flag="--scene-duration")
     fake.add_argument("--ledger", help="write the packets really sent to this JSON file at exit")
     fake.add_argument("--print-commands", action="store_true", help="list the commands received at exit")
     fake.set_defaults(func=_fake_dca)
@@ -315,6 +373,18 @@ def build_parser() -> argparse.ArgumentParser:
     mars.add_argument("--kinect", action="append", required=True, help="the matching subjectN_kinect_*.csv")
     _add_bag_output_arguments(mars)
     mars.set_defaults(func=_import_mars)
+
+    sim = commands.add_parser("simulate", help="simulate people in front of the radar -> bag of raw frames + truth",
+                              description="Simulate an AWR1843 + DCA1000 session of people holding and changing "
+                                          "poses in a furnished room (FMCW physics, see docs/simulator.md) and "
+                                          "write RadarFrame on /radar/adc and the true 13-joint Skeleton with its "
+                                          "pose label on /ground_truth/skeleton.")
+    sim.add_argument("--cfg", help="radar .cfg (default config/awr1843_pose.cfg)")
+    sim.add_argument("--seed", type=int, default=0, help="seed of the whole session (people, room, noise)")
+    _add_scene_arguments(sim, duration_help="seconds to simulate (default 20)")
+    sim.add_argument("--no-progress", action="store_true")
+    _add_bag_output_arguments(sim)
+    sim.set_defaults(func=_simulate)
 
     tr = commands.add_parser("train", help="train the skeleton CNN to an ONNX model (needs PyTorch)",
                              description="Train the study's CNN on bags (clouds + ground-truth skeletons) or "
