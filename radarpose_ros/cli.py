@@ -184,15 +184,40 @@ def _simulate(args: argparse.Namespace) -> int:
     from radarpose_ros.paths import DEFAULT_RADAR_CFG, config_path
     from radarpose_ros.simulate import simulate_bag
 
-    def run() -> int:
-        config = load_cfg(args.cfg or config_path(DEFAULT_RADAR_CFG))
-        return simulate_bag(args.out, config, _scene_spec(args, args.seed), storage=args.storage,
-                            frame_id=args.frame_id, progress=not args.no_progress)
-
-    count = _run_reporting("simulate", run, (ConfigError, BagError, ValueError))
-    if count is None:
+    if not args.out and not args.dataset:
+        print("radarpose simulate: give --out BAG, --dataset NPZ or both", file=sys.stderr)
         return 2
-    print(f"wrote {count} frames (RadarFrame on /radar/adc, Skeleton on /ground_truth/skeleton) to {args.out}")
+
+    def progress(done: int, total: int) -> None:
+        if not args.no_progress:
+            sys.stderr.write(f"\rsimulated {done}/{total} frames")
+            sys.stderr.flush()
+
+    def run() -> list[str]:
+        from radarpose_ros.core.features import FeatureSpec
+        from radarpose_ros.dataset import dataset_from_simulation
+
+        config = load_cfg(args.cfg or config_path(DEFAULT_RADAR_CFG))
+        spec = _scene_spec(args, args.seed)
+        done = []
+        if args.out:
+            count = simulate_bag(args.out, config, spec, storage=args.storage, frame_id=args.frame_id,
+                                 progress=not args.no_progress)
+            done.append(f"wrote {count} frames (RadarFrame on /radar/adc, Skeleton on /ground_truth/skeleton) "
+                        f"to {args.out}")
+        if args.dataset:
+            features = FeatureSpec(channels=tuple(c.strip() for c in args.channels.split(",")))
+            data = dataset_from_simulation(config, spec, features, group=args.group, progress=progress)
+            data.save(args.dataset)
+            done.append(f"wrote a dataset of {len(data)} samples (group {args.group}) to {args.dataset}")
+        return done
+
+    lines = _run_reporting("simulate", run, (ConfigError, BagError, ValueError))
+    if lines is None:
+        return 2
+    if args.dataset and not args.no_progress:
+        sys.stderr.write("\n")
+    print("\n".join(lines))
     return 0
 
 
@@ -383,7 +408,13 @@ def build_parser() -> argparse.ArgumentParser:
     sim.add_argument("--seed", type=int, default=0, help="seed of the whole session (people, room, noise)")
     _add_scene_arguments(sim, duration_help="seconds to simulate (default 20)")
     sim.add_argument("--no-progress", action="store_true")
-    _add_bag_output_arguments(sim)
+    sim.add_argument("--out", help="output bag folder (must not exist)")
+    sim.add_argument("--frame-id", default="radar_link", help="frame_id of the messages")
+    sim.add_argument("--storage", choices=("mcap", "sqlite3"), default="mcap", help="rosbag2 storage")
+    sim.add_argument("--dataset", help="also (or instead) run the default DSP chain on the frames and write a "
+                                       "training dataset (.npz) pairing each cloud with its exact ground truth")
+    sim.add_argument("--channels", default="x,y,z,intensity", help="feature channels of --dataset")
+    sim.add_argument("--group", type=int, default=0, help="group (subject) number of the --dataset samples")
     sim.set_defaults(func=_simulate)
 
     tr = commands.add_parser("train", help="train the skeleton CNN to an ONNX model (needs PyTorch)",

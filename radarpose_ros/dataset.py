@@ -105,3 +105,41 @@ def dataset_from_bag(path: str | Path, spec: FeatureSpec = FeatureSpec(), group:
     return Dataset(np.array(features, dtype=np.float32).reshape(n, *spec.shape), np.array(joints, dtype=np.float32),
                    np.array(valid, dtype=bool).reshape(n, NUM_JOINTS), np.full(n, group, dtype=np.int32),
                    np.array(stamps, dtype=np.int64), np.array(labels, dtype=str), spec.channels)
+
+
+def dataset_from_simulation(config, scene_spec, spec: FeatureSpec = FeatureSpec(), group: int = 0,
+                            start_ns: int = 0, progress=None) -> Dataset:
+    """Simulate a session and pair every frame's cloud with its exact ground truth (one subject).
+
+    The cloud is what /radar/points carries: the nodes' default chain
+    (range-Doppler, CA-CFAR, MVDR, region of interest, 9-frame window) applied
+    to the simulated raw frames. The first frames, whose window is not full yet,
+    are skipped. ``progress(done, total)`` is called now and then.
+    """
+    from radarpose_ros.core.adc import raw_to_cube
+    from radarpose_ros.core.detections import RangeDopplerFrontEnd
+    from radarpose_ros.core.pointcloud import PointCloudBuilder
+    from radarpose_ros.core.scene import SimulatedScene
+
+    if scene_spec.subjects != 1:
+        raise ValueError("a training dataset is simulated with exactly one subject")
+    scene = SimulatedScene(config, scene_spec)
+    front, clouds = RangeDopplerFrontEnd(config), PointCloudBuilder()
+    warm_up = clouds.window.frames
+    period_ns = int(round(config.frame_period_s * 1e9))
+    features, joints, stamps, labels = [], [], [], []
+    for index in range(scene.frames):
+        words, truths = scene.frame(index)
+        cloud = clouds.push(front.process(raw_to_cube(words, config), index))
+        if progress is not None and (index + 1) % 60 == 0:
+            progress(index + 1, scene.frames)
+        if index + 1 < warm_up:
+            continue
+        features.append(feature_map(cloud, spec))
+        joints.append(truths[0].joints)
+        stamps.append(start_ns + index * period_ns)
+        labels.append(truths[0].pose_label)
+    n = len(features)
+    return Dataset(np.array(features, dtype=np.float32).reshape(n, *spec.shape), np.array(joints, dtype=np.float32),
+                   np.ones((n, NUM_JOINTS), dtype=bool), np.full(n, group, dtype=np.int32),
+                   np.array(stamps, dtype=np.int64), np.array(labels, dtype=str), spec.channels)

@@ -22,3 +22,23 @@ def test_mars_sample_bag_matches_its_csv(shared_data):
         got = np.array([(p.x, p.y, p.z) for p in skeletons[k].joints])
         np.testing.assert_allclose(got, joints[k], atol=1e-6)
     assert (REPO / "bags" / "MARS_LICENSE").is_file()
+
+
+def test_simulated_sample_bag_is_what_the_simulator_makes(study_cfg_path):
+    """bags/sim_study_poses = `radarpose simulate --duration 0.5 --seed 1` (README in bags/)."""
+    from radarpose_ros.core.radar_config import load_cfg
+    from radarpose_ros.core.scene import SceneSpec, SimulatedScene
+
+    scene = SimulatedScene(load_cfg(study_cfg_path), SceneSpec(duration_s=0.5, seed=1))
+    frames, truths = [], []
+    for topic, _, msg in read_messages(REPO / "bags" / "sim_study_poses"):
+        (frames if topic == "/radar/adc" else truths).append(msg)
+    assert len(frames) == len(truths) == 15
+    for frame, truth in zip(frames, truths):
+        words, expected = scene.frame(frame.frame_number)
+        # Within one count: BLAS may sum in another order on another machine or thread count.
+        assert np.abs(np.asarray(frame.samples).astype(np.int32) - words).max() <= 1
+        joints = np.array([(p.x, p.y, p.z) for p in truth.joints])
+        np.testing.assert_allclose(joints, expected[0].joints, atol=1e-9)
+        assert truth.pose_label == expected[0].pose_label and truth.track_id == 0
+        assert truth.header.stamp == frame.header.stamp

@@ -19,6 +19,8 @@ from radarpose_ros.core.radar_config import parse_cfg_text
 from radarpose_ros.core.scene import SceneSpec, SimulatedScene
 from radarpose_ros.core.skeleton import JOINT_INDEX
 
+from test_dca1000_ingest import graph  # noqa: F401  (the fixture)
+
 C = 299_792_458.0
 
 
@@ -271,3 +273,43 @@ def test_a_scene_is_deterministic_for_its_seed_and_has_ground_truth(study_cfg_pa
         assert truth.joints[:, 2].min() == pytest.approx(-1.0 + 0.039 * 1.72, abs=0.06)
         assert truth.pose_label in STUDY_POSES + ("transition",)
     assert len(a.people[0].state(0.3)[0]) > 300  # scatterers facing the radar
+
+
+def test_a_simulated_session_streams_live_and_round_trips_through_ingestion(graph, tmp_path, study_cfg_path):
+    """fake DCA1000 streaming a simulated session -> UDP -> dca1000_ingest -> /radar/adc: every frame's
+    complex cube equals the one `radarpose simulate` writes for the same seed, sample for sample."""
+    import os
+    import subprocess
+    import sys
+
+    from radarpose_ros.bags import read_messages
+    from radarpose_ros.ros.conversions import array_from_radar_frame
+
+    from test_dca1000_ingest import FAKE_IP, HOST_IP, fake_command, free_port, ingest_command
+
+    frames = 20
+    env = dict(os.environ, OPENBLAS_NUM_THREADS="1")  # bit-identical sums in both processes
+    bag = tmp_path / "session"
+    simulate = subprocess.run([sys.executable, "-m", "radarpose_ros.cli", "simulate", "--out", str(bag),
+                               "--duration", "2", "--seed", "21", "--no-progress"],
+                              capture_output=True, text=True, env=env, timeout=120)
+    assert simulate.returncode == 0, simulate.stderr
+    data_port, config_port = free_port(HOST_IP), free_port(FAKE_IP)
+    graph.start(ingest_command(data_port, config_port, "-p", "configure_dca:=false"))
+    graph.wait_for_node()
+    command = fake_command(data_port, config_port, frames, tmp_path / "ledger.json", "--autostart", "--source",
+                           "simulate", "--scene-seed", "21", "--scene-duration", "2")
+    fake = subprocess.Popen(command, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True, env=env)
+    graph.processes.append(fake)
+    assert graph.spin_until(lambda: fake.poll() is not None, 60.0), "fake DCA1000 did not finish"
+    assert fake.returncode == 0, fake.stderr.read()
+    graph.spin_until(lambda: graph.frames and graph.frames[-1].frame_number >= frames - 1, 5.0)
+
+    config = parse_cfg_text(study_cfg_path.read_text(), log=lambda _: None)
+    written = {msg.frame_number: np.asarray(msg.samples) for topic, _, msg in read_messages(bag, ("/radar/adc",))}
+    assert len(graph.frames) >= frames - 2
+    for msg in graph.frames:
+        assert msg.complete and msg.lost_bytes == 0
+        received = raw_to_cube(array_from_radar_frame(msg), config)
+        np.testing.assert_array_equal(received, raw_to_cube(written[msg.frame_number], config),
+                                      err_msg=f"frame {msg.frame_number}")

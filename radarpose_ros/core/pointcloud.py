@@ -124,6 +124,10 @@ class SlidingWindow:
             raise ValueError("the window needs at least one frame")
         self._frames: collections.deque[np.ndarray] = collections.deque(maxlen=frames)
 
+    @property
+    def frames(self) -> int:
+        return self._frames.maxlen
+
     def push(self, points: np.ndarray) -> np.ndarray:
         self._frames.append(points)
         return np.concatenate(self._frames) if len(self._frames) > 1 else points.copy()
