@@ -13,6 +13,7 @@ NODES = {
     "range_doppler": "radarpose_ros.nodes.range_doppler:main",
     "mvdr_pointcloud": "radarpose_ros.nodes.mvdr_pointcloud:main",
     "pose_inference": "radarpose_ros.nodes.pose_inference:main",
+    "sim_ground_truth": "radarpose_ros.nodes.sim_ground_truth:main",
 }
 
 setup(

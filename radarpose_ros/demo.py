@@ -1,12 +1,13 @@
 """The demo graph, one process per node over DDS, with no radar attached.
 
-Today: a fake DCA1000 streams the study's raw frames (a point-target test
-pattern) over UDP on loopback -> dca1000_ingest (configures the fake card,
+A fake DCA1000 streams a simulated session (one person cycling through the
+study's five poses in a furnished room, docs/simulator.md) as raw AWR1843 LVDS
+frames over UDP on loopback -> dca1000_ingest (configures the fake card,
 assembles frames by byte count) -> /radar/adc -> range_doppler (CFAR) ->
 /radar/detections -> mvdr_pointcloud -> /radar/points -> pose_inference ->
-/radar/skeleton; adc_monitor decodes the frames and the clouds and prints what
-it sees. The scene is a point target, not a person, until the simulator
-exists: the skeletons show the graph running, not pose accuracy.
+/radar/skeleton. sim_ground_truth publishes the person's true skeleton for
+every frame on /ground_truth/skeleton, and adc_monitor prints what it sees,
+with the live MPJPE of the estimated skeletons against the truth.
 """
 from __future__ import annotations
 
@@ -18,25 +19,32 @@ FAKE_DCA_IP = "127.0.0.2"
 HOST_IP = "127.0.0.1"
 
 
-def demo_specs(target_range_m: float = 2.0) -> list:
+DEMO_SCENE_SEED = 1
+DEMO_SCENE_DURATION_S = 60.0
+
+
+def demo_specs(scene_seed: int = DEMO_SCENE_SEED, scene_duration_s: float = DEMO_SCENE_DURATION_S) -> list:
     return [
         ProcessSpec("fake_dca1000", [sys.executable, "-m", "radarpose_ros.cli", "fake-dca", "--host-ip", HOST_IP,
-                                     "--bind-ip", FAKE_DCA_IP, "--range", str(target_range_m)]),
+                                     "--bind-ip", FAKE_DCA_IP, "--source", "simulate", "--scene-seed",
+                                     str(scene_seed), "--scene-duration", str(scene_duration_s)]),
         NodeSpec("dca1000_ingest", "radarpose_ros.nodes.dca1000_ingest",
                  {"host_ip": HOST_IP, "dca_ip": FAKE_DCA_IP, "configure_dca": True, "dca_timeout_s": 3.0},
                  delay_s=1.0),
         NodeSpec("range_doppler", "radarpose_ros.nodes.range_doppler"),
         NodeSpec("mvdr_pointcloud", "radarpose_ros.nodes.mvdr_pointcloud"),
         NodeSpec("pose_inference", "radarpose_ros.nodes.pose_inference"),
+        NodeSpec("sim_ground_truth", "radarpose_ros.nodes.sim_ground_truth",
+                 {"scene_seed": scene_seed, "scene_duration_s": scene_duration_s}),
         NodeSpec("adc_monitor", "radarpose_ros.nodes.adc_monitor"),
     ]
 
 
 def run_demo(duration_s: float = 10.0) -> int:
     launcher = Launcher(demo_specs())
-    print("radarpose demo: fake DCA1000 (target at 2.0 m) --UDP--> dca1000_ingest --/radar/adc--> range_doppler "
+    print("radarpose demo: fake DCA1000 (a simulated person) --UDP--> dca1000_ingest --/radar/adc--> range_doppler "
           "--/radar/detections--> mvdr_pointcloud --/radar/points--> pose_inference --/radar/skeleton--> "
-          "adc_monitor, "
+          "adc_monitor (+ sim_ground_truth --/ground_truth/skeleton--> adc_monitor), "
           f"{'until Ctrl-C' if not duration_s else f'for {duration_s:g} s'}", flush=True)
     try:
         launcher.run(duration_s or None)

@@ -48,3 +48,23 @@ def test_launcher_names_the_node_that_failed(tmp_path):
         launcher.run(duration_s=60.0)
     # The other node was stopped, cleanly.
     assert launcher.processes["adc_monitor"].returncode == 0
+
+
+def test_unknown_simulated_pose_is_one_clear_error():
+    result = subprocess.run(node_command("radarpose_ros.nodes.sim_ground_truth", "-p", "poses:=star,moonwalk"),
+                            capture_output=True, text=True, timeout=60)
+    assert result.returncode == 1
+    assert "[FATAL]" in result.stderr and "moonwalk" in result.stderr
+    assert "Traceback" not in result.stderr
+
+
+def test_simulate_command_errors_are_one_line(tmp_path):
+    import sys
+
+    for args, cause in ((["--poses", "star,moonwalk"], "moonwalk"), (["--subjects", "-1"], "--subjects"),
+                        ([], "--out BAG, --dataset NPZ"), (["--cfg", str(tmp_path / "no.cfg")], "no.cfg")):
+        out = [] if not args or args[0] != "--cfg" and args[0] != "--subjects" else ["--out", str(tmp_path / "b")]
+        result = subprocess.run([sys.executable, "-m", "radarpose_ros.cli", "simulate", *out, *args],
+                                capture_output=True, text=True, timeout=60)
+        assert result.returncode == 2, result.stderr
+        assert cause in result.stderr and "Traceback" not in result.stderr, result.stderr

@@ -15,6 +15,7 @@ NODE_FILES = {
     "range_doppler": ("range_doppler.yaml", "range_doppler.py"),
     "mvdr_pointcloud": ("mvdr_pointcloud.yaml", "mvdr_pointcloud.py"),
     "pose_inference": ("pose_inference.yaml", "pose_inference.py"),
+    "sim_ground_truth": ("sim_ground_truth.yaml", "sim_ground_truth.py"),
 }
 
 

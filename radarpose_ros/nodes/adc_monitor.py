@@ -3,10 +3,15 @@
 Decodes every frame into its complex cube, finds the strongest range bin of
 the channel-summed range profile, and logs once per period: frames/s, lost
 bytes, incomplete frames and the strongest range; and, when point clouds
-arrive, their rate, size and centroid.
+arrive, their rate, size and centroid; when skeletons arrive, their rate; and
+when ground truth arrives on /ground_truth/skeleton too (a camera labeller, or
+sim_ground_truth for a simulated session), the MPJPE of the estimated skeletons
+against the true skeleton with the same stamp, over the last period and since
+the start.
 """
 from __future__ import annotations
 
+import collections
 import time
 
 import numpy as np
@@ -18,9 +23,10 @@ from sensor_msgs.msg import PointCloud2
 from radarpose_msgs.msg import RadarFrame, Skeleton
 
 from radarpose_ros.core.adc import raw_to_cube
+from radarpose_ros.core.metrics import joint_errors
 from radarpose_ros.ros import diagnostics
 from radarpose_ros.ros.conversions import (ConversionError, array_from_pointcloud2, array_from_radar_frame,
-                                           radar_config_from_frame)
+                                           array_from_skeleton, radar_config_from_frame)
 from radarpose_ros.ros.params import ParameterSet
 from radarpose_ros.ros.qos import RELIABLE_QOS, SENSOR_QOS
 from radarpose_ros.ros.spin import run_nodes
@@ -34,6 +40,11 @@ class AdcMonitorNode(Node):
         self._subscription = self.create_subscription(RadarFrame, "/radar/adc", self._on_frame, SENSOR_QOS)
         self.create_subscription(PointCloud2, "/radar/points", self._on_cloud, SENSOR_QOS)
         self.create_subscription(Skeleton, "/radar/skeleton", self._on_skeleton, RELIABLE_QOS)
+        self.create_subscription(Skeleton, "/ground_truth/skeleton", self._on_truth, RELIABLE_QOS)
+        self._truths: collections.OrderedDict[int, list[np.ndarray]] = collections.OrderedDict()
+        self._window_errors: list[float] = []
+        self.scored = 0
+        self._error_sum = 0.0
         self.skeletons = 0
         self._window_skeletons = 0
         self.clouds = 0
@@ -78,9 +89,34 @@ class AdcMonitorNode(Node):
         if len(points):
             self.last_centroid = tuple(float(np.mean(points[axis])) for axis in ("x", "y", "z"))
 
+    @staticmethod
+    def _stamp_ns(msg) -> int:
+        return msg.header.stamp.sec * 1_000_000_000 + msg.header.stamp.nanosec
+
+    def _on_truth(self, msg: Skeleton) -> None:
+        try:
+            joints, confidence = array_from_skeleton(msg)
+        except ConversionError:
+            return
+        if np.all(confidence > 0):
+            self._truths.setdefault(self._stamp_ns(msg), []).append(joints)
+            while len(self._truths) > 120:  # four seconds of frames
+                self._truths.popitem(last=False)
+
     def _on_skeleton(self, msg: Skeleton) -> None:
         self.skeletons += 1
         self._window_skeletons += 1
+        truths = self._truths.get(self._stamp_ns(msg))
+        if truths:
+            try:
+                joints, _ = array_from_skeleton(msg)
+            except ConversionError:
+                return
+            # Several people: score against the nearest one.
+            error = min(float(joint_errors(joints[None], truth[None]).mean()) for truth in truths)
+            self._window_errors.append(error)
+            self.scored += 1
+            self._error_sum += error
 
     def _report(self) -> None:
         now = time.monotonic()
@@ -97,6 +133,10 @@ class AdcMonitorNode(Node):
                      f"centroid ({x:.2f}, {y:.2f}, {z:.2f}) m")
         if self.skeletons:
             line += f"; {skeleton_rate:5.1f} skeletons/s"
+        if self._window_errors:
+            line += (f"; MPJPE {100 * np.mean(self._window_errors):.1f} cm (last {len(self._window_errors)}), "
+                     f"{100 * self._error_sum / self.scored:.1f} cm over {self.scored}")
+        self._window_errors = []
         self.get_logger().info(line)
 
     def _status(self):
@@ -105,7 +145,9 @@ class AdcMonitorNode(Node):
         return level, message, {"frames_per_s": self._rate, "frames": self.frames, "bad_frames": self.bad_frames,
                                 "lost_bytes": self.lost_bytes, "incomplete_frames": self.incomplete,
                                 "strongest_range_m": self.last_range_m, "clouds": self.clouds,
-                                "clouds_per_s": self._cloud_rate, "cloud_points": self.last_cloud_size}
+                                "clouds_per_s": self._cloud_rate, "cloud_points": self.last_cloud_size,
+                                "skeletons": self.skeletons, "scored_skeletons": self.scored,
+                                "mpjpe_m": self._error_sum / self.scored if self.scored else float("nan")}
 
 
 def main(args=None) -> int:

@@ -1,0 +1,8 @@
+# sim_ground_truth: /radar/adc (a simulated session) -> /ground_truth/skeleton (+ /ground_truth/skeleton/markers).
+# The scene parameters must be those of the fake DCA1000 streaming the session.
+sim_ground_truth:
+  ros__parameters:
+    scene_seed: 0            # [0, 2^31-1] the fake DCA1000's --scene-seed
+    scene_duration_s: 20.0   # [0.1, 3600] the fake DCA1000's --scene-duration
+    subjects: 1              # [0, 8] people in the scene
+    poses: "star,arms_raised,left_arm_extension,right_arm_extension,freeze"
