@@ -11,3 +11,5 @@ adc_test_pattern:
 adc_monitor:
   ros__parameters:
     report_period_s: 1.0       # [0.1, 60] s
+    snapshot_png: ""           # '' = no snapshot; else a PNG of the latest cloud with estimated and true skeletons
+    snapshot_period_s: 5.0     # [0.5, 3600] s

@@ -60,7 +60,8 @@ def _evaluate(args: argparse.Namespace) -> int:
 def _demo(args: argparse.Namespace) -> int:
     from radarpose_ros.demo import run_demo
 
-    return run_demo(duration_s=args.duration)
+    return run_demo(duration_s=args.duration, out_dir=None if args.no_output else args.out_dir,
+                    record_raw=args.record_raw)
 
 
 def _fake_dca(args: argparse.Namespace) -> int:
@@ -469,6 +470,10 @@ def build_parser() -> argparse.ArgumentParser:
                                description="Start the demo node graph, one process per node over DDS, and "
                                            "print what it sees; stops after --duration or on Ctrl-C.")
     demo.add_argument("--duration", type=float, default=10.0, help="seconds to run (default 10; 0 = until Ctrl-C)")
+    demo.add_argument("--out-dir", default="demo_output",
+                      help="where the demo writes its MCAP recording and PNG snapshot (default ./demo_output)")
+    demo.add_argument("--no-output", action="store_true", help="record nothing, write no snapshot")
+    demo.add_argument("--record-raw", action="store_true", help="also record /radar/adc (7.6 MB/s)")
     demo.set_defaults(func=_demo)
     return parser
 

@@ -12,6 +12,8 @@ with the live MPJPE of the estimated skeletons against the truth.
 from __future__ import annotations
 
 import sys
+import time
+from pathlib import Path
 
 from radarpose_ros.launcher import Launcher, NodeFailure, NodeSpec, ProcessSpec
 
@@ -23,8 +25,13 @@ DEMO_SCENE_SEED = 1
 DEMO_SCENE_DURATION_S = 60.0
 
 
-def demo_specs(scene_seed: int = DEMO_SCENE_SEED, scene_duration_s: float = DEMO_SCENE_DURATION_S) -> list:
-    return [
+RECORDED_TOPICS = ("/radar/points", "/radar/detections", "/radar/skeleton", "/ground_truth/skeleton",
+                   "/diagnostics")
+
+
+def demo_specs(scene_seed: int = DEMO_SCENE_SEED, scene_duration_s: float = DEMO_SCENE_DURATION_S,
+               bag: Path | None = None, snapshot: Path | None = None, record_raw: bool = False) -> list:
+    specs = [
         ProcessSpec("fake_dca1000", [sys.executable, "-m", "radarpose_ros.cli", "fake-dca", "--host-ip", HOST_IP,
                                      "--bind-ip", FAKE_DCA_IP, "--source", "simulate", "--scene-seed",
                                      str(scene_seed), "--scene-duration", str(scene_duration_s)]),
@@ -36,12 +43,25 @@ def demo_specs(scene_seed: int = DEMO_SCENE_SEED, scene_duration_s: float = DEMO
         NodeSpec("pose_inference", "radarpose_ros.nodes.pose_inference"),
         NodeSpec("sim_ground_truth", "radarpose_ros.nodes.sim_ground_truth",
                  {"scene_seed": scene_seed, "scene_duration_s": scene_duration_s}),
-        NodeSpec("adc_monitor", "radarpose_ros.nodes.adc_monitor"),
+        NodeSpec("adc_monitor", "radarpose_ros.nodes.adc_monitor",
+                 {"snapshot_png": str(snapshot)} if snapshot is not None else {}),
     ]
+    if bag is not None:
+        topics = RECORDED_TOPICS + (("/radar/adc",) if record_raw else ())
+        specs.append(ProcessSpec("recorder", [sys.executable, "-m", "radarpose_ros.cli", "record", *topics,
+                                              "--out", str(bag)]))
+    return specs
 
 
-def run_demo(duration_s: float = 10.0) -> int:
-    launcher = Launcher(demo_specs())
+def run_demo(duration_s: float = 10.0, out_dir: str | Path | None = "demo_output", record_raw: bool = False) -> int:
+    """Run the demo graph; with ``out_dir``, record an MCAP bag and a PNG snapshot there."""
+    bag = snapshot = None
+    if out_dir is not None:
+        out_dir = Path(out_dir)
+        out_dir.mkdir(parents=True, exist_ok=True)
+        stamp = time.strftime("%Y%m%d-%H%M%S")
+        bag, snapshot = out_dir / f"demo_{stamp}", out_dir / f"demo_{stamp}.png"
+    launcher = Launcher(demo_specs(bag=bag, snapshot=snapshot, record_raw=record_raw))
     print("radarpose demo: fake DCA1000 (a simulated person) --UDP--> dca1000_ingest --/radar/adc--> range_doppler "
           "--/radar/detections--> mvdr_pointcloud --/radar/points--> pose_inference --/radar/skeleton--> "
           "adc_monitor (+ sim_ground_truth --/ground_truth/skeleton--> adc_monitor), "
@@ -51,4 +71,6 @@ def run_demo(duration_s: float = 10.0) -> int:
     except NodeFailure as failure:
         print(f"radarpose demo: {failure}; the other nodes were stopped")
         return 1
+    if bag is not None:
+        print(f"radarpose demo: recorded {bag} (MCAP), snapshot {snapshot}", flush=True)
     return 0

@@ -7,7 +7,11 @@ arrive, their rate, size and centroid; when skeletons arrive, their rate; and
 when ground truth arrives on /ground_truth/skeleton too (a camera labeller, or
 sim_ground_truth for a simulated session), the MPJPE of the estimated skeletons
 against the true skeleton with the same stamp, over the last period and since
-the start.
+the start; and the latency of each skeleton: from its frame's stamp (the
+arrival of the frame's first UDP packet at dca1000_ingest) to its arrival here,
+p50 and p99 over the period. With ``snapshot_png`` set it also draws the latest
+cloud with the estimated and the true skeleton to that PNG, every
+``snapshot_period_s`` and at exit.
 """
 from __future__ import annotations
 
@@ -37,6 +41,9 @@ class AdcMonitorNode(Node):
         super().__init__("adc_monitor", **kwargs)
         params = ParameterSet(self)
         period = params.declare("report_period_s", 1.0, "seconds between report lines", range=(0.1, 60.0))
+        self._snapshot_png = params.declare("snapshot_png", "", "write the latest cloud with the estimated and true "
+                                            "skeletons to this PNG ('' = never)")
+        snapshot_period = params.declare("snapshot_period_s", 5.0, "seconds between snapshots", range=(0.5, 3600.0))
         self._subscription = self.create_subscription(RadarFrame, "/radar/adc", self._on_frame, SENSOR_QOS)
         self.create_subscription(PointCloud2, "/radar/points", self._on_cloud, SENSOR_QOS)
         self.create_subscription(Skeleton, "/radar/skeleton", self._on_skeleton, RELIABLE_QOS)
@@ -61,6 +68,11 @@ class AdcMonitorNode(Node):
         self._window_start = time.monotonic()
         self._rate = 0.0
         self._timer = self.create_timer(period, self._report)
+        self._latencies_ms: list[float] = []
+        self._last_points = np.zeros((0, 3))
+        self._last_estimate: tuple[np.ndarray, np.ndarray | None] | None = None
+        if self._snapshot_png:
+            self.create_timer(snapshot_period, self.write_snapshot)
         self._diagnostics = diagnostics.DiagnosticsPublisher(self, "adc stream", self._status)
 
     def _on_frame(self, msg: RadarFrame) -> None:
@@ -86,6 +98,7 @@ class AdcMonitorNode(Node):
         self.clouds += 1
         self._window_clouds += 1
         self.last_cloud_size = len(points)
+        self._last_points = np.stack([points["x"], points["y"], points["z"]], axis=1)
         if len(points):
             self.last_centroid = tuple(float(np.mean(points[axis])) for axis in ("x", "y", "z"))
 
@@ -106,14 +119,18 @@ class AdcMonitorNode(Node):
     def _on_skeleton(self, msg: Skeleton) -> None:
         self.skeletons += 1
         self._window_skeletons += 1
+        self._latencies_ms.append((time.time_ns() - self._stamp_ns(msg)) / 1e6)
+        try:
+            joints, _ = array_from_skeleton(msg)
+        except ConversionError:
+            return
         truths = self._truths.get(self._stamp_ns(msg))
+        self._last_estimate = (joints, None)
         if truths:
-            try:
-                joints, _ = array_from_skeleton(msg)
-            except ConversionError:
-                return
             # Several people: score against the nearest one.
-            error = min(float(joint_errors(joints[None], truth[None]).mean()) for truth in truths)
+            errors = [float(joint_errors(joints[None], truth[None]).mean()) for truth in truths]
+            error = min(errors)
+            self._last_estimate = (joints, truths[int(np.argmin(errors))])
             self._window_errors.append(error)
             self.scored += 1
             self._error_sum += error
@@ -133,11 +150,32 @@ class AdcMonitorNode(Node):
                      f"centroid ({x:.2f}, {y:.2f}, {z:.2f}) m")
         if self.skeletons:
             line += f"; {skeleton_rate:5.1f} skeletons/s"
+        if self._latencies_ms:
+            p50, p99 = np.percentile(self._latencies_ms, [50, 99])
+            line += f", latency p50 {p50:.1f} ms p99 {p99:.1f} ms"
+            self._latencies_ms = []
         if self._window_errors:
             line += (f"; MPJPE {100 * np.mean(self._window_errors):.1f} cm (last {len(self._window_errors)}), "
                      f"{100 * self._error_sum / self.scored:.1f} cm over {self.scored}")
         self._window_errors = []
         self.get_logger().info(line)
+
+    def write_snapshot(self) -> None:
+        if not self._snapshot_png or self._last_estimate is None:
+            return
+        from radarpose_ros.plots import plot_skeletons
+
+        estimate, truth = self._last_estimate
+        title = f"adc_monitor: {len(self._last_points)} points, skeleton {self.skeletons}"
+        if truth is not None:
+            title += f", MPJPE {100 * float(joint_errors(estimate[None], truth[None]).mean()):.1f} cm"
+        try:
+            plot_skeletons(self._last_points, estimate, truth, title, self._snapshot_png)
+        except (ImportError, OSError, ValueError) as error:
+            self.get_logger().warning(f"snapshot {self._snapshot_png} not written: {error}", throttle_duration_sec=30)
+
+    def close(self) -> None:
+        self.write_snapshot()
 
     def _status(self):
         level = diagnostics.OK if self.frames and not self.bad_frames else diagnostics.WARN

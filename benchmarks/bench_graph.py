@@ -1,0 +1,194 @@
+"""Benchmark: the demo graph end to end, every node its own process over DDS, for --duration seconds.
+
+    .venv/bin/python benchmarks/bench_graph.py --duration 60 [--json out.json]
+    .venv/bin/python benchmarks/bench_graph.py --duration 600      # the 10-minute endurance run
+
+A fake DCA1000 streams a simulated person at 30 frames/s over UDP on loopback;
+dca1000_ingest, range_doppler, mvdr_pointcloud, pose_inference and
+sim_ground_truth run as in `radarpose demo`. This process listens on /radar/adc,
+/radar/skeleton and /ground_truth/skeleton and samples /proc for every node
+once a second. It reports:
+
+- frames received on /radar/adc, frame numbers missing, incomplete frames;
+- latency of every skeleton: from its frame's stamp (arrival of the frame's
+  first UDP packet at dca1000_ingest) to its arrival here, p50/p99 overall and
+  in the first and the last minute (or first and last third of a shorter run);
+- MPJPE of the skeletons against the simulator's truth;
+- per node: mean CPU (% of one core) and resident memory after a 10 s warm-up
+  and at the end (growth).
+"""
+from __future__ import annotations
+
+import argparse
+import json
+import os
+import random
+import sys
+import threading
+import time
+from pathlib import Path
+
+REPO = Path(__file__).resolve().parent.parent
+sys.path.insert(0, str(REPO))
+os.environ.setdefault("ROS_DOMAIN_ID", str(random.randint(120, 200)))
+os.environ["ROS_AUTOMATIC_DISCOVERY_RANGE"] = "LOCALHOST"
+
+import numpy as np  # noqa: E402
+import rclpy  # noqa: E402
+from rclpy.executors import SingleThreadedExecutor  # noqa: E402
+
+from radarpose_msgs.msg import RadarFrame, Skeleton  # noqa: E402
+
+from radarpose_ros.demo import demo_specs  # noqa: E402
+from radarpose_ros.launcher import Launcher  # noqa: E402
+from radarpose_ros.ros.conversions import array_from_skeleton  # noqa: E402
+from radarpose_ros.ros.qos import RELIABLE_QOS, SENSOR_QOS  # noqa: E402
+
+CLOCK_TICKS = os.sysconf("SC_CLK_TCK")
+WARM_UP_S = 10.0
+
+
+def stamp_ns(msg) -> int:
+    return msg.header.stamp.sec * 1_000_000_000 + msg.header.stamp.nanosec
+
+
+class Listener:
+    def __init__(self, context):
+        self.node = rclpy.create_node("bench_graph_listener", context=context)
+        self.frames: list[tuple[int, bool]] = []
+        self.latencies: list[tuple[float, float]] = []  # (time since start, latency ms)
+        self.truths: dict[int, np.ndarray] = {}
+        self.errors: list[float] = []
+        self.started = time.monotonic()
+        self.node.create_subscription(RadarFrame, "/radar/adc", self._on_frame, SENSOR_QOS)
+        self.node.create_subscription(Skeleton, "/radar/skeleton", self._on_skeleton, RELIABLE_QOS)
+        self.node.create_subscription(Skeleton, "/ground_truth/skeleton", self._on_truth, RELIABLE_QOS)
+        self.pending: dict[int, np.ndarray] = {}
+
+    def _on_frame(self, msg: RadarFrame) -> None:
+        self.frames.append((msg.frame_number, msg.complete))
+
+    def _on_truth(self, msg: Skeleton) -> None:
+        joints, _ = array_from_skeleton(msg)
+        key = stamp_ns(msg)
+        if key in self.pending:
+            self.errors.append(float(np.linalg.norm(self.pending.pop(key) - joints, axis=1).mean()))
+        else:
+            self.truths[key] = joints
+        if len(self.truths) > 300:
+            self.truths.pop(next(iter(self.truths)))
+
+    def _on_skeleton(self, msg: Skeleton) -> None:
+        now = time.time_ns()
+        self.latencies.append((time.monotonic() - self.started, (now - stamp_ns(msg)) / 1e6))
+        joints, _ = array_from_skeleton(msg)
+        key = stamp_ns(msg)
+        truth = self.truths.pop(key, None)
+        if truth is not None:
+            self.errors.append(float(np.linalg.norm(joints - truth, axis=1).mean()))
+        else:
+            self.pending[key] = joints
+            if len(self.pending) > 300:
+                self.pending.pop(next(iter(self.pending)))
+
+
+def proc_sample(pid: int) -> tuple[float, float] | None:
+    """(CPU seconds used so far, resident MB) of a process."""
+    try:
+        fields = Path(f"/proc/{pid}/stat").read_text().rsplit(")", 1)[1].split()
+        cpu_s = (int(fields[11]) + int(fields[12])) / CLOCK_TICKS
+        rss_kb = next(int(line.split()[1]) for line in Path(f"/proc/{pid}/status").read_text().splitlines()
+                      if line.startswith("VmRSS:"))
+        return cpu_s, rss_kb / 1024
+    except (OSError, StopIteration, IndexError, ValueError):
+        return None
+
+
+def percentiles(values) -> dict:
+    if len(values) == 0:
+        return {"p50_ms": float("nan"), "p99_ms": float("nan"), "count": 0}
+    p50, p99 = np.percentile(values, [50, 99])
+    return {"p50_ms": float(p50), "p99_ms": float(p99), "count": int(len(values))}
+
+
+def main() -> int:
+    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    parser.add_argument("--duration", type=float, default=60.0, help="seconds of streaming")
+    parser.add_argument("--json", help="also write the results here")
+    args = parser.parse_args()
+
+    context = rclpy.Context()
+    rclpy.init(context=context)
+    listener = Listener(context)
+    executor = SingleThreadedExecutor(context=context)
+    executor.add_node(listener.node)
+    stop = threading.Event()
+
+    def spin() -> None:
+        while not stop.is_set():
+            executor.spin_once(timeout_sec=0.1)
+
+    spinner = threading.Thread(target=spin, daemon=True)
+    spinner.start()
+
+    launcher = Launcher(demo_specs(), log=lambda _: None)
+    samples: dict[str, list[tuple[float, float, float]]] = {}
+    last_sample = [0.0]
+
+    def tick() -> None:
+        now = time.monotonic()
+        if now - last_sample[0] < 1.0:
+            return
+        last_sample[0] = now
+        for name, process in launcher.processes.items():
+            sample = proc_sample(process.pid)
+            if sample is not None:
+                samples.setdefault(name, []).append((now, *sample))
+
+    started = time.monotonic()
+    launcher.run(args.duration, tick=tick)
+    elapsed = time.monotonic() - started
+    stop.set()
+    spinner.join(2.0)
+    executor.shutdown()
+    listener.node.destroy_node()
+    rclpy.try_shutdown(context=context)
+
+    numbers = np.array([n for n, _ in listener.frames], dtype=np.int64)
+    missing = int(numbers.max() - numbers.min() + 1 - np.unique(numbers).size) if numbers.size else 0
+    times = np.array([t for t, _ in listener.latencies])
+    latency = np.array([ms for _, ms in listener.latencies])
+    span = min(60.0, (times.max() - times.min()) / 3) if times.size else 0.0
+    first = latency[times <= times.min() + span] if times.size else latency
+    last = latency[times >= times.max() - span] if times.size else latency
+    nodes = {}
+    for name, rows in samples.items():
+        rows = np.array(rows)
+        steady = rows[rows[:, 0] >= rows[0, 0] + WARM_UP_S] if len(rows) > WARM_UP_S + 2 else rows
+        cpu = (steady[-1, 1] - steady[0, 1]) / max(steady[-1, 0] - steady[0, 0], 1e-9) * 100
+        nodes[name] = {"cpu_percent": float(cpu), "rss_mb_after_warm_up": float(steady[0, 2]),
+                       "rss_mb_end": float(steady[-1, 2]), "rss_growth_mb": float(steady[-1, 2] - steady[0, 2])}
+    result = {
+        "duration_s": elapsed, "frames": int(numbers.size), "frames_missing": missing,
+        "frames_incomplete": int(sum(not c for _, c in listener.frames)),
+        "frames_per_s": numbers.size / max(elapsed, 1e-9), "skeletons": int(latency.size),
+        "latency": percentiles(latency), "latency_first": percentiles(first), "latency_last": percentiles(last),
+        "mpjpe_m": float(np.mean(listener.errors)) if listener.errors else float("nan"),
+        "scored_skeletons": len(listener.errors), "nodes": nodes,
+    }
+    print(f"{result['frames']} frames ({result['frames_per_s']:.1f}/s), {missing} missing, "
+          f"{result['frames_incomplete']} incomplete; {result['skeletons']} skeletons; "
+          f"MPJPE {100 * result['mpjpe_m']:.1f} cm over {result['scored_skeletons']}")
+    for key in ("latency", "latency_first", "latency_last"):
+        r = result[key]
+        print(f"{key:<14} p50 {r['p50_ms']:6.1f} ms  p99 {r['p99_ms']:6.1f} ms  ({r['count']} skeletons)")
+    print(f"{'process':<18} {'CPU %':>6} {'RSS MB':>8} {'growth MB':>10}")
+    for name, n in nodes.items():
+        print(f"{name:<18} {n['cpu_percent']:6.1f} {n['rss_mb_end']:8.1f} {n['rss_growth_mb']:10.1f}")
+    if args.json:
+        Path(args.json).write_text(json.dumps(result, indent=2))
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())
