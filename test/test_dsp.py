@@ -161,13 +161,14 @@ def test_clutter_removal_removes_static_targets(config):
 @pytest.mark.parametrize("seed", [2, 3])
 def test_a_simulated_persons_cloud_lies_on_the_person(study_cfg_path, seed):
     """The whole chain (range-Doppler, CFAR, MVDR, region of interest, 9-frame window) on simulated raw frames
-    of a person in a furnished room: most points lie on the true skeleton's bones."""
+    of a person in a furnished room: most points lie within 15 cm of the body's surface."""
+    from scipy.spatial import cKDTree
+
     from radarpose_ros.core.adc import raw_to_cube
     from radarpose_ros.core.detections import RangeDopplerFrontEnd
     from radarpose_ros.core.pointcloud import PointCloudBuilder
     from radarpose_ros.core.radar_config import load_cfg
     from radarpose_ros.core.scene import SceneSpec, SimulatedScene
-    from radarpose_ros.core.skeleton import BONES
 
     config = load_cfg(study_cfg_path)
     scene = SimulatedScene(config, SceneSpec(duration_s=5.0, seed=seed, poses=("star",)))
@@ -177,16 +178,11 @@ def test_a_simulated_persons_cloud_lies_on_the_person(study_cfg_path, seed):
         cloud = clouds.push(front.process(raw_to_cube(words, config), k))
     joints = truths[0].joints
     points = np.stack([cloud["x"], cloud["y"], cloud["z"]], axis=1)
-
-    def distance_to_bone(a, b):
-        ab = b - a
-        t = np.clip((points - a) @ ab / (ab @ ab), 0, 1)
-        return np.linalg.norm(points - (a + t[:, None] * ab), axis=1)
-
-    distance = np.min([distance_to_bone(joints[a], joints[b]) for a, b in BONES], axis=0)
+    body = scene.people[0].surface(scene.frame_time_s(19))
+    distance, _ = cKDTree(body).query(points)
     assert len(points) > 500
-    assert np.mean(distance < 0.3) > 0.7
-    on_body = points[distance < 0.3]
+    assert np.mean(distance < 0.15) > 0.5
+    on_body = points[distance < 0.15]
     np.testing.assert_allclose(on_body[:, 1:].mean(axis=0), joints[:, 1:].mean(axis=0), atol=0.15)
     # Points from the legs to the shoulders, not only the torso.
     assert np.percentile(on_body[:, 2], 5) < joints[:, 2].mean() - 0.3

@@ -421,6 +421,11 @@ class SimulatedPerson:
         angles[[0, 2], 0] += tremor
         return self.placement.to_radar(kinematics(self.shape, angles, sway).joints), label
 
+    def surface(self, t_s: float) -> np.ndarray:
+        """All surface points [N, 3] of the body in radar_link at time t (facing the radar or not)."""
+        _, points, _, _ = self._body(t_s)
+        return self.placement.to_radar(points)
+
     def state(self, t_s: float):
         """(Scatterers facing the radar, joints [13, 3] in radar_link, pose label) at time t."""
         kin, points, normals, label = self._body(t_s)
