@@ -211,3 +211,41 @@ def test_unbindable_host_address_is_one_clear_error():
                             capture_output=True, text=True, timeout=60)
     assert result.returncode == 1
     assert "cannot receive on 192.0.2.55:4098" in result.stderr and "Traceback" not in result.stderr
+
+
+def test_bursts_a_silent_card_and_a_stream_restart(graph, tmp_path):
+    """Bursts of 25 lost packets, the card silent for 2 s at frame 15 (diagnostics say so), a restart of its
+    byte count at frame 30: every frame still exact, loss counted, the node running throughout."""
+    frames_sent, restart_at = 50, 30
+    data_port, config_port = free_port(HOST_IP), free_port(FAKE_IP)
+    ledger = tmp_path / "ledger.json"
+    node = graph.start(ingest_command(data_port, config_port, "-p", "configure_dca:=false"))
+    graph.wait_for_node()
+    fake = graph.start(fake_command(data_port, config_port, frames_sent, ledger, "--autostart", "--burst-probability",
+                                    "0.004", "--burst-packets", "25", "--pause-at", "15", "--pause-s", "2.0",
+                                    "--restart-at", str(restart_at), "--seed", "9"))
+    assert graph.spin_until(lambda: graph.diagnostics.get("_message") == "stream stopped", 30.0), graph.diagnostics
+    assert graph.spin_until(lambda: fake.poll() is not None, 60.0), "fake DCA1000 did not finish"
+    assert fake.returncode == 0, fake.stderr.read()
+    graph.spin_until(lambda: int(graph.diagnostics.get("stream_restarts", 0)) >= 1 and graph.frames
+                     and graph.frames[-1].frame_number >= frames_sent - restart_at - 1, 5.0)
+    assert node.poll() is None, node.stderr.read()
+    assert int(graph.diagnostics["stream_restarts"]) == 1
+
+    config = load_cfg(REPO / "config" / "awr1843_pose.cfg")
+    frame_bytes = config.bytes_per_frame
+    sent = json.loads(ledger.read_text())["packets"]
+    source = pattern_frame_source(config, 2.0)
+    drop = next(i for i in range(1, len(graph.frames)) if graph.frames[i].frame_number < graph.frames[i - 1].frame_number)
+    streams = ((graph.frames[:drop], 0, 0), (graph.frames[drop:], 1, restart_at))
+    for messages, stream, first_source_frame in streams:
+        delivered = delivered_mask(sent, frames_sent * frame_bytes, stream=stream)
+        for msg in messages:
+            k = msg.frame_number
+            mask = delivered[k * frame_bytes:(k + 1) * frame_bytes]
+            expected = np.where(mask, np.frombuffer(source(first_source_frame + k), dtype=np.uint8), 0)
+            np.testing.assert_array_equal(array_from_radar_frame(msg).view(np.uint8), expected,
+                                          err_msg=f"stream {stream} frame {k} misaligned")
+            assert msg.lost_bytes == int((~mask).sum())
+    assert any(not m.complete for m in graph.frames), "no burst hit a frame"
+    assert len(graph.frames) >= 0.8 * frames_sent

@@ -1,0 +1,34 @@
+"""End to end for 60 s: fake DCA1000 (a simulated person) -> every node its own process over real DDS ->
+skeletons on /radar/skeleton at the radar's frame rate, against the simulator's truth, no frame lost.
+
+Runs benchmarks/bench_graph.py (the script whose longer runs give docs/benchmarks.md and
+docs/reliability.md their latency, CPU and memory figures); this test checks its counts and accuracy,
+not its timings.
+"""
+from __future__ import annotations
+
+import json
+import subprocess
+import sys
+
+from conftest import REPO
+
+DURATION_S = 60.0
+
+
+def test_sixty_seconds_end_to_end(tmp_path):
+    out = tmp_path / "graph.json"
+    result = subprocess.run([sys.executable, str(REPO / "benchmarks" / "bench_graph.py"), "--duration",
+                             str(DURATION_S), "--json", str(out)], capture_output=True, text=True, timeout=300)
+    assert result.returncode == 0, result.stdout + result.stderr
+    report = json.loads(out.read_text())
+    print(result.stdout)
+    # The graph needs a few seconds to start (processes, DDS discovery, the card's configuration).
+    assert report["frames"] >= 0.85 * 30 * DURATION_S, result.stdout
+    assert report["frames_missing"] == 0 and report["frames_incomplete"] == 0, result.stdout
+    assert report["skeletons"] >= 0.95 * report["frames"] - 10, result.stdout
+    assert report["scored_skeletons"] >= 0.9 * report["skeletons"], result.stdout
+    # The shipped pose_sim.onnx on a subject it never saw (the demo's scene seed), through the raw-ADC chain.
+    assert report["mpjpe_m"] < 0.06, result.stdout
+    for name in ("dca1000_ingest", "range_doppler", "mvdr_pointcloud", "pose_inference"):
+        assert name in report["nodes"], report["nodes"]
