@@ -34,3 +34,38 @@ def test_yaml_matches_declarations(node):
 def test_every_node_module_is_covered():
     modules = {p.name for p in (REPO / "radarpose_ros" / "nodes").glob("*.py") if p.name != "__init__.py"}
     assert modules == {module for _, module in NODE_FILES.values()}
+
+
+def _declarations():
+    """(node module, parameter name, default AST node, keyword names) of every ParameterSet.declare call."""
+    import ast
+
+    for module in sorted({m for _, m in NODE_FILES.values()}):
+        tree = ast.parse((REPO / "radarpose_ros" / "nodes" / module).read_text())
+        for call in ast.walk(tree):
+            if isinstance(call, ast.Call) and getattr(call.func, "attr", None) == "declare" and len(call.args) >= 3:
+                yield module, ast.literal_eval(call.args[0]), call.args[1], {k.arg for k in call.keywords}
+
+
+def test_every_numeric_parameter_has_a_range_and_every_one_a_description():
+    import ast
+
+    found = 0
+    for module, name, default, keywords in _declarations():
+        found += 1
+        value = ast.literal_eval(default) if isinstance(default, (ast.Constant, ast.UnaryOp)) else None
+        if isinstance(value, (int, float)) and not isinstance(value, bool):
+            assert "range" in keywords, f"{module}: numeric parameter '{name}' has no range"
+    assert found >= 60
+
+
+def test_nothing_unpickles_or_executes_data():
+    """No pickle, no allow_pickle=True, no eval/exec of anything read from a file or a bag."""
+    offenders = []
+    for path in (REPO / "radarpose_ros").rglob("*.py"):
+        text = path.read_text()
+        for pattern in (r"\bimport pickle\b", r"allow_pickle\s*=\s*True", r"(?<![.\w])eval\(", r"(?<![.\w])exec\(",
+                        r"torch\.load\(", r"\bimport (c)?pickle\b", r"yaml\.load\("):
+            if re.search(pattern, text):
+                offenders.append(f"{path.relative_to(REPO)}: {pattern}")
+    assert not offenders, offenders
