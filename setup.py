@@ -14,6 +14,7 @@ NODES = {
     "mvdr_pointcloud": "radarpose_ros.nodes.mvdr_pointcloud:main",
     "pose_inference": "radarpose_ros.nodes.pose_inference:main",
     "sim_ground_truth": "radarpose_ros.nodes.sim_ground_truth:main",
+    "gt_labeller": "radarpose_ros.nodes.gt_labeller:main",
 }
 
 setup(

@@ -298,10 +298,25 @@ def _record(args: argparse.Namespace) -> int:
             raise NodeStartError(str(error)) from None
         return holder[0]
 
+    if args.dataset and not {"/radar/points", "/ground_truth/skeleton"} <= set(args.topics):
+        print("radarpose record: --dataset needs /radar/points and /ground_truth/skeleton among the topics",
+              file=sys.stderr)
+        return 2
     code = run_nodes([make], stop_when=(lambda: time.monotonic() > deadline) if deadline else None)
     if holder:
         counts = ", ".join(f"{topic} {n}" for topic, n in holder[0].counts.items()) or "nothing"
         print(f"recorded to {args.out}: {counts}")
+    if code == 0 and args.dataset:
+        from radarpose_ros.core.features import FeatureSpec
+        from radarpose_ros.dataset import dataset_from_bag
+
+        spec = FeatureSpec(channels=tuple(c.strip() for c in args.channels.split(",")))
+        data = _run_reporting("record", lambda: dataset_from_bag(args.out, spec, max_slop_s=args.max_slop),
+                              (BagError, ValueError))
+        if data is None:
+            return 2
+        data.save(args.dataset)
+        print(f"paired {len(data)} clouds with ground truth within {args.max_slop} s: {args.dataset}")
     return code
 
 
@@ -455,6 +470,10 @@ def build_parser() -> argparse.ArgumentParser:
     rec.add_argument("--out", required=True, help="output bag folder (must not exist)")
     rec.add_argument("--storage", choices=("mcap", "sqlite3"), default="mcap")
     rec.add_argument("--duration", type=float, default=0.0, help="stop after this many seconds (0: at Ctrl-C)")
+    rec.add_argument("--dataset", help="afterwards, pair every /radar/points cloud with the /ground_truth/skeleton "
+                                       "nearest in time and write a training dataset (.npz) too")
+    rec.add_argument("--channels", default="x,y,z,intensity", help="feature channels of --dataset")
+    rec.add_argument("--max-slop", type=float, default=0.05, help="pairing tolerance of --dataset, s")
     rec.set_defaults(func=_record)
 
     rep = commands.add_parser("replay", help="publish a bag's topics with their original timing",

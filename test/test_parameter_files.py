@@ -16,6 +16,7 @@ NODE_FILES = {
     "mvdr_pointcloud": ("mvdr_pointcloud.yaml", "mvdr_pointcloud.py"),
     "pose_inference": ("pose_inference.yaml", "pose_inference.py"),
     "sim_ground_truth": ("sim_ground_truth.yaml", "sim_ground_truth.py"),
+    "gt_labeller": ("gt_labeller.yaml", "gt_labeller.py"),
 }
 
 

@@ -224,3 +224,41 @@ def map_from_image(msg: Image) -> np.ndarray:
         raise ConversionError(f"image data of {len(msg.data)} bytes does not fit {msg.height} x {msg.width} 32FC1")
     rows = np.frombuffer(msg.data, dtype=np.uint8)[: msg.step * msg.height].reshape(msg.height, msg.step)
     return np.ascontiguousarray(rows[:, : msg.width * 4]).view(">f4" if msg.is_bigendian else "<f4").astype(np.float32)
+
+
+# ---------------------------------------------------------------------------
+# Camera images
+# ---------------------------------------------------------------------------
+
+_COLOR_ENCODINGS = {"rgb8": (3, (0, 1, 2)), "bgr8": (3, (2, 1, 0)), "rgba8": (4, (0, 1, 2)),
+                    "bgra8": (4, (2, 1, 0)), "mono8": (1, (0, 0, 0))}
+_DEPTH_ENCODINGS = {"16UC1": np.uint16, "mono16": np.uint16, "32FC1": np.float32}
+
+
+def _image_rows(msg: Image, bytes_per_pixel: int) -> np.ndarray:
+    if msg.height == 0 or msg.width == 0:
+        raise ConversionError("image is empty (0 x 0)")
+    if msg.step < msg.width * bytes_per_pixel or len(msg.data) < msg.step * msg.height:
+        raise ConversionError(f"image data of {len(msg.data)} bytes (step {msg.step}) does not fit "
+                              f"{msg.height} x {msg.width} {msg.encoding}")
+    rows = np.frombuffer(msg.data, dtype=np.uint8)[: msg.step * msg.height].reshape(msg.height, msg.step)
+    return rows[:, : msg.width * bytes_per_pixel]
+
+
+def rgb_from_image(msg: Image) -> np.ndarray:
+    """HxWx3 uint8 RGB of a color Image (rgb8, bgr8, rgba8, bgra8 or mono8); ConversionError otherwise."""
+    if msg.encoding not in _COLOR_ENCODINGS:
+        raise ConversionError(f"color image encoding '{msg.encoding}' is not one of {sorted(_COLOR_ENCODINGS)}")
+    channels, order = _COLOR_ENCODINGS[msg.encoding]
+    pixels = _image_rows(msg, channels).reshape(msg.height, msg.width, channels)
+    return np.ascontiguousarray(pixels[:, :, list(order)])
+
+
+def depth_from_image(msg: Image) -> tuple[np.ndarray, bool]:
+    """(HxW depth array, is_metric) of a depth Image: 16UC1/mono16 (integer units, to be scaled by the
+    depth scale) or 32FC1 (metres); ConversionError otherwise."""
+    if msg.encoding not in _DEPTH_ENCODINGS:
+        raise ConversionError(f"depth image encoding '{msg.encoding}' is not one of {sorted(_DEPTH_ENCODINGS)}")
+    dtype = np.dtype(_DEPTH_ENCODINGS[msg.encoding]).newbyteorder(">" if msg.is_bigendian else "<")
+    rows = np.ascontiguousarray(_image_rows(msg, dtype.itemsize))
+    return rows.view(dtype).reshape(msg.height, msg.width).astype(dtype.newbyteorder("=")), msg.encoding == "32FC1"

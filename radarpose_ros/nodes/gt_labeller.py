@@ -1,0 +1,150 @@
+"""gt_labeller: camera ground truth (the study's RealSense + YOLOv8-pose, thesis 4.6) as a live node.
+
+Subscribes to a color image, the depth image aligned to it and the color
+CameraInfo (realsense2_camera's topic names by default; remap as needed),
+synchronises them by stamp (core.timesync.ApproximateSync, ``max_slop_s``),
+finds people with a YOLO-pose ONNX model (core.yolo_pose), lifts the best
+person's keypoints to 3D with the depth and intrinsics, moves them into
+``radar_link`` with the camera-to-radar extrinsic (core.camera_geometry),
+applies the study's repairs when enabled, and publishes
+``/ground_truth/skeleton`` and ``/ground_truth/skeleton/markers``.
+
+A frame that cannot be used (an image of the wrong encoding or size, no
+person, an implausible skeleton) is counted in /diagnostics and logged,
+throttled; the node keeps running.
+"""
+from __future__ import annotations
+
+import numpy as np
+from rclpy.node import Node
+from rclpy.qos import HistoryPolicy, QoSProfile, ReliabilityPolicy
+from sensor_msgs.msg import CameraInfo, Image
+from visualization_msgs.msg import MarkerArray
+
+from radarpose_msgs.msg import Skeleton
+
+from radarpose_ros.core.camera_geometry import (OPTICAL_TO_RADAR_UPRIGHT, Extrinsic, Intrinsics, lift_keypoints,
+                                                quaternion_matrix, repair)
+from radarpose_ros.core.timesync import ApproximateSync
+from radarpose_ros.core.yolo_pose import PoseModelError, YoloPoseDetector, study13_keypoints
+from radarpose_ros.ros import diagnostics
+from radarpose_ros.ros.conversions import ConversionError, depth_from_image, rgb_from_image, skeleton_from_array
+from radarpose_ros.ros.markers import skeleton_markers
+from radarpose_ros.ros.params import ParameterError, ParameterSet
+from radarpose_ros.ros.qos import RELIABLE_QOS, SENSOR_QOS
+from radarpose_ros.ros.spin import NodeStartError, run_nodes
+
+
+# Reliable, a short queue: a 640 x 480 image is bigger than Fast DDS's shared-memory segment and is
+# fragmented over UDP, where best effort loses many.
+CAMERA_QOS = QoSProfile(depth=5, reliability=ReliabilityPolicy.RELIABLE, history=HistoryPolicy.KEEP_LAST)
+
+
+class GtLabellerNode(Node):
+    def __init__(self, **kwargs):
+        super().__init__("gt_labeller", **kwargs)
+        p = ParameterSet(self)
+        model = p.declare("model", "", "YOLOv8/YOLO11-pose ONNX export (see docs/camera.md for the export)")
+        color = p.declare("color_topic", "/camera/camera/color/image_raw", "color image topic")
+        depth = p.declare("depth_topic", "/camera/camera/aligned_depth_to_color/image_raw",
+                          "depth image aligned to the color image")
+        info = p.declare("camera_info_topic", "/camera/camera/color/camera_info", "color CameraInfo topic")
+        self._depth_scale = p.declare("depth_scale", 0.001, "metres per unit of a 16UC1 depth image "
+                                      "(0.001 for RealSense)", range=(1e-6, 1.0))
+        translation = p.declare("camera_to_radar_translation", [0.0, 0.0, 0.0], "[x, y, z] of the camera optical "
+                                "frame's origin in radar_link, m")
+        rotation = p.declare("camera_to_radar_rotation", list(OPTICAL_TO_RADAR_UPRIGHT), "quaternion [x, y, z, w] "
+                             "of the camera optical frame's orientation in radar_link (default: upright camera "
+                             "looking along the radar's boresight)")
+        image_qos = p.declare("image_qos", "reliable", "QoS of the camera subscriptions: reliable (what "
+                              "realsense2_camera offers by default; large images survive) or sensor_data (best "
+                              "effort, also matches best-effort publishers)", choices=("reliable", "sensor_data"))
+        slop = p.declare("max_slop_s", 0.03, "largest stamp difference of a synchronised color/depth/info set, s",
+                         range=(0.001, 1.0))
+        self._score = p.declare("score_threshold", 0.25, "person score threshold", range=(0.0, 1.0))
+        self._min_keypoint = p.declare("min_keypoint_confidence", 0.3, "keypoints below this are missing",
+                                       range=(0.0, 1.0))
+        self._window = p.declare("depth_window_px", 2, "half-size of the depth median window, pixels",
+                                 range=(0, 20))
+        self._repair_ankles = p.declare("repair_ankles", True, "rebuild a missing ankle from hip and knee (study)")
+        self._repair_wrists = p.declare("repair_wrists", True, "mirror a missing wrist across the mid-plane (study)")
+        self._reject = p.declare("reject_implausible", True, "drop skeletons with implausible bones or left/right")
+        self._frame_id = p.declare("frame_id", "radar_link", "frame of the published skeletons")
+        if len(translation) != 3 or len(rotation) != 4:
+            raise ParameterError("camera_to_radar_translation needs 3 values and camera_to_radar_rotation 4")
+        try:
+            quaternion_matrix(rotation)
+            self._detector = YoloPoseDetector(model, score_threshold=self._score)
+        except (PoseModelError, ValueError) as error:
+            raise NodeStartError(f"gt_labeller: {error}") from None
+        self._extrinsic = Extrinsic(tuple(translation), tuple(rotation))
+        self._sync = ApproximateSync(3, slop)
+        qos = CAMERA_QOS if image_qos == "reliable" else SENSOR_QOS
+        self.create_subscription(Image, color, lambda m: self._add(0, m), qos)
+        self.create_subscription(Image, depth, lambda m: self._add(1, m), qos)
+        self.create_subscription(CameraInfo, info, lambda m: self._add(2, m), qos)
+        self._skeleton_pub = self.create_publisher(Skeleton, "/ground_truth/skeleton", RELIABLE_QOS)
+        self._marker_pub = self.create_publisher(MarkerArray, "/ground_truth/skeleton/markers", RELIABLE_QOS)
+        self.counts = {"sets": 0, "published": 0, "no_person": 0, "bad_images": 0, "rejected": 0,
+                       "ankles_rebuilt": 0, "wrists_mirrored": 0}
+        self.last_error = ""
+        self._diagnostics = diagnostics.DiagnosticsPublisher(self, "camera ground truth", self._status)
+
+    def _add(self, stream: int, msg) -> None:
+        stamp = msg.header.stamp.sec * 1_000_000_000 + msg.header.stamp.nanosec
+        for color, depth, info in self._sync.add(stream, stamp, msg):
+            self._label(color, depth, info)
+
+    def _label(self, color: Image, depth: Image, info: CameraInfo) -> None:
+        self.counts["sets"] += 1
+        try:
+            rgb = rgb_from_image(color)
+            depth_values, metric = depth_from_image(depth)
+            if depth_values.shape != rgb.shape[:2]:
+                raise ConversionError(f"depth image {depth_values.shape[1]} x {depth_values.shape[0]} is not aligned "
+                                      f"to the {rgb.shape[1]} x {rgb.shape[0]} color image")
+            intrinsics = Intrinsics.from_k(info.k, info.width, info.height)
+        except (ConversionError, ValueError) as error:
+            self._skip("bad_images", str(error))
+            return
+        people = self._detector.detect(rgb)
+        if not people:
+            self._skip("no_person", "no person in the image")
+            return
+        keypoints = study13_keypoints(people[0].keypoints)
+        joints, confidence = lift_keypoints(keypoints, depth_values, 1.0 if metric else self._depth_scale, intrinsics,
+                                            self._extrinsic, self._min_keypoint, self._window)
+        joints, confidence, report = repair(joints, confidence, ankles=self._repair_ankles,
+                                            wrists=self._repair_wrists, reject=self._reject)
+        self.counts["ankles_rebuilt"] += len(report.ankles_rebuilt)
+        self.counts["wrists_mirrored"] += len(report.wrists_mirrored)
+        if report.rejected:
+            self._skip("rejected", report.rejected)
+            return
+        header = color.header
+        header.frame_id = self._frame_id
+        self._skeleton_pub.publish(skeleton_from_array(joints, header, confidence, score=people[0].score))
+        self._marker_pub.publish(skeleton_markers(joints, confidence, header, namespace="ground_truth",
+                                                  color=(0.9, 0.6, 0.1)))
+        self.counts["published"] += 1
+
+    def _skip(self, counter: str, why: str) -> None:
+        self.counts[counter] += 1
+        self.last_error = why
+        self.get_logger().warning(f"frame skipped: {why}", throttle_duration_sec=5.0)
+
+    def _status(self):
+        values = dict(self.counts, sync_dropped=self._sync.dropped, last_problem=self.last_error)
+        if not self.counts["sets"]:
+            return diagnostics.WARN, "no synchronised color/depth/camera_info yet", values
+        if self.counts["bad_images"] or self.counts["published"] == 0:
+            return diagnostics.WARN, self.last_error or "no skeleton yet", values
+        return diagnostics.OK, "labelling", values
+
+
+def main(args=None) -> int:
+    return run_nodes([GtLabellerNode], args)
+
+
+if __name__ == "__main__":
+    raise SystemExit(main())
