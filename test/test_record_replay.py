@@ -49,7 +49,8 @@ def test_replay_publishes_the_bag(ros_context):
 
 def test_record_writes_what_was_published(tmp_path):
     out = tmp_path / "recorded"
-    recorder = subprocess.Popen(cli("record", "/radar/points", "/ground_truth/skeleton", "--out", str(out)),
+    recorder = subprocess.Popen(cli("record", "/radar/points", "/ground_truth/skeleton", "--out", str(out),
+                                    "--dataset", str(tmp_path / "paired.npz")),
                                 stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
     time.sleep(3.0)  # let the recorder come up before the data flows
     replay = subprocess.run(cli("replay", str(SAMPLE), "--rate", "300"), capture_output=True, text=True, timeout=120)
@@ -69,3 +70,10 @@ def test_record_writes_what_was_published(tmp_path):
     assert got and all(data in source for data in got)
     skeleton = next(msg for topic, _, msg in read_messages(out) if topic == "/ground_truth/skeleton")
     assert len(skeleton.joints) == 13 and np.isfinite(skeleton.joints[0].x)
+    # --dataset: every recorded cloud with its skeleton (same stamps in MARS), in the CNN dataset format.
+    from radarpose_ros.dataset import Dataset
+
+    paired = Dataset.load(tmp_path / "paired.npz")
+    pairs = min(len(got), sum(topic == "/ground_truth/skeleton" for topic, *_ in recorded))
+    assert "paired" in stdout and pairs - 5 <= len(paired) <= len(got)
+    assert paired.features.shape[1:] == (4, 8, 8) and paired.joints.shape[1:] == (13, 3)
