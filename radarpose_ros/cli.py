@@ -64,6 +64,18 @@ def _demo(args: argparse.Namespace) -> int:
                     record_raw=args.record_raw)
 
 
+def _run(args: argparse.Namespace) -> int:
+    from radarpose_ros.demo import RunError, run_live
+    from radarpose_ros.paths import config_path
+
+    params = args.params or str(config_path("awr1843_live.yaml"))
+    try:
+        return run_live(params, uart_port=args.uart_port, restart=args.restart, duration_s=args.duration)
+    except RunError as error:
+        print(f"radarpose run: {error}", file=sys.stderr)
+        return 2
+
+
 def _fake_dca(args: argparse.Namespace) -> int:
     import time
 
@@ -484,6 +496,16 @@ def build_parser() -> argparse.ArgumentParser:
     rep.add_argument("--topics", nargs="+", help="only these topics")
     rep.add_argument("--remap", nargs="+", help="FROM:=TO topic renames")
     rep.set_defaults(func=_replay)
+
+    run = commands.add_parser("run", help="the live graph with a real AWR1843 + DCA1000",
+                              description="Start dca1000_ingest, range_doppler, mvdr_pointcloud, pose_inference "
+                                          "and adc_monitor, one process each, with one ROS parameter file "
+                                          "holding every node's section (default config/awr1843_live.yaml).")
+    run.add_argument("--params", help="ROS parameter file with a section per node")
+    run.add_argument("--uart-port", help="the radar's CLI port (overrides the file), e.g. /dev/ttyACM0")
+    run.add_argument("--restart", action="store_true", help="restart a node that fails instead of stopping all")
+    run.add_argument("--duration", type=float, default=0.0, help="stop after this many seconds (0 = at Ctrl-C)")
+    run.set_defaults(func=_run)
 
     demo = commands.add_parser("demo", help="run the live demo graph (no radar needed)",
                                description="Start the demo node graph, one process per node over DDS, and "

@@ -74,3 +74,55 @@ def run_demo(duration_s: float = 10.0, out_dir: str | Path | None = "demo_output
     if bag is not None:
         print(f"radarpose demo: recorded {bag} (MCAP), snapshot {snapshot}", flush=True)
     return 0
+
+
+LIVE_NODES = (("dca1000_ingest", "radarpose_ros.nodes.dca1000_ingest"),
+              ("range_doppler", "radarpose_ros.nodes.range_doppler"),
+              ("mvdr_pointcloud", "radarpose_ros.nodes.mvdr_pointcloud"),
+              ("pose_inference", "radarpose_ros.nodes.pose_inference"),
+              ("adc_monitor", "radarpose_ros.nodes.adc_monitor"))
+
+
+class RunError(ValueError):
+    """A live-graph parameter file that cannot be used; names the file and the cause."""
+
+
+def live_specs(params_file: str | Path, uart_port: str | None = None, restart: bool = False) -> list:
+    """The live graph (real AWR1843 + DCA1000): one NodeSpec per node, all reading one ROS parameter file."""
+    import yaml
+
+    path = Path(params_file)
+    try:
+        content = yaml.safe_load(path.read_text())
+    except OSError as error:
+        raise RunError(f"{path}: {error.strerror}") from None
+    except yaml.YAMLError as error:
+        raise RunError(f"{path}: not YAML ({error})") from None
+    known = {name for name, _ in LIVE_NODES}
+    if not isinstance(content, dict) or not content:
+        raise RunError(f"{path}: expected one section per node ({', '.join(sorted(known))})")
+    unknown = sorted(set(content) - known)
+    if unknown:
+        raise RunError(f"{path}: unknown node section(s) {unknown}; known: {sorted(known)}")
+    for name, section in content.items():
+        if not isinstance(section, dict) or not isinstance(section.get("ros__parameters"), dict):
+            raise RunError(f"{path}: section '{name}' has no ros__parameters mapping")
+    on_failure = "restart" if restart else "stop"
+    specs = []
+    for name, module in LIVE_NODES:
+        overrides = {"uart_port": uart_port} if name == "dca1000_ingest" and uart_port is not None else {}
+        specs.append(NodeSpec(name, module, overrides, params_file=str(path.resolve()), on_failure=on_failure))
+    return specs
+
+
+def run_live(params_file: str | Path, uart_port: str | None = None, restart: bool = False,
+             duration_s: float = 0.0) -> int:
+    launcher = Launcher(live_specs(params_file, uart_port, restart))
+    print(f"radarpose run: {', '.join(name for name, _ in LIVE_NODES)} with {params_file}"
+          f"{' (nodes restart when they fail)' if restart else ''}", flush=True)
+    try:
+        launcher.run(duration_s or None)
+    except NodeFailure as failure:
+        print(f"radarpose run: {failure}; the other nodes were stopped")
+        return 1
+    return 0

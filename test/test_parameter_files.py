@@ -70,3 +70,11 @@ def test_nothing_unpickles_or_executes_data():
             if re.search(pattern, text):
                 offenders.append(f"{path.relative_to(REPO)}: {pattern}")
     assert not offenders, offenders
+
+
+def test_the_live_parameter_file_has_only_declared_parameters():
+    content = yaml.safe_load((REPO / "config" / "awr1843_live.yaml").read_text())
+    for node, section in content.items():
+        _, module = NODE_FILES[node]
+        assert set(section["ros__parameters"]) <= declared(module), node
+    assert set(content) == {"dca1000_ingest", "range_doppler", "mvdr_pointcloud", "pose_inference", "adc_monitor"}
