@@ -249,3 +249,31 @@ def test_bursts_a_silent_card_and_a_stream_restart(graph, tmp_path):
             assert msg.lost_bytes == int((~mask).sum())
     assert any(not m.complete for m in graph.frames), "no burst hit a frame"
     assert len(graph.frames) >= 0.8 * frames_sent
+
+
+def test_the_downstream_chain_keeps_producing_under_loss(graph, tmp_path):
+    """5 % loss with reordering: range_doppler and mvdr_pointcloud process every (zero-filled) frame."""
+    from sensor_msgs.msg import PointCloud2
+
+    clouds: list = []
+    graph.node.create_subscription(PointCloud2, "/radar/points", clouds.append, SENSOR_QOS)
+    data_port, config_port = free_port(HOST_IP), free_port(FAKE_IP)
+    graph.start(ingest_command(data_port, config_port, "-p", "configure_dca:=false"))
+    graph.start(node_command("radarpose_ros.nodes.range_doppler"))
+    graph.start(node_command("radarpose_ros.nodes.mvdr_pointcloud"))
+    graph.wait_for_node()
+    assert graph.spin_until(lambda: graph.node.count_publishers("/radar/points") > 0, 20.0)
+    time.sleep(1.0)
+    fake = graph.start(fake_command(data_port, config_port, 90, tmp_path / "l.json", "--autostart", "--loss", "0.05",
+                                    "--reorder", "8", "--seed", "4"))
+    assert graph.spin_until(lambda: fake.poll() is not None, 60.0)
+    graph.spin_until(lambda: len(clouds) >= len(graph.frames) - 1 and graph.frames
+                     and graph.frames[-1].frame_number >= 89, 10.0)
+    incomplete = sum(not m.complete for m in graph.frames)
+    assert incomplete > 10, "the loss should have hit many frames"
+    # Best effort between processes: a loaded machine may drop a sample here and there, nothing more.
+    assert len(clouds) >= 0.85 * len(graph.frames) and len(graph.frames) >= 80
+    # Clouds of the damaged frames, too (a cloud carries its frame's stamp).
+    damaged = {(m.header.stamp.sec, m.header.stamp.nanosec) for m in graph.frames if not m.complete}
+    assert sum((c.header.stamp.sec, c.header.stamp.nanosec) in damaged for c in clouds) >= 0.8 * len(damaged)
+    assert all(p.poll() is None for p in graph.processes[:3]), "a node died"

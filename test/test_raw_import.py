@@ -137,3 +137,32 @@ def test_damaged_mcap_is_one_bag_error(tmp_path, damage):
     with pytest.raises(BagError, match=str(bag)):
         for _ in read_messages(bag):
             pass
+
+
+@pytest.mark.parametrize("damage", ["truncate", "overwrite"])
+def test_damaged_sqlite3_bag_is_one_bag_error(tmp_path, damage):
+    """The same for rosbag2's sqlite3 storage: one BagError naming the bag, the messages before it delivered."""
+    from radarpose_ros.bags import BagWriter, RELIABLE_QOS
+    from radarpose_ros.mars import skeleton_message
+
+    bag = tmp_path / "sq"
+    with BagWriter(bag, storage="sqlite3") as writer:
+        writer.add_topic("/ground_truth/skeleton", "radarpose_msgs/msg/Skeleton", RELIABLE_QOS)
+        for k in range(2000):
+            stamp = 1_000_000_000 + k * 10_000_000
+            writer.write("/ground_truth/skeleton", stamp, skeleton_message(np.full((13, 3), k / 1000), stamp,
+                                                                           "radar_link"))
+    assert sum(1 for _ in read_messages(bag)) == 2000
+    db = next(bag.glob("*.db3"))
+    size = db.stat().st_size
+    with open(db, "r+b") as handle:
+        if damage == "truncate":
+            handle.truncate(size // 2)
+        else:
+            handle.seek(size // 2)
+            handle.write(np.random.default_rng(1).bytes(size // 4))
+    delivered = 0
+    with pytest.raises(BagError, match=str(bag)):
+        for _ in read_messages(bag):
+            delivered += 1
+    assert delivered < 2000
