@@ -347,10 +347,13 @@ class MotionSequence:
             current = following
         self._starts = np.array([s.start_s for s in self.segments])
 
+    def segment_index(self, t_s: float) -> int:
+        """Index of the segment at time t: even for a held pose, odd for a transition."""
+        return int(np.clip(np.searchsorted(self._starts, t_s, side="right") - 1, 0, len(self.segments) - 1))
+
     def at(self, t_s: float) -> tuple[np.ndarray, str]:
         """(angles [8, 2] in degrees, pose label) at time t; the label is TRANSITION_LABEL between poses."""
-        index = int(np.clip(np.searchsorted(self._starts, t_s, side="right") - 1, 0, len(self.segments) - 1))
-        seg = self.segments[index]
+        seg = self.segments[self.segment_index(t_s)]
         if seg.pose_from == seg.pose_to:
             return POSES[seg.pose_from].array(), seg.pose_from
         w = _smoothstep((t_s - seg.start_s) / (seg.end_s - seg.start_s))
@@ -387,7 +390,8 @@ class MicroMotion:
 
 
 class SimulatedPerson:
-    """One subject: a body, a placement, a motion sequence and micro-motion, all from one seed.
+    """One subject: a body, where it stands (stepping between poses when ``wander_m`` > 0), a motion
+    sequence and micro-motion, all from one seed.
 
     ``state(t)`` gives the scatterers (positions, velocities, RCS) of the
     surface facing the radar and the ground-truth joints in radar_link.
@@ -396,13 +400,38 @@ class SimulatedPerson:
     VELOCITY_STEP_S = 1e-3
 
     def __init__(self, rng: np.random.Generator, poses: tuple[str, ...], duration_s: float, placement: Placement,
-                 shape: BodyShape | None = None, spacing_m: float = 0.03):
+                 shape: BodyShape | None = None, spacing_m: float = 0.03, wander_m: float = 0.0,
+                 depth_range_m: tuple[float, float] = (1.5, 3.4)):
         self.shape = shape or BodyShape.random(rng)
         self.placement = placement
         self.sequence = MotionSequence(poses, duration_s, rng)
         self.micro = MicroMotion.random(rng)
         self.template = surface_template(self.shape, rng, spacing_m)
         self._reflectivity = part_reflectivity()[self.template.part]
+        # Where the person stands during each held pose: a step of up to wander_m between poses
+        # (taken during the transition), within the depth range and 0.6 m of the first position sideways.
+        holds = (len(self.sequence.segments) + 1) // 2
+        self.placements = [placement]
+        for _ in range(holds - 1):
+            last = self.placements[-1]
+            step = rng.uniform(-wander_m, wander_m, 2)
+            self.placements.append(Placement(
+                x=float(np.clip(last.x + step[0], *depth_range_m)),
+                y=float(np.clip(last.y + step[1], placement.y - 0.6, placement.y + 0.6)),
+                yaw=float(np.pi + np.radians(rng.uniform(-25, 25))) if wander_m > 0 else last.yaw,
+                floor_z=placement.floor_z))
+
+    def placement_at(self, t_s: float) -> Placement:
+        """The placement at time t: fixed while a pose is held, moving smoothly during a transition."""
+        index = self.sequence.segment_index(t_s)
+        hold = index // 2
+        if index % 2 == 0 or hold + 1 >= len(self.placements):
+            return self.placements[min(hold, len(self.placements) - 1)]
+        seg = self.sequence.segments[index]
+        w = float(_smoothstep((t_s - seg.start_s) / (seg.end_s - seg.start_s)))
+        a, b = self.placements[hold], self.placements[hold + 1]
+        return Placement(x=(1 - w) * a.x + w * b.x, y=(1 - w) * a.y + w * b.y, yaw=(1 - w) * a.yaw + w * b.yaw,
+                         floor_z=a.floor_z)
 
     def _body(self, t_s: float) -> tuple[Kinematics, np.ndarray, np.ndarray, str]:
         angles, label = self.sequence.at(t_s)
@@ -419,20 +448,21 @@ class SimulatedPerson:
         _, sway, tremor = self.micro.at(t_s)
         angles = angles.copy()
         angles[[0, 2], 0] += tremor
-        return self.placement.to_radar(kinematics(self.shape, angles, sway).joints), label
+        return self.placement_at(t_s).to_radar(kinematics(self.shape, angles, sway).joints), label
 
     def surface(self, t_s: float) -> np.ndarray:
         """All surface points [N, 3] of the body in radar_link at time t (facing the radar or not)."""
         _, points, _, _ = self._body(t_s)
-        return self.placement.to_radar(points)
+        return self.placement_at(t_s).to_radar(points)
 
     def state(self, t_s: float):
         """(Scatterers facing the radar, joints [13, 3] in radar_link, pose label) at time t."""
         kin, points, normals, label = self._body(t_s)
         _, later, _, _ = self._body(t_s + self.VELOCITY_STEP_S)
-        rotation = self.placement.rotation()
-        world = self.placement.to_radar(points)
-        velocity = (later - points) @ rotation.T / self.VELOCITY_STEP_S
+        placement = self.placement_at(t_s)
+        rotation = placement.rotation()
+        world = placement.to_radar(points)
+        velocity = (self.placement_at(t_s + self.VELOCITY_STEP_S).to_radar(later) - world) / self.VELOCITY_STEP_S
         world_normals = normals @ rotation.T
         to_radar = -world / np.linalg.norm(world, axis=1, keepdims=True)
         cos_incidence = np.einsum("ij,ij->i", world_normals, to_radar)
@@ -440,4 +470,4 @@ class SimulatedPerson:
         # Backscatter of a rough surface: sigma = reflectivity * area * cos^2(incidence).
         rcs = self._reflectivity * self.template.area * cos_incidence ** 2
         scatterers = Scatterers(world[facing], velocity[facing], rcs[facing])
-        return scatterers, self.placement.to_radar(kin.joints), label
+        return scatterers, placement.to_radar(kin.joints), label

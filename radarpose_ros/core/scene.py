@@ -113,6 +113,7 @@ class SceneSpec:
     noise: bool = True
     leakage: bool = True
     spacing_m: float = 0.03
+    wander_m: float = 0.3  # a step of up to this (x and y) between two held poses; 0 = stand still
 
 
 @dataclasses.dataclass
@@ -141,7 +142,8 @@ class SimulatedScene:
         self.spec = spec
         rng = np.random.default_rng(spec.seed)
         floor_z = spec.room.floor_z_m if spec.room is not None else -1.0
-        self.people = [SimulatedPerson(rng, spec.poses, spec.duration_s, placement, spacing_m=spec.spacing_m)
+        self.people = [SimulatedPerson(rng, spec.poses, spec.duration_s, placement, spacing_m=spec.spacing_m,
+                                       wander_m=spec.wander_m if spec.subjects <= 1 else 0.0)
                        for placement in _placements(spec.subjects, rng, floor_z)]
         self.simulator = FmcwSimulator(config, spec.front_end, seed=spec.seed, noise=spec.noise,
                                        leakage=spec.leakage)
