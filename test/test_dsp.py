@@ -187,3 +187,14 @@ def test_a_simulated_persons_cloud_lies_on_the_person(study_cfg_path, seed):
     # Points from the legs to the shoulders, not only the torso.
     assert np.percentile(on_body[:, 2], 5) < joints[:, 2].mean() - 0.3
     assert np.percentile(on_body[:, 2], 95) > joints[:, 2].mean() + 0.3
+
+
+def test_batched_inverse_matches_lapack():
+    from radarpose_ros.core.mvdr import MvdrEstimator, batched_inverse
+
+    rng = np.random.default_rng(4)
+    for channels in (8, 12):
+        x = (rng.standard_normal((50, 9, channels)) + 1j * rng.standard_normal((50, 9, channels))).astype(np.complex64)
+        r = MvdrEstimator.covariance(x, 0.01)
+        np.testing.assert_allclose(batched_inverse(r), np.linalg.inv(r), rtol=0, atol=2e-4 * np.abs(np.linalg.inv(r)).max())
+        np.testing.assert_allclose(batched_inverse(r) @ r, np.broadcast_to(np.eye(channels), r.shape), atol=1e-3)

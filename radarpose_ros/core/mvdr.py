@@ -57,6 +57,30 @@ class AngleEstimates:
     power: np.ndarray  # float64 [P], Capon power at (u, w)
 
 
+def batched_inverse(r: np.ndarray) -> np.ndarray:
+    """Inverses of a batch [N, C, C] of Hermitian positive-definite matrices (loaded covariances).
+
+    Gauss-Jordan elimination without pivoting, vectorised over the batch: C steps
+    of a few whole-batch NumPy operations. For the small matrices of MVDR (C = 8
+    or 12) and ~100 detections this is faster than ``np.linalg.inv``, which calls
+    LAPACK once per matrix; pivoting is not needed for positive-definite matrices.
+    """
+    a = np.array(r, copy=True)
+    c = a.shape[-1]
+    for k in range(c):
+        pivot = 1.0 / a[:, k, k]
+        column = a[:, :, k].copy()
+        column[:, k] = 0
+        a[:, k, :] *= pivot[:, None]
+        a[:, k, k] = pivot
+        row = a[:, k, :].copy()
+        row[:, k] = 0
+        a -= column[:, :, None] * row[:, None, :]
+        a[:, :, k] = -column * pivot[:, None]
+        a[:, k, k] = pivot
+    return a
+
+
 def steering(azimuth_index: np.ndarray, u: np.ndarray) -> np.ndarray:
     """[channels, grid] steering vectors of a ULA with element positions in half wavelengths."""
     return np.exp(1j * np.pi * np.outer(azimuth_index, u))
@@ -102,7 +126,7 @@ class MvdrEstimator:
         r = r_full[:, self.ula[:, None], self.ula[None, :]]
         if self.params.forward_backward:
             r = 0.5 * (r + np.flip(r.conj(), axis=(1, 2)))
-        return np.linalg.inv(r)
+        return batched_inverse(r)
 
     def azimuth_spectrum(self, snapshots: np.ndarray) -> np.ndarray:
         """[N, grid] MVDR azimuth power of every detection (ULA channels only)."""
@@ -143,7 +167,7 @@ class MvdrEstimator:
         u = self.u_grid[grid]
         w = np.zeros_like(u)
         if self.has_elevation and len(det):
-            w = self._elevation(np.linalg.inv(r), det, grid, u)
+            w = self._elevation(batched_inverse(r), det, grid, u)
         return AngleEstimates(det, u, w, spectrum[det, grid])
 
     def _elevation(self, q: np.ndarray, det: np.ndarray, grid: np.ndarray, u: np.ndarray) -> np.ndarray:
