@@ -66,10 +66,7 @@ def run_demo(duration_s: float = 10.0, out_dir: str | Path | None = "demo_output
           "--/radar/detections--> mvdr_pointcloud --/radar/points--> pose_inference --/radar/skeleton--> "
           "adc_monitor (+ sim_ground_truth --/ground_truth/skeleton--> adc_monitor), "
           f"{'until Ctrl-C' if not duration_s else f'for {duration_s:g} s'}", flush=True)
-    try:
-        launcher.run(duration_s or None)
-    except NodeFailure as failure:
-        print(f"radarpose demo: {failure}; the other nodes were stopped")
+    if _run_graph(launcher, duration_s, "demo"):
         return 1
     if bag is not None:
         print(f"radarpose demo: recorded {bag} (MCAP), snapshot {snapshot}", flush=True)
@@ -120,9 +117,14 @@ def run_live(params_file: str | Path, uart_port: str | None = None, restart: boo
     launcher = Launcher(live_specs(params_file, uart_port, restart))
     print(f"radarpose run: {', '.join(name for name, _ in LIVE_NODES)} with {params_file}"
           f"{' (nodes restart when they fail)' if restart else ''}", flush=True)
+    return _run_graph(launcher, duration_s, "run")
+
+
+def _run_graph(launcher: Launcher, duration_s: float, command: str) -> int:
+    """Run until ``duration_s`` (0 = Ctrl-C); 1 with one line when a node failed, else 0."""
     try:
         launcher.run(duration_s or None)
     except NodeFailure as failure:
-        print(f"radarpose run: {failure}; the other nodes were stopped")
+        print(f"radarpose {command}: {failure}; the other nodes were stopped")
         return 1
     return 0

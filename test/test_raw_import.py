@@ -117,6 +117,17 @@ def test_corrupt_and_missing_bags(tmp_path):
         list(read_messages(bag))
 
 
+def damage_file(path, damage: str, at: float, length: int) -> None:
+    """Truncate ``path`` to half, or overwrite ``length`` bytes from ``at`` (a fraction of it) with noise."""
+    size = path.stat().st_size
+    with open(path, "r+b") as handle:
+        if damage == "truncate":
+            handle.truncate(size // 2)
+        else:
+            handle.seek(int(size * at))
+            handle.write(np.random.default_rng(0).bytes(length))
+
+
 @pytest.mark.parametrize("damage", ["truncate", "overwrite"])
 def test_damaged_mcap_is_one_bag_error(tmp_path, damage):
     """A truncated or overwritten copy of the sample bag: BagError naming the bag, nothing else."""
@@ -127,13 +138,7 @@ def test_damaged_mcap_is_one_bag_error(tmp_path, damage):
     bag = tmp_path / "bag"
     shutil.copytree(REPO / "bags" / "mars_subject4_validate", bag)
     mcap = bag / "mars_subject4_validate.mcap"
-    size = mcap.stat().st_size
-    with open(mcap, "r+b") as handle:
-        if damage == "truncate":
-            handle.truncate(size // 2)
-        else:
-            handle.seek(size // 3)
-            handle.write(np.random.default_rng(0).bytes(5000))
+    damage_file(mcap, damage, at=1 / 3, length=5000)
     with pytest.raises(BagError, match=str(bag)):
         for _ in read_messages(bag):
             pass
@@ -154,13 +159,7 @@ def test_damaged_sqlite3_bag_is_one_bag_error(tmp_path, damage):
                                                                            "radar_link"))
     assert sum(1 for _ in read_messages(bag)) == 2000
     db = next(bag.glob("*.db3"))
-    size = db.stat().st_size
-    with open(db, "r+b") as handle:
-        if damage == "truncate":
-            handle.truncate(size // 2)
-        else:
-            handle.seek(size // 2)
-            handle.write(np.random.default_rng(1).bytes(size // 4))
+    damage_file(db, damage, at=1 / 2, length=db.stat().st_size // 4)
     delivered = 0
     with pytest.raises(BagError, match=str(bag)):
         for _ in read_messages(bag):
