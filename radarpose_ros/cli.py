@@ -274,7 +274,7 @@ def _train(args: argparse.Namespace) -> int:
     if args.save_dataset:
         dataset.save(args.save_dataset)
     params = TrainParams(epochs=args.epochs, seed=args.seed, progress=not args.no_progress,
-                         augment_shift_m=args.augment_shift)
+                         augment_shift_m=args.augment_shift, centre=args.centre)
     try:
         report = train(dataset, args.out, params, test_groups=tuple(args.test_group or ()),
                        description=args.description, window=args.window, k_folds=args.folds)
@@ -460,6 +460,8 @@ def build_parser() -> argparse.ArgumentParser:
     tr.add_argument("--folds", type=int, default=0, help="also run k-fold cross-validation (by group or time)")
     tr.add_argument("--window", type=int, default=1, help="superimpose this many consecutive clouds per sample")
     tr.add_argument("--augment-shift", type=float, default=0.0, help="random translation of samples, up to m")
+    tr.add_argument("--centre", action="store_true", help="x, y, z and joints relative to each sample's mean point "
+                                                          "(the model stores it and inference adds it back)")
     tr.add_argument("--description", default="", help="stored in the model's metadata")
     tr.add_argument("--seed", type=int, default=0)
     tr.add_argument("--no-progress", action="store_true")

@@ -15,7 +15,7 @@ from typing import Callable
 
 import numpy as np
 
-from radarpose_ros.core.features import FeatureSpec, feature_map, normalise
+from radarpose_ros.core.features import FeatureSpec, centre_offsets, centred, feature_map, normalise
 from radarpose_ros.core.skeleton import JOINT_NAMES, NUM_JOINTS
 
 METADATA_KEY = "radarpose"
@@ -37,6 +37,7 @@ class ModelMetadata:
     joint_names: list[str]
     frame_id: str = "radar_link"
     window: int = 1  # consecutive clouds superimposed per sample (e.g. 3 for single-frame MARS clouds)
+    centred: bool = False  # x, y, z relative to the map's mean point, joints relative to it (core.features)
     data_summary: dict = dataclasses.field(default_factory=dict)
     metrics: dict = dataclasses.field(default_factory=dict)
 
@@ -111,12 +112,23 @@ class PoseModel:
         self._std = np.array(self.metadata.std, dtype=np.float32)
 
     def features(self, cloud: np.ndarray) -> np.ndarray:
-        return normalise(feature_map(cloud, self.spec), self._mean, self._std)
+        """The normalised input map of one cloud (centred when the model is)."""
+        return self._features(cloud)[0]
+
+    def _features(self, cloud: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        raw = feature_map(cloud, self.spec)[None]
+        offset = np.zeros((1, 3), dtype=np.float32)
+        if self.metadata.centred:
+            offset = centre_offsets(raw, self.spec.channels)
+            raw = centred(raw, self.spec.channels, offset)
+        return normalise(raw[0], self._mean, self._std), offset[0]
 
     def predict(self, cloud: np.ndarray) -> np.ndarray:
         """[13, 3] joints in the model's frame for one cloud."""
-        return self.predict_features(self.features(cloud)[None])[0]
+        features, offset = self._features(cloud)
+        return self.predict_features(features[None])[0] + offset
 
     def predict_features(self, features: np.ndarray) -> np.ndarray:
-        """[N, 13, 3] for normalised features [N, C, side, side]."""
+        """[N, 13, 3] network outputs for normalised features [N, C, side, side] (relative to each map's
+        centre for a centred model: ``predict`` adds it back)."""
         return self.session.run(None, {self._input: np.ascontiguousarray(features, dtype=np.float32)})[0]

@@ -114,3 +114,28 @@ def test_k_fold_cross_validation(mars_dataset, tmp_path):
     cv = report["cross_validation"]
     assert len(cv["folds"]) == 3 and sum(f["frames"] for f in cv["folds"]) == 300
     assert cv["mpjpe_m_mean"] > 0
+
+
+def test_a_centred_model_moves_its_skeleton_with_the_cloud(mars_dataset, tmp_path):
+    """--centre: the same cloud one metre further and 30 cm to the side gives the same skeleton, moved by the
+    same offset; the metrics of training equal those of the absolute joints."""
+    from radarpose_ros.core.features import centre_offsets
+    from radarpose_ros.training.train import centred_dataset
+
+    data = mars_dataset.subset(np.arange(300))
+    shifted = centred_dataset(data)
+    offsets = centre_offsets(data.features, data.channels)
+    np.testing.assert_allclose(shifted.joints + offsets[:, None, :], data.joints, atol=1e-5)
+    out = tmp_path / "centred.onnx"
+    train(data, out, TrainParams(epochs=2, progress=False, centre=True))
+    model = PoseModel(out)
+    assert model.metadata.centred
+    rng = np.random.default_rng(0)
+    cloud = np.zeros(40, dtype=[(n, "<f4") for n in ("x", "y", "z", "velocity", "intensity", "range")])
+    cloud["x"], cloud["y"], cloud["z"] = rng.uniform(1.5, 2.5, 40), rng.uniform(-0.4, 0.4, 40), rng.uniform(-1, 0.7, 40)
+    cloud["intensity"] = rng.uniform(10, 40, 40)
+    moved = cloud.copy()
+    moved["x"] += 1.0
+    moved["y"] -= 0.3
+    np.testing.assert_allclose(model.predict(moved) - model.predict(cloud), np.broadcast_to([1.0, -0.3, 0.0], (13, 3)),
+                               atol=1e-4)

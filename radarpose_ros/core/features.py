@@ -5,6 +5,11 @@ then y, then z (ascending; lexicographic), laid out row-major in an 8 x 8 map wh
 channels are x, y, z, intensity and optionally velocity. A cloud with fewer points
 is zero-padded at the end (after sorting). Normalisation (learnt in training,
 stored in the model's metadata) is applied afterwards by ``normalise``.
+
+Centred models (metadata ``centred``) see x, y, z relative to the mean of the
+map's points (``centre_offsets``, ``centred``) and predict joints relative to
+it; the offset is added back to their output. The mapping is then the same
+wherever the person stands in the room.
 """
 from __future__ import annotations
 
@@ -47,6 +52,29 @@ def feature_map(cloud: np.ndarray, spec: FeatureSpec = FeatureSpec()) -> np.ndar
         for c, name in enumerate(spec.channels):
             out[: len(chosen), c] = chosen[name]
     return np.ascontiguousarray(out.T.reshape(len(spec.channels), spec.side, spec.side))
+
+
+def centre_offsets(maps: np.ndarray, channels: tuple[str, ...]) -> np.ndarray:
+    """[N, 3] mean (x, y, z) of the real points (not the zero padding) of each map [N, C, side, side]."""
+    maps = np.asarray(maps, dtype=np.float32)
+    n = maps.shape[0]
+    flat = maps.reshape(n, maps.shape[1], -1)
+    real = np.any(flat != 0, axis=1)  # [N, points]
+    xyz = flat[:, [channels.index(c) for c in ("x", "y", "z")], :]  # [N, 3, points]
+    counts = np.maximum(real.sum(axis=1), 1)[:, None]
+    return (xyz * real[:, None, :]).sum(axis=2) / counts
+
+
+def centred(maps: np.ndarray, channels: tuple[str, ...], offsets: np.ndarray) -> np.ndarray:
+    """Maps with ``offsets`` [N, 3] subtracted from the x, y, z of their real points (padding stays zero)."""
+    maps = np.array(maps, dtype=np.float32, copy=True)
+    n = maps.shape[0]
+    flat = maps.reshape(n, maps.shape[1], -1)
+    real = np.any(flat != 0, axis=1)
+    for axis, name in enumerate(("x", "y", "z")):
+        c = channels.index(name)
+        flat[:, c, :] = np.where(real, flat[:, c, :] - offsets[:, axis:axis + 1], 0.0)
+    return flat.reshape(maps.shape)
 
 
 def normalise(maps: np.ndarray, mean: np.ndarray, std: np.ndarray) -> np.ndarray:
