@@ -303,7 +303,8 @@ def _record(args: argparse.Namespace) -> int:
 
     def make():
         try:
-            holder.append(Recorder(args.out, args.topics, storage=args.storage))
+            holder.append(Recorder(args.out, args.topics, storage=args.storage,
+                                   split_bytes=int(args.split_size_mb * 1e6), split_duration_s=args.split_duration))
         except BagError as error:
             from radarpose_ros.ros.spin import NodeStartError
 
@@ -317,14 +318,18 @@ def _record(args: argparse.Namespace) -> int:
     code = run_nodes([make], stop_when=(lambda: time.monotonic() > deadline) if deadline else None)
     if holder:
         counts = ", ".join(f"{topic} {n}" for topic, n in holder[0].counts.items()) or "nothing"
-        print(f"recorded to {args.out}: {counts}")
+        bags = holder[0].bags
+        print(f"recorded to {args.out}: {counts}" + (f" ({len(bags)} bags: {', '.join(map(str, bags))})"
+                                                       if len(bags) > 1 else ""))
     if code == 0 and args.dataset:
         from radarpose_ros.core.features import FeatureSpec
         from radarpose_ros.dataset import dataset_from_bag
 
         spec = FeatureSpec(channels=tuple(c.strip() for c in args.channels.split(",")))
-        data = _run_reporting("record", lambda: dataset_from_bag(args.out, spec, max_slop_s=args.max_slop),
-                              (BagError, ValueError))
+        from radarpose_ros.dataset import Dataset
+
+        data = _run_reporting("record", lambda: Dataset.concatenate([
+            dataset_from_bag(bag, spec, max_slop_s=args.max_slop) for bag in holder[0].bags]), (BagError, ValueError))
         if data is None:
             return 2
         data.save(args.dataset)
@@ -484,6 +489,10 @@ def build_parser() -> argparse.ArgumentParser:
     rec.add_argument("--out", required=True, help="output bag folder (must not exist)")
     rec.add_argument("--storage", choices=("mcap", "sqlite3"), default="mcap")
     rec.add_argument("--duration", type=float, default=0.0, help="stop after this many seconds (0: at Ctrl-C)")
+    rec.add_argument("--split-size", dest="split_size_mb", type=float, default=0.0,
+                     help="start a new bag (OUT_1, OUT_2, ...) when this many MB are written (0 = never)")
+    rec.add_argument("--split-duration", type=float, default=0.0,
+                     help="start a new bag after this many seconds (0 = never)")
     rec.add_argument("--dataset", help="afterwards, pair every /radar/points cloud with the /ground_truth/skeleton "
                                        "nearest in time and write a training dataset (.npz) too")
     rec.add_argument("--channels", default="x,y,z,intensity", help="feature channels of --dataset")

@@ -77,3 +77,25 @@ def test_record_writes_what_was_published(tmp_path):
     pairs = min(len(got), sum(topic == "/ground_truth/skeleton" for topic, *_ in recorded))
     assert "paired" in stdout and pairs - 5 <= len(paired) <= len(got)
     assert paired.features.shape[1:] == (4, 8, 8) and paired.joints.shape[1:] == (13, 3)
+
+
+def test_record_splits_by_size(tmp_path):
+    out = tmp_path / "split"
+    recorder = subprocess.Popen(cli("record", "/radar/points", "--out", str(out), "--split-size", "0.3"),
+                                stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
+    time.sleep(3.0)
+    replay = subprocess.run(cli("replay", str(SAMPLE), "--rate", "300", "--topics", "/radar/points"),
+                            capture_output=True, text=True, timeout=120)
+    assert replay.returncode == 0, replay.stderr
+    time.sleep(1.0)
+    recorder.send_signal(2)
+    stdout, stderr = recorder.communicate(timeout=30)
+    assert recorder.returncode == 0, stderr
+    bags = [out] + sorted(tmp_path.glob("split_*"), key=lambda p: int(p.name.split("_")[1]))
+    assert len(bags) >= 3 and f"{len(bags)} bags" in stdout
+    total = 0
+    for bag in bags:  # each a complete bag of its own, about 0.3 MB of messages
+        sizes = [len(data) for *_, data in read_raw(bag)]
+        assert sizes and sum(sizes) <= 300_000
+        total += len(sizes)
+    assert total > 1000

@@ -40,11 +40,22 @@ def qos_for(type_name: str) -> QoSProfile:
 
 
 class Recorder(Node):
-    """Records the given topics as soon as their types are known on the graph."""
+    """Records the given topics as soon as their types are known on the graph.
 
-    def __init__(self, out: str | Path, topics: list[str], storage: str = "mcap", **kwargs):
+    With ``split_bytes`` or ``split_duration_s`` (0 = off) the recording goes on in a
+    new bag when the current one reaches that size (message bytes) or age: ``out``,
+    then ``out_1``, ``out_2``, ... each a complete bag of its own (``bags`` lists them).
+    """
+
+    def __init__(self, out: str | Path, topics: list[str], storage: str = "mcap", split_bytes: int = 0,
+                 split_duration_s: float = 0.0, **kwargs):
         super().__init__("radarpose_recorder", **kwargs)
+        self._out, self._storage = Path(out), storage
+        self._split_bytes, self._split_ns = int(split_bytes), int(split_duration_s * 1e9)
         self._writer = BagWriter(out, storage=storage)
+        self.bags = [self._out]
+        self._topic_types: list[tuple[str, str, object]] = []
+        self._bag_bytes, self._bag_start_ns = 0, None
         self._wanted = list(topics)
         self._recording: dict[str, object] = {}
         self._queue: queue.Queue = queue.Queue(maxsize=10_000)
@@ -61,8 +72,9 @@ class Recorder(Node):
                 type_name = types[0]
                 try:
                     cls = message_type(type_name)
-                    self._writer.add_topic(topic, type_name, BAG_RELIABLE if type_name in RELIABLE_TYPES
-                                           else BAG_SENSOR)
+                    qos = BAG_RELIABLE if type_name in RELIABLE_TYPES else BAG_SENSOR
+                    self._writer.add_topic(topic, type_name, qos)
+                    self._topic_types.append((topic, type_name, qos))
                 except BagError as error:
                     self.get_logger().warning(f"not recording {topic}: {error}")
                     self._wanted.remove(topic)
@@ -84,8 +96,23 @@ class Recorder(Node):
             if item is None:
                 return
             topic, stamp, data = item
+            if self._bag_start_ns is None:
+                self._bag_start_ns = stamp
+            if self._bag_bytes and ((self._split_bytes and self._bag_bytes + len(data) > self._split_bytes)
+                                    or (self._split_ns and stamp - self._bag_start_ns >= self._split_ns)):
+                self._next_bag(stamp)
             self._writer.write(topic, stamp, data)
+            self._bag_bytes += len(data)
             self.counts[topic] += 1
+
+    def _next_bag(self, stamp: int) -> None:
+        self._writer.close()
+        path = self._out.with_name(f"{self._out.name}_{len(self.bags)}")
+        self._writer = BagWriter(path, storage=self._storage)
+        for topic, type_name, qos in self._topic_types:
+            self._writer.add_topic(topic, type_name, qos)
+        self.bags.append(path)
+        self._bag_bytes, self._bag_start_ns = 0, stamp
 
     def close(self) -> None:
         self._queue.put(None)
