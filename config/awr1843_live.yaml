@@ -60,7 +60,7 @@ mvdr_pointcloud:
     window_frames: 9            # [1, 100] frames superimposed (the study's 9)
 pose_inference:
   ros__parameters:
-    model: ""            # empty: the package's config/models/pose_mars.onnx
+    model: ""            # empty: the package's config/models/pose_sim.onnx
     providers: [cpu]     # in order of preference: cpu, cuda, tensorrt; unavailable ones fall back to cpu
     min_points: 10       # [1, 10000] clouds with fewer points give no skeleton
 adc_monitor:

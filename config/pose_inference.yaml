@@ -1,6 +1,6 @@
 # pose_inference: /radar/points -> /radar/skeleton (+ /radar/skeleton/markers).
 pose_inference:
   ros__parameters:
-    model: ""            # empty: the package's config/models/pose_mars.onnx
+    model: ""            # empty: the package's config/models/pose_sim.onnx
     providers: [cpu]     # in order of preference: cpu, cuda, tensorrt; unavailable ones fall back to cpu
     min_points: 10       # [1, 10000] clouds with fewer points give no skeleton

@@ -219,7 +219,9 @@ def _simulate(args: argparse.Namespace) -> int:
             done.append(f"wrote {count} frames (RadarFrame on /radar/adc, Skeleton on /ground_truth/skeleton) "
                         f"to {args.out}")
         if args.dataset:
-            features = FeatureSpec(channels=tuple(c.strip() for c in args.channels.split(",")))
+            side = int(round(args.points ** 0.5))
+            features = FeatureSpec(points=args.points, side=side,
+                                   channels=tuple(c.strip() for c in args.channels.split(",")))
             data = dataset_from_simulation(config, spec, features, group=args.group, progress=progress)
             data.save(args.dataset)
             done.append(f"wrote a dataset of {len(data)} samples (group {args.group}) to {args.dataset}")
@@ -447,6 +449,8 @@ def build_parser() -> argparse.ArgumentParser:
     sim.add_argument("--dataset", help="also (or instead) run the default DSP chain on the frames and write a "
                                        "training dataset (.npz) pairing each cloud with its exact ground truth")
     sim.add_argument("--channels", default="x,y,z,intensity", help="feature channels of --dataset")
+    sim.add_argument("--points", type=int, default=64, help="strongest points per --dataset sample (a square: "
+                                                             "64 = the study's 8 x 8, 256 = 16 x 16)")
     sim.add_argument("--group", type=int, default=0, help="group (subject) number of the --dataset samples")
     sim.set_defaults(func=_simulate)
 
@@ -465,8 +469,9 @@ def build_parser() -> argparse.ArgumentParser:
     tr.add_argument("--folds", type=int, default=0, help="also run k-fold cross-validation (by group or time)")
     tr.add_argument("--window", type=int, default=1, help="superimpose this many consecutive clouds per sample")
     tr.add_argument("--augment-shift", type=float, default=0.0, help="random translation of samples, up to m")
-    tr.add_argument("--centre", action="store_true", help="x, y, z and joints relative to each sample's mean point "
-                                                          "(the model stores it and inference adds it back)")
+    tr.add_argument("--centre", default="", choices=("", "xy", "xyz"),
+                    help="these coordinates and the joints relative to each sample's mean point (the model stores "
+                         "it and inference adds it back): xy keeps heights absolute")
     tr.add_argument("--description", default="", help="stored in the model's metadata")
     tr.add_argument("--seed", type=int, default=0)
     tr.add_argument("--no-progress", action="store_true")
@@ -477,7 +482,7 @@ def build_parser() -> argparse.ArgumentParser:
                                          "(/radar/adc) or point clouds (/radar/points) to skeletons, against "
                                          "/ground_truth/skeleton: MPJPE, MAE, PJE per joint and per pose label.")
     ev.add_argument("bag", help="the bag to evaluate")
-    ev.add_argument("--model", help="skeleton model (default: the shipped config/models/pose_mars.onnx)")
+    ev.add_argument("--model", help="skeleton model (default: the shipped config/models/pose_sim.onnx)")
     ev.add_argument("--json", help="write the report here (+ .md and .png beside it)")
     ev.add_argument("--no-progress", action="store_true")
     ev.set_defaults(func=_evaluate)

@@ -31,5 +31,5 @@ def config_path(name: str) -> Path:
 
 
 DEFAULT_RADAR_CFG = "awr1843_pose.cfg"
-# Until the simulator's pose_sim.onnx exists, the shipped MARS model is the default.
-DEFAULT_POSE_MODEL = "pose_mars.onnx"
+# Trained on simulated sessions through our own raw-ADC chain: the model for our point clouds.
+DEFAULT_POSE_MODEL = "pose_sim.onnx"

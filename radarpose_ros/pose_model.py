@@ -37,7 +37,7 @@ class ModelMetadata:
     joint_names: list[str]
     frame_id: str = "radar_link"
     window: int = 1  # consecutive clouds superimposed per sample (e.g. 3 for single-frame MARS clouds)
-    centred: bool = False  # x, y, z relative to the map's mean point, joints relative to it (core.features)
+    centre_axes: str = ""  # "xy" / "xyz": those coordinates relative to the map's mean point (core.features)
     data_summary: dict = dataclasses.field(default_factory=dict)
     metrics: dict = dataclasses.field(default_factory=dict)
 
@@ -118,8 +118,8 @@ class PoseModel:
     def _features(self, cloud: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
         raw = feature_map(cloud, self.spec)[None]
         offset = np.zeros((1, 3), dtype=np.float32)
-        if self.metadata.centred:
-            offset = centre_offsets(raw, self.spec.channels)
+        if self.metadata.centre_axes:
+            offset = centre_offsets(raw, self.spec.channels, self.metadata.centre_axes)
             raw = centred(raw, self.spec.channels, offset)
         return normalise(raw[0], self._mean, self._std), offset[0]
 

@@ -23,8 +23,8 @@ MODEL = REPO / "config" / "models" / "pose_mars.onnx"
 
 def test_evaluate_a_point_cloud_bag(tmp_path, shared_data):
     out = tmp_path / "report.json"
-    result = subprocess.run([sys.executable, "-m", "radarpose_ros.cli", "evaluate", str(SAMPLE), "--json", str(out),
-                             "--no-progress"], capture_output=True, text=True, timeout=300)
+    result = subprocess.run([sys.executable, "-m", "radarpose_ros.cli", "evaluate", str(SAMPLE), "--model", str(MODEL),
+                             "--json", str(out), "--no-progress"], capture_output=True, text=True, timeout=300)
     assert result.returncode == 0, result.stderr
     report = json.loads(out.read_text())
     for key in ("mpjpe_m", "mae_m", "pje_m", "frames", "frames_per_s"):
@@ -72,3 +72,16 @@ def test_bags_that_cannot_be_evaluated(tmp_path):
     result = subprocess.run([sys.executable, "-m", "radarpose_ros.cli", "evaluate", str(tmp_path / "missing")],
                             capture_output=True, text=True, timeout=60)
     assert result.returncode == 2 and "no such bag" in result.stderr and "Traceback" not in result.stderr
+
+
+def test_evaluate_the_simulated_sample_bag_with_the_default_model(tmp_path):
+    """bags/sim_study_poses (raw frames + truth) through the whole chain and the shipped pose_sim.onnx."""
+    out = tmp_path / "sim.json"
+    result = subprocess.run([sys.executable, "-m", "radarpose_ros.cli", "evaluate", str(REPO / "bags" / "sim_study_poses"),
+                             "--json", str(out), "--no-progress"], capture_output=True, text=True, timeout=300)
+    assert result.returncode == 0, result.stderr
+    report = json.loads(out.read_text())
+    assert report["model"].endswith("pose_sim.onnx") and report["source_topic"] == "/radar/adc"
+    assert report["frames"] == 15
+    # Seed 1 is not among the training subjects; the shipped model's held-out MPJPE is about 22 cm.
+    assert report["mpjpe_m"] < 0.35

@@ -123,13 +123,14 @@ def test_a_centred_model_moves_its_skeleton_with_the_cloud(mars_dataset, tmp_pat
     from radarpose_ros.training.train import centred_dataset
 
     data = mars_dataset.subset(np.arange(300))
+    assert np.all(centre_offsets(data.features, data.channels, "xy")[:, 2] == 0)
     shifted = centred_dataset(data)
     offsets = centre_offsets(data.features, data.channels)
     np.testing.assert_allclose(shifted.joints + offsets[:, None, :], data.joints, atol=1e-5)
     out = tmp_path / "centred.onnx"
-    train(data, out, TrainParams(epochs=2, progress=False, centre=True))
+    train(data, out, TrainParams(epochs=2, progress=False, centre="xyz"))
     model = PoseModel(out)
-    assert model.metadata.centred
+    assert model.metadata.centre_axes == "xyz"
     rng = np.random.default_rng(0)
     cloud = np.zeros(40, dtype=[(n, "<f4") for n in ("x", "y", "z", "velocity", "intensity", "range")])
     cloud["x"], cloud["y"], cloud["z"] = rng.uniform(1.5, 2.5, 40), rng.uniform(-0.4, 0.4, 40), rng.uniform(-1, 0.7, 40)

@@ -6,10 +6,10 @@ channels are x, y, z, intensity and optionally velocity. A cloud with fewer poin
 is zero-padded at the end (after sorting). Normalisation (learnt in training,
 stored in the model's metadata) is applied afterwards by ``normalise``.
 
-Centred models (metadata ``centred``) see x, y, z relative to the mean of the
-map's points (``centre_offsets``, ``centred``) and predict joints relative to
-it; the offset is added back to their output. The mapping is then the same
-wherever the person stands in the room.
+Centred models (metadata ``centre_axes``, "xy" or "xyz") see those coordinates
+relative to the mean of the map's points (``centre_offsets``, ``centred``) and
+predict joints relative to it; the offset is added back to their output. The
+mapping is then the same wherever the person stands in the room.
 """
 from __future__ import annotations
 
@@ -54,15 +54,18 @@ def feature_map(cloud: np.ndarray, spec: FeatureSpec = FeatureSpec()) -> np.ndar
     return np.ascontiguousarray(out.T.reshape(len(spec.channels), spec.side, spec.side))
 
 
-def centre_offsets(maps: np.ndarray, channels: tuple[str, ...]) -> np.ndarray:
-    """[N, 3] mean (x, y, z) of the real points (not the zero padding) of each map [N, C, side, side]."""
+def centre_offsets(maps: np.ndarray, channels: tuple[str, ...], axes: str = "xyz") -> np.ndarray:
+    """[N, 3] mean (x, y, z) of the real points (not the zero padding) of each map [N, C, side, side];
+    zero on the axes not in ``axes`` (e.g. "xy": keep heights absolute, the floor does not move)."""
     maps = np.asarray(maps, dtype=np.float32)
     n = maps.shape[0]
     flat = maps.reshape(n, maps.shape[1], -1)
     real = np.any(flat != 0, axis=1)  # [N, points]
     xyz = flat[:, [channels.index(c) for c in ("x", "y", "z")], :]  # [N, 3, points]
     counts = np.maximum(real.sum(axis=1), 1)[:, None]
-    return (xyz * real[:, None, :]).sum(axis=2) / counts
+    offsets = (xyz * real[:, None, :]).sum(axis=2) / counts
+    offsets[:, [axis not in axes for axis in "xyz"]] = 0.0
+    return offsets
 
 
 def centred(maps: np.ndarray, channels: tuple[str, ...], offsets: np.ndarray) -> np.ndarray:

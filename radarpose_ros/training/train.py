@@ -62,7 +62,7 @@ class TrainParams:
     seed: int = 0
     progress: bool = True
     augment_shift_m: float = 0.0  # random translation of each training sample (cloud and joints), up to this
-    centre: bool = False  # x, y, z and joints relative to each map's mean point (core.features, model metadata)
+    centre: str = ""  # "xy" / "xyz": those coordinates and the joints relative to each map's mean point
 
 
 def split(dataset: Dataset, validation_fraction: float = 0.2, test_groups: tuple[int, ...] = ()
@@ -238,11 +238,13 @@ def write_plots(report: dict, history: dict, out_prefix: Path) -> list[str]:
     return [f.name for f in files]
 
 
-def centred_dataset(dataset: Dataset) -> Dataset:
-    """The dataset with every map's x, y, z and its joints taken relative to the map's mean point."""
+def centred_dataset(dataset: Dataset, axes: str = "xyz") -> Dataset:
+    """The dataset with every map's coordinates on ``axes`` and its joints taken relative to the map's mean."""
     from radarpose_ros.core.features import centre_offsets, centred
 
-    offsets = centre_offsets(dataset.features, dataset.channels)
+    if set(axes) - set("xyz") or not axes:
+        raise ValueError(f"centre axes must be 'xy' or 'xyz' (any of x, y, z), got '{axes}'")
+    offsets = centre_offsets(dataset.features, dataset.channels, axes)
     return dataclasses.replace(dataset, features=centred(dataset.features, dataset.channels, offsets),
                                joints=(dataset.joints - offsets[:, None, :]).astype(np.float32))
 
@@ -254,7 +256,7 @@ def train(dataset: Dataset, out: str | Path, params: TrainParams = TrainParams()
     started = time.time()
     if params.centre:
         # Distances are the same relative to the centre: the metrics below need no offset added back.
-        dataset = centred_dataset(dataset)
+        dataset = centred_dataset(dataset, params.centre)
     train_idx, val_idx, test_idx = split(dataset, test_groups=test_groups)
     if len(train_idx) < 4 or len(val_idx) < 1:
         raise ValueError(f"too little data to train: {len(train_idx)} training and {len(val_idx)} validation frames")
@@ -275,7 +277,7 @@ def train(dataset: Dataset, out: str | Path, params: TrainParams = TrainParams()
     side = dataset.features.shape[2]
     metadata = ModelMetadata(channels=list(dataset.channels), points=side * side, side=side, mean=mean.tolist(),
                              std=std.tolist(), joint_names=list(JOINT_NAMES), frame_id="radar_link", window=window,
-                             centred=params.centre,
+                             centre_axes=params.centre,
                              data_summary={"frames": int(len(dataset)), "groups": int(len(np.unique(dataset.groups))),
                                            "description": description},
                              metrics={k: report[k] and {m: report[k][m] for m in ("mpjpe_m", "mae_m", "frames")}
