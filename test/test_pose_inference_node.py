@@ -30,7 +30,8 @@ def test_skeletons_from_real_mars_clouds(ros_context, shared_data):
     node.create_subscription(Skeleton, "/radar/skeleton", skeletons.append, RELIABLE_QOS)
     node.create_subscription(MarkerArray, "/radar/skeleton/markers", markers.append, RELIABLE_QOS)
     publisher = node.create_publisher(PointCloud2, "/radar/points", SENSOR_QOS)
-    process = subprocess.Popen(node_command("radarpose_ros.nodes.pose_inference"))
+    model = REPO / "config" / "models" / "pose_mars.onnx"  # MARS clouds: the MARS model
+    process = subprocess.Popen(node_command("radarpose_ros.nodes.pose_inference", "-p", f"model:={model}"))
     try:
         assert spin_until(executor, lambda: node.count_subscribers("/radar/points") > 0, 30.0)
         frame = 1000
