@@ -78,3 +78,21 @@ def test_the_live_parameter_file_has_only_declared_parameters():
         _, module = NODE_FILES[node]
         assert set(section["ros__parameters"]) <= declared(module), node
     assert set(content) == {"dca1000_ingest", "range_doppler", "mvdr_pointcloud", "pose_inference", "adc_monitor"}
+
+
+def test_launch_files_compile_and_name_real_executables():
+    """launch/*.launch.py run only on real ROS installs (no `launch` on PyPI): check what can be checked here."""
+    import ast
+
+    setup = (REPO / "setup.py").read_text()
+    executables = set(re.findall(r'"(\w+)": "radarpose_ros\.nodes\.', setup))
+    files = sorted((REPO / "launch").glob("*.launch.py"))
+    assert len(files) >= 5
+    for path in files:
+        tree = ast.parse(path.read_text())
+        compile(tree, str(path), "exec")
+        named = {kw.value.value for node in ast.walk(tree) if isinstance(node, ast.Call)
+                 for kw in node.keywords if kw.arg == "executable" and isinstance(kw.value, ast.Constant)}
+        assert named <= executables, f"{path.name}: {sorted(named - executables)}"
+        for config in re.findall(r'"(\w+\.yaml)"', path.read_text()):
+            assert (REPO / "config" / config).is_file(), f"{path.name}: config/{config}"

@@ -1,0 +1,21 @@
+"""Camera ground truth on a real ROS 2 install: gt_labeller with config/gt_labeller.yaml (run realsense2_camera
+with align_depth.enable:=true beside it).
+
+    ros2 launch radarpose_ros labelling.launch.py model:=/path/to/yolov8n-pose.onnx
+"""
+import os
+
+from ament_index_python.packages import get_package_share_directory
+from launch import LaunchDescription
+from launch.actions import DeclareLaunchArgument
+from launch.substitutions import LaunchConfiguration
+from launch_ros.actions import Node
+
+
+def generate_launch_description():
+    config = os.path.join(get_package_share_directory("radarpose_ros"), "config")
+    return LaunchDescription([
+        DeclareLaunchArgument("model", description="YOLOv8/YOLO11-pose ONNX export (docs/camera.md)"),
+        Node(package="radarpose_ros", executable="gt_labeller", name="gt_labeller", output="screen",
+             parameters=[os.path.join(config, "gt_labeller.yaml"), {"model": LaunchConfiguration("model")}]),
+    ])
