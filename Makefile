@@ -4,7 +4,7 @@ VENV := .venv
 export AMENT_PREFIX_PATH := $(CURDIR)/$(VENV)
 export PATH := $(CURDIR)/$(VENV)/bin:$(PATH)
 
-.PHONY: setup test demo clean
+.PHONY: setup test demo bench clean
 
 setup:
 	@$(PYTHON) tools/setup_env.py
@@ -14,6 +14,18 @@ test: setup
 
 demo: setup
 	$(VENV)/bin/radarpose demo $(DEMO_ARGS)
+
+# Benchmarks whose results go into docs/benchmarks.md (the peers' side-by-side runs, which need their own
+# venvs, are listed there).
+bench: setup
+	mkdir -p bench_out
+	$(VENV)/bin/python benchmarks/bench_graph.py --duration 60 --json bench_out/graph.json
+	OPENBLAS_NUM_THREADS=1 OMP_NUM_THREADS=1 $(VENV)/bin/python benchmarks/bench_simulator.py --json bench_out/simulator.json
+	$(VENV)/bin/python benchmarks/bench_inference.py --model config/models/pose_sim.onnx
+	rm -rf bench_out/eval_bag
+	$(VENV)/bin/radarpose simulate --out bench_out/eval_bag --duration 10 --seed 228 --no-progress
+	OPENBLAS_NUM_THREADS=1 OMP_NUM_THREADS=1 $(VENV)/bin/radarpose evaluate bench_out/eval_bag \
+		--json bench_out/evaluate.json --no-progress
 
 clean:
 	rm -rf $(VENV) build install log *.egg-info
