@@ -29,7 +29,7 @@ def test_sixty_seconds_end_to_end(tmp_path):
     assert report["skeletons"] >= 0.95 * report["frames"] - 10, result.stdout
     assert report["scored_skeletons"] >= 0.9 * report["skeletons"], result.stdout
     # The shipped pose_sim.onnx on a subject it never saw (the demo's scene seed), through the raw-ADC chain.
-    # Its held-out MPJPE is about 22 cm (docs/models.md); the CNN issue's 6 cm target is not reached yet, so
+    # Its held-out MPJPE is about 18 cm (docs/models.md); the CNN issue's 6 cm target is not reached yet, so
     # this bound only says that the skeletons follow the person.
     assert report["mpjpe_m"] < 0.35, result.stdout
     for name in ("dca1000_ingest", "range_doppler", "mvdr_pointcloud", "pose_inference"):

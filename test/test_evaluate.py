@@ -83,5 +83,5 @@ def test_evaluate_the_simulated_sample_bag_with_the_default_model(tmp_path):
     report = json.loads(out.read_text())
     assert report["model"].endswith("pose_sim.onnx") and report["source_topic"] == "/radar/adc"
     assert report["frames"] == 15
-    # Seed 1 is not among the training subjects; the shipped model's held-out MPJPE is about 22 cm.
+    # Seed 1 is not among the training subjects; the shipped model's held-out MPJPE is about 18 cm.
     assert report["mpjpe_m"] < 0.35
