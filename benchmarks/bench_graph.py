@@ -3,9 +3,10 @@
     .venv/bin/python benchmarks/bench_graph.py --duration 60 [--json out.json]
     .venv/bin/python benchmarks/bench_graph.py --duration 600      # the 10-minute endurance run
 
-A fake DCA1000 streams a simulated person at 30 frames/s over UDP on loopback;
+A fake DCA1000 streams a simulated person at 30 frames/s over UDP on loopback
+(a 10 s session, simulated before streaming starts, then looped);
 dca1000_ingest, range_doppler, mvdr_pointcloud, pose_inference and
-sim_ground_truth run as in `radarpose demo`. This process listens on /radar/adc,
+sim_ground_truth run as in `radarpose demo` (adc_monitor is left out). This process listens on /radar/adc,
 /radar/skeleton and /ground_truth/skeleton and samples /proc for every node
 once a second. It reports:
 
@@ -23,6 +24,7 @@ import argparse
 import json
 import os
 import random
+import signal
 import sys
 import threading
 import time
@@ -36,11 +38,12 @@ os.environ["ROS_AUTOMATIC_DISCOVERY_RANGE"] = "LOCALHOST"
 import numpy as np  # noqa: E402
 import rclpy  # noqa: E402
 from rclpy.executors import SingleThreadedExecutor  # noqa: E402
+from rclpy.signals import SignalHandlerOptions  # noqa: E402
 
 from radarpose_msgs.msg import RadarFrame, Skeleton  # noqa: E402
 
 from radarpose_ros.demo import demo_specs  # noqa: E402
-from radarpose_ros.launcher import Launcher  # noqa: E402
+from radarpose_ros.launcher import Launcher, NodeFailure  # noqa: E402
 from radarpose_ros.ros.conversions import array_from_skeleton  # noqa: E402
 from radarpose_ros.ros.qos import RELIABLE_QOS, SENSOR_QOS  # noqa: E402
 
@@ -117,8 +120,9 @@ def main() -> int:
     parser.add_argument("--json", help="also write the results here")
     args = parser.parse_args()
 
+    signal.signal(signal.SIGINT, signal.default_int_handler)  # Ctrl-C works when started in the background too
     context = rclpy.Context()
-    rclpy.init(context=context)
+    rclpy.init(context=context, signal_handler_options=SignalHandlerOptions.NO)
     listener = Listener(context)
     executor = SingleThreadedExecutor(context=context)
     executor.add_node(listener.node)
@@ -131,7 +135,9 @@ def main() -> int:
     spinner = threading.Thread(target=spin, daemon=True)
     spinner.start()
 
-    launcher = Launcher(demo_specs(), log=lambda _: None)
+    # Only the pipeline runs: the fake card simulates its 10 s loop before it streams, and adc_monitor is left
+    # out (this process does the accounting).
+    launcher = Launcher(demo_specs(scene_duration_s=10.0, monitor=False, prerender=True), log=lambda _: None)
     samples: dict[str, list[tuple[float, float, float]]] = {}
     last_sample = [0.0]
 
@@ -146,13 +152,18 @@ def main() -> int:
                 samples.setdefault(name, []).append((now, *sample))
 
     started = time.monotonic()
-    launcher.run(args.duration, tick=tick)
-    elapsed = time.monotonic() - started
-    stop.set()
-    spinner.join(2.0)
-    executor.shutdown()
-    listener.node.destroy_node()
-    rclpy.try_shutdown(context=context)
+    try:
+        launcher.run(args.duration, tick=tick)
+    except NodeFailure as failure:
+        print(f"bench_graph: {failure}", file=sys.stderr)
+        return 1
+    finally:
+        elapsed = time.monotonic() - started
+        stop.set()
+        spinner.join(2.0)
+        executor.shutdown()
+        listener.node.destroy_node()
+        rclpy.try_shutdown(context=context)
 
     numbers = np.array([n for n, _ in listener.frames], dtype=np.int64)
     missing = int(numbers.max() - numbers.min() + 1 - np.unique(numbers).size) if numbers.size else 0
@@ -171,6 +182,7 @@ def main() -> int:
     result = {
         "duration_s": elapsed, "frames": int(numbers.size), "frames_missing": missing,
         "frames_incomplete": int(sum(not c for _, c in listener.frames)),
+        "incomplete_frame_numbers": [int(n) for n, c in listener.frames if not c][:50],
         "frames_per_s": numbers.size / max(elapsed, 1e-9), "skeletons": int(latency.size),
         "latency": percentiles(latency), "latency_first": percentiles(first), "latency_last": percentiles(last),
         "mpjpe_m": float(np.mean(listener.errors)) if listener.errors else float("nan"),

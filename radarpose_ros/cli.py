@@ -94,7 +94,7 @@ def _fake_dca(args: argparse.Namespace) -> int:
             from radarpose_ros.core.scene import SimulatedScene
 
             scene = SimulatedScene(config, _scene_spec(args, args.scene_seed))
-            source = scene.frame_source()
+            source = scene.frame_source(prerender=args.prerender)
         else:
             source = pattern_frame_source(config, args.range, noise_std=args.noise)
     except (ConfigError, AdcBinError, ValueError) as error:
@@ -112,6 +112,14 @@ def _fake_dca(args: argparse.Namespace) -> int:
     except OSError as error:
         print(f"radarpose fake-dca: cannot bind {args.bind_ip}:{args.config_port}: {error.strerror}", file=sys.stderr)
         return 2
+    # Ctrl-C and SIGTERM stop the card cleanly, also when started in the background (SIGINT ignored then).
+    import signal
+
+    def interrupt(signum, frame):
+        raise KeyboardInterrupt
+
+    for sig in (signal.SIGINT, signal.SIGTERM):
+        signal.signal(sig, interrupt)
     fake.start()
     print(f"fake DCA1000 on {args.bind_ip}:{args.config_port}, streaming {config.bytes_per_frame} bytes/frame at "
           f"{1 / period:.2f} frames/s to {args.host_ip}:{args.data_port} "
@@ -404,6 +412,9 @@ def build_parser() -> argparse.ArgumentParser:
     fake.add_argument("--restart-at", type=int, default=None, help="restart the stream at this frame")
     fake.add_argument("--seed", type=int, default=0, help="seed of the impairments")
     fake.add_argument("--scene-seed", type=int, default=0, help="seed of the simulated scene (--source simulate)")
+    fake.add_argument("--prerender", action="store_true",
+                      help="simulate the whole session before streaming (memory: 0.25 MB per frame), so that the "
+                           "simulation takes no CPU while the graph runs (benchmarks)")
     _add_scene_arguments(fake, duration_help="length of the simulated session before it loops, s",
                          duration_flag="--scene-duration")
     fake.add_argument("--ledger", help="write the packets really sent to this JSON file at exit")

@@ -30,22 +30,28 @@ RECORDED_TOPICS = ("/radar/points", "/radar/detections", "/radar/skeleton", "/gr
 
 
 def demo_specs(scene_seed: int = DEMO_SCENE_SEED, scene_duration_s: float = DEMO_SCENE_DURATION_S,
-               bag: Path | None = None, snapshot: Path | None = None, record_raw: bool = False) -> list:
+               bag: Path | None = None, snapshot: Path | None = None, record_raw: bool = False,
+               monitor: bool = True, prerender: bool = False) -> list:
+    """The demo graph; ``monitor`` False leaves adc_monitor out, ``prerender`` makes the fake card simulate
+    its whole (looping) session before it streams (the benchmarks use both: only the pipeline runs then)."""
     specs = [
         ProcessSpec("fake_dca1000", [sys.executable, "-m", "radarpose_ros.cli", "fake-dca", "--host-ip", HOST_IP,
                                      "--bind-ip", FAKE_DCA_IP, "--source", "simulate", "--scene-seed",
-                                     str(scene_seed), "--scene-duration", str(scene_duration_s)]),
+                                     str(scene_seed), "--scene-duration", str(scene_duration_s)]
+                    + (["--prerender"] if prerender else [])),
         NodeSpec("dca1000_ingest", "radarpose_ros.nodes.dca1000_ingest",
                  {"host_ip": HOST_IP, "dca_ip": FAKE_DCA_IP, "configure_dca": True, "dca_timeout_s": 3.0},
-                 delay_s=1.0),
+                 # The card answers once it is up: after its simulation when it prerenders (~15 ms a frame).
+                 delay_s=1.0 + (0.5 * scene_duration_s if prerender else 0.0)),
         NodeSpec("range_doppler", "radarpose_ros.nodes.range_doppler"),
         NodeSpec("mvdr_pointcloud", "radarpose_ros.nodes.mvdr_pointcloud"),
         NodeSpec("pose_inference", "radarpose_ros.nodes.pose_inference"),
         NodeSpec("sim_ground_truth", "radarpose_ros.nodes.sim_ground_truth",
                  {"scene_seed": scene_seed, "scene_duration_s": scene_duration_s}),
-        NodeSpec("adc_monitor", "radarpose_ros.nodes.adc_monitor",
-                 {"snapshot_png": str(snapshot)} if snapshot is not None else {}),
     ]
+    if monitor:
+        specs.append(NodeSpec("adc_monitor", "radarpose_ros.nodes.adc_monitor",
+                              {"snapshot_png": str(snapshot)} if snapshot is not None else {}))
     if bag is not None:
         topics = RECORDED_TOPICS + (("/radar/adc",) if record_raw else ())
         specs.append(ProcessSpec("recorder", [sys.executable, "-m", "radarpose_ros.cli", "record", *topics,

@@ -72,6 +72,11 @@ class Launcher:
                  grace_period_s: float = 5.0, log: Callable[[str], None] | None = None):
         self.specs = list(specs)
         self.env = dict(os.environ if env is None else env)
+        # One BLAS thread per node: the graph is one process per node already, and OpenBLAS's worker
+        # threads spin while they wait, taking a core from the other nodes (measured: mvdr_pointcloud at
+        # 106 % of a core with the default threads, docs/benchmarks.md).
+        for name in ("OPENBLAS_NUM_THREADS", "OMP_NUM_THREADS", "MKL_NUM_THREADS"):
+            self.env.setdefault(name, "1")
         self.grace_period_s = grace_period_s
         self.log = log or (lambda text: print(f"[launcher] {text}", flush=True))
         self.processes: dict[str, subprocess.Popen] = {}

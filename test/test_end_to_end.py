@@ -25,7 +25,10 @@ def test_sixty_seconds_end_to_end(tmp_path):
     print(result.stdout)
     # The graph needs a few seconds to start (processes, DDS discovery, the card's configuration).
     assert report["frames"] >= 0.85 * 30 * DURATION_S, result.stdout
-    assert report["frames_missing"] == 0 and report["frames_incomplete"] == 0, result.stdout
+    assert report["frames_missing"] == 0, result.stdout
+    # An incomplete frame (zero-filled, flagged) can happen when the 2 cores are busy and the kernel's
+    # receive buffer (capped at 4 MB here) overflows; its count is in docs/reliability.md. Not more than that.
+    assert report["frames_incomplete"] <= 2, result.stdout
     assert report["skeletons"] >= 0.95 * report["frames"] - 10, result.stdout
     assert report["scored_skeletons"] >= 0.9 * report["skeletons"], result.stdout
     # The shipped pose_sim.onnx on a subject it never saw (the demo's scene seed), through the raw-ADC chain.

@@ -180,7 +180,13 @@ class SimulatedScene:
         paths, truths = self.paths(index)
         return self.simulator.frame_words(paths, index), truths
 
-    def frame_source(self, cycle: int | None = None):
-        """A fake-DCA frame source: frame k -> LVDS bytes of frame k (mod ``cycle`` frames, default the session)."""
+    def frame_source(self, cycle: int | None = None, prerender: bool = False):
+        """A fake-DCA frame source: frame k -> LVDS bytes of frame k (mod ``cycle`` frames, default the session).
+
+        ``prerender`` makes every frame of the cycle first (0.25 MB each for the study's configuration).
+        """
         cycle = cycle or max(1, self.frames)
+        if prerender:
+            frames = [self.frame(k)[0].tobytes() for k in range(cycle)]
+            return lambda k: frames[k % cycle]
         return lambda k: self.frame(k % cycle)[0].tobytes()
