@@ -18,3 +18,4 @@ gt_labeller:
     repair_wrists: true
     reject_implausible: true
     frame_id: radar_link
+    source: topics               # topics | pyrealsense2 (direct capture, when installed)

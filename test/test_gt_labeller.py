@@ -277,3 +277,13 @@ def test_node_labels_synchronised_frames_over_dds(ros_context, tmp_path):
         executor.shutdown()
         node.destroy_node()
     assert "yuv422" in labeller.stderr.read()
+
+
+def test_direct_capture_without_pyrealsense2_is_one_clear_error(tmp_path):
+    _, coco, _ = scene("left_arm_extension")
+    model = tmp_path / "pose.onnx"
+    constant_pose_model(model, yolo_output(coco, (HEIGHT, WIDTH)))
+    result = subprocess.run(node_command("radarpose_ros.nodes.gt_labeller", "-p", f"model:={model}", "-p",
+                                         "source:=pyrealsense2"), capture_output=True, text=True, timeout=60)
+    assert result.returncode == 1 and "[FATAL]" in result.stderr and "pyrealsense2" in result.stderr
+    assert "Traceback" not in result.stderr

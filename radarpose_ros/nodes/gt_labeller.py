@@ -19,6 +19,7 @@ import numpy as np
 from rclpy.node import Node
 from rclpy.qos import HistoryPolicy, QoSProfile, ReliabilityPolicy
 from sensor_msgs.msg import CameraInfo, Image
+from std_msgs.msg import Header
 from visualization_msgs.msg import MarkerArray
 
 from radarpose_msgs.msg import Skeleton
@@ -56,6 +57,9 @@ class GtLabellerNode(Node):
         rotation = p.declare("camera_to_radar_rotation", list(OPTICAL_TO_RADAR_UPRIGHT), "quaternion [x, y, z, w] "
                              "of the camera optical frame's orientation in radar_link (default: upright camera "
                              "looking along the radar's boresight)")
+        source = p.declare("source", "topics", "where frames come from: topics (realsense2_camera or a bag) or "
+                           "pyrealsense2 (the camera directly, when pyrealsense2 is installed)",
+                           choices=("topics", "pyrealsense2"))
         image_qos = p.declare("image_qos", "reliable", "QoS of the camera subscriptions: reliable (what "
                               "realsense2_camera offers by default; large images survive) or sensor_data (best "
                               "effort, also matches best-effort publishers)", choices=("reliable", "sensor_data"))
@@ -79,10 +83,14 @@ class GtLabellerNode(Node):
             raise NodeStartError(f"gt_labeller: {error}") from None
         self._extrinsic = Extrinsic(tuple(translation), tuple(rotation))
         self._sync = ApproximateSync(3, slop)
-        qos = CAMERA_QOS if image_qos == "reliable" else SENSOR_QOS
-        self.create_subscription(Image, color, lambda m: self._add(0, m), qos)
-        self.create_subscription(Image, depth, lambda m: self._add(1, m), qos)
-        self.create_subscription(CameraInfo, info, lambda m: self._add(2, m), qos)
+        self._camera = None
+        if source == "pyrealsense2":
+            self._camera = _RealSense(self)  # NodeStartError when pyrealsense2 or the camera is missing
+        else:
+            qos = CAMERA_QOS if image_qos == "reliable" else SENSOR_QOS
+            self.create_subscription(Image, color, lambda m: self._add(0, m), qos)
+            self.create_subscription(Image, depth, lambda m: self._add(1, m), qos)
+            self.create_subscription(CameraInfo, info, lambda m: self._add(2, m), qos)
         self._skeleton_pub = self.create_publisher(Skeleton, "/ground_truth/skeleton", RELIABLE_QOS)
         self._marker_pub = self.create_publisher(MarkerArray, "/ground_truth/skeleton/markers", RELIABLE_QOS)
         self.counts = {"sets": 0, "published": 0, "no_person": 0, "bad_images": 0, "rejected": 0,
@@ -107,12 +115,16 @@ class GtLabellerNode(Node):
         except (ConversionError, ValueError) as error:
             self._skip("bad_images", str(error))
             return
+        self._label_arrays(rgb, depth_values, 1.0 if metric else self._depth_scale, intrinsics, color.header)
+
+    def _label_arrays(self, rgb: np.ndarray, depth_values: np.ndarray, depth_scale: float, intrinsics: Intrinsics,
+                      header) -> None:
         people = self._detector.detect(rgb)
         if not people:
             self._skip("no_person", "no person in the image")
             return
         keypoints = study13_keypoints(people[0].keypoints)
-        joints, confidence = lift_keypoints(keypoints, depth_values, 1.0 if metric else self._depth_scale, intrinsics,
+        joints, confidence = lift_keypoints(keypoints, depth_values, depth_scale, intrinsics,
                                             self._extrinsic, self._min_keypoint, self._window)
         joints, confidence, report = repair(joints, confidence, ankles=self._repair_ankles,
                                             wrists=self._repair_wrists, reject=self._reject)
@@ -121,12 +133,15 @@ class GtLabellerNode(Node):
         if report.rejected:
             self._skip("rejected", report.rejected)
             return
-        header = color.header
         header.frame_id = self._frame_id
         self._skeleton_pub.publish(skeleton_from_array(joints, header, confidence, score=people[0].score))
         self._marker_pub.publish(skeleton_markers(joints, confidence, header, namespace="ground_truth",
                                                   color=(0.9, 0.6, 0.1)))
         self.counts["published"] += 1
+
+    def close(self) -> None:
+        if self._camera is not None:
+            self._camera.stop()
 
     def _skip(self, counter: str, why: str) -> None:
         self.counts[counter] += 1
@@ -140,6 +155,48 @@ class GtLabellerNode(Node):
         if self.counts["bad_images"] or self.counts["published"] == 0:
             return diagnostics.WARN, self.last_error or "no skeleton yet", values
         return diagnostics.OK, "labelling", values
+
+
+class _RealSense:
+    """Direct capture with pyrealsense2 (optional): color + depth aligned to color, 640 x 480 at 30 Hz,
+    polled by a timer; the frames go through the same labelling as the topics. Not tested here (no camera)."""
+
+    def __init__(self, node: GtLabellerNode):
+        try:
+            import pyrealsense2 as rs
+        except ImportError:
+            raise NodeStartError("gt_labeller: source pyrealsense2 needs the pyrealsense2 package "
+                                 "(pip install pyrealsense2), or use source:=topics with realsense2_camera") from None
+        self._rs, self._node = rs, node
+        config = rs.config()
+        config.enable_stream(rs.stream.color, 640, 480, rs.format.rgb8, 30)
+        config.enable_stream(rs.stream.depth, 640, 480, rs.format.z16, 30)
+        self._pipeline = rs.pipeline()
+        try:
+            profile = self._pipeline.start(config)
+        except RuntimeError as error:
+            raise NodeStartError(f"gt_labeller: no RealSense camera could be started ({error})") from None
+        self._depth_scale = profile.get_device().first_depth_sensor().get_depth_scale()
+        self._align = rs.align(rs.stream.color)
+        node.create_timer(1.0 / 60, self._poll)
+
+    def _poll(self) -> None:
+        frames = self._pipeline.poll_for_frames()
+        if not frames:
+            return
+        frames = self._align.process(frames)
+        color, depth = frames.get_color_frame(), frames.get_depth_frame()
+        if not color or not depth:
+            return
+        k = color.profile.as_video_stream_profile().intrinsics
+        intrinsics = Intrinsics(k.fx, k.fy, k.ppx, k.ppy, k.width, k.height)
+        stamp = self._node.get_clock().now().to_msg()
+        self._node.counts["sets"] += 1
+        self._node._label_arrays(np.asanyarray(color.get_data()), np.asanyarray(depth.get_data()),
+                                 self._depth_scale, intrinsics, Header(stamp=stamp))
+
+    def stop(self) -> None:
+        self._pipeline.stop()
 
 
 def main(args=None) -> int:
