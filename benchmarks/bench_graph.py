@@ -10,7 +10,9 @@ sim_ground_truth run as in `radarpose demo` (adc_monitor is left out). This proc
 /radar/skeleton and /ground_truth/skeleton and samples /proc for every node
 once a second. It reports:
 
-- frames received on /radar/adc, frame numbers missing, incomplete frames;
+- frames received on /radar/adc, frame numbers missing, incomplete frames (at
+  this listener, best effort), and what dca1000_ingest itself counted (its
+  /diagnostics: published, complete, incomplete, missing frames, kernel drops);
 - latency of every skeleton: from its frame's stamp (arrival of the frame's
   first UDP packet at dca1000_ingest) to its arrival here, p50/p99 overall and
   in the first and the last minute (or first and last third of a shorter run);
@@ -40,6 +42,8 @@ import rclpy  # noqa: E402
 from rclpy.executors import SingleThreadedExecutor  # noqa: E402
 from rclpy.signals import SignalHandlerOptions  # noqa: E402
 
+from diagnostic_msgs.msg import DiagnosticArray  # noqa: E402
+
 from radarpose_msgs.msg import RadarFrame, Skeleton  # noqa: E402
 
 from radarpose_ros.demo import demo_specs  # noqa: E402
@@ -66,7 +70,14 @@ class Listener:
         self.node.create_subscription(RadarFrame, "/radar/adc", self._on_frame, SENSOR_QOS)
         self.node.create_subscription(Skeleton, "/radar/skeleton", self._on_skeleton, RELIABLE_QOS)
         self.node.create_subscription(Skeleton, "/ground_truth/skeleton", self._on_truth, RELIABLE_QOS)
+        self.node.create_subscription(DiagnosticArray, "/diagnostics", self._on_diagnostics, 10)
         self.pending: dict[int, np.ndarray] = {}
+        self.ingest: dict[str, str] = {}
+
+    def _on_diagnostics(self, msg: DiagnosticArray) -> None:
+        for status in msg.status:
+            if status.name.startswith("dca1000_ingest"):
+                self.ingest = {kv.key: kv.value for kv in status.values}
 
     def _on_frame(self, msg: RadarFrame) -> None:
         self.frames.append((msg.frame_number, msg.complete))
@@ -187,10 +198,14 @@ def main() -> int:
         "latency": percentiles(latency), "latency_first": percentiles(first), "latency_last": percentiles(last),
         "mpjpe_m": float(np.mean(listener.errors)) if listener.errors else float("nan"),
         "scored_skeletons": len(listener.errors), "nodes": nodes,
+        # What dca1000_ingest itself counted (its last /diagnostics): loss before DDS, not at this listener.
+        "ingest": {k: listener.ingest.get(k) for k in ("published_frames", "complete_frames", "incomplete_frames",
+                                                       "missing_frames", "lost_bytes", "kernel_drops")},
     }
     print(f"{result['frames']} frames ({result['frames_per_s']:.1f}/s), {missing} missing, "
           f"{result['frames_incomplete']} incomplete; {result['skeletons']} skeletons; "
           f"MPJPE {100 * result['mpjpe_m']:.1f} cm over {result['scored_skeletons']}")
+    print("dca1000_ingest counted: " + ", ".join(f"{k} {v}" for k, v in result["ingest"].items()))
     for key in ("latency", "latency_first", "latency_last"):
         r = result[key]
         print(f"{key:<14} p50 {r['p50_ms']:6.1f} ms  p99 {r['p99_ms']:6.1f} ms  ({r['count']} skeletons)")

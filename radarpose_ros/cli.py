@@ -108,7 +108,7 @@ def _fake_dca(args: argparse.Namespace) -> int:
     try:
         fake = FakeDca1000(source, period, host_ip=args.host_ip, host_data_port=args.data_port,
                            bind_ip=args.bind_ip, config_port=args.config_port, impairments=impairments,
-                           max_frames=args.frames, autostart=args.autostart)
+                           max_frames=args.frames, autostart=args.autostart, keep_ledger=bool(args.ledger))
     except OSError as error:
         print(f"radarpose fake-dca: cannot bind {args.bind_ip}:{args.config_port}: {error.strerror}", file=sys.stderr)
         return 2

@@ -53,8 +53,10 @@ class FakeDca1000:
     def __init__(self, source: FrameSource, frame_period_s: float, host_ip: str = "127.0.0.1",
                  host_data_port: int = DATA_PORT, bind_ip: str = "127.0.0.2", config_port: int = CONFIG_PORT,
                  impairments: Impairments | None = None, max_frames: int | None = None,
-                 autostart: bool = False, fpga_version_status: int = 0x0402, data_source_port: int = 0):
+                 autostart: bool = False, fpga_version_status: int = 0x0402, data_source_port: int = 0,
+                 keep_ledger: bool = True):
         self.source = source
+        self.keep_ledger = keep_ledger  # off for long runs: the ledger holds a tuple per packet sent
         self.frame_period_s = frame_period_s
         self.host_data_address = (host_ip, host_data_port)
         self.impairments = impairments or Impairments()
@@ -183,7 +185,8 @@ class FakeDca1000:
                     self._data.sendto(encode_data_packet(seq, count, chunk), self.host_data_address)
                 except OSError:
                     pass  # nobody listening yet (ICMP port unreachable); the card does not care either
-                self.ledger.append((stream, count, len(chunk)))
+                if self.keep_ledger:
+                    self.ledger.append((stream, count, len(chunk)))
             frame += 1
             self.frames_sent = frame
             next_time += self.frame_period_s
