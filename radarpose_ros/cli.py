@@ -135,7 +135,7 @@ def _fake_dca(args: argparse.Namespace) -> int:
         fake.close()
         if args.ledger:
             fake.write_ledger(args.ledger)
-    print(f"fake DCA1000: sent {fake.frames_sent} frames, {len(fake.ledger)} packets", flush=True)
+    print(f"fake DCA1000: sent {fake.frames_sent} frames, {fake.packets_sent} packets", flush=True)
     if args.print_commands:
         print("commands: " + " ".join(f"0x{code:02X}" for code in fake.commands), flush=True)
     return 0

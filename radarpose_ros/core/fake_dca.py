@@ -65,6 +65,7 @@ class FakeDca1000:
         self.ledger: list[tuple[int, int, int]] = []  # (stream, byte_count, length) of every packet sent
         self.commands: list[int] = []
         self.frames_sent = 0
+        self.packets_sent = 0
         self._rng = np.random.default_rng(self.impairments.seed)
         self._config = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
         self._config.bind((bind_ip, config_port))
@@ -185,6 +186,7 @@ class FakeDca1000:
                     self._data.sendto(encode_data_packet(seq, count, chunk), self.host_data_address)
                 except OSError:
                     pass  # nobody listening yet (ICMP port unreachable); the card does not care either
+                self.packets_sent += 1
                 if self.keep_ledger:
                     self.ledger.append((stream, count, len(chunk)))
             frame += 1
