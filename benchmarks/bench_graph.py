@@ -148,7 +148,10 @@ def main() -> int:
 
     # Only the pipeline runs: the fake card simulates its 10 s loop before it streams, and adc_monitor is left
     # out (this process does the accounting).
-    launcher = Launcher(demo_specs(scene_duration_s=10.0, monitor=False, prerender=True), log=lambda _: None)
+    specs = demo_specs(scene_duration_s=10.0, monitor=False, prerender=True)
+    launcher = Launcher(specs, log=lambda _: None)
+    # --duration counts streaming: add the start-up (the card simulating its loop before it answers).
+    startup_s = sum(spec.delay_s for spec in specs)
     samples: dict[str, list[tuple[float, float, float]]] = {}
     last_sample = [0.0]
 
@@ -164,7 +167,7 @@ def main() -> int:
 
     started = time.monotonic()
     try:
-        launcher.run(args.duration, tick=tick)
+        launcher.run(args.duration + startup_s, tick=tick)
     except NodeFailure as failure:
         print(f"bench_graph: {failure}", file=sys.stderr)
         return 1
@@ -202,7 +205,7 @@ def main() -> int:
         "ingest": {k: listener.ingest.get(k) for k in ("published_frames", "complete_frames", "incomplete_frames",
                                                        "missing_frames", "lost_bytes", "kernel_drops")},
     }
-    print(f"{result['frames']} frames ({result['frames_per_s']:.1f}/s), {missing} missing, "
+    print(f"this listener: {result['frames']} frames ({result['frames_per_s']:.1f}/s), {missing} missing, "
           f"{result['frames_incomplete']} incomplete; {result['skeletons']} skeletons; "
           f"MPJPE {100 * result['mpjpe_m']:.1f} cm over {result['scored_skeletons']}")
     print("dca1000_ingest counted: " + ", ".join(f"{k} {v}" for k, v in result["ingest"].items()))

@@ -25,11 +25,16 @@ def test_sixty_seconds_end_to_end(tmp_path):
     print(result.stdout)
     # The graph needs a few seconds to start (processes, DDS discovery, the card's configuration).
     assert report["frames"] >= 0.85 * 30 * DURATION_S, result.stdout
-    assert report["frames_missing"] == 0, result.stdout
-    # An incomplete frame (zero-filled, flagged) can happen when the 2 cores are busy and the kernel's
-    # receive buffer (capped at 4 MB here) overflows; its count is in docs/reliability.md. Not more than that.
-    assert report["frames_incomplete"] <= 2, result.stdout
-    assert report["skeletons"] >= 0.95 * report["frames"] - 10, result.stdout
+    # No frame lost by the graph: the ingest node's own counters (its last /diagnostics, up to 1 s old).
+    # A frame with a few lost packets is kept, zero-filled and flagged; the kernel caps the receive buffer at
+    # 4 MB on these shared machines, so one may happen when both cores are busy (none in the 10-minute run of
+    # docs/reliability.md). At most two, never a missing frame.
+    ingest = report["ingest"]
+    assert ingest["missing_frames"] == "0" and int(ingest["incomplete_frames"]) <= 2, result.stdout
+    # This listener is one more best-effort subscriber of 252 kB frames on a busy 2-core machine: it may miss
+    # a few itself (counted, reported), which says nothing about the nodes.
+    assert report["frames_missing"] <= 0.02 * report["frames"], result.stdout
+    assert report["skeletons"] >= 0.97 * int(ingest["published_frames"]), result.stdout
     assert report["scored_skeletons"] >= 0.9 * report["skeletons"], result.stdout
     # The shipped pose_sim.onnx on a subject it never saw (the demo's scene seed), through the raw-ADC chain.
     # Its held-out MPJPE is about 18 cm (docs/models.md); the CNN issue's 6 cm target is not reached yet, so
