@@ -12,10 +12,15 @@ from launch.substitutions import LaunchConfiguration
 from launch_ros.actions import Node
 
 
+# One BLAS thread per node process: OpenBLAS workers spin and take cores from the other nodes
+# (docs/benchmarks.md).
+ONE_BLAS_THREAD = {"OPENBLAS_NUM_THREADS": "1", "OMP_NUM_THREADS": "1"}
+
+
 def generate_launch_description():
     config = os.path.join(get_package_share_directory("radarpose_ros"), "config")
     return LaunchDescription([
         DeclareLaunchArgument("model", description="YOLOv8/YOLO11-pose ONNX export (docs/camera.md)"),
-        Node(package="radarpose_ros", executable="gt_labeller", name="gt_labeller", output="screen",
+        Node(package="radarpose_ros", additional_env=ONE_BLAS_THREAD, executable="gt_labeller", name="gt_labeller", output="screen",
              parameters=[os.path.join(config, "gt_labeller.yaml"), {"model": LaunchConfiguration("model")}]),
     ])

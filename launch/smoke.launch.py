@@ -9,11 +9,16 @@ from launch import LaunchDescription
 from launch_ros.actions import Node
 
 
+# One BLAS thread per node process: OpenBLAS workers spin and take cores from the other nodes
+# (docs/benchmarks.md).
+ONE_BLAS_THREAD = {"OPENBLAS_NUM_THREADS": "1", "OMP_NUM_THREADS": "1"}
+
+
 def generate_launch_description():
     params = os.path.join(get_package_share_directory("radarpose_ros"), "config", "smoke.yaml")
     return LaunchDescription([
-        Node(package="radarpose_ros", executable="adc_test_pattern", name="adc_test_pattern",
+        Node(package="radarpose_ros", additional_env=ONE_BLAS_THREAD, executable="adc_test_pattern", name="adc_test_pattern",
              parameters=[params], output="screen"),
-        Node(package="radarpose_ros", executable="adc_monitor", name="adc_monitor",
+        Node(package="radarpose_ros", additional_env=ONE_BLAS_THREAD, executable="adc_monitor", name="adc_monitor",
              parameters=[params], output="screen"),
     ])
