@@ -46,6 +46,7 @@ from diagnostic_msgs.msg import DiagnosticArray  # noqa: E402
 
 from radarpose_msgs.msg import RadarFrame, Skeleton  # noqa: E402
 
+from radarpose_ros.core.timesync import stamp_ns  # noqa: E402
 from radarpose_ros.demo import demo_specs  # noqa: E402
 from radarpose_ros.launcher import Launcher, NodeFailure  # noqa: E402
 from radarpose_ros.ros.conversions import array_from_skeleton  # noqa: E402
@@ -53,10 +54,6 @@ from radarpose_ros.ros.qos import RELIABLE_QOS, SENSOR_QOS  # noqa: E402
 
 CLOCK_TICKS = os.sysconf("SC_CLK_TCK")
 WARM_UP_S = 10.0
-
-
-def stamp_ns(msg) -> int:
-    return msg.header.stamp.sec * 1_000_000_000 + msg.header.stamp.nanosec
 
 
 class Listener:
@@ -84,7 +81,7 @@ class Listener:
 
     def _on_truth(self, msg: Skeleton) -> None:
         joints, _ = array_from_skeleton(msg)
-        key = stamp_ns(msg)
+        key = stamp_ns(msg.header)
         if key in self.pending:
             self.errors.append(float(np.linalg.norm(self.pending.pop(key) - joints, axis=1).mean()))
         else:
@@ -94,9 +91,9 @@ class Listener:
 
     def _on_skeleton(self, msg: Skeleton) -> None:
         now = time.time_ns()
-        self.latencies.append((time.monotonic() - self.started, (now - stamp_ns(msg)) / 1e6))
+        self.latencies.append((time.monotonic() - self.started, (now - stamp_ns(msg.header)) / 1e6))
         joints, _ = array_from_skeleton(msg)
-        key = stamp_ns(msg)
+        key = stamp_ns(msg.header)
         truth = self.truths.pop(key, None)
         if truth is not None:
             self.errors.append(float(np.linalg.norm(joints - truth, axis=1).mean()))

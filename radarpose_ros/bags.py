@@ -17,6 +17,8 @@ from rosbags.interfaces import Qos, QosDurability, QosHistory, QosLiveliness, Qo
 from rosbags.rosbag2 import StoragePlugin, Writer
 from rosbags.typesys import Stores, get_types_from_msg, get_typestore
 
+from radarpose_ros.core.timesync import stamp_ns  # noqa: F401  (re-exported)
+
 OUR_PACKAGE = "radarpose_msgs"
 _SOURCE_MSG_DIR = Path(__file__).resolve().parent.parent / "msg_defs" / "msg"
 
@@ -76,10 +78,6 @@ def stamp(ns: int) -> Any:
 def header(ns: int, frame_id: str) -> Any:
     Header = message_class("std_msgs/msg/Header")
     return Header(stamp=stamp(ns), frame_id=frame_id)
-
-
-def stamp_ns(msg_header: Any) -> int:
-    return int(msg_header.stamp.sec) * 1_000_000_000 + int(msg_header.stamp.nanosec)
 
 
 class BagWriter:

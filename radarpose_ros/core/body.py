@@ -433,22 +433,23 @@ class SimulatedPerson:
         return Placement(x=(1 - w) * a.x + w * b.x, y=(1 - w) * a.y + w * b.y, yaw=(1 - w) * a.yaw + w * b.yaw,
                          floor_z=a.floor_z)
 
-    def _body(self, t_s: float) -> tuple[Kinematics, np.ndarray, np.ndarray, str]:
+    def _skeleton(self, t_s: float) -> tuple[Kinematics, float, str]:
+        """(kinematics in the body frame, breathing, pose label) at time t, micro-motion included."""
         angles, label = self.sequence.at(t_s)
         breathing, sway, tremor = self.micro.at(t_s)
         angles = angles.copy()
         angles[[0, 2], 0] += tremor  # arms
-        kin = kinematics(self.shape, angles, sway)
+        return kinematics(self.shape, angles, sway), breathing, label
+
+    def _body(self, t_s: float) -> tuple[Kinematics, np.ndarray, np.ndarray, str]:
+        kin, breathing, label = self._skeleton(t_s)
         points, normals = surface_points(self.shape, self.template, kin, breathing)
         return kin, points, normals, label
 
     def joints(self, t_s: float) -> tuple[np.ndarray, str]:
         """Ground truth: the 13 joints [13, 3] in radar_link at time t, and the pose label."""
-        angles, label = self.sequence.at(t_s)
-        _, sway, tremor = self.micro.at(t_s)
-        angles = angles.copy()
-        angles[[0, 2], 0] += tremor
-        return self.placement_at(t_s).to_radar(kinematics(self.shape, angles, sway).joints), label
+        kin, _, label = self._skeleton(t_s)
+        return self.placement_at(t_s).to_radar(kin.joints), label
 
     def surface(self, t_s: float) -> np.ndarray:
         """All surface points [N, 3] of the body in radar_link at time t (facing the radar or not)."""

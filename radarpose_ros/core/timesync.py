@@ -1,7 +1,14 @@
 """Pairing by time stamp, vectorised. No ROS import."""
 from __future__ import annotations
 
+from typing import Any
+
 import numpy as np
+
+
+def stamp_ns(header: Any) -> int:
+    """Nanoseconds of a std_msgs/Header's stamp (rclpy or rosbags message)."""
+    return int(header.stamp.sec) * 1_000_000_000 + int(header.stamp.nanosec)
 
 
 def nearest_in_time(reference_ns, query_ns, max_slop_s: float) -> np.ndarray:

@@ -16,6 +16,7 @@ cloud with the estimated and the true skeleton to that PNG, every
 from __future__ import annotations
 
 import collections
+import threading
 import time
 
 import numpy as np
@@ -28,6 +29,7 @@ from radarpose_msgs.msg import RadarFrame, Skeleton
 
 from radarpose_ros.core.adc import raw_to_cube
 from radarpose_ros.core.metrics import joint_errors
+from radarpose_ros.core.timesync import stamp_ns
 from radarpose_ros.ros import diagnostics
 from radarpose_ros.ros.conversions import (ConversionError, array_from_pointcloud2, array_from_radar_frame,
                                            array_from_skeleton, radar_config_from_frame)
@@ -71,6 +73,7 @@ class AdcMonitorNode(Node):
         self._latencies_ms: list[float] = []
         self._last_points = np.zeros((0, 3))
         self._last_estimate: tuple[np.ndarray, np.ndarray | None] | None = None
+        self._snapshot_thread: threading.Thread | None = None
         if self._snapshot_png:
             self.create_timer(snapshot_period, self.write_snapshot)
         self._diagnostics = diagnostics.DiagnosticsPublisher(self, "adc stream", self._status)
@@ -102,29 +105,25 @@ class AdcMonitorNode(Node):
         if len(points):
             self.last_centroid = tuple(float(np.mean(points[axis])) for axis in ("x", "y", "z"))
 
-    @staticmethod
-    def _stamp_ns(msg) -> int:
-        return msg.header.stamp.sec * 1_000_000_000 + msg.header.stamp.nanosec
-
     def _on_truth(self, msg: Skeleton) -> None:
         try:
             joints, confidence = array_from_skeleton(msg)
         except ConversionError:
             return
         if np.all(confidence > 0):
-            self._truths.setdefault(self._stamp_ns(msg), []).append(joints)
+            self._truths.setdefault(stamp_ns(msg.header), []).append(joints)
             while len(self._truths) > 120:  # four seconds of frames
                 self._truths.popitem(last=False)
 
     def _on_skeleton(self, msg: Skeleton) -> None:
         self.skeletons += 1
         self._window_skeletons += 1
-        self._latencies_ms.append((time.time_ns() - self._stamp_ns(msg)) / 1e6)
+        self._latencies_ms.append((time.time_ns() - stamp_ns(msg.header)) / 1e6)
         try:
             joints, _ = array_from_skeleton(msg)
         except ConversionError:
             return
-        truths = self._truths.get(self._stamp_ns(msg))
+        truths = self._truths.get(stamp_ns(msg.header))
         self._last_estimate = (joints, None)
         if truths:
             # Several people: score against the nearest one.
@@ -161,21 +160,35 @@ class AdcMonitorNode(Node):
         self.get_logger().info(line)
 
     def write_snapshot(self) -> None:
+        """Draw the latest cloud and skeletons on a thread of its own (matplotlib takes ~0.1 s: not on the
+        executor thread); a snapshot still being drawn is not started again."""
         if not self._snapshot_png or self._last_estimate is None:
             return
-        from radarpose_ros.plots import plot_skeletons
-
+        if self._snapshot_thread is not None and self._snapshot_thread.is_alive():
+            return
         estimate, truth = self._last_estimate
         title = f"adc_monitor: {len(self._last_points)} points, skeleton {self.skeletons}"
         if truth is not None:
             title += f", MPJPE {100 * float(joint_errors(estimate[None], truth[None]).mean()):.1f} cm"
+        self._snapshot_thread = threading.Thread(target=self._draw, args=(self._last_points, estimate, truth, title),
+                                                 name="snapshot", daemon=True)
+        self._snapshot_thread.start()
+
+    def _draw(self, points: np.ndarray, estimate: np.ndarray, truth: np.ndarray | None, title: str) -> None:
+        from radarpose_ros.plots import plot_skeletons
+
         try:
-            plot_skeletons(self._last_points, estimate, truth, title, self._snapshot_png)
+            plot_skeletons(points, estimate, truth, title, self._snapshot_png)
         except (ImportError, OSError, ValueError) as error:
             self.get_logger().warning(f"snapshot {self._snapshot_png} not written: {error}", throttle_duration_sec=30)
 
     def close(self) -> None:
+        """At exit: wait for a snapshot being drawn, then draw the last one."""
+        if self._snapshot_thread is not None:
+            self._snapshot_thread.join(10.0)
         self.write_snapshot()
+        if self._snapshot_thread is not None:
+            self._snapshot_thread.join(10.0)
 
     def _status(self):
         level = diagnostics.OK if self.frames and not self.bad_frames else diagnostics.WARN

@@ -26,7 +26,7 @@ from radarpose_msgs.msg import Skeleton
 
 from radarpose_ros.core.camera_geometry import (OPTICAL_TO_RADAR_UPRIGHT, Extrinsic, Intrinsics, lift_keypoints,
                                                 quaternion_matrix, repair)
-from radarpose_ros.core.timesync import ApproximateSync
+from radarpose_ros.core.timesync import ApproximateSync, stamp_ns
 from radarpose_ros.core.yolo_pose import PoseModelError, YoloPoseDetector, study13_keypoints
 from radarpose_ros.ros import diagnostics
 from radarpose_ros.ros.conversions import ConversionError, depth_from_image, rgb_from_image, skeleton_from_array
@@ -99,8 +99,7 @@ class GtLabellerNode(Node):
         self._diagnostics = diagnostics.DiagnosticsPublisher(self, "camera ground truth", self._status)
 
     def _add(self, stream: int, msg) -> None:
-        stamp = msg.header.stamp.sec * 1_000_000_000 + msg.header.stamp.nanosec
-        for color, depth, info in self._sync.add(stream, stamp, msg):
+        for color, depth, info in self._sync.add(stream, stamp_ns(msg.header), msg):
             self._label(color, depth, info)
 
     def _label(self, color: Image, depth: Image, info: CameraInfo) -> None:
