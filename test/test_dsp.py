@@ -122,6 +122,25 @@ def test_os_cfar_false_alarms_on_pure_noise(config):
     assert abs(alarms - expected) < 4 * np.sqrt(expected) + 2, (alarms, expected)
 
 
+@pytest.mark.parametrize("window", ["hann", "hamming", "blackman"])
+@pytest.mark.parametrize("doppler_fft", [37, 40, 45])
+def test_windows_and_doppler_shift_match_scipy_and_fftshift(config, window, doppler_fft):
+    """NumPy's symmetric windows are scipy.signal's; the Doppler shift folded into the window
+    (even lengths) or done by fftshift (odd) gives the same map as an explicit fftshift."""
+    import scipy.signal
+
+    rng = np.random.default_rng(3)
+    shape = (config.chirp_loops, config.num_virtual_channels, config.samples_per_chirp)
+    cube = (rng.standard_normal(shape) + 1j * rng.standard_normal(shape)).astype(np.complex64)
+    params = RangeDopplerParams(doppler_fft=doppler_fft, range_window=window, doppler_window=window)
+    rd, _ = RangeDopplerProcessor(config, params).process(cube)
+    w_range = scipy.signal.get_window(window, shape[2], fftbins=False)
+    w_doppler = scipy.signal.get_window(window, shape[0], fftbins=False)
+    reference = np.fft.fft(cube.astype(np.complex128) * w_range, n=fast_fft_length(shape[2]), axis=-1)
+    reference = np.fft.fftshift(np.fft.fft(reference * w_doppler[:, None, None], n=doppler_fft, axis=0), axes=0)
+    np.testing.assert_allclose(rd, reference, atol=1e-5 * np.abs(reference).max())
+
+
 def test_real_frame_matches_a_direct_numpy_fft(shared_data):
     """OpenRadar's doppler_example_1.npy (Apache-2.0) through our range-Doppler processing."""
     raw = np.load(shared_data / "openradar" / "doppler_example_1.npy", allow_pickle=False)

@@ -20,12 +20,13 @@ def raw_to_cube(words: np.ndarray, config: RadarConfig, dtype: np.dtype = np.com
     words = np.asarray(words)
     if words.size != config.samples_per_frame * 2:
         raise ValueError(f"a frame has {config.samples_per_frame * 2} int16 words, got {words.size}")
-    groups = words.reshape(-1, 2, 2)  # [sample pairs, (first, second) half of the group, sample in pair]
+    # Cast first (a contiguous pass), then one strided copy: faster than the other way round.
+    groups = words.astype(np.float32 if dtype == np.complex64 else np.float64).reshape(-1, 2, 2)
+    # [sample pairs, (first, second) half of the group, sample in pair]
     if config.iq_order == IqOrder.Q_FIRST:
         groups = groups[:, ::-1, :]  # -> (I, Q)
-    # [pairs, sample in pair, (I, Q)] as float: the memory layout of complex numbers.
-    interleaved = np.ascontiguousarray(groups.transpose(0, 2, 1)).astype(np.float32 if dtype == np.complex64
-                                                                       else np.float64)
+    # [pairs, sample in pair, (I, Q)]: the memory layout of complex numbers.
+    interleaved = np.ascontiguousarray(groups.transpose(0, 2, 1))
     return interleaved.view(dtype).reshape(config.chirp_loops, config.num_virtual_channels,
                                            config.samples_per_chirp)
 

@@ -5,12 +5,18 @@ along +y (left) and ``w = sin(el)`` along +z (up). A virtual channel at
 ``(a, e)`` half wavelengths sees a plane wave from ``(u, w)`` with phase
 ``pi (a u + e w)`` (core.test_pattern and the simulator use the same sign).
 
-1. Covariance per detection from its M snapshots, ``R = X^H X / M``, with
-   diagonal loading ``delta * trace(R) / C``, and forward-backward averaging of
-   the azimuth ULA (on by default: it decorrelates coherent reflections).
+1. Covariance per detection from its M snapshots ``x_m`` (rows of ``X``),
+   ``R = sum_m x_m x_m^H / M``, with diagonal loading ``eps = delta * trace(R) / C``,
+   and forward-backward averaging of the azimuth ULA (on by default: it
+   decorrelates coherent reflections).
 2. Azimuth: the MVDR spectrum ``P(u) = 1 / (a(u)^H R^-1 a(u))`` of the
    8-element half-wavelength ULA over a grid of azimuth angles, for all
-   detections with one batched inverse and one matrix product.
+   detections with one batched inverse and one matrix product. A
+   forward-backward averaged ULA covariance is centro-Hermitian, so the unitary
+   transform ``Q`` of unitary ESPRIT makes it real, ``Q^H R_fb Q = Re(Q^H R Q)``,
+   and makes the centred steering vectors real too (``v = Q^H a``): the
+   inverse and the spectrum are computed in real arithmetic, ``P = 1 / (v^T
+   (Q^H R_fb Q)^-1 v)``, the same numbers at about half the work.
 3. Angle selection per detection: the study's K highest-power grid angles, or
    the local maxima of the spectrum within ``peak_threshold_db`` of the highest
    (at most K), the study's own recommendation (7.0.1).
@@ -18,7 +24,10 @@ along +y (left) and ``w = sin(el)`` along +z (up). A virtual channel at
    0 and 1 only (the AWR1843BOOST), ``a^H Q a = alpha + 2 Re(gamma e^{j pi w})``
    for ``Q = R^-1``, so the MVDR elevation spectrum has its peak in closed form,
    ``w = (pi - arg gamma) / pi`` wrapped into [-1, 1], then clipped to the
-   elevation field of view. No elevation grid is searched.
+   elevation field of view. No elevation grid is searched. Only the
+   lower-upper block of ``Q`` is needed; with fewer snapshots than channels
+   (M = 9 < C = 12) it comes from the Woodbury identity, ``R^-1 = (I - Y (M eps
+   I + Y^H Y)^-1 Y^H) / eps`` with ``Y = X^T``: an M x M inverse instead of C x C.
 """
 from __future__ import annotations
 
@@ -57,33 +66,49 @@ class AngleEstimates:
     power: np.ndarray  # float64 [P], Capon power at (u, w)
 
 
-def batched_inverse(r: np.ndarray) -> np.ndarray:
-    """Inverses of a batch [N, C, C] of Hermitian positive-definite matrices (loaded covariances).
+def inverse_batch_last(r: np.ndarray) -> np.ndarray:
+    """Inverses of a batch [C, C, N] of Hermitian positive-definite matrices (loaded covariances),
+    the batch on the last axis.
 
-    Gauss-Jordan elimination without pivoting, vectorised over the batch: C steps
-    of a few whole-batch NumPy operations. For the small matrices of MVDR (C = 8
-    or 12) and ~100 detections this is faster than ``np.linalg.inv``, which calls
-    LAPACK once per matrix; pivoting is not needed for positive-definite matrices.
+    Gauss-Jordan elimination without pivoting (not needed for positive-definite
+    matrices), vectorised over the batch: C steps of a few whole-batch NumPy
+    operations. With the batch last every operation runs over contiguous memory,
+    which makes it about 1.7 times faster than with the batch first, and faster
+    than ``np.linalg.inv``, which calls LAPACK once per matrix.
     """
     a = np.array(r, copy=True)
-    c = a.shape[-1]
-    for k in range(c):
-        pivot = 1.0 / a[:, k, k]
-        column = a[:, :, k].copy()
-        column[:, k] = 0
-        a[:, k, :] *= pivot[:, None]
-        a[:, k, k] = pivot
-        row = a[:, k, :].copy()
-        row[:, k] = 0
-        a -= column[:, :, None] * row[:, None, :]
-        a[:, :, k] = -column * pivot[:, None]
-        a[:, k, k] = pivot
+    for k in range(a.shape[0]):
+        pivot = 1.0 / a[k, k]
+        row = a[k] * pivot
+        column = a[:, k].copy()
+        a -= column[:, None, :] * row[None, :, :]
+        a[k] = row
+        a[:, k] = -column * pivot
+        a[k, k] = pivot
     return a
+
+
+def batched_inverse(r: np.ndarray) -> np.ndarray:
+    """Inverses of a batch [N, C, C] of Hermitian positive-definite matrices (``inverse_batch_last``)."""
+    return np.moveaxis(inverse_batch_last(np.moveaxis(np.asarray(r), 0, -1)), -1, 0)
 
 
 def steering(azimuth_index: np.ndarray, u: np.ndarray) -> np.ndarray:
     """[channels, grid] steering vectors of a ULA with element positions in half wavelengths."""
     return np.exp(1j * np.pi * np.outer(azimuth_index, u))
+
+
+def unitary_centro(n: int) -> np.ndarray:
+    """The sparse unitary ``Q`` [n, n] that turns centro-Hermitian matrices real (``Q^H R Q``) and
+    the steering vectors of an n-element ULA, phase-centred, into real vectors."""
+    k = n // 2
+    eye, flip = np.eye(k), np.fliplr(np.eye(k))
+    q = np.zeros((n, n), dtype=np.complex128)
+    q[:k, :k], q[:k, n - k:] = eye, 1j * eye
+    q[n - k:, :k], q[n - k:, n - k:] = flip, -1j * flip
+    if n % 2:
+        q[k, k] = np.sqrt(2.0)
+    return q / np.sqrt(2.0)
 
 
 class MvdrEstimator:
@@ -100,10 +125,16 @@ class MvdrEstimator:
         self.azimuth_grid_deg = np.arange(params.azimuth_min_deg, params.azimuth_max_deg + 1e-9,
                                           params.azimuth_step_deg)
         self.u_grid = np.sin(np.radians(self.azimuth_grid_deg))
-        self._a_ula = steering(self.azimuth_index[self.ula] - self.azimuth_index[self.ula][0],
-                               self.u_grid).astype(np.complex64)
-        a = self._a_ula
-        self._quadratic_ula = (a.conj()[:, None, :] * a[None, :, :]).reshape(-1, len(self.u_grid))  # [C*C, grid]
+        positions = self.azimuth_index[self.ula].astype(np.float64)
+        a = steering(positions - positions.mean(), self.u_grid)  # phase-centred [n, grid]
+        if params.forward_backward:
+            self._unitary_conj = unitary_centro(len(self.ula)).conj().astype(np.complex64)
+            v = (self._unitary_conj.T.astype(np.complex128) @ a).real  # Q^H a, real
+            self._quadratic_ula = (v[:, None, :] * v[None, :, :]).reshape(-1, len(self.u_grid)).astype(np.float32)
+        else:
+            a = a.astype(np.complex64)
+            # a^H Q a = sum_ij Q_ij conj(a_i) a_j: [n*n, grid]
+            self._quadratic_ula = (a.conj()[:, None, :] * a[None, :, :]).reshape(-1, len(self.u_grid))
         self.has_elevation = bool((self.elevation_index == 1).any())
         self.lower = np.flatnonzero(self.elevation_index == 0)
         self.upper = np.flatnonzero(self.elevation_index == 1)
@@ -113,32 +144,63 @@ class MvdrEstimator:
 
     @staticmethod
     def covariance(snapshots: np.ndarray, loading: float) -> np.ndarray:
-        """[N, C, C] loaded sample covariance R = X^H X / M of snapshots X [N, M, C] (one batched GEMM)."""
+        """[N, C, C] loaded sample covariance R = sum_m x_m x_m^H / M of snapshots X [N, M, C]."""
         m = snapshots.shape[1]
         r = np.matmul(snapshots.transpose(0, 2, 1), snapshots.conj()) / m
-        c = r.shape[-1]
-        diagonal = np.arange(c)
-        level = r[:, diagonal, diagonal].real.mean(axis=1)
-        r[:, diagonal, diagonal] += (loading * level + 1e-12)[:, None]
+        diagonal = np.arange(r.shape[-1])
+        r[:, diagonal, diagonal] += MvdrEstimator.loading_level(snapshots, loading)[:, None]
         return r
 
-    def _ula_inverse(self, r_full: np.ndarray) -> np.ndarray:
-        r = r_full[:, self.ula[:, None], self.ula[None, :]]
-        if self.params.forward_backward:
-            r = 0.5 * (r + np.flip(r.conj(), axis=(1, 2)))
-        return batched_inverse(r)
+    @staticmethod
+    def loading_level(snapshots: np.ndarray, loading: float) -> np.ndarray:
+        """[N] diagonal loading eps = delta * trace(R) / C, from the snapshots X [N, M, C] directly."""
+        power = np.square(snapshots.real) + np.square(snapshots.imag)
+        return loading * power.mean(axis=(1, 2)) + 1e-12
 
     def azimuth_spectrum(self, snapshots: np.ndarray) -> np.ndarray:
         """[N, grid] MVDR azimuth power of every detection (ULA channels only)."""
-        r = self.covariance(np.asarray(snapshots, dtype=np.complex64), self.params.diagonal_loading)
-        return self._spectrum(self._ula_inverse(r))
+        snapshots = np.asarray(snapshots, dtype=np.complex64)
+        eps = self.loading_level(snapshots, self.params.diagonal_loading)
+        return self._spectrum(np.ascontiguousarray(snapshots.transpose(1, 2, 0)), eps)
 
-    def _spectrum(self, r_inv: np.ndarray) -> np.ndarray:
-        # a^H Q a = sum_ij Q_ij conj(a_i) a_j: the flattened Q of every detection times the
-        # precomputed [C*C, grid] matrix of conj(a_i) a_j, one GEMM for all detections and angles.
-        n = r_inv.shape[0]
-        quad = (r_inv.reshape(n, -1) @ self._quadratic_ula).real
-        return 1.0 / np.maximum(quad, 1e-30)
+    # From here on arrays keep the detections on their last axis (inverse_batch_last):
+    # snapshots [M, C, N], covariances [C, C, N].
+
+    def _spectrum(self, x_all: np.ndarray, eps: np.ndarray) -> np.ndarray:
+        """[N, grid] azimuth spectrum from snapshots [M, C, N] and loading eps [N]."""
+        m, _, n = x_all.shape
+        size = len(self.ula)
+        x = x_all[:, self.ula, :]  # [M, n, N]
+        if self.params.forward_backward:
+            # z_m = Q^H x_m; Re(Q^H R Q) = sum_m (Re z_m Re z_m^T + Im z_m Im z_m^T) / M.
+            z = np.matmul(self._unitary_conj.T, x)  # [M, n, N]
+            z = np.concatenate([z.real, z.imag], axis=0)  # [2M, n, N], real
+            r = (z[:, :, None, :] * z[:, None, :, :]).sum(axis=0) / m
+        else:
+            r = (x[:, :, None, :] * x[:, None, :, :].conj()).sum(axis=0) / m
+        diagonal = np.arange(size)
+        r[diagonal, diagonal, :] += eps.astype(r.real.dtype)
+        # v^H R^-1 v = sum_ij (R^-1)_ij conj(v_i) v_j: the precomputed [n*n, grid] matrix of
+        # conj(v_i) v_j times the flattened inverses, one GEMM for all detections and angles.
+        quad = (self._quadratic_ula.T @ inverse_batch_last(r).reshape(size * size, n)).real  # [grid, N]
+        return 1.0 / np.maximum(quad.T, 1e-30)
+
+    def _lower_upper_inverse(self, x: np.ndarray, eps: np.ndarray) -> np.ndarray:
+        """[L, U, N]: the block of R^-1 between the lower and the upper elevation row (loaded R, no
+        forward-backward averaging), from snapshots [M, C, N]."""
+        m, c, _ = x.shape
+        lower, upper = x[:, self.lower, :], x[:, self.upper, :].conj()
+        if m >= c:
+            r = (x[:, :, None, :] * x[:, None, :, :].conj()).sum(axis=0) / m
+            r[np.arange(c), np.arange(c), :] += eps
+            return inverse_batch_last(r)[self.lower[:, None], self.upper[None, :], :]
+        # Woodbury (module docstring, step 4): the identity has no lower-upper entries, so
+        # Q_lu = -(X_L^T (M eps I + conj(X) X^T)^-1 conj(X_U)) / eps.
+        g = (x.conj()[:, None, :, :] * x[None, :, :, :]).sum(axis=2)  # [M, M, N]
+        g[np.arange(m), np.arange(m), :] += m * eps
+        right = (inverse_batch_last(g)[:, :, None, :] * upper[None, :, :, :]).sum(axis=1)  # [M, U, N]
+        block = (lower[:, :, None, :] * right[:, None, :, :]).sum(axis=0)  # [L, U, N]
+        return -block / eps
 
     def _select(self, spectrum: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
         """(detection index, grid index) of the selected angles."""
@@ -161,19 +223,20 @@ class MvdrEstimator:
         if len(snapshots) == 0:
             empty = np.zeros(0)
             return AngleEstimates(np.zeros(0, dtype=np.int64), empty, empty, empty)
-        r = self.covariance(snapshots, self.params.diagonal_loading)
-        spectrum = self._spectrum(self._ula_inverse(r))
+        eps = self.loading_level(snapshots, self.params.diagonal_loading)
+        x = np.ascontiguousarray(snapshots.transpose(1, 2, 0))  # [M, C, N]
+        spectrum = self._spectrum(x, eps)
         det, grid = self._select(spectrum)
         u = self.u_grid[grid]
         w = np.zeros_like(u)
         if self.has_elevation and len(det):
-            w = self._elevation(batched_inverse(r), det, grid, u)
+            w = self._elevation(self._lower_upper_inverse(x, eps), det, grid, u)
         return AngleEstimates(det, u, w, spectrum[det, grid])
 
-    def _elevation(self, q: np.ndarray, det: np.ndarray, grid: np.ndarray, u: np.ndarray) -> np.ndarray:
-        """Closed-form MVDR elevation (module docstring, step 4) for each (detection, u)."""
-        q_lu = q[:, self.lower[:, None], self.upper[None, :]].reshape(len(q), -1)  # [N, L*U]
-        gamma = (q_lu @ self._quadratic_elevation)[det, grid]  # sum_lu conj(b_l) Q_lu b_u at each grid u
+    def _elevation(self, q_lu: np.ndarray, det: np.ndarray, grid: np.ndarray, u: np.ndarray) -> np.ndarray:
+        """Closed-form MVDR elevation (module docstring, step 4) for each (detection, u); q_lu [L, U, N]."""
+        q_lu = q_lu.reshape(-1, q_lu.shape[-1])  # [L*U, N]
+        gamma = (self._quadratic_elevation.T @ q_lu)[grid, det]  # sum_lu conj(b_l) Q_lu b_u at each grid u
         w = (np.pi - np.angle(gamma)) / np.pi
         w = (w + 1.0) % 2.0 - 1.0
         limit = min(np.sin(np.radians(self.params.elevation_limit_deg)), 1.0)

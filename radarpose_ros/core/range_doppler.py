@@ -19,7 +19,6 @@ import dataclasses
 
 import numpy as np
 import scipy.fft
-import scipy.signal
 
 from radarpose_ros.core.radar_config import SPEED_OF_LIGHT_M_S, RadarConfig
 
@@ -31,12 +30,16 @@ def fast_fft_length(n: int) -> int:
     return scipy.fft.next_fast_len(n, real=False)
 
 
+# Symmetric windows (scipy.signal.get_window(name, n, fftbins=False)); NumPy's own, so that
+# the nodes need not import scipy.signal (0.6 s of a node's start-up).
+_WINDOW_FUNCTIONS = {"hann": np.hanning, "hamming": np.hamming, "blackman": np.blackman,
+                     "none": np.ones}
+
+
 def _window(name: str, n: int) -> np.ndarray:
-    if name == "none":
-        return np.ones(n, dtype=np.float32)
     if name not in WINDOWS:
         raise ValueError(f"unknown window '{name}'; one of {WINDOWS}")
-    return scipy.signal.get_window(name, n, fftbins=False).astype(np.float32)
+    return _WINDOW_FUNCTIONS[name](n).astype(np.float32)
 
 
 @dataclasses.dataclass(frozen=True)
@@ -60,8 +63,13 @@ class RangeDopplerProcessor:
         self.doppler_bins = params.doppler_fft or fast_fft_length(config.chirp_loops)
         if self.doppler_bins < config.chirp_loops:
             raise ValueError(f"doppler_fft {self.doppler_bins} is shorter than the {config.chirp_loops} chirp loops")
-        # One window for both axes, applied once to the input.
-        self._window = (_window(params.doppler_window, config.chirp_loops)[:, None, None]
+        # One window for both axes, applied once to the input. With an even Doppler length,
+        # (-1)^loop in it is the fftshift: it moves the Doppler spectrum by half its length.
+        doppler_window = _window(params.doppler_window, config.chirp_loops)
+        self._shift_in_window = self.doppler_bins % 2 == 0
+        if self._shift_in_window:
+            doppler_window = doppler_window * (1 - 2 * (np.arange(config.chirp_loops) % 2))
+        self._window = (doppler_window[:, None, None]
                         * _window(params.range_window, config.samples_per_chirp)[None, None, :]).astype(np.float32)
         # Beat frequency of range bin k is k * fs / n_fft.
         self.range_bin_m = SPEED_OF_LIGHT_M_S * config.sample_rate_hz / (2 * config.slope_hz_per_s * self.range_fft)
@@ -84,8 +92,9 @@ class RangeDopplerProcessor:
             cube = cube - cube.mean(axis=0, keepdims=True)
         windowed = cube * self._window
         range_map = scipy.fft.fft(windowed, n=self.range_fft, axis=-1, overwrite_x=True, workers=1)
-        rd = scipy.fft.fftshift(scipy.fft.fft(range_map, n=self.doppler_bins, axis=0, overwrite_x=True, workers=1),
-                                axes=0)
+        rd = scipy.fft.fft(range_map, n=self.doppler_bins, axis=0, overwrite_x=True, workers=1)
+        if not self._shift_in_window:
+            rd = scipy.fft.fftshift(rd, axes=0)
         power = (np.square(rd.real) + np.square(rd.imag)).sum(axis=1)
         return rd, power
 

@@ -7,6 +7,7 @@ messages through ``array.array`` buffers and come out through
 from __future__ import annotations
 
 import array
+import typing
 
 import numpy as np
 from geometry_msgs.msg import Point
@@ -17,9 +18,11 @@ from radarpose_msgs.msg import RadarDetections, RadarFrame, Skeleton
 
 from radarpose_ros.core.pointcloud import pointfield_layout, points_from_cloud_message
 from radarpose_ros.core.frame_fields import config_from_frame, radar_frame_fields
-from radarpose_ros.core.detections import Detections
 from radarpose_ros.core.radar_config import RadarConfig
 from radarpose_ros.core.skeleton import LAYOUT_STUDY13, NUM_JOINTS
+
+if typing.TYPE_CHECKING:  # core.detections brings SciPy; nodes that never build Detections start faster
+    from radarpose_ros.core.detections import Detections
 
 
 class ConversionError(ValueError):
@@ -172,6 +175,8 @@ def detections_to_msg(detections: Detections, header: Header) -> RadarDetections
 
 def detections_from_msg(msg: RadarDetections) -> Detections:
     """The Detections a RadarDetections carries; ConversionError when its arrays disagree."""
+    from radarpose_ros.core.detections import Detections
+
     n = len(msg.range_bin)
     m, c = int(msg.snapshots), int(msg.channels)
     lengths = {name: len(getattr(msg, name)) for name in ("doppler_bin", "range_m", "velocity_m_s", "snr_db",
