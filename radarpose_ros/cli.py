@@ -200,6 +200,28 @@ def _scene_spec(args: argparse.Namespace, seed: int):
                      room=None if args.no_room else Room(), multipath=args.multipath)
 
 
+def _add_feature_arguments(parser: argparse.ArgumentParser, what: str) -> None:
+    parser.add_argument("--features", choices=("points", "views"), default="points",
+                        help=f"CNN input {what}: the study's map of the strongest points, or front and side "
+                             "views of the whole cloud (docs/models.md)")
+    parser.add_argument("--channels", default="",
+                        help="feature channels (points: x,y,z,intensity[,velocity], the default without velocity; "
+                             "views: count,intensity,velocity, the default)")
+    parser.add_argument("--points", type=int, default=64, help="points maps: strongest points per sample (a "
+                                                                "square: 64 = the study's 8 x 8, 256 = 16 x 16)")
+
+
+def _feature_spec(args: argparse.Namespace):
+    """The FeatureSpec of --features/--channels/--points (ValueError when they do not fit)."""
+    from radarpose_ros.core.features import FeatureSpec, VIEW_CHANNELS
+
+    channels = tuple(c.strip() for c in args.channels.split(",") if c.strip())
+    if args.features == "views":
+        return FeatureSpec.views(channels or VIEW_CHANNELS)
+    side = int(round(args.points ** 0.5))
+    return FeatureSpec(points=args.points, side=side, channels=channels or ("x", "y", "z", "intensity"))
+
+
 def _simulate(args: argparse.Namespace) -> int:
     from radarpose_ros.bags import BagError
     from radarpose_ros.paths import DEFAULT_RADAR_CFG, config_path
@@ -215,7 +237,6 @@ def _simulate(args: argparse.Namespace) -> int:
             sys.stderr.flush()
 
     def run() -> list[str]:
-        from radarpose_ros.core.features import FeatureSpec
         from radarpose_ros.dataset import dataset_from_simulation
 
         config = load_cfg(args.cfg or config_path(DEFAULT_RADAR_CFG))
@@ -227,9 +248,7 @@ def _simulate(args: argparse.Namespace) -> int:
             done.append(f"wrote {count} frames (RadarFrame on /radar/adc, Skeleton on /ground_truth/skeleton) "
                         f"to {args.out}")
         if args.dataset:
-            side = int(round(args.points ** 0.5))
-            features = FeatureSpec(points=args.points, side=side,
-                                   channels=tuple(c.strip() for c in args.channels.split(",")))
+            features = _feature_spec(args)
             data = dataset_from_simulation(config, spec, features, group=args.group, progress=progress)
             data.save(args.dataset)
             done.append(f"wrote a dataset of {len(data)} samples (group {args.group}) to {args.dataset}")
@@ -267,11 +286,10 @@ def _train(args: argparse.Namespace) -> int:
         print(f"radarpose train needs PyTorch and onnx (pip install torch==2.13.0 onnx): {error}", file=sys.stderr)
         return 2
     from radarpose_ros.bags import BagError
-    from radarpose_ros.core.features import FeatureSpec
     from radarpose_ros.dataset import Dataset, dataset_from_bag
 
-    spec = FeatureSpec(channels=tuple(args.channels.split(",")))
     try:
+        spec = _feature_spec(args)
         parts = [dataset_from_bag(bag, spec, group=i, max_slop_s=args.max_slop, window=args.window)
                  for i, bag in enumerate(args.bag or [])]
         parts += [Dataset.load(path) for path in args.dataset or []]
@@ -332,14 +350,11 @@ def _record(args: argparse.Namespace) -> int:
         print(f"recorded to {args.out}: {counts}" + (f" ({len(bags)} bags: {', '.join(map(str, bags))})"
                                                        if len(bags) > 1 else ""))
     if code == 0 and args.dataset:
-        from radarpose_ros.core.features import FeatureSpec
-        from radarpose_ros.dataset import dataset_from_bag
-
-        spec = FeatureSpec(channels=tuple(c.strip() for c in args.channels.split(",")))
-        from radarpose_ros.dataset import Dataset
+        from radarpose_ros.dataset import Dataset, dataset_from_bag
 
         data = _run_reporting("record", lambda: Dataset.concatenate([
-            dataset_from_bag(bag, spec, max_slop_s=args.max_slop) for bag in holder[0].bags]), (BagError, ValueError))
+            dataset_from_bag(bag, _feature_spec(args), max_slop_s=args.max_slop) for bag in holder[0].bags]),
+            (BagError, ValueError))
         if data is None:
             return 2
         data.save(args.dataset)
@@ -459,9 +474,7 @@ def build_parser() -> argparse.ArgumentParser:
     sim.add_argument("--storage", choices=("mcap", "sqlite3"), default="mcap", help="rosbag2 storage")
     sim.add_argument("--dataset", help="also (or instead) run the default DSP chain on the frames and write a "
                                        "training dataset (.npz) pairing each cloud with its exact ground truth")
-    sim.add_argument("--channels", default="x,y,z,intensity", help="feature channels of --dataset")
-    sim.add_argument("--points", type=int, default=64, help="strongest points per --dataset sample (a square: "
-                                                             "64 = the study's 8 x 8, 256 = 16 x 16)")
+    _add_feature_arguments(sim, "of --dataset")
     sim.add_argument("--group", type=int, default=0, help="group (subject) number of the --dataset samples")
     sim.set_defaults(func=_simulate)
 
@@ -474,7 +487,7 @@ def build_parser() -> argparse.ArgumentParser:
     tr.add_argument("--out", required=True, help="the .onnx to write (report: <out>_report.json, plots)")
     tr.add_argument("--epochs", type=int, default=150)
     tr.add_argument("--test-group", type=int, action="append", help="hold this group out as the test set")
-    tr.add_argument("--channels", default="x,y,z,intensity", help="feature channels (add velocity to use Doppler)")
+    _add_feature_arguments(tr, "made from --bag clouds")
     tr.add_argument("--max-slop", type=float, default=0.05, help="cloud-to-skeleton pairing tolerance, s")
     tr.add_argument("--save-dataset", help="also write the paired dataset as .npz")
     tr.add_argument("--folds", type=int, default=0, help="also run k-fold cross-validation (by group or time)")
@@ -511,7 +524,7 @@ def build_parser() -> argparse.ArgumentParser:
                      help="start a new bag after this many seconds (0 = never)")
     rec.add_argument("--dataset", help="afterwards, pair every /radar/points cloud with the /ground_truth/skeleton "
                                        "nearest in time and write a training dataset (.npz) too")
-    rec.add_argument("--channels", default="x,y,z,intensity", help="feature channels of --dataset")
+    _add_feature_arguments(rec, "of --dataset")
     rec.add_argument("--max-slop", type=float, default=0.05, help="pairing tolerance of --dataset, s")
     rec.set_defaults(func=_record)
 

@@ -4,13 +4,15 @@ A dataset is one ``.npz`` file (read with ``allow_pickle=False``):
 
 | array | shape, type | meaning |
 |---|---|---|
-| ``features`` | [N, C, 8, 8] float32 | the CNN input of each sample (core.features, un-normalised) |
+| ``features`` | [N, C, H, W] float32 | the CNN input of each sample (core.features, un-normalised): [C, 8, 8] or [C, 16, 16] point maps, [C, 32, 64] views |
 | ``joints`` | [N, 13, 3] float32 | ground-truth joints in radar_link, m |
 | ``valid`` | [N, 13] bool | ground-truth joint present (confidence > 0) |
 | ``groups`` | [N] int32 | recording / subject of each sample (splits never cut a group) |
 | ``stamps_ns`` | [N] int64 | time of each sample |
 | ``labels`` | [N] str (unicode) | pose label, '' when unknown |
-| ``channels`` | [C] str | the feature channels (x, y, z, intensity[, velocity]) |
+| ``channels`` | [C] str | the feature channels (x, y, z, intensity[, velocity]; views: count, intensity, velocity) |
+| ``kind`` | [] str | "points" or "views" (core.features); absent in older files: "points" |
+| ``origins`` | [N, 3] float32 | the point each sample's features are relative to (zero for point maps); the model predicts joints relative to it |
 
 A sample pairs a point-cloud message (a window of frames, as /radar/points carries)
 with the ground-truth skeleton nearest in time, within ``max_slop_s``.
@@ -23,7 +25,7 @@ from pathlib import Path
 import numpy as np
 
 from radarpose_ros.bags import read_messages, stamp_ns
-from radarpose_ros.core.features import FeatureSpec, feature_map
+from radarpose_ros.core.features import FeatureSpec, encode
 from radarpose_ros.core.pointcloud import CLOUD_DTYPE, points_from_cloud_message
 from radarpose_ros.core.skeleton import NUM_JOINTS
 from radarpose_ros.core.timesync import nearest_in_time
@@ -38,29 +40,50 @@ class Dataset:
     stamps_ns: np.ndarray
     labels: np.ndarray
     channels: tuple[str, ...]
+    kind: str = "points"
+    origins: np.ndarray | None = None  # [N, 3]; None: all zero
+
+    def __post_init__(self):
+        if self.origins is None:
+            self.origins = np.zeros((len(self.features), 3), dtype=np.float32)
 
     def __len__(self) -> int:
         return len(self.features)
 
+    @property
+    def spec(self) -> FeatureSpec:
+        """The feature specification the maps were made with."""
+        if self.kind == "views":
+            return FeatureSpec.views(self.channels, bins=self.features.shape[2])
+        side = self.features.shape[2]
+        return FeatureSpec(points=side * side, side=side, channels=self.channels)
+
     def save(self, path: str | Path) -> None:
         np.savez_compressed(path, features=self.features, joints=self.joints, valid=self.valid, groups=self.groups,
                             stamps_ns=self.stamps_ns, labels=self.labels.astype(str),
-                            channels=np.array(self.channels, dtype=str))
+                            channels=np.array(self.channels, dtype=str), kind=np.array(self.kind),
+                            origins=self.origins.astype(np.float32))
 
     @classmethod
     def load(cls, path: str | Path) -> "Dataset":
         with np.load(path, allow_pickle=False) as data:
+            kind = str(data["kind"]) if "kind" in data.files else "points"
+            origins = data["origins"] if "origins" in data.files else None
             return cls(data["features"], data["joints"], data["valid"], data["groups"], data["stamps_ns"],
-                       data["labels"], tuple(str(c) for c in data["channels"]))
+                       data["labels"], tuple(str(c) for c in data["channels"]), kind, origins)
 
     def subset(self, index: np.ndarray) -> "Dataset":
         return Dataset(self.features[index], self.joints[index], self.valid[index], self.groups[index],
-                       self.stamps_ns[index], self.labels[index], self.channels)
+                       self.stamps_ns[index], self.labels[index], self.channels, self.kind, self.origins[index])
 
     @classmethod
     def concatenate(cls, parts: list["Dataset"]) -> "Dataset":
+        kinds = {(p.kind, p.channels, p.features.shape[1:]) for p in parts}
+        if len(kinds) > 1:
+            raise ValueError(f"datasets of different features cannot be combined: {sorted(map(str, kinds))}")
         return cls(*(np.concatenate([getattr(p, f) for p in parts]) for f in
-                     ("features", "joints", "valid", "groups", "stamps_ns", "labels")), parts[0].channels)
+                     ("features", "joints", "valid", "groups", "stamps_ns", "labels")), parts[0].channels,
+                   parts[0].kind, np.concatenate([p.origins for p in parts]))
 
 
 def cloud_from_message(msg) -> np.ndarray:
@@ -91,12 +114,14 @@ def dataset_from_bag(path: str | Path, spec: FeatureSpec = FeatureSpec(), group:
         clouds = [(stamp, np.concatenate([c for _, c in clouds[max(0, i - window + 1):i + 1]]))
                   for i, (stamp, _) in enumerate(clouds)]
     match = nearest_in_time([t[0] for t in truths], [stamp for stamp, _ in clouds], max_slop_s)
-    features, joints, valid, stamps, labels = [], [], [], [], []
+    features, origins, joints, valid, stamps, labels = [], [], [], [], [], []
     for (stamp, cloud), k in zip(clouds, match):
         if k < 0:
             continue
         _, skeleton, present, label = truths[k]
-        features.append(feature_map(cloud, spec))
+        feature, origin = encode(cloud, spec)
+        features.append(feature)
+        origins.append(origin)
         joints.append(skeleton)
         valid.append(present)
         stamps.append(stamp)
@@ -104,7 +129,8 @@ def dataset_from_bag(path: str | Path, spec: FeatureSpec = FeatureSpec(), group:
     n = len(features)
     return Dataset(np.array(features, dtype=np.float32).reshape(n, *spec.shape), np.array(joints, dtype=np.float32),
                    np.array(valid, dtype=bool).reshape(n, NUM_JOINTS), np.full(n, group, dtype=np.int32),
-                   np.array(stamps, dtype=np.int64), np.array(labels, dtype=str), spec.channels)
+                   np.array(stamps, dtype=np.int64), np.array(labels, dtype=str), spec.channels, spec.kind,
+                   np.array(origins, dtype=np.float32).reshape(n, 3))
 
 
 def dataset_from_simulation(config, scene_spec, spec: FeatureSpec = FeatureSpec(), group: int = 0,
@@ -127,7 +153,7 @@ def dataset_from_simulation(config, scene_spec, spec: FeatureSpec = FeatureSpec(
     front, clouds = RangeDopplerFrontEnd(config), PointCloudBuilder()
     warm_up = clouds.window.frames
     period_ns = int(round(config.frame_period_s * 1e9))
-    features, joints, stamps, labels = [], [], [], []
+    features, origins, joints, stamps, labels = [], [], [], [], []
     for index in range(scene.frames):
         words, truths = scene.frame(index)
         cloud = clouds.push(front.process(raw_to_cube(words, config), index))
@@ -135,11 +161,14 @@ def dataset_from_simulation(config, scene_spec, spec: FeatureSpec = FeatureSpec(
             progress(index + 1, scene.frames)
         if index + 1 < warm_up:
             continue
-        features.append(feature_map(cloud, spec))
+        feature, origin = encode(cloud, spec)
+        features.append(feature)
+        origins.append(origin)
         joints.append(truths[0].joints)
         stamps.append(start_ns + index * period_ns)
         labels.append(truths[0].pose_label)
     n = len(features)
     return Dataset(np.array(features, dtype=np.float32).reshape(n, *spec.shape), np.array(joints, dtype=np.float32),
                    np.ones((n, NUM_JOINTS), dtype=bool), np.full(n, group, dtype=np.int32),
-                   np.array(stamps, dtype=np.int64), np.array(labels, dtype=str), spec.channels)
+                   np.array(stamps, dtype=np.int64), np.array(labels, dtype=str), spec.channels, spec.kind,
+                   np.array(origins, dtype=np.float32).reshape(n, 3))

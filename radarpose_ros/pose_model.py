@@ -15,7 +15,7 @@ from typing import Callable
 
 import numpy as np
 
-from radarpose_ros.core.features import FeatureSpec, centre_offsets, centred, feature_map, normalise
+from radarpose_ros.core.features import FeatureSpec, centre_offsets, centred, encode, normalise
 from radarpose_ros.core.skeleton import JOINT_NAMES, NUM_JOINTS
 
 METADATA_KEY = "radarpose"
@@ -38,6 +38,8 @@ class ModelMetadata:
     frame_id: str = "radar_link"
     window: int = 1  # consecutive clouds superimposed per sample (e.g. 3 for single-frame MARS clouds)
     centre_axes: str = ""  # "xy" / "xyz": those coordinates relative to the map's mean point (core.features)
+    kind: str = "points"  # core.features: "points" (the study's map) or "views"
+    bins: int = 0  # views: image rows
     data_summary: dict = dataclasses.field(default_factory=dict)
     metrics: dict = dataclasses.field(default_factory=dict)
 
@@ -52,7 +54,9 @@ class ModelMetadata:
 
     @property
     def spec(self) -> FeatureSpec:
-        return FeatureSpec(points=self.points, side=self.side, channels=tuple(self.channels))
+        if self.kind == "views":
+            return FeatureSpec.views(tuple(self.channels), bins=self.bins)
+        return FeatureSpec(points=self.points, side=self.side, channels=tuple(self.channels), kind=self.kind)
 
 
 def resolve_providers(requested: list[str], available: list[str]) -> tuple[list[str], list[str]]:
@@ -116,12 +120,12 @@ class PoseModel:
         return self._features(cloud)[0]
 
     def _features(self, cloud: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-        raw = feature_map(cloud, self.spec)[None]
-        offset = np.zeros((1, 3), dtype=np.float32)
+        """(normalised input map, the origin the network's joints are relative to)."""
+        raw, origin = encode(cloud, self.spec)
         if self.metadata.centre_axes:
-            offset = centre_offsets(raw, self.spec.channels, self.metadata.centre_axes)
-            raw = centred(raw, self.spec.channels, offset)
-        return normalise(raw[0], self._mean, self._std), offset[0]
+            offset = centre_offsets(raw[None], self.spec.channels, self.metadata.centre_axes)
+            raw, origin = centred(raw[None], self.spec.channels, offset)[0], origin + offset[0]
+        return normalise(raw, self._mean, self._std), origin
 
     def predict(self, cloud: np.ndarray) -> np.ndarray:
         """[13, 3] joints in the model's frame for one cloud."""
@@ -129,6 +133,6 @@ class PoseModel:
         return self.predict_features(features[None])[0] + offset
 
     def predict_features(self, features: np.ndarray) -> np.ndarray:
-        """[N, 13, 3] network outputs for normalised features [N, C, side, side] (relative to each map's
-        centre for a centred model: ``predict`` adds it back)."""
+        """[N, 13, 3] network outputs for normalised features [N, C, H, W] (relative to each map's
+        origin: ``predict`` adds it back)."""
         return self.session.run(None, {self._input: np.ascontiguousarray(features, dtype=np.float32)})[0]

@@ -8,7 +8,7 @@ import numpy as np
 import pytest
 
 from radarpose_ros.bags import read_messages
-from radarpose_ros.core.features import FeatureSpec, feature_map, normalise
+from radarpose_ros.core.features import FeatureSpec, encode, feature_map, normalise, view_maps, views_centre
 from radarpose_ros.core.metrics import mae, mae_per_axis, mpjpe, pje, pje_per_label
 from radarpose_ros.core.pointcloud import CLOUD_DTYPE
 from radarpose_ros.core.skeleton import JOINT_INDEX
@@ -112,6 +112,37 @@ def test_feature_map_is_the_studys_mapping():
     assert normalise(fmap, mean, std)[3].max() == pytest.approx((99 - 50) / 10)
     with pytest.raises(ValueError, match="do not fill"):
         FeatureSpec(points=60)
+
+
+def test_views_put_every_point_in_its_cells():
+    """Front view: row from height, column from y relative to the centre; side view: column from x
+    relative to the centre, after the front view's 32 columns. Cells are 2.3/32 m tall, 2/32 m wide (front)
+    and 1.6/32 m wide (side)."""
+    cloud = np.zeros(4, dtype=CLOUD_DTYPE)
+    cloud["x"] = [2.0, 2.0, 2.0, 2.4]
+    cloud["y"] = [0.0, 0.0, 0.5, 0.0]
+    cloud["z"] = [0.0, 0.0, 1.0, 5.0]  # the last is above the views: dropped
+    cloud["intensity"] = [40.0, 60.0, 30.0, 90.0]
+    cloud["velocity"] = [1.0, -0.5, 0.0, 2.0]
+    spec = FeatureSpec.views()
+    origin = np.array([2.0, 0.0, 0.0], dtype=np.float32)
+    maps = view_maps(cloud, spec, origin)
+    assert maps.shape == (3, 32, 64)
+    count, intensity, velocity = maps
+    row0, row1 = int((0.0 + 1.0) / 2.3 * 32), int((1.0 + 1.0) / 2.3 * 32)  # 13, 27
+    front0, front1 = 16, 16 + 8  # y = 0 and y = 0.5 relative
+    side0 = 32 + 16  # x = 0 relative
+    assert count[row0, front0] == pytest.approx(np.log1p(2)) and count[row1, front1] == pytest.approx(np.log1p(1))
+    assert count[row0, side0] == pytest.approx(np.log1p(2)) and count[row1, side0] == pytest.approx(np.log1p(1))
+    assert np.count_nonzero(count) == 4  # the point at z = 5 m is in no cell
+    assert intensity[row0, front0] == pytest.approx((60 - 20) / 80)  # the strongest of the cell
+    assert velocity[row0, side0] == pytest.approx(0.25)  # the mean of the cell
+    # The centre: the mean x and y of the (at most 256) strongest points; z stays absolute.
+    np.testing.assert_allclose(views_centre(cloud), [cloud["x"].mean(), cloud["y"].mean(), 0.0], rtol=1e-6)
+    empty, origin = encode(np.zeros(0, dtype=CLOUD_DTYPE), spec)
+    assert empty.shape == (3, 32, 64) and not empty.any() and not origin.any()
+    with pytest.raises(ValueError, match="unknown feature channels"):
+        FeatureSpec.views(("x", "count"))
 
 
 def test_nearest_in_time():

@@ -15,12 +15,17 @@ from radarpose_ros.training.train import StudyCnn, TrainParams, export_onnx, spl
 
 
 @pytest.fixture(scope="module")
-def mars_dataset(shared_data, tmp_path_factory) -> Dataset:
-    """MARS subject 4 (MIT licence): bag -> paired dataset, through the normal import path."""
+def mars_bag(shared_data, tmp_path_factory):
+    """MARS subject 4 (MIT licence) as a bag, through the normal import path."""
     out = tmp_path_factory.mktemp("mars") / "bag"
     mars = shared_data / "mars"
     import_mars([(mars / "subject4_radar_validate.csv", mars / "subject4_kinect_validate.csv")], out)
-    return dataset_from_bag(out, FeatureSpec(channels=("x", "y", "z", "intensity", "velocity")))
+    return out
+
+
+@pytest.fixture(scope="module")
+def mars_dataset(mars_bag) -> Dataset:
+    return dataset_from_bag(mars_bag, FeatureSpec(channels=("x", "y", "z", "intensity", "velocity")))
 
 
 def test_dataset_round_trip(mars_dataset, tmp_path):
@@ -65,7 +70,7 @@ def plain_onnx(path, channels=4, metadata: ModelMetadata | None = None):
                           output_names=["joints"], dynamic_axes={"features": {0: "b"}, "joints": {0: "b"}},
                           dynamo=False)
     else:
-        export_onnx(model, path, metadata, channels, 8)
+        export_onnx(model, path, metadata, (channels, 8, 8))
 
 
 def good_metadata(channels=("x", "y", "z", "intensity")) -> ModelMetadata:
@@ -140,3 +145,48 @@ def test_a_centred_model_moves_its_skeleton_with_the_cloud(mars_dataset, tmp_pat
     moved["y"] -= 0.3
     np.testing.assert_allclose(model.predict(moved) - model.predict(cloud), np.broadcast_to([1.0, -0.3, 0.0], (13, 3)),
                                atol=1e-4)
+
+
+def test_a_views_model_trains_and_moves_its_skeleton_with_the_cloud(mars_bag, tmp_path):
+    """Front and side views (core.features): the dataset keeps each sample's origin, the model is the
+    smaller ViewCnn, and the same cloud moved in x and y gives the same skeleton moved as much."""
+    from radarpose_ros.core.features import views_centre
+
+    data = dataset_from_bag(mars_bag, FeatureSpec.views(), window=3).subset(np.arange(300))
+    assert data.kind == "views" and data.features.shape[1:] == (3, 32, 64)
+    assert np.all(data.origins[:, 2] == 0) and np.all(data.origins[:, 0] > 0.5)
+    path = tmp_path / "views.npz"
+    data.save(path)
+    again = Dataset.load(path)
+    assert again.kind == "views" and again.channels == data.channels
+    np.testing.assert_array_equal(again.origins, data.origins)
+    out = tmp_path / "views.onnx"
+    report = train(data, out, TrainParams(epochs=2, progress=False), window=3)
+    assert report["validation"]["mpjpe_m"] > 0
+    with pytest.raises(ValueError, match="applies to point maps"):
+        train(data, tmp_path / "bad.onnx", TrainParams(epochs=1, progress=False, centre="xy"))
+    model = PoseModel(out)
+    assert model.metadata.kind == "views" and model.metadata.bins == 32 and model.spec.shape == (3, 32, 64)
+    rng = np.random.default_rng(1)
+    cloud = np.zeros(200, dtype=[(n, "<f4") for n in ("x", "y", "z", "velocity", "intensity", "range")])
+    cloud["x"], cloud["y"], cloud["z"] = rng.uniform(1.8, 2.4, 200), rng.uniform(-0.4, 0.4, 200), rng.uniform(-1, 0.8, 200)
+    cloud["intensity"] = rng.uniform(30, 60, 200)
+    moved = cloud.copy()
+    moved["x"] += 0.75  # multiples of the cell sizes' binary fractions: the cells stay exactly the same
+    moved["y"] -= 0.5
+    np.testing.assert_allclose(views_centre(moved) - views_centre(cloud), [0.75, -0.5, 0.0], atol=1e-5)
+    np.testing.assert_allclose(model.predict(moved) - model.predict(cloud), np.broadcast_to([0.75, -0.5, 0.0], (13, 3)),
+                               atol=2e-3)
+
+
+def test_an_old_dataset_file_loads_as_point_maps(mars_dataset, tmp_path):
+    path = tmp_path / "old.npz"
+    np.savez(path, features=mars_dataset.features[:5], joints=mars_dataset.joints[:5], valid=mars_dataset.valid[:5],
+             groups=mars_dataset.groups[:5], stamps_ns=mars_dataset.stamps_ns[:5], labels=mars_dataset.labels[:5],
+             channels=np.array(mars_dataset.channels))
+    old = Dataset.load(path)
+    assert old.kind == "points" and np.all(old.origins == 0) and old.spec.side == 8
+    with pytest.raises(ValueError, match="different features"):
+        Dataset.concatenate([old, old.subset(np.arange(2)).__class__(
+            np.zeros((2, 3, 32, 64), np.float32), old.joints[:2], old.valid[:2], old.groups[:2], old.stamps_ns[:2],
+            old.labels[:2], ("count", "intensity", "velocity"), "views")])

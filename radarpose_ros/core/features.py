@@ -1,6 +1,8 @@
 """A point-cloud window -> the CNN's input map (thesis 4.5.7-4.5.8). No ROS import.
 
-The study's mapping: the ``points`` (64) strongest points by intensity, sorted by x,
+Two representations (``FeatureSpec.kind``):
+
+``points``, the study's mapping: the ``points`` (64) strongest points by intensity, sorted by x,
 then y, then z (ascending; lexicographic), laid out row-major in an 8 x 8 map whose
 channels are x, y, z, intensity and optionally velocity. A cloud with fewer points
 is zero-padded at the end (after sorting). Normalisation (learnt in training,
@@ -10,6 +12,16 @@ Centred models (metadata ``centre_axes``, "xy" or "xyz") see those coordinates
 relative to the mean of the map's points (``centre_offsets``, ``centred``) and
 predict joints relative to it; the offset is added back to their output. The
 mapping is then the same wherever the person stands in the room.
+
+``views``: two projections of the whole cloud, side by side in one image of
+``bins`` rows (height z) and ``2 bins`` columns: the front view (columns: y,
+left-right) and the side view (columns: x, depth), with channels ``count``
+(log(1 + points per cell)), ``intensity`` (the strongest point's dB, scaled)
+and ``velocity`` (mean radial velocity per cell). x and y are taken relative to
+the mean of the 256 strongest points (``views_centre``; z stays absolute, the
+floor does not move), and the model predicts joints relative to that centre.
+Every point counts, not only the strongest: the study's selection keeps the
+torso, whose RCS is largest, and loses the arms (docs/models.md).
 """
 from __future__ import annotations
 
@@ -18,6 +30,15 @@ import dataclasses
 import numpy as np
 
 CHANNELS = ("x", "y", "z", "intensity", "velocity")
+VIEW_CHANNELS = ("count", "intensity", "velocity")
+KINDS = ("points", "views")
+
+# The views' extents, m: height absolute in radar_link, lateral and depth relative to the centre.
+VIEW_Z_RANGE = (-1.0, 1.3)
+VIEW_Y_RANGE = (-1.0, 1.0)
+VIEW_X_RANGE = (-0.8, 0.8)
+VIEW_CENTRE_POINTS = 256
+_INTENSITY_OFFSET_DB, _INTENSITY_SCALE_DB = 20.0, 80.0
 
 
 @dataclasses.dataclass(frozen=True)
@@ -25,21 +46,88 @@ class FeatureSpec:
     points: int = 64
     side: int = 8
     channels: tuple[str, ...] = ("x", "y", "z", "intensity")
+    kind: str = "points"
+    bins: int = 32  # views: rows (height) of the image, and columns of each view
 
     def __post_init__(self):
-        if self.side * self.side != self.points:
+        if self.kind not in KINDS:
+            raise ValueError(f"unknown feature kind '{self.kind}'; one of {KINDS}")
+        known = CHANNELS if self.kind == "points" else VIEW_CHANNELS
+        unknown = set(self.channels) - set(known)
+        if unknown or not self.channels:
+            raise ValueError(f"unknown feature channels {sorted(unknown)} for '{self.kind}'; known: {known}")
+        if self.kind == "points" and self.side * self.side != self.points:
             raise ValueError(f"{self.points} points do not fill a {self.side} x {self.side} map")
-        unknown = set(self.channels) - set(CHANNELS)
-        if unknown:
-            raise ValueError(f"unknown feature channels {sorted(unknown)}; known: {CHANNELS}")
+        if self.kind == "views" and not 8 <= self.bins <= 256:
+            raise ValueError(f"views need 8 to 256 bins, got {self.bins}")
+
+    @classmethod
+    def views(cls, channels: tuple[str, ...] = VIEW_CHANNELS, bins: int = 32) -> "FeatureSpec":
+        return cls(points=0, side=0, channels=tuple(channels), kind="views", bins=bins)
 
     @property
     def shape(self) -> tuple[int, int, int]:
-        """(channels, side, side): the CNN input of one sample, channels first."""
+        """(channels, rows, columns): the CNN input of one sample, channels first."""
+        if self.kind == "views":
+            return len(self.channels), self.bins, 2 * self.bins
         return len(self.channels), self.side, self.side
 
     def to_dict(self) -> dict:
+        if self.kind == "views":
+            return {"kind": self.kind, "bins": self.bins, "channels": list(self.channels)}
         return {"points": self.points, "side": self.side, "channels": list(self.channels)}
+
+
+def encode(cloud: np.ndarray, spec: FeatureSpec) -> tuple[np.ndarray, np.ndarray]:
+    """(input map [spec.shape] float32, origin [3] float32 it is relative to) of one cloud, either kind.
+    The origin is zero for ``points`` maps (their optional centring is ``centre_offsets``)."""
+    if spec.kind == "views":
+        origin = views_centre(cloud)
+        return view_maps(cloud, spec, origin), origin
+    return feature_map(cloud, spec), np.zeros(3, dtype=np.float32)
+
+
+def views_centre(cloud: np.ndarray) -> np.ndarray:
+    """(x, y, 0): the mean x and y of the cloud's 256 strongest points (zero for an empty cloud)."""
+    if len(cloud) == 0:
+        return np.zeros(3, dtype=np.float32)
+    strongest = cloud
+    if len(cloud) > VIEW_CENTRE_POINTS:
+        strongest = cloud[np.argpartition(-cloud["intensity"], VIEW_CENTRE_POINTS - 1)[:VIEW_CENTRE_POINTS]]
+    return np.array([strongest["x"].mean(), strongest["y"].mean(), 0.0], dtype=np.float32)
+
+
+def view_maps(cloud: np.ndarray, spec: FeatureSpec, origin: np.ndarray) -> np.ndarray:
+    """The front and side views of a cloud, relative to ``origin`` (module docstring)."""
+    b = spec.bins
+    out = np.zeros((len(spec.channels), b, 2 * b), dtype=np.float32)
+    if len(cloud) == 0:
+        return out
+    row = np.floor((cloud["z"] - VIEW_Z_RANGE[0]) * (b / (VIEW_Z_RANGE[1] - VIEW_Z_RANGE[0]))).astype(np.int64)
+    front = np.floor((cloud["y"] - origin[1] - VIEW_Y_RANGE[0]) * (b / (VIEW_Y_RANGE[1] - VIEW_Y_RANGE[0])))
+    side = np.floor((cloud["x"] - origin[0] - VIEW_X_RANGE[0]) * (b / (VIEW_X_RANGE[1] - VIEW_X_RANGE[0])))
+    # One flat index per (point, view) into the [rows, 2 b] image; points outside a view are dropped.
+    rows = np.concatenate([row, row])
+    columns = np.concatenate([front, side + b]).astype(np.int64)
+    inside = (rows >= 0) & (rows < b) & (columns >= 0) & (columns < 2 * b)
+    inside[:len(row)] &= front < b
+    inside[len(row):] &= side >= 0
+    flat = rows[inside] * (2 * b) + columns[inside]
+    cells = b * 2 * b
+    counts = np.bincount(flat, minlength=cells)
+    for c, name in enumerate(spec.channels):
+        if name == "count":
+            out[c].flat[:] = np.log1p(counts)
+        elif name == "intensity":
+            strongest = np.zeros(cells, dtype=np.float32)
+            values = (np.concatenate([cloud["intensity"], cloud["intensity"]])[inside] - _INTENSITY_OFFSET_DB)
+            np.maximum.at(strongest, flat, np.maximum(values / _INTENSITY_SCALE_DB, 0.0))
+            out[c].flat[:] = strongest
+        else:  # velocity
+            total = np.bincount(flat, weights=np.concatenate([cloud["velocity"], cloud["velocity"]])[inside],
+                                minlength=cells)
+            out[c].flat[:] = total / np.maximum(counts, 1)
+    return out
 
 
 def feature_map(cloud: np.ndarray, spec: FeatureSpec = FeatureSpec()) -> np.ndarray:

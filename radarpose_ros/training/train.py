@@ -50,6 +50,34 @@ class StudyCnn(nn.Module):
         return self.head(self.features(x)).view(-1, NUM_JOINTS, 3)
 
 
+class ViewCnn(nn.Module):
+    """For the front and side views [C, bins, 2 bins] (core.features): three blocks Conv-BN-ReLU-MaxPool
+    (16, 32, 64 filters), dense 256 with dropout, 39 outputs. Smaller than StudyCnn: its input is larger,
+    and inference must stay within 1 ms on one core."""
+
+    def __init__(self, channels: int, rows: int, columns: int, dropout: float = 0.3):
+        super().__init__()
+
+        def block(cin, cout):
+            return [nn.Conv2d(cin, cout, 3, padding=1), nn.BatchNorm2d(cout), nn.ReLU(), nn.MaxPool2d(2)]
+
+        self.features = nn.Sequential(*block(channels, 16), *block(16, 32), *block(32, 64))
+        flat = 64 * (rows // 8) * (columns // 8)
+        self.head = nn.Sequential(nn.Flatten(), nn.Linear(flat, 256), nn.ReLU(), nn.Dropout(dropout),
+                                  nn.Linear(256, NUM_JOINTS * 3))
+
+    def forward(self, x):
+        return self.head(self.features(x)).view(-1, NUM_JOINTS, 3)
+
+
+def build_model(dataset: Dataset, dropout: float) -> nn.Module:
+    """The network for the dataset's features: StudyCnn for point maps, ViewCnn for views."""
+    channels, rows, columns = dataset.features.shape[1:]
+    if dataset.kind == "views":
+        return ViewCnn(channels, rows, columns, dropout)
+    return StudyCnn(channels, rows, dropout)
+
+
 @dataclasses.dataclass
 class TrainParams:
     epochs: int = 150
@@ -135,9 +163,9 @@ def train_model(dataset: Dataset, train_idx: np.ndarray, val_idx: np.ndarray, pa
                 torch.from_numpy(dataset.valid[idx]))
 
     xt, yt, vt = tensors(train_idx)
-    xyz = [dataset.channels.index(c) for c in ("x", "y", "z")]
+    xyz = [dataset.channels.index(c) for c in ("x", "y", "z")] if params.augment_shift_m > 0 else []
     xv, yv, vv = tensors(val_idx)
-    model = StudyCnn(x.shape[1], x.shape[2], params.dropout)
+    model = build_model(dataset, params.dropout)
     optimiser = torch.optim.Adam(model.parameters(), lr=params.learning_rate, weight_decay=params.weight_decay)
     scheduler = torch.optim.lr_scheduler.ReduceLROnPlateau(optimiser, factor=0.5, patience=params.lr_patience)
 
@@ -213,10 +241,10 @@ def evaluation(predicted: np.ndarray, dataset: Dataset, idx: np.ndarray) -> dict
             "pje_m": np.nan_to_num(pje(predicted, truth, valid), nan=-1.0).tolist()}
 
 
-def export_onnx(model, path: Path, metadata: ModelMetadata, channels: int, side: int) -> None:
+def export_onnx(model, path: Path, metadata: ModelMetadata, shape: tuple[int, int, int]) -> None:
     import onnx
 
-    dummy = torch.zeros(1, channels, side, side)
+    dummy = torch.zeros(1, *shape)
     torch.onnx.export(model, dummy, str(path), input_names=["features"], output_names=["joints"],
                       dynamic_axes={"features": {0: "batch"}, "joints": {0: "batch"}}, dynamo=False)
     proto = onnx.load(str(path))
@@ -254,6 +282,13 @@ def train(dataset: Dataset, out: str | Path, params: TrainParams = TrainParams()
     """Train, evaluate on the held-out parts, export ``out`` (.onnx) with ``out``_report.json and plots."""
     out = Path(out)
     started = time.time()
+    if params.centre and dataset.kind != "points":
+        raise ValueError(f"--centre applies to point maps; '{dataset.kind}' features are centred already")
+    if params.augment_shift_m > 0 and dataset.kind != "points":
+        raise ValueError(f"shift augmentation applies to point maps, not to '{dataset.kind}' features")
+    # Targets are the joints relative to each sample's origin (zero for point maps); distances, and
+    # so every metric below, are the same either way.
+    dataset = dataclasses.replace(dataset, joints=(dataset.joints - dataset.origins[:, None, :]).astype(np.float32))
     if params.centre:
         # Distances are the same relative to the centre: the metrics below need no offset added back.
         dataset = centred_dataset(dataset, params.centre)
@@ -274,15 +309,15 @@ def train(dataset: Dataset, out: str | Path, params: TrainParams = TrainParams()
         members = dataset.groups[val_idx] == group
         report["validation_by_group"][str(int(group))] = evaluation(val_predicted[members], dataset,
                                                                     val_idx[members])
-    side = dataset.features.shape[2]
-    metadata = ModelMetadata(channels=list(dataset.channels), points=side * side, side=side, mean=mean.tolist(),
+    spec = dataset.spec
+    metadata = ModelMetadata(channels=list(dataset.channels), points=spec.points, side=spec.side, mean=mean.tolist(),
                              std=std.tolist(), joint_names=list(JOINT_NAMES), frame_id="radar_link", window=window,
-                             centre_axes=params.centre,
+                             centre_axes=params.centre, kind=spec.kind, bins=spec.bins if spec.kind == "views" else 0,
                              data_summary={"frames": int(len(dataset)), "groups": int(len(np.unique(dataset.groups))),
                                            "description": description},
                              metrics={k: report[k] and {m: report[k][m] for m in ("mpjpe_m", "mae_m", "frames")}
                                       for k in ("validation", "test")})
-    export_onnx(model, out, metadata, len(dataset.channels), side)
+    export_onnx(model, out, metadata, spec.shape)
     report["plots"] = write_plots(report, history, out.with_suffix(""))
     if k_folds > 1:
         report["cross_validation"] = cross_validate(dataset, k_folds, params)
