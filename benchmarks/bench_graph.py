@@ -13,9 +13,11 @@ once a second. It reports:
 - frames received on /radar/adc, frame numbers missing, incomplete frames (at
   this listener, best effort), and what dca1000_ingest itself counted (its
   /diagnostics: published, complete, incomplete, missing frames, kernel drops);
-- latency of every skeleton: from its frame's stamp (arrival of the frame's
-  first UDP packet at dca1000_ingest) to its arrival here, p50/p99 overall and
-  in the first and the last minute (or first and last third of a shorter run);
+- latency of every skeleton: from the arrival of its frame's last UDP packet at
+  dca1000_ingest (RadarFrame.last_packet_stamp; the fake card spreads a frame's
+  packets over the active frame time, as the real one) to the skeleton's arrival
+  here, p50/p99 overall and in the first and the last minute (or first and last
+  third of a shorter run); also from the frame's first packet (header.stamp);
 - MPJPE of the skeletons against the simulator's truth;
 - per node: mean CPU (% of one core) and resident memory after a 10 s warm-up
   and at the end (growth).
@@ -60,7 +62,9 @@ class Listener:
     def __init__(self, context):
         self.node = rclpy.create_node("bench_graph_listener", context=context)
         self.frames: list[tuple[int, bool]] = []
-        self.latencies: list[tuple[float, float]] = []  # (time since start, latency ms)
+        # (time since start, latency from the frame's first packet, from its last packet; ms)
+        self.latencies: list[tuple[float, float, float]] = []
+        self.last_packet: dict[int, int] = {}  # frame stamp -> last_packet_stamp, ns
         self.truths: dict[int, np.ndarray] = {}
         self.errors: list[float] = []
         self.started = time.monotonic()
@@ -78,6 +82,9 @@ class Listener:
 
     def _on_frame(self, msg: RadarFrame) -> None:
         self.frames.append((msg.frame_number, msg.complete))
+        self.last_packet[stamp_ns(msg.header)] = msg.last_packet_stamp.sec * 10**9 + msg.last_packet_stamp.nanosec
+        if len(self.last_packet) > 300:
+            self.last_packet.pop(next(iter(self.last_packet)))
 
     def _on_truth(self, msg: Skeleton) -> None:
         joints, _ = array_from_skeleton(msg)
@@ -91,9 +98,11 @@ class Listener:
 
     def _on_skeleton(self, msg: Skeleton) -> None:
         now = time.time_ns()
-        self.latencies.append((time.monotonic() - self.started, (now - stamp_ns(msg.header)) / 1e6))
-        joints, _ = array_from_skeleton(msg)
         key = stamp_ns(msg.header)
+        last = self.last_packet.pop(key, None)  # None when this listener missed the frame (best effort)
+        self.latencies.append((time.monotonic() - self.started, (now - key) / 1e6,
+                               (now - last) / 1e6 if last is not None else float("nan")))
+        joints, _ = array_from_skeleton(msg)
         truth = self.truths.pop(key, None)
         if truth is not None:
             self.errors.append(float(np.linalg.norm(joints - truth, axis=1).mean()))
@@ -178,8 +187,9 @@ def main() -> int:
 
     numbers = np.array([n for n, _ in listener.frames], dtype=np.int64)
     missing = int(numbers.max() - numbers.min() + 1 - np.unique(numbers).size) if numbers.size else 0
-    times = np.array([t for t, _ in listener.latencies])
-    latency = np.array([ms for _, ms in listener.latencies])
+    rows = np.array(listener.latencies).reshape(-1, 3)
+    rows_known = rows[np.isfinite(rows[:, 2])]
+    times, latency = rows_known[:, 0], rows_known[:, 2]
     span = min(60.0, (times.max() - times.min()) / 3) if times.size else 0.0
     first = latency[times <= times.min() + span] if times.size else latency
     last = latency[times >= times.max() - span] if times.size else latency
@@ -194,8 +204,9 @@ def main() -> int:
         "duration_s": elapsed, "frames": int(numbers.size), "frames_missing": missing,
         "frames_incomplete": int(sum(not c for _, c in listener.frames)),
         "incomplete_frame_numbers": [int(n) for n, c in listener.frames if not c][:50],
-        "frames_per_s": numbers.size / max(elapsed, 1e-9), "skeletons": int(latency.size),
+        "frames_per_s": numbers.size / max(elapsed, 1e-9), "skeletons": int(len(rows)),
         "latency": percentiles(latency), "latency_first": percentiles(first), "latency_last": percentiles(last),
+        "latency_from_first_packet": percentiles(rows[:, 1]),
         "mpjpe_m": float(np.mean(listener.errors)) if listener.errors else float("nan"),
         "scored_skeletons": len(listener.errors), "nodes": nodes,
         # What dca1000_ingest itself counted (its last /diagnostics): loss before DDS, not at this listener.
@@ -206,9 +217,9 @@ def main() -> int:
           f"{result['frames_incomplete']} incomplete; {result['skeletons']} skeletons; "
           f"MPJPE {100 * result['mpjpe_m']:.1f} cm over {result['scored_skeletons']}")
     print("dca1000_ingest counted: " + ", ".join(f"{k} {v}" for k, v in result["ingest"].items()))
-    for key in ("latency", "latency_first", "latency_last"):
+    for key in ("latency", "latency_first", "latency_last", "latency_from_first_packet"):
         r = result[key]
-        print(f"{key:<14} p50 {r['p50_ms']:6.1f} ms  p99 {r['p99_ms']:6.1f} ms  ({r['count']} skeletons)")
+        print(f"{key:<25} p50 {r['p50_ms']:6.1f} ms  p99 {r['p99_ms']:6.1f} ms  ({r['count']} skeletons)")
     print(f"{'process':<18} {'CPU %':>6} {'RSS MB':>8} {'growth MB':>10}")
     for name, n in nodes.items():
         print(f"{name:<18} {n['cpu_percent']:6.1f} {n['rss_mb_end']:8.1f} {n['rss_growth_mb']:10.1f}")

@@ -108,7 +108,8 @@ def _fake_dca(args: argparse.Namespace) -> int:
     try:
         fake = FakeDca1000(source, period, host_ip=args.host_ip, host_data_port=args.data_port,
                            bind_ip=args.bind_ip, config_port=args.config_port, impairments=impairments,
-                           max_frames=args.frames, autostart=args.autostart, keep_ledger=bool(args.ledger))
+                           max_frames=args.frames, autostart=args.autostart, keep_ledger=bool(args.ledger),
+                           frame_spread_s=config.active_frame_time_s if args.spread == "active" else 0.0)
     except OSError as error:
         print(f"radarpose fake-dca: cannot bind {args.bind_ip}:{args.config_port}: {error.strerror}", file=sys.stderr)
         return 2
@@ -414,6 +415,9 @@ def build_parser() -> argparse.ArgumentParser:
     fake.add_argument("--bind-ip", default="127.0.0.2", help="the fake card's own address (the node's dca_ip)")
     fake.add_argument("--config-port", type=int, default=4096)
     fake.add_argument("--frame-rate", type=float, default=0.0, help="frames/s (default: the .cfg's)")
+    fake.add_argument("--spread", choices=("active", "burst"), default="active",
+                      help="send each frame's packets spread over the .cfg's active frame time, as the real card "
+                           "streams while the radar chirps (default), or in one burst")
     fake.add_argument("--frames", type=int, default=None, help="stop after this many frames")
     fake.add_argument("--duration", type=float, default=0.0, help="stop after this many seconds (0 = never)")
     fake.add_argument("--autostart", action="store_true", help="stream without waiting for RECORD_START")

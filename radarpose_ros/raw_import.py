@@ -23,7 +23,7 @@ from pathlib import Path
 
 import numpy as np
 
-from radarpose_ros.bags import BagWriter, header, message_class
+from radarpose_ros.bags import BagWriter, header, message_class, stamp
 from radarpose_ros.core.adc import cube_to_raw
 from radarpose_ros.core.adc_bin import read_bin_frames
 from radarpose_ros.core.frame_fields import radar_frame_fields
@@ -40,9 +40,10 @@ class RawImportError(RuntimeError):
 
 def radar_frame_message(words: np.ndarray, config: RadarConfig, stamp_ns: int, frame_number: int,
                         frame_id: str = "radar_link", lost_bytes: int = 0):
-    """A rosbags RadarFrame message."""
+    """A rosbags RadarFrame message (recorded or simulated: its last packet is stamped as its first)."""
     RadarFrame = message_class(FRAME_TYPE)
-    return RadarFrame(header=header(stamp_ns, frame_id), **radar_frame_fields(words, config, frame_number, lost_bytes))
+    return RadarFrame(header=header(stamp_ns, frame_id), last_packet_stamp=stamp(stamp_ns),
+                      **radar_frame_fields(words, config, frame_number, lost_bytes))
 
 
 def _write_frames(out: str | Path, frames, config: RadarConfig, start_ns: int, frame_id: str, storage: str) -> int:

@@ -135,6 +135,10 @@ def test_lossy_stream_frames_are_exact(graph, tmp_path, study_cfg_path, loss):
         np.testing.assert_array_equal(got, expected, err_msg=f"frame {k} misaligned")
         assert msg.lost_bytes == int((~mask).sum()), f"frame {k} lost-byte count"
         assert msg.complete == (msg.lost_bytes == 0)
+        # The fake card spreads a frame over the active frame time: its last packet came after its first.
+        first = msg.header.stamp.sec * 10**9 + msg.header.stamp.nanosec
+        last = msg.last_packet_stamp.sec * 10**9 + msg.last_packet_stamp.nanosec
+        assert first <= last < first + 10**9, f"frame {k}: last packet {last}, first {first}"
     assert any(not m.complete for m in graph.frames)
     graph.spin_until(lambda: int(graph.diagnostics.get("duplicate_packets", 0)) > 0, 3.0)
     assert int(graph.diagnostics["lost_bytes"]) > 0

@@ -134,6 +134,7 @@ def test_real_capture_assembles_to_the_exact_payload_bytes(shared_data):
     assert len(frames) == 1 and frames[0].complete
     assert frames[0].data.tobytes() == expected
     assert frames[0].first_arrival_s == pytest.approx(datagrams[0].timestamp_s)
+    assert frames[0].last_arrival_s == pytest.approx(datagrams[-1].timestamp_s)
 
 
 @pytest.mark.parametrize("loss, duplicate, reorder", [(0, 0, 0), (0.02, 0.02, 6), (0.2, 0.1, 20)])

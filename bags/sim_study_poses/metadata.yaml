@@ -41,7 +41,7 @@ rosbag2_bagfile_information:
       serialization_format: cdr
       type: radarpose_msgs/msg/RadarFrame
       type_description_hash: 
-        RIHS01_4ce0b6032f10d8a6ac516dd21742a0d2cabf11e8edf7aca84eeda2f8bff98119
+        RIHS01_19a325468713b3ada15d7da8485b4d623236715dd5e313c31c9851c954c9f708
   - message_count: 15
     topic_metadata:
       name: /ground_truth/skeleton

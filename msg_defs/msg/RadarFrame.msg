@@ -12,6 +12,12 @@ uint8 IQ_ORDER_Q_FIRST = 1   # mmWave SDK demo / adcbufCfg sampleSwap 1: Q0 Q1 I
 
 std_msgs/Header header
 
+# Arrival time of the frame's last UDP data packet (host clock): the frame is
+# whole from then on. last_packet_stamp - header.stamp is the frame's transfer
+# time (the real card streams while the radar chirps, about the active frame
+# time); end-to-end latency is measured from here.
+builtin_interfaces/Time last_packet_stamp
+
 # Frame index since the DCA1000 started recording, 0-based. Derived from the
 # stream's byte count, so it stays correct across lost packets.
 uint64 frame_number

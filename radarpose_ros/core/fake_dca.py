@@ -54,8 +54,11 @@ class FakeDca1000:
                  host_data_port: int = DATA_PORT, bind_ip: str = "127.0.0.2", config_port: int = CONFIG_PORT,
                  impairments: Impairments | None = None, max_frames: int | None = None,
                  autostart: bool = False, fpga_version_status: int = 0x0402, data_source_port: int = 0,
-                 keep_ledger: bool = True):
+                 keep_ledger: bool = True, frame_spread_s: float = 0.0):
         self.source = source
+        # 0: a frame's packets leave in one burst; > 0: spread over this time, as the real card streams
+        # while the radar chirps (the .cfg's active frame time), at most 80 % of the frame period.
+        self.frame_spread_s = min(max(frame_spread_s, 0.0), 0.8 * frame_period_s)
         self.keep_ledger = keep_ledger  # off for long runs: the ledger holds a tuple per packet sent
         self.frame_period_s = frame_period_s
         self.host_data_address = (host_ip, host_data_port)
@@ -181,17 +184,28 @@ class FakeDca1000:
             if imp.reorder and packets:
                 keys = np.arange(len(packets)) + self._rng.uniform(0, imp.reorder, size=len(packets))
                 packets = [packets[i] for i in np.argsort(keys, kind="stable")]
-            for seq, count, chunk in packets:
-                try:
-                    self._data.sendto(encode_data_packet(seq, count, chunk), self.host_data_address)
-                except OSError:
-                    pass  # nobody listening yet (ICMP port unreachable); the card does not care either
-                self.packets_sent += 1
-                if self.keep_ledger:
-                    self.ledger.append((stream, count, len(chunk)))
+            groups = _SPREAD_GROUPS if self.frame_spread_s > 0 else 1
+            started = time.monotonic()
+            for group, part in enumerate(np.array_split(np.arange(len(packets)), groups)):
+                if group:
+                    wait = started + group * self.frame_spread_s / groups - time.monotonic()
+                    if wait > 0:
+                        time.sleep(wait)
+                for i in part:
+                    seq, count, chunk = packets[i]
+                    try:
+                        self._data.sendto(encode_data_packet(seq, count, chunk), self.host_data_address)
+                    except OSError:
+                        pass  # nobody listening yet (ICMP port unreachable); the card does not care either
+                    self.packets_sent += 1
+                    if self.keep_ledger:
+                        self.ledger.append((stream, count, len(chunk)))
             frame += 1
             self.frames_sent = frame
             next_time += self.frame_period_s
+
+
+_SPREAD_GROUPS = 16  # a spread frame leaves in this many evenly spaced groups of packets
 
 
 def delivered_mask(ledger: list, total_bytes: int, stream: int = 0) -> np.ndarray:

@@ -41,6 +41,7 @@ class AssembledFrame:
     lost_bytes: int
     first_arrival_s: float  # arrival time of the frame's first packet to arrive
     stream: int  # 0 for the first stream, +1 at every restart
+    last_arrival_s: float = 0.0  # arrival time of the frame's last packet to arrive
 
     @property
     def complete(self) -> bool:
@@ -264,7 +265,7 @@ class FrameAssembler:
             self.stats.lost_bytes += lost
         else:
             self.stats.complete_frames += 1
-        return AssembledFrame(number, data, lost, state.first_arrival_s, self._stream)
+        return AssembledFrame(number, data, lost, state.first_arrival_s, self._stream, state.last_arrival_s)
 
     def expire(self, now_s: float, stale_timeout_s: float) -> list[AssembledFrame]:
         """Release open frames when nothing has arrived for ``stale_timeout_s`` (the sender stopped)."""

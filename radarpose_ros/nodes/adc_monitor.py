@@ -7,9 +7,10 @@ arrive, their rate, size and centroid; when skeletons arrive, their rate; and
 when ground truth arrives on /ground_truth/skeleton too (a camera labeller, or
 sim_ground_truth for a simulated session), the MPJPE of the estimated skeletons
 against the true skeleton with the same stamp, over the last period and since
-the start; and the latency of each skeleton: from its frame's stamp (the
-arrival of the frame's first UDP packet at dca1000_ingest) to its arrival here,
-p50 and p99 over the period. With ``snapshot_png`` set it also draws the latest
+the start; and the latency of each skeleton: from the arrival of its frame's
+last UDP packet at dca1000_ingest (RadarFrame.last_packet_stamp; from the
+frame's stamp when this node missed the frame) to its arrival here, p50 and p99
+over the period. With ``snapshot_png`` set it also draws the latest
 cloud with the estimated and the true skeleton to that PNG, every
 ``snapshot_period_s`` and at exit.
 """
@@ -71,6 +72,7 @@ class AdcMonitorNode(Node):
         self._rate = 0.0
         self._timer = self.create_timer(period, self._report)
         self._latencies_ms: list[float] = []
+        self._last_packet_ns: collections.OrderedDict[int, int] = collections.OrderedDict()  # frame stamp -> ns
         self._last_points = np.zeros((0, 3))
         self._last_estimate: tuple[np.ndarray, np.ndarray | None] | None = None
         self._snapshot_thread: threading.Thread | None = None
@@ -79,6 +81,9 @@ class AdcMonitorNode(Node):
         self._diagnostics = diagnostics.DiagnosticsPublisher(self, "adc stream", self._status)
 
     def _on_frame(self, msg: RadarFrame) -> None:
+        self._last_packet_ns[stamp_ns(msg.header)] = msg.last_packet_stamp.sec * 10**9 + msg.last_packet_stamp.nanosec
+        while len(self._last_packet_ns) > 120:
+            self._last_packet_ns.popitem(last=False)
         try:
             config = radar_config_from_frame(msg)
             cube = raw_to_cube(array_from_radar_frame(msg), config)
@@ -118,7 +123,8 @@ class AdcMonitorNode(Node):
     def _on_skeleton(self, msg: Skeleton) -> None:
         self.skeletons += 1
         self._window_skeletons += 1
-        self._latencies_ms.append((time.time_ns() - stamp_ns(msg.header)) / 1e6)
+        stamp = stamp_ns(msg.header)
+        self._latencies_ms.append((time.time_ns() - self._last_packet_ns.pop(stamp, stamp)) / 1e6)
         try:
             joints, _ = array_from_skeleton(msg)
         except ConversionError:

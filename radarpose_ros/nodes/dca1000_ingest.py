@@ -198,11 +198,9 @@ class Dca1000IngestNode(Node):
         if not frame.complete and self._policy == "drop":
             self.dropped_frames += 1
             return
-        seconds = int(frame.first_arrival_s)
-        header = Header(frame_id=self._frame_id,
-                        stamp=Time(sec=seconds, nanosec=int((frame.first_arrival_s - seconds) * 1e9)))
+        header = Header(frame_id=self._frame_id, stamp=_time(frame.first_arrival_s))
         msg = radar_frame_from_array(frame.data.view(np.int16), self._config, header, frame.frame_number,
-                                     frame.lost_bytes)
+                                     frame.lost_bytes, last_packet_stamp=_time(frame.last_arrival_s))
         self._publisher.publish(msg)
         self.published_frames += 1
 
@@ -241,6 +239,11 @@ class Dca1000IngestNode(Node):
         if s.incomplete_frames or s.missing_frames:
             return diagnostics.WARN, "receiving, with loss", values
         return diagnostics.OK, "receiving", values
+
+
+def _time(seconds: float) -> Time:
+    whole = int(seconds)
+    return Time(sec=whole, nanosec=int((seconds - whole) * 1e9))
 
 
 def main(args=None) -> int:

@@ -79,14 +79,16 @@ def array_from_pointcloud2(msg: PointCloud2, fields: tuple[str, ...] | None = No
 # ---------------------------------------------------------------------------
 
 def radar_frame_from_array(samples: np.ndarray, config: RadarConfig, header: Header, frame_number: int,
-                           lost_bytes: int = 0) -> RadarFrame:
-    """A RadarFrame from raw int16 LVDS words (any shape, LVDS order) and the capture's configuration."""
+                           lost_bytes: int = 0, last_packet_stamp=None) -> RadarFrame:
+    """A RadarFrame from raw int16 LVDS words (any shape, LVDS order) and the capture's configuration;
+    ``last_packet_stamp`` (builtin_interfaces/Time) defaults to the header's stamp."""
     try:
         fields = radar_frame_fields(samples, config, frame_number, lost_bytes)
     except ValueError as error:
         raise ConversionError(str(error)) from None
     msg = RadarFrame()
     msg.header = header
+    msg.last_packet_stamp = header.stamp if last_packet_stamp is None else last_packet_stamp
     for name, value in fields.items():
         if isinstance(value, np.ndarray):
             value = _buffer("h" if value.dtype == np.int16 else "B", value)
