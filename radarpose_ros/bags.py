@@ -116,9 +116,17 @@ class BagWriter:
         self.close()
 
 
-def read_messages(path: str | Path, topics: tuple[str, ...] | None = None) -> Iterator[tuple[str, int, Any]]:
-    """(topic, timestamp ns, message) of every message, in time order. BagError for a bad bag."""
-    for topic, msgtype, timestamp, raw, reader in _iterate(path, topics):
+def read_messages(path: str | Path, topics: tuple[str, ...] | None = None, start: int = 0,
+                  stop: int | None = None) -> Iterator[tuple[str, int, Any]]:
+    """(topic, timestamp ns, message) of every message, in time order. BagError for a bad bag.
+
+    ``start`` and ``stop`` select messages by their index among those of ``topics``:
+    the ones before ``start`` are skipped without being deserialised."""
+    for index, (topic, msgtype, timestamp, raw, reader) in enumerate(_iterate(path, topics)):
+        if index < start:
+            continue
+        if stop is not None and index >= stop:
+            return
         try:
             message = reader.deserialize(raw, msgtype)
         except Exception as error:  # a corrupt message: rosbags raises whatever its decoder hit

@@ -6,11 +6,22 @@ window, then the CNN) or point clouds (/radar/points: the CNN only). Each
 estimate is paired with the ground-truth skeleton (/ground_truth/skeleton)
 nearest in time within ``max_slop_s``. Writes a JSON report (``mpjpe_m``,
 ``mae_m``, ``mae_axis_m``, ``pje_m`` in joint order, ``pje_per_label_m``,
-``frames``, ``frames_per_s``), a Markdown summary and a PNG of PJE per joint.
+``frames``, ``frames_per_s``), a Markdown summary with a per-pose table, and
+PNGs: PJE per joint, example skeletons over their point clouds, and (from raw
+frames) a range-Doppler map.
+
+Raw frames are split into ``workers`` consecutive parts processed in parallel.
+Each part first runs the chain over the ``WARM_UP_FRAMES`` frames before it
+(discarding them), which fills the snapshot history and the point window
+exactly as a single pass would: the results do not depend on ``workers``.
+The network runs on batches of clouds.
 """
 from __future__ import annotations
 
+import dataclasses
 import json
+import multiprocessing
+import os
 import sys
 import time
 from pathlib import Path
@@ -19,16 +30,22 @@ import numpy as np
 
 from radarpose_ros.bags import bag_topics, read_messages, stamp_ns
 from radarpose_ros.core.adc import raw_to_cube
-from radarpose_ros.core.detections import RangeDopplerFrontEnd
+from radarpose_ros.core.detections import FrontEndParams, RangeDopplerFrontEnd
 from radarpose_ros.core.frame_fields import config_from_frame
 from radarpose_ros.core.metrics import mae, mae_per_axis, mpjpe, pje, pje_per_label
 from radarpose_ros.core.pointcloud import PointCloudBuilder, SlidingWindow
+from radarpose_ros.core.range_doppler import power_db
 from radarpose_ros.core.skeleton import JOINT_NAMES, NUM_JOINTS
 from radarpose_ros.core.timesync import nearest_in_time
 from radarpose_ros.dataset import cloud_from_message
 from radarpose_ros.pose_model import PoseModel
 
 ADC, POINTS, TRUTH = "/radar/adc", "/radar/points", "/ground_truth/skeleton"
+EXAMPLES = 4  # example frames drawn in the report
+BATCH = 64  # clouds per network run
+# Frames of state before any frame: the snapshot history (M) and the point window (N) of the defaults.
+WARM_UP_FRAMES = FrontEndParams().snapshots + PointCloudBuilder().window.frames
+PARALLEL_MIN_FRAMES = 300  # shorter bags run in one process (starting workers costs about a second)
 
 
 class EvaluationError(RuntimeError):
@@ -50,79 +67,211 @@ class _RawChain:
                                                    int(msg.frame_number)))
 
 
-def evaluate(bag: str | Path, model_path: str | Path, max_slop_s: float = 0.05, progress: bool = True) -> dict:
+@dataclasses.dataclass
+class _Part:
+    """What one worker returns for its frames [start, stop) of the source topic."""
+
+    stamps: list[int]
+    joints: np.ndarray  # [n, 13, 3]
+    processed: int
+    examples: dict[int, tuple[int, np.ndarray]]  # frame index -> (stamp, cloud xyz [P, 3])
+    range_doppler_db: np.ndarray | None  # [doppler, range] of the part's first frame (raw source)
+    range_bin_m: float = 0.0
+    velocity_bin_m_s: float = 0.0
+
+
+def _run_part(bag: str, source: str, model_path: str, start: int, stop: int | None, examples: tuple[int, ...],
+              counter=None) -> _Part:
+    """Process frames [start, stop) of ``source``, after the warm-up frames before ``start``."""
     model = PoseModel(model_path)
-    truth_stamps, truth_joints, truth_valid, truth_labels = [], [], [], []
-    estimates: list[tuple[int, np.ndarray]] = []
-    raw_chain = _RawChain()
+    chain = _RawChain() if source == ADC else None
     window = SlidingWindow(model.metadata.window)
+    warm_up = WARM_UP_FRAMES if chain else model.metadata.window - 1
+    first = max(0, start - warm_up)
+    stamps, clouds, joints = [], [], []
+    kept: dict[int, tuple[int, np.ndarray]] = {}
+    rd_db, processed, rd_bins = None, 0, (0.0, 0.0)
+    for index, (_, _, msg) in enumerate(read_messages(bag, (source,), start=first, stop=stop), start=first):
+        cloud = chain.cloud(msg) if chain else window.push(cloud_from_message(msg))
+        if index < start:
+            continue
+        processed += 1
+        if chain is not None and rd_db is None:
+            rd_db = power_db(chain.front.power_map)
+            rd_bins = (chain.front.processor.range_bin_m, chain.front.processor.velocity_bin_m_s)
+        if index in examples:
+            kept[index] = (stamp_ns(msg.header), np.stack([cloud["x"], cloud["y"], cloud["z"]], axis=1))
+        if len(cloud):
+            stamps.append(stamp_ns(msg.header))
+            clouds.append(cloud)
+        if len(clouds) == BATCH:
+            joints.append(model.predict_many(clouds, BATCH))
+            clouds = []
+        if counter is not None and processed % 50 == 0:
+            with counter.get_lock():
+                counter.value += 50
+    joints.append(model.predict_many(clouds, BATCH))
+    if counter is not None:
+        with counter.get_lock():
+            counter.value += processed % 50
+    return _Part(stamps, np.concatenate(joints), processed, kept, rd_db, *rd_bins)
+
+
+_COUNTER = None  # frames done, shared by the workers
+
+
+def _pool_init(counter) -> None:
+    global _COUNTER
+    _COUNTER = counter
+
+
+def _pool_part(arguments) -> _Part:
+    return _run_part(*arguments, counter=_COUNTER)
+
+
+def _run_parallel(jobs: list[tuple], total: int, progress: bool) -> list[_Part]:
+    context = multiprocessing.get_context("spawn")  # no fork of a process that may hold onnxruntime threads
+    counter = context.Value("i", 0)
+    # One BLAS thread per worker (set before the workers import NumPy; the parent's own setting is kept).
+    saved = {name: os.environ.get(name) for name in _BLAS_THREADS}
+    os.environ.update({name: "1" for name in _BLAS_THREADS})
+    try:
+        with context.Pool(len(jobs), _pool_init, (counter,)) as pool:
+            pending = pool.map_async(_pool_part, jobs)
+            while not pending.ready():
+                pending.wait(0.5)
+                if progress:
+                    sys.stderr.write(f"\r{counter.value}/{total} frames ...")
+                    sys.stderr.flush()
+            return pending.get()
+    finally:
+        for name, value in saved.items():
+            if value is None:
+                os.environ.pop(name, None)
+            else:
+                os.environ[name] = value
+
+
+_BLAS_THREADS = ("OPENBLAS_NUM_THREADS", "OMP_NUM_THREADS", "MKL_NUM_THREADS")
+
+
+def default_workers() -> int:
+    return max(1, min(len(os.sched_getaffinity(0)), 4))
+
+
+def evaluate(bag: str | Path, model_path: str | Path, max_slop_s: float = 0.05, progress: bool = True,
+             workers: int = 0) -> dict:
+    """Evaluate ``bag``; ``workers`` processes for raw frames (0: one per core, up to 4)."""
+    PoseModel(model_path)  # a bad model is one clear error before anything runs
     topics = bag_topics(bag)
     # Raw frames win when a bag has both: then the whole chain is evaluated.
     source = ADC if ADC in topics else POINTS if POINTS in topics else None
     if source is None:
         raise EvaluationError(f"{bag}: no {ADC} or {POINTS} messages to evaluate (it has {sorted(topics)})")
-    processed = 0
+    if TRUTH not in topics:
+        raise EvaluationError(f"{bag}: no ground truth on {TRUTH}")
+    total = int(topics[source]["count"])
+    if not workers:
+        workers = default_workers() if total >= PARALLEL_MIN_FRAMES else 1
+    workers = max(1, min(workers, total)) if source == ADC else 1
+    bounds = np.linspace(0, total, workers + 1).round().astype(int)
+    examples = tuple(int(i) for i in np.linspace(0, total - 1, EXAMPLES + 2)[1:-1].round())
+    jobs = [(str(bag), source, str(model_path), int(bounds[k]), int(bounds[k + 1]) if k + 1 < workers else None,
+             examples) for k in range(workers)]
     started = time.perf_counter()
-    for topic, _, msg in read_messages(bag, (source, TRUTH)):
-        if topic == TRUTH:
-            if len(msg.joints) == NUM_JOINTS:
-                truth_stamps.append(stamp_ns(msg.header))
-                truth_joints.append([(p.x, p.y, p.z) for p in msg.joints])
-                truth_valid.append(np.asarray(msg.confidence) > 0)
-                truth_labels.append(msg.pose_label)
-            continue
-        cloud = raw_chain.cloud(msg) if topic == ADC else window.push(cloud_from_message(msg))
-        processed += 1
-        if len(cloud):
-            estimates.append((stamp_ns(msg.header), model.predict(cloud)))
-        if progress and processed % 200 == 0:
-            sys.stderr.write(f"\r{processed} frames ...")
-            sys.stderr.flush()
+    if workers == 1:
+        parts = [_run_part(*jobs[0], counter=None)]
+    else:
+        parts = _run_parallel(jobs, total, progress)
     elapsed = time.perf_counter() - started
+    processed = sum(p.processed for p in parts)
     if progress and processed:
-        sys.stderr.write("\n")
+        sys.stderr.write(f"\r{processed}/{total} frames\n")
+    truth_stamps, truth_joints, truth_valid, truth_labels = [], [], [], []
+    for _, _, msg in read_messages(bag, (TRUTH,)):
+        if len(msg.joints) == NUM_JOINTS:
+            truth_stamps.append(stamp_ns(msg.header))
+            truth_joints.append([(p.x, p.y, p.z) for p in msg.joints])
+            truth_valid.append(np.asarray(msg.confidence) > 0)
+            truth_labels.append(msg.pose_label)
     if not truth_stamps:
         raise EvaluationError(f"{bag}: no ground truth on {TRUTH}")
-    match = nearest_in_time(truth_stamps, [stamp for stamp, _ in estimates], max_slop_s)
-    kept = [(joints, k) for (_, joints), k in zip(estimates, match) if k >= 0]
-    predicted = [joints for joints, _ in kept]
-    truth = [truth_joints[k] for _, k in kept]
-    valid = [truth_valid[k] for _, k in kept]
-    labels = [truth_labels[k] for _, k in kept]
-    if not predicted:
+    stamps = [stamp for p in parts for stamp in p.stamps]
+    estimates = np.concatenate([p.joints for p in parts]) if stamps else np.zeros((0, NUM_JOINTS, 3))
+    match = np.asarray(nearest_in_time(truth_stamps, stamps, max_slop_s), dtype=int)
+    kept = np.flatnonzero(match >= 0)
+    if not kept.size:
         raise EvaluationError(f"{bag}: no estimate has ground truth within {max_slop_s} s")
-    predicted, truth, valid = np.array(predicted), np.array(truth), np.array(valid)
+    predicted = estimates[kept]
+    truth = np.array(truth_joints)[match[kept]]
+    valid = np.array(truth_valid)[match[kept]]
+    labels = [truth_labels[k] for k in match[kept]]
+    by_stamp = dict(zip(stamps, estimates))
+    example_rows = []
+    for part in parts:
+        for index, (stamp, xyz) in sorted(part.examples.items()):
+            k = nearest_in_time(truth_stamps, [stamp], max_slop_s)[0]
+            example_rows.append({"frame": index, "stamp_ns": stamp, "points": xyz,
+                                 "predicted": by_stamp.get(stamp), "truth": truth_joints[k] if k >= 0 else None})
+    rd = next((p for p in parts if p.range_doppler_db is not None), None)
     return {
         "bag": str(bag), "model": str(model_path), "source_topic": source, "frames": int(len(predicted)),
-        "frames_processed": processed, "frames_per_s": processed / max(elapsed, 1e-9),
+        "frames_processed": processed, "frames_per_s": processed / max(elapsed, 1e-9), "workers": workers,
         "mpjpe_m": mpjpe(predicted, truth, valid), "mae_m": mae(predicted, truth, valid),
         "mae_axis_m": mae_per_axis(predicted, truth, valid).tolist(),
         "pje_m": np.nan_to_num(pje(predicted, truth, valid), nan=-1.0).tolist(),
         "pje_per_label_m": {label or "(none)": np.nan_to_num(values, nan=-1.0).tolist()
                             for label, values in pje_per_label(predicted, truth, labels, valid).items()},
+        "frames_per_label": {label or "(none)": labels.count(label) for label in sorted(set(labels))},
         "joint_names": list(JOINT_NAMES),
+        # Not in the JSON (write_report draws them): arrays for the PNGs.
+        "_examples": example_rows,
+        "_range_doppler": None if rd is None else (rd.range_doppler_db, rd.range_bin_m, rd.velocity_bin_m_s),
     }
 
 
 def write_report(report: dict, json_path: str | Path) -> list[Path]:
-    """The JSON, a Markdown summary and a PJE plot next to it; returns the files written."""
+    """The JSON, a Markdown summary with a per-pose table, and PNGs next to it: PJE per joint, example
+    skeletons over their point clouds, and a range-Doppler map (raw frames). Returns the files written."""
     json_path = Path(json_path)
-    json_path.write_text(json.dumps(report, indent=2))
+    json_path.write_text(json.dumps({k: v for k, v in report.items() if not k.startswith("_")}, indent=2))
     lines = [f"# Evaluation of {report['bag']}", "", f"- model: {report['model']}",
              f"- input: {report['source_topic']}, {report['frames_processed']} frames at "
-             f"{report['frames_per_s']:.0f} frames/s, {report['frames']} with ground truth",
+             f"{report['frames_per_s']:.0f} frames/s ({report.get('workers', 1)} processes), "
+             f"{report['frames']} with ground truth",
              f"- MPJPE {report['mpjpe_m'] * 100:.1f} cm, MAE {report['mae_m'] * 100:.1f} cm "
              f"(x {report['mae_axis_m'][0] * 100:.1f}, y {report['mae_axis_m'][1] * 100:.1f}, "
              f"z {report['mae_axis_m'][2] * 100:.1f} cm)", "", "| joint | PJE (cm) |", "|---|---|"]
     lines += [f"| {name} | {value * 100:.1f} |" for name, value in zip(report["joint_names"], report["pje_m"])]
+    per_label = report.get("pje_per_label_m", {})
+    if per_label:
+        lines += ["", "Per pose (PJE in cm, joints in the order above; MPJPE is their mean):", "",
+                  "| pose | frames | MPJPE | " + " | ".join(report["joint_names"]) + " |",
+                  "|---|---|---|" + "---|" * len(report["joint_names"])]
+        for label, values in per_label.items():
+            known = [v for v in values if v >= 0]
+            mean = f"{np.mean(known) * 100:.1f}" if known else "-"
+            lines.append(f"| {label} | {report.get('frames_per_label', {}).get(label, '')} | {mean} | "
+                         + " | ".join(f"{v * 100:.1f}" if v >= 0 else "-" for v in values) + " |")
+    files = [json_path]
+    try:
+        from radarpose_ros import plots
+    except ImportError:  # matplotlib missing: the numbers still go out
+        plots = None
+    if plots is not None:
+        files.append(plots.plot_pje(report["pje_m"], f"MPJPE {report['mpjpe_m'] * 100:.1f} cm over "
+                                    f"{report['frames']} frames", json_path.with_suffix(".png")))
+        examples = report.get("_examples") or []
+        if examples:
+            path = plots.plot_examples(examples, json_path.with_name(json_path.stem + "_examples.png"))
+            files.append(path)
+            lines += ["", f"Example skeletons over their point clouds: `{path.name}`"]
+        if report.get("_range_doppler") is not None:
+            rd_db, range_bin_m, velocity_bin_m_s = report["_range_doppler"]
+            path = plots.plot_range_doppler(rd_db, range_bin_m, velocity_bin_m_s,
+                                            json_path.with_name(json_path.stem + "_range_doppler.png"))
+            files.append(path)
+            lines += ["", f"Range-Doppler map of the first frame: `{path.name}`"]
     markdown = json_path.with_suffix(".md")
     markdown.write_text("\n".join(lines) + "\n")
-    files = [json_path, markdown]
-    try:
-        from radarpose_ros.plots import plot_pje
-
-        png = plot_pje(report["pje_m"], f"MPJPE {report['mpjpe_m'] * 100:.1f} cm over {report['frames']} frames",
-                       json_path.with_suffix(".png"))
-    except ImportError:
-        return files
-    return files + [png]
+    return files[:1] + [markdown] + files[1:]

@@ -75,3 +75,52 @@ def plot_skeletons(points_xyz: np.ndarray, predicted: np.ndarray | None, truth: 
     fig.savefig(path, dpi=100)
     plt.close(fig)
     return Path(path)
+
+
+def plot_examples(examples: list[dict], path: str | Path) -> Path:
+    """A row per example frame: its cloud with the estimated (green) and true (orange) skeleton, seen
+    from the radar (y-z) and from the side (x-z). ``examples``: dicts with points [P, 3], predicted and
+    truth [13, 3] or None, frame."""
+    from radarpose_ros.core.skeleton import BONES
+
+    plt = _pyplot()
+    fig, axes = plt.subplots(len(examples), 2, figsize=(8, 3.6 * len(examples)), squeeze=False)
+    for row, example in zip(axes, examples):
+        points = np.asarray(example["points"], dtype=float).reshape(-1, 3)
+        for ax, (h, name) in zip(row, ((1, "y (m, left)"), (0, "x (m, from the radar)"))):
+            ax.scatter(points[:, h], points[:, 2], s=2, c="tab:blue", alpha=0.3)
+            for joints, colour in ((example.get("truth"), "tab:orange"), (example.get("predicted"), "tab:green")):
+                if joints is None:
+                    continue
+                joints = np.asarray(joints, dtype=float)
+                for a, b in BONES:
+                    ax.plot(joints[[a, b], h], joints[[a, b], 2], color=colour, lw=2)
+            ax.set_xlabel(name)
+            ax.set_ylabel("z (m, up)")
+            ax.set_aspect("equal", adjustable="datalim")
+            ax.grid(alpha=0.3)
+            ax.set_title(f"frame {example['frame']}", fontsize=9)
+        row[0].invert_xaxis()  # as the radar sees it
+    fig.suptitle("estimate (green) and truth (orange) over the point cloud")
+    fig.tight_layout()
+    fig.savefig(path, dpi=80)
+    plt.close(fig)
+    return Path(path)
+
+
+def plot_range_doppler(power_db: np.ndarray, range_bin_m: float, velocity_bin_m_s: float, path: str | Path) -> Path:
+    """The channel-summed range-Doppler power map [doppler, range] in dB."""
+    plt = _pyplot()
+    doppler_bins, range_bins = power_db.shape
+    extent = (0.0, range_bins * range_bin_m, -(doppler_bins // 2) * velocity_bin_m_s,
+              (doppler_bins - doppler_bins // 2) * velocity_bin_m_s)
+    fig, ax = plt.subplots(figsize=(7, 4))
+    image = ax.imshow(power_db, origin="lower", aspect="auto", extent=extent, cmap="viridis")
+    fig.colorbar(image, ax=ax, label="power (dB)")
+    ax.set_xlabel("range (m)")
+    ax.set_ylabel("radial velocity (m/s, + away)")
+    ax.set_title("range-Doppler map (sum over channels)")
+    fig.tight_layout()
+    fig.savefig(path, dpi=90)
+    plt.close(fig)
+    return Path(path)

@@ -132,6 +132,17 @@ class PoseModel:
         features, offset = self._features(cloud)
         return self.predict_features(features[None])[0] + offset
 
+    def predict_many(self, clouds: list[np.ndarray], batch: int = 64) -> np.ndarray:
+        """[N, 13, 3] joints of many clouds, the network run on batches (offline evaluation: the same
+        numbers as ``predict`` one by one, a fraction of the time)."""
+        if not clouds:
+            return np.zeros((0, NUM_JOINTS, 3), dtype=np.float32)
+        encoded = [self._features(cloud) for cloud in clouds]
+        features = np.stack([f for f, _ in encoded])
+        origins = np.stack([o for _, o in encoded])
+        out = [self.predict_features(features[i:i + batch]) for i in range(0, len(features), batch)]
+        return np.concatenate(out) + origins[:, None, :]
+
     def predict_features(self, features: np.ndarray) -> np.ndarray:
         """[N, 13, 3] network outputs for normalised features [N, C, H, W] (relative to each map's
         origin: ``predict`` adds it back)."""

@@ -85,3 +85,26 @@ def test_evaluate_the_simulated_sample_bag_with_the_default_model(tmp_path):
     assert report["frames"] == 15
     # Seed 1 is not among the training subjects; the shipped model's held-out MPJPE is about 18 cm.
     assert report["mpjpe_m"] < 0.35
+
+
+def test_parallel_evaluation_gives_the_numbers_of_one_pass(tmp_path):
+    """Three workers over a 60-frame simulated session: each part warms the chain up on the frames before
+    it, so every estimate equals the single pass's; the report has its per-pose table and pictures."""
+    from radarpose_ros.evaluate import write_report
+
+    bag = tmp_path / "sim"
+    result = subprocess.run([sys.executable, "-m", "radarpose_ros.cli", "simulate", "--out", str(bag), "--duration",
+                             "2", "--seed", "3", "--no-progress"], capture_output=True, text=True, timeout=300)
+    assert result.returncode == 0, result.stderr
+    model = REPO / "config" / "models" / "pose_sim.onnx"
+    one = evaluate(bag, model, progress=False, workers=1)
+    three = evaluate(bag, model, progress=False, workers=3)
+    assert one["workers"] == 1 and three["workers"] == 3 and one["frames"] == three["frames"] == 60
+    assert three["mpjpe_m"] == pytest.approx(one["mpjpe_m"], rel=1e-9, abs=0)
+    np.testing.assert_allclose(three["pje_m"], one["pje_m"], rtol=1e-9)
+    files = write_report(three, tmp_path / "report.json")
+    names = {f.name for f in files}
+    assert {"report.json", "report.md", "report.png", "report_examples.png", "report_range_doppler.png"} <= names
+    markdown = (tmp_path / "report.md").read_text()
+    assert "| pose | frames | MPJPE |" in markdown
+    assert "_examples" not in json.loads((tmp_path / "report.json").read_text())
