@@ -190,3 +190,28 @@ def test_an_old_dataset_file_loads_as_point_maps(mars_dataset, tmp_path):
         Dataset.concatenate([old, old.subset(np.arange(2)).__class__(
             np.zeros((2, 3, 32, 64), np.float32), old.joints[:2], old.valid[:2], old.groups[:2], old.stamps_ns[:2],
             old.labels[:2], ("count", "intensity", "velocity"), "views")])
+
+
+def test_mirror_augmentation_is_the_mirrored_cloud():
+    """Mirroring a views sample (columns of the front view reversed, joints y -> -y, left <-> right) gives
+    exactly the views of the cloud mirrored about the sample's origin."""
+    from radarpose_ros.core.features import view_maps
+    from radarpose_ros.core.skeleton import JOINT_INDEX
+    from radarpose_ros.training.train import mirror_views
+
+    rng = np.random.default_rng(2)
+    cloud = np.zeros(300, dtype=[(n, "<f4") for n in ("x", "y", "z", "velocity", "intensity", "range")])
+    cloud["x"], cloud["y"], cloud["z"] = rng.uniform(1.6, 2.4, 300), rng.uniform(-0.9, 0.9, 300), rng.uniform(-1, 1.2, 300)
+    cloud["intensity"], cloud["velocity"] = rng.uniform(30, 60, 300), rng.uniform(-1, 1, 300)
+    origin = np.array([2.0, 0.1, 0.0], dtype=np.float32)
+    mirrored = cloud.copy()
+    mirrored["y"] = 2 * origin[1] - cloud["y"]
+    spec = FeatureSpec.views()
+    joints = rng.uniform(-0.5, 0.5, (1, 13, 3)).astype(np.float32)
+    inputs, targets = mirror_views(torch.from_numpy(view_maps(cloud, spec, origin)[None]), torch.from_numpy(joints),
+                                   torch.tensor([True]))
+    np.testing.assert_allclose(inputs[0].numpy(), view_maps(mirrored, spec, origin), atol=1e-6)
+    left, right = JOINT_INDEX["left_wrist"], JOINT_INDEX["right_wrist"]
+    assert targets[0, left, 1] == -joints[0, right, 1] and targets[0, left, 0] == joints[0, right, 0]
+    same, _ = mirror_views(torch.zeros(1, 3, 32, 64), torch.from_numpy(joints), torch.tensor([False]))
+    assert not same.any()

@@ -90,6 +90,7 @@ class TrainParams:
     seed: int = 0
     progress: bool = True
     augment_shift_m: float = 0.0  # random translation of each training sample (cloud and joints), up to this
+    augment_mirror: bool = False  # views: mirror half the samples left-right (front view and joints, y -> -y)
     centre: str = ""  # "xy" / "xyz": those coordinates and the joints relative to each map's mean point
 
 
@@ -187,6 +188,8 @@ def train_model(dataset: Dataset, train_idx: np.ndarray, val_idx: np.ndarray, pa
             inputs, targets = xt[batch], yt[batch]
             if params.augment_shift_m > 0:
                 inputs, targets = _shift(inputs, targets, params.augment_shift_m, xyz, mean, std, generator)
+            if params.augment_mirror:
+                inputs, targets = mirror_views(inputs, targets, torch.rand(len(batch), generator=generator) < 0.5)
             loss = l1(model(inputs), targets, vt[batch])
             loss.backward()
             optimiser.step()
@@ -226,6 +229,25 @@ def _shift(inputs, targets, limit_m: float, xyz: list[int], mean, std, generator
         shifted = raw[:, c] + (offset[:, axis] / float(std[c]))[:, None, None]
         raw[:, c] = torch.where(padding, raw[:, c], shifted)
     return raw, targets + offset[:, None, :]
+
+
+def mirror_views(inputs, targets, which):
+    """Views samples ``which`` (bool [batch]) mirrored left-right: the front view's columns reversed (its
+    lateral extent is symmetric about the origin), the side view unchanged, and the joints' y negated with
+    left and right swapped. A mirrored person is as plausible as the person."""
+    if not bool(which.any()):
+        return inputs, targets
+    inputs, targets = inputs.clone(), targets.clone()
+    front = inputs.shape[3] // 2
+    inputs[which, :, :, :front] = torch.flip(inputs[which, :, :, :front], dims=[3])
+    mirrored = targets[which][:, MIRRORED_JOINTS]
+    mirrored[..., 1] = -mirrored[..., 1]
+    targets[which] = mirrored
+    return inputs, targets
+
+
+MIRRORED_JOINTS = [JOINT_NAMES.index(name.replace("left", "@").replace("right", "left").replace("@", "right"))
+                   for name in JOINT_NAMES]
 
 
 def predict(model, dataset: Dataset, idx: np.ndarray, mean: np.ndarray, std: np.ndarray) -> np.ndarray:
@@ -284,6 +306,8 @@ def train(dataset: Dataset, out: str | Path, params: TrainParams = TrainParams()
     started = time.time()
     if params.centre and dataset.kind != "points":
         raise ValueError(f"--centre applies to point maps; '{dataset.kind}' features are centred already")
+    if params.augment_mirror and dataset.kind != "views":
+        raise ValueError("mirror augmentation applies to views features (--features views)")
     if params.augment_shift_m > 0 and dataset.kind != "points":
         raise ValueError(f"shift augmentation applies to point maps, not to '{dataset.kind}' features")
     # Targets are the joints relative to each sample's origin (zero for point maps); distances, and
