@@ -46,7 +46,11 @@ def _evaluate(args: argparse.Namespace) -> int:
     from radarpose_ros.pose_model import ModelError
 
     model = args.model or str(config_path(f"models/{DEFAULT_POSE_MODEL}"))
-    report = _run_reporting("evaluate", lambda: evaluate(args.bag, model, progress=not args.no_progress),
+    if args.workers < 0:
+        print("radarpose evaluate: --workers must be 0 (one per core) or more", file=sys.stderr)
+        return 2
+    report = _run_reporting("evaluate", lambda: evaluate(args.bag, model, progress=not args.no_progress,
+                                                         workers=args.workers),
                             (EvaluationError, BagError, ModelError))
     if report is None:
         return 2
@@ -514,6 +518,9 @@ def build_parser() -> argparse.ArgumentParser:
     ev.add_argument("bag", help="the bag to evaluate")
     ev.add_argument("--model", help="skeleton model (default: the shipped config/models/pose_sim.onnx)")
     ev.add_argument("--json", help="write the report here (+ .md and .png beside it)")
+    ev.add_argument("--workers", type=int, default=0,
+                    help="processes for raw frames (0: one per core up to 4, for bags of 300 frames or more); "
+                         "the results do not depend on it")
     ev.add_argument("--no-progress", action="store_true")
     ev.set_defaults(func=_evaluate)
 
