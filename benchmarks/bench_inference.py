@@ -1,9 +1,14 @@
 """Benchmark: pose inference per frame (feature map + normalisation + onnxruntime), one thread.
 
-    PYTHONPATH=. .venv/bin/python benchmarks/bench_inference.py [--model config/models/pose_mars.onnx]
+    PYTHONPATH=. .venv/bin/python benchmarks/bench_inference.py [--model config/models/pose_sim.onnx] [--clouds sim]
+    PYTHONPATH=. .venv/bin/python benchmarks/bench_inference.py --model config/models/pose_mars.onnx --clouds mars
 
-Runs the model on real MARS clouds (../shared/data/mars, subject 4) one frame at a
-time, as the pose_inference node does, and prints the median and 99th percentile.
+Runs the model one frame at a time, as the pose_inference node does, and prints
+the median and 99th percentile; then the same clouds in batches of 64, as
+offline evaluation does. Clouds: ``sim`` runs 10 s of a simulated person (held-out
+subject 28, seed 228) through the default raw-ADC chain (what /radar/points carries:
+9 frames, about 3,000 points); ``mars`` takes the real MARS clouds of subject 4
+(../shared/data/mars, 3-frame windows as pose_mars uses them).
 """
 from __future__ import annotations
 
@@ -18,18 +23,43 @@ import numpy as np
 REPO = Path(__file__).resolve().parent.parent
 sys.path.insert(0, str(REPO))
 
+from radarpose_ros.core.pointcloud import SlidingWindow  # noqa: E402
 from radarpose_ros.mars import read_pair  # noqa: E402
 from radarpose_ros.pose_model import PoseModel  # noqa: E402
 
 
+def simulated_clouds(seconds: float = 10.0, seed: int = 228) -> list[np.ndarray]:
+    from radarpose_ros.core.adc import raw_to_cube
+    from radarpose_ros.core.detections import RangeDopplerFrontEnd
+    from radarpose_ros.core.pointcloud import PointCloudBuilder
+    from radarpose_ros.core.radar_config import load_cfg
+    from radarpose_ros.core.scene import SceneSpec, SimulatedScene
+    from radarpose_ros.paths import DEFAULT_RADAR_CFG, config_path
+
+    config = load_cfg(config_path(DEFAULT_RADAR_CFG))
+    scene = SimulatedScene(config, SceneSpec(duration_s=seconds, seed=seed))
+    front, builder = RangeDopplerFrontEnd(config), PointCloudBuilder()
+    clouds = []
+    for index in range(scene.frames):
+        words, _ = scene.frame(index)
+        clouds.append(builder.push(front.process(raw_to_cube(words, config), index)))
+    return clouds[builder.window.frames:]
+
+
+def mars_clouds(data: Path, window: int) -> list[np.ndarray]:
+    _, clouds, _ = read_pair(data / "subject4_radar_validate.csv", data / "subject4_kinect_validate.csv")
+    frames = SlidingWindow(window)
+    return [frames.push(cloud) for cloud in clouds]
+
+
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.split("\n")[0])
-    parser.add_argument("--model", default=str(REPO / "config" / "models" / "pose_mars.onnx"))
+    parser.add_argument("--model", default=str(REPO / "config" / "models" / "pose_sim.onnx"))
+    parser.add_argument("--clouds", choices=("sim", "mars"), default="sim")
     parser.add_argument("--data", default=str(REPO.parent / "shared" / "data" / "mars"))
     args = parser.parse_args()
-    _, clouds, _ = read_pair(Path(args.data) / "subject4_radar_validate.csv",
-                             Path(args.data) / "subject4_kinect_validate.csv")
     model = PoseModel(args.model)
+    clouds = simulated_clouds() if args.clouds == "sim" else mars_clouds(Path(args.data), model.metadata.window)
     for cloud in clouds[:50]:
         model.predict(cloud)
     features, total = [], []
@@ -41,8 +71,14 @@ def main() -> None:
         t2 = time.perf_counter()
         features.append((t1 - t0) * 1e3)
         total.append((t2 - t0) * 1e3)
-    print(f"{len(clouds)} frames on {model.providers}: feature map median {statistics.median(features):.3f} ms; "
-          f"total median {statistics.median(total):.3f} ms, p99 {np.percentile(total, 99):.3f} ms")
+    t0 = time.perf_counter()
+    model.predict_many(clouds)
+    batched = (time.perf_counter() - t0) * 1e3 / len(clouds)
+    points = statistics.median(len(c) for c in clouds)
+    print(f"{Path(args.model).name}, {len(clouds)} {args.clouds} clouds (median {points:.0f} points) on "
+          f"{model.providers}: feature map median {statistics.median(features):.3f} ms; one frame at a time: "
+          f"median {statistics.median(total):.3f} ms, p99 {np.percentile(total, 99):.3f} ms; "
+          f"in batches of 64: {batched:.3f} ms per frame")
 
 
 if __name__ == "__main__":
