@@ -1,6 +1,7 @@
 """The one way a radarpose node process starts and stops (ros2/examples style)."""
 from __future__ import annotations
 
+import os
 import signal
 import sys
 import threading
@@ -48,7 +49,7 @@ def run_nodes(factories: list[Callable[[], Node]], args: list[str] | None = None
     try:
         for factory in factories:
             nodes.append(factory())
-        executor = MultiThreadedExecutor(threads) if threads > 1 else SingleThreadedExecutor()
+        executor = make_executor(threads)
         for node in nodes:
             executor.add_node(node)
         spinner = threading.Thread(target=_spin, args=(executor, stop), name="executor", daemon=True)
@@ -80,6 +81,27 @@ def run_nodes(factories: list[Callable[[], Node]], args: list[str] | None = None
         for sig, handler in previous.items():
             signal.signal(sig, handler)
     return code
+
+
+EXECUTOR_ENV = "RADARPOSE_EXECUTOR"
+
+
+def make_executor(threads: int = 1):
+    """The executor of a node process: ``RADARPOSE_EXECUTOR=events`` (the default) takes rclpy's
+    EventsExecutor (C++, experimental in Jazzy: much less overhead per message), ``single`` the
+    SingleThreadedExecutor; ``threads`` > 1 a MultiThreadedExecutor."""
+    if threads > 1:
+        return MultiThreadedExecutor(threads)
+    choice = os.environ.get(EXECUTOR_ENV, "events").strip().lower()
+    if choice == "events":
+        try:
+            from rclpy.experimental import EventsExecutor
+        except ImportError:  # an rclpy without it
+            return SingleThreadedExecutor()
+        return EventsExecutor()
+    if choice != "single":
+        raise NodeStartError(f"{EXECUTOR_ENV}={choice!r}: use 'events' or 'single'")
+    return SingleThreadedExecutor()
 
 
 def _spin(executor, stop: threading.Event) -> None:
