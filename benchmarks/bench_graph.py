@@ -187,8 +187,8 @@ def main() -> int:
 
     numbers = np.array([n for n, _ in listener.frames], dtype=np.int64)
     missing = int(numbers.max() - numbers.min() + 1 - np.unique(numbers).size) if numbers.size else 0
-    rows = np.array(listener.latencies).reshape(-1, 3)
-    rows_known = rows[np.isfinite(rows[:, 2])]
+    latency_rows = np.array(listener.latencies).reshape(-1, 3)
+    rows_known = latency_rows[np.isfinite(latency_rows[:, 2])]
     times, latency = rows_known[:, 0], rows_known[:, 2]
     span = min(60.0, (times.max() - times.min()) / 3) if times.size else 0.0
     first = latency[times <= times.min() + span] if times.size else latency
@@ -204,9 +204,9 @@ def main() -> int:
         "duration_s": elapsed, "frames": int(numbers.size), "frames_missing": missing,
         "frames_incomplete": int(sum(not c for _, c in listener.frames)),
         "incomplete_frame_numbers": [int(n) for n, c in listener.frames if not c][:50],
-        "frames_per_s": numbers.size / max(elapsed, 1e-9), "skeletons": int(len(rows)),
+        "frames_per_s": numbers.size / max(elapsed, 1e-9), "skeletons": int(len(latency_rows)),
         "latency": percentiles(latency), "latency_first": percentiles(first), "latency_last": percentiles(last),
-        "latency_from_first_packet": percentiles(rows[:, 1]),
+        "latency_from_first_packet": percentiles(latency_rows[:, 1]),
         "mpjpe_m": float(np.mean(listener.errors)) if listener.errors else float("nan"),
         "scored_skeletons": len(listener.errors), "nodes": nodes,
         # What dca1000_ingest itself counted (its last /diagnostics): loss before DDS, not at this listener.
