@@ -52,8 +52,10 @@ class StudyCnn(nn.Module):
 
 class ViewCnn(nn.Module):
     """For the front and side views [C, bins, 2 bins] (core.features): three blocks Conv-BN-ReLU-MaxPool
-    (16, 32, 64 filters), dense 256 with dropout, 39 outputs. Smaller than StudyCnn: its input is larger,
-    and inference must stay within 1 ms on one core."""
+    (24, 48, 96 filters: fewer than StudyCnn's, its input is larger and inference must stay within
+    1 ms on one core), then dense 512 and 256 with dropout, 39 outputs, as the study's head. Side by side
+    with 16, 32, 64 filters and one dense layer of 256, same data and augmentation: validation MPJPE 8.8
+    against 10.8 cm after three epochs (docs/models.md)."""
 
     def __init__(self, channels: int, rows: int, columns: int, dropout: float = 0.3):
         super().__init__()
@@ -61,10 +63,10 @@ class ViewCnn(nn.Module):
         def block(cin, cout):
             return [nn.Conv2d(cin, cout, 3, padding=1), nn.BatchNorm2d(cout), nn.ReLU(), nn.MaxPool2d(2)]
 
-        self.features = nn.Sequential(*block(channels, 16), *block(16, 32), *block(32, 64))
-        flat = 64 * (rows // 8) * (columns // 8)
-        self.head = nn.Sequential(nn.Flatten(), nn.Linear(flat, 256), nn.ReLU(), nn.Dropout(dropout),
-                                  nn.Linear(256, NUM_JOINTS * 3))
+        self.features = nn.Sequential(*block(channels, 24), *block(24, 48), *block(48, 96))
+        flat = 96 * (rows // 8) * (columns // 8)
+        self.head = nn.Sequential(nn.Flatten(), nn.Linear(flat, 512), nn.ReLU(), nn.Dropout(dropout),
+                                  nn.Linear(512, 256), nn.ReLU(), nn.Dropout(dropout), nn.Linear(256, NUM_JOINTS * 3))
 
     def forward(self, x):
         return self.head(self.features(x)).view(-1, NUM_JOINTS, 3)
