@@ -23,9 +23,10 @@ bench: setup
 	OPENBLAS_NUM_THREADS=1 OMP_NUM_THREADS=1 $(VENV)/bin/python benchmarks/bench_simulator.py --json bench_out/simulator.json
 	$(VENV)/bin/python benchmarks/bench_inference.py --model config/models/pose_sim.onnx
 	rm -rf bench_out/eval_bag
-	$(VENV)/bin/radarpose simulate --out bench_out/eval_bag --duration 10 --seed 228 --no-progress
-	OPENBLAS_NUM_THREADS=1 OMP_NUM_THREADS=1 $(VENV)/bin/radarpose evaluate bench_out/eval_bag \
-		--json bench_out/evaluate.json --no-progress
+	$(VENV)/bin/radarpose simulate --out bench_out/eval_bag --duration 60 --seed 228 --no-progress
+	OPENBLAS_NUM_THREADS=1 OMP_NUM_THREADS=1 $(VENV)/bin/radarpose evaluate bench_out/eval_bag --workers 1 \
+		--json bench_out/evaluate_one_process.json --no-progress
+	$(VENV)/bin/radarpose evaluate bench_out/eval_bag --json bench_out/evaluate.json --no-progress
 
 clean:
 	rm -rf $(VENV) build install log *.egg-info
