@@ -34,7 +34,7 @@ def free_port() -> int:
         return s.getsockname()[1]
 
 
-def run(python: str, impl: str, rate: float, frames: int, frame_bytes: int, source) -> dict:
+def run(python: str, impl: str, rate: float, frames: int, frame_bytes: int, source, spread_s: float = 0.0) -> dict:
     port = free_port()
     receiver = subprocess.Popen([python, str(REPO / "benchmarks" / "ingest_receiver.py"), "--impl", impl, "--port",
                                  str(port), "--frames", str(frames), "--frame-bytes", str(frame_bytes)],
@@ -42,7 +42,7 @@ def run(python: str, impl: str, rate: float, frames: int, frame_bytes: int, sour
     assert receiver.stdout.readline().strip() == "ready"
     time.sleep(0.3)
     fake = FakeDca1000(source, 1.0 / rate, host_ip="127.0.0.1", host_data_port=port, bind_ip="127.0.0.2",
-                       config_port=free_port(), max_frames=frames, autostart=True)
+                       config_port=free_port(), max_frames=frames, autostart=True, frame_spread_s=spread_s)
     start = time.monotonic()
     fake.start()
     fake.wait_finished(frames / rate * 3 + 10)
@@ -50,7 +50,7 @@ def run(python: str, impl: str, rate: float, frames: int, frame_bytes: int, sour
     out, _ = receiver.communicate(timeout=60)
     fake.close()
     result = json.loads(out.strip().splitlines()[-1])
-    result.update(impl=impl, rate=rate, sent=frames, sender_rate=frames / send_s)
+    result.update(impl=impl, rate=rate, sent=frames, sender_rate=frames / send_s, spread_s=fake.frame_spread_s)
     return result
 
 
@@ -59,6 +59,10 @@ def main() -> None:
     parser.add_argument("--xwr-python", help="an interpreter with xwr==0.5.1 installed")
     parser.add_argument("--rates", default="30,100,300,500,800")
     parser.add_argument("--seconds", type=float, default=3.0, help="stream length per rate")
+    parser.add_argument("--spread", choices=("burst", "active"), default="burst",
+                        help="a frame's packets in one burst, or spread over the active frame time as the real "
+                             "card sends them (at most 80 %% of the frame period)")
+    parser.add_argument("--out", default=str(REPO / "bench_out" / "ingest.json"))
     args = parser.parse_args()
     config = load_cfg(REPO / "config" / "awr1843_pose.cfg")
     source = pattern_frame_source(config, 2.0)
@@ -69,15 +73,16 @@ def main() -> None:
     for rate in (float(r) for r in args.rates.split(",")):
         frames = max(60, int(rate * args.seconds))
         for python, impl in impls:
-            result = run(python, impl, rate, frames, config.bytes_per_frame, source)
+            result = run(python, impl, rate, frames, config.bytes_per_frame, source,
+                         config.active_frame_time_s if args.spread == "active" else 0.0)
             results.append(result)
             cpu_per_frame = result["cpu_s"] / max(result["frames"], 1) * 1e3
             print(f"{impl:5s} {rate:6.0f} fps (sent at {result['sender_rate']:6.1f}): {result['complete']:5d}/"
                   f"{frames} complete, CPU {cpu_per_frame:.3f} ms/frame, "
                   f"{result['cpu_s'] / max(result['wall_s'], 1e-9) * 100:5.1f}% of a core", flush=True)
-    out = REPO / "bench_out"
-    out.mkdir(exist_ok=True)
-    (out / "ingest.json").write_text(json.dumps(results, indent=2))
+    out = Path(args.out)
+    out.parent.mkdir(exist_ok=True)
+    out.write_text(json.dumps(results, indent=2))
 
 
 if __name__ == "__main__":
