@@ -10,16 +10,18 @@ from launch.actions import DeclareLaunchArgument
 from launch.substitutions import LaunchConfiguration
 from launch_ros.actions import Node
 
+from radarpose_ros.paths import dds_environment
+
 
 # One BLAS thread per node process: OpenBLAS workers spin and take cores from the other nodes
-# (docs/benchmarks.md).
-ONE_BLAS_THREAD = {"OPENBLAS_NUM_THREADS": "1", "OMP_NUM_THREADS": "1"}
+# (docs/benchmarks.md); and our Fast DDS discovery profile unless one is set (config/fastdds_discovery.xml).
+NODE_ENV = {"OPENBLAS_NUM_THREADS": "1", "OMP_NUM_THREADS": "1", **dds_environment()}
 
 
 def generate_launch_description():
     params = os.path.join(get_package_share_directory("radarpose_ros"), "config", "dca1000_ingest.yaml")
     return LaunchDescription([
         DeclareLaunchArgument("uart_port", default_value="", description="AWR1843 CLI port ('' = do not configure)"),
-        Node(package="radarpose_ros", additional_env=ONE_BLAS_THREAD, executable="dca1000_ingest", name="dca1000_ingest", output="screen",
+        Node(package="radarpose_ros", additional_env=NODE_ENV, executable="dca1000_ingest", name="dca1000_ingest", output="screen",
              parameters=[params, {"uart_port": LaunchConfiguration("uart_port")}]),
     ])

@@ -11,16 +11,18 @@ from launch.actions import DeclareLaunchArgument
 from launch.substitutions import LaunchConfiguration
 from launch_ros.actions import Node
 
+from radarpose_ros.paths import dds_environment
+
 
 # One BLAS thread per node process: OpenBLAS workers spin and take cores from the other nodes
-# (docs/benchmarks.md).
-ONE_BLAS_THREAD = {"OPENBLAS_NUM_THREADS": "1", "OMP_NUM_THREADS": "1"}
+# (docs/benchmarks.md); and our Fast DDS discovery profile unless one is set (config/fastdds_discovery.xml).
+NODE_ENV = {"OPENBLAS_NUM_THREADS": "1", "OMP_NUM_THREADS": "1", **dds_environment()}
 
 
 def generate_launch_description():
     config = os.path.join(get_package_share_directory("radarpose_ros"), "config")
     return LaunchDescription([
         DeclareLaunchArgument("model", description="YOLOv8/YOLO11-pose ONNX export (docs/camera.md)"),
-        Node(package="radarpose_ros", additional_env=ONE_BLAS_THREAD, executable="gt_labeller", name="gt_labeller", output="screen",
+        Node(package="radarpose_ros", additional_env=NODE_ENV, executable="gt_labeller", name="gt_labeller", output="screen",
              parameters=[os.path.join(config, "gt_labeller.yaml"), {"model": LaunchConfiguration("model")}]),
     ])

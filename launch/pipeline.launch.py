@@ -10,22 +10,24 @@ from launch.actions import DeclareLaunchArgument
 from launch.substitutions import LaunchConfiguration
 from launch_ros.actions import Node
 
+from radarpose_ros.paths import dds_environment
+
 
 # One BLAS thread per node process: OpenBLAS workers spin and take cores from the other nodes
-# (docs/benchmarks.md).
-ONE_BLAS_THREAD = {"OPENBLAS_NUM_THREADS": "1", "OMP_NUM_THREADS": "1"}
+# (docs/benchmarks.md); and our Fast DDS discovery profile unless one is set (config/fastdds_discovery.xml).
+NODE_ENV = {"OPENBLAS_NUM_THREADS": "1", "OMP_NUM_THREADS": "1", **dds_environment()}
 
 
 def generate_launch_description():
     config = os.path.join(get_package_share_directory("radarpose_ros"), "config")
     return LaunchDescription([
         DeclareLaunchArgument("uart_port", default_value="", description="AWR1843 CLI port ('' = do not configure)"),
-        Node(package="radarpose_ros", additional_env=ONE_BLAS_THREAD, executable="dca1000_ingest", name="dca1000_ingest", output="screen",
+        Node(package="radarpose_ros", additional_env=NODE_ENV, executable="dca1000_ingest", name="dca1000_ingest", output="screen",
              parameters=[os.path.join(config, "dca1000_ingest.yaml"), {"uart_port": LaunchConfiguration("uart_port")}]),
-        Node(package="radarpose_ros", additional_env=ONE_BLAS_THREAD, executable="range_doppler", name="range_doppler", output="screen",
+        Node(package="radarpose_ros", additional_env=NODE_ENV, executable="range_doppler", name="range_doppler", output="screen",
              parameters=[os.path.join(config, "range_doppler.yaml")]),
-        Node(package="radarpose_ros", additional_env=ONE_BLAS_THREAD, executable="mvdr_pointcloud", name="mvdr_pointcloud", output="screen",
+        Node(package="radarpose_ros", additional_env=NODE_ENV, executable="mvdr_pointcloud", name="mvdr_pointcloud", output="screen",
              parameters=[os.path.join(config, "mvdr_pointcloud.yaml")]),
-        Node(package="radarpose_ros", additional_env=ONE_BLAS_THREAD, executable="pose_inference", name="pose_inference", output="screen",
+        Node(package="radarpose_ros", additional_env=NODE_ENV, executable="pose_inference", name="pose_inference", output="screen",
              parameters=[os.path.join(config, "pose_inference.yaml")]),
     ])

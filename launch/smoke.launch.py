@@ -8,17 +8,19 @@ from ament_index_python.packages import get_package_share_directory
 from launch import LaunchDescription
 from launch_ros.actions import Node
 
+from radarpose_ros.paths import dds_environment
+
 
 # One BLAS thread per node process: OpenBLAS workers spin and take cores from the other nodes
-# (docs/benchmarks.md).
-ONE_BLAS_THREAD = {"OPENBLAS_NUM_THREADS": "1", "OMP_NUM_THREADS": "1"}
+# (docs/benchmarks.md); and our Fast DDS discovery profile unless one is set (config/fastdds_discovery.xml).
+NODE_ENV = {"OPENBLAS_NUM_THREADS": "1", "OMP_NUM_THREADS": "1", **dds_environment()}
 
 
 def generate_launch_description():
     params = os.path.join(get_package_share_directory("radarpose_ros"), "config", "smoke.yaml")
     return LaunchDescription([
-        Node(package="radarpose_ros", additional_env=ONE_BLAS_THREAD, executable="adc_test_pattern", name="adc_test_pattern",
+        Node(package="radarpose_ros", additional_env=NODE_ENV, executable="adc_test_pattern", name="adc_test_pattern",
              parameters=[params], output="screen"),
-        Node(package="radarpose_ros", additional_env=ONE_BLAS_THREAD, executable="adc_monitor", name="adc_monitor",
+        Node(package="radarpose_ros", additional_env=NODE_ENV, executable="adc_monitor", name="adc_monitor",
              parameters=[params], output="screen"),
     ])
