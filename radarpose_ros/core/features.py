@@ -72,6 +72,18 @@ class FeatureSpec:
             return len(self.channels), self.bins, 2 * self.bins
         return len(self.channels), self.side, self.side
 
+    @property
+    def cloud_fields(self) -> tuple[str, ...]:
+        """The point fields a cloud needs for this spec."""
+        if self.kind == "views":
+            return ("x", "y", "z", "intensity", "velocity")
+        return tuple(dict.fromkeys(("x", "y", "z", "intensity") + self.channels))
+
+    @property
+    def full_cloud(self) -> int:
+        """Points from which a cloud fills the input: the map's points, or the views' centre points."""
+        return VIEW_CENTRE_POINTS if self.kind == "views" else self.points
+
     def to_dict(self) -> dict:
         if self.kind == "views":
             return {"kind": self.kind, "bins": self.bins, "channels": list(self.channels)}

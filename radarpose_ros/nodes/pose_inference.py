@@ -56,8 +56,7 @@ class PoseInferenceNode(Node):
     def _on_cloud(self, msg: PointCloud2) -> None:
         start = time.perf_counter()
         try:
-            cloud = array_from_pointcloud2(msg, fields=tuple(dict.fromkeys(("x", "y", "z", "intensity")
-                                                                           + self._model.spec.channels)))
+            cloud = array_from_pointcloud2(msg, fields=self._model.spec.cloud_fields)
         except ConversionError as error:
             self.rejected += 1
             self.get_logger().warning(f"cloud rejected: {error}", throttle_duration_sec=5.0)
@@ -67,7 +66,7 @@ class PoseInferenceNode(Node):
             self.skipped += 1
             return
         joints = self._model.predict(cloud)
-        score = min(1.0, len(cloud) / self._model.spec.points)
+        score = min(1.0, len(cloud) / self._model.spec.full_cloud)
         confidence = np.full(len(joints), score, dtype=np.float32)
         self._skeleton_pub.publish(skeleton_from_array(joints, msg.header, confidence, score=score))
         self._marker_pub.publish(skeleton_markers(joints, confidence, msg.header))
