@@ -45,6 +45,7 @@ class PoseInferenceNode(Node):
         self._skeleton_pub = self.create_publisher(Skeleton, "/radar/skeleton", RELIABLE_QOS)
         self._marker_pub = self.create_publisher(MarkerArray, "/radar/skeleton/markers", RELIABLE_QOS)
         self.create_subscription(PointCloud2, "/radar/points", self._on_cloud, SENSOR_QOS)
+        self.clouds = 0
         self.skeletons = 0
         self.skipped = 0
         self.rejected = 0
@@ -55,6 +56,7 @@ class PoseInferenceNode(Node):
 
     def _on_cloud(self, msg: PointCloud2) -> None:
         start = time.perf_counter()
+        self.clouds += 1
         try:
             cloud = array_from_pointcloud2(msg, fields=self._model.spec.cloud_fields)
         except ConversionError as error:
@@ -74,7 +76,7 @@ class PoseInferenceNode(Node):
         self._busy_s += time.perf_counter() - start
 
     def _status(self):
-        values = {"skeletons": self.skeletons, "skipped_small_clouds": self.skipped, "rejected_clouds": self.rejected,
+        values = {"clouds": self.clouds, "skeletons": self.skeletons, "skipped_small_clouds": self.skipped, "rejected_clouds": self.rejected,
                   "mean_inference_ms": 1e3 * self._busy_s / max(self.skeletons, 1),
                   "providers": ",".join(self._model.providers)}
         if not self.skeletons:
