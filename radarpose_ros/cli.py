@@ -307,7 +307,8 @@ def _train(args: argparse.Namespace) -> int:
     if args.save_dataset:
         dataset.save(args.save_dataset)
     params = TrainParams(epochs=args.epochs, seed=args.seed, progress=not args.no_progress,
-                         augment_shift_m=args.augment_shift, augment_mirror=args.augment_mirror, centre=args.centre)
+                         augment_shift_m=args.augment_shift, augment_mirror=args.augment_mirror, centre=args.centre,
+                         time_limit_s=args.time_limit * 60.0)
     try:
         report = train(dataset, args.out, params, test_groups=tuple(args.test_group or ()),
                        description=args.description, window=args.window, k_folds=args.folds)
@@ -501,6 +502,8 @@ def build_parser() -> argparse.ArgumentParser:
     tr.add_argument("--folds", type=int, default=0, help="also run k-fold cross-validation (by group or time)")
     tr.add_argument("--window", type=int, default=1, help="superimpose this many consecutive clouds per sample")
     tr.add_argument("--augment-shift", type=float, default=0.0, help="random translation of samples, up to m")
+    tr.add_argument("--time-limit", type=float, default=0.0,
+                    help="minutes: stop after the epoch that passes this (the best epoch is exported)")
     tr.add_argument("--augment-mirror", action="store_true",
                     help="views: mirror half of every batch left-right (front view, joints y -> -y, left <-> right)")
     tr.add_argument("--centre", default="", choices=("", "xy", "xyz"),

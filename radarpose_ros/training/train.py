@@ -93,6 +93,7 @@ class TrainParams:
     progress: bool = True
     augment_shift_m: float = 0.0  # random translation of each training sample (cloud and joints), up to this
     augment_mirror: bool = False  # views: mirror half the samples left-right (front view and joints, y -> -y)
+    time_limit_s: float = 0.0  # stop after the epoch that passes this (0: no limit); the best epoch is kept
     centre: str = ""  # "xy" / "xyz": those coordinates and the joints relative to each map's mean point
 
 
@@ -156,6 +157,11 @@ def train_model(dataset: Dataset, train_idx: np.ndarray, val_idx: np.ndarray, pa
     torch.manual_seed(params.seed)
     np.random.seed(params.seed)
     torch.set_num_threads(max(1, torch.get_num_threads()))
+    # Denormal floats (tiny gradients and weights late in training) make CPU arithmetic many times
+    # slower; a 124-subject run slowed from 1-2 minutes per epoch to over 10 without this. They are
+    # flushed to zero.
+    torch.set_flush_denormal(True)
+    started = time.monotonic()
     x = dataset.features
     mean = x[train_idx].mean(axis=(0, 2, 3))
     std = x[train_idx].std(axis=(0, 2, 3)) + 1e-6
@@ -212,6 +218,10 @@ def train_model(dataset: Dataset, train_idx: np.ndarray, val_idx: np.ndarray, pa
             since_best += 1
             if since_best >= params.patience:
                 break
+        if params.time_limit_s and time.monotonic() - started > params.time_limit_s:
+            if params.progress:
+                sys.stderr.write(f"\ntime limit of {params.time_limit_s:.0f} s reached after epoch {epoch + 1}")
+            break
     if params.progress:
         sys.stderr.write("\n")
     model.load_state_dict(best_state)
