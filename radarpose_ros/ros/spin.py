@@ -87,12 +87,13 @@ EXECUTOR_ENV = "RADARPOSE_EXECUTOR"
 
 
 def make_executor(threads: int = 1):
-    """The executor of a node process: ``RADARPOSE_EXECUTOR=events`` (the default) takes rclpy's
-    EventsExecutor (C++, experimental in Jazzy: much less overhead per message), ``single`` the
-    SingleThreadedExecutor; ``threads`` > 1 a MultiThreadedExecutor."""
+    """The executor of a node process: the SingleThreadedExecutor, or with ``RADARPOSE_EXECUTOR=events``
+    rclpy's EventsExecutor (C++, experimental in Jazzy; measured side by side in the whole graph: the same
+    latency, about 1 % of a core less per node, and a "terminate called" abort at some shutdowns, so it
+    is not the default); ``threads`` > 1 a MultiThreadedExecutor."""
     if threads > 1:
         return MultiThreadedExecutor(threads)
-    choice = os.environ.get(EXECUTOR_ENV, "events").strip().lower()
+    choice = os.environ.get(EXECUTOR_ENV, "single").strip().lower()
     if choice == "events":
         try:
             from rclpy.experimental import EventsExecutor
