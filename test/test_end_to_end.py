@@ -36,9 +36,9 @@ def test_sixty_seconds_end_to_end(tmp_path):
     assert report["frames_missing"] <= 0.02 * report["frames"], result.stdout
     assert report["skeletons"] >= 0.97 * int(ingest["published_frames"]), result.stdout
     assert report["scored_skeletons"] >= 0.9 * report["skeletons"], result.stdout
-    # The shipped pose_sim.onnx on a subject it never saw (the demo's scene seed), through the raw-ADC chain.
-    # Its held-out MPJPE is about 18 cm (docs/models.md); the CNN issue's 6 cm target is not reached yet, so
-    # this bound only says that the skeletons follow the person.
-    assert report["mpjpe_m"] < 0.35, result.stdout
+    # The shipped pose_sim.onnx on a subject it never saw (the demo's scene seed), through the raw-ADC chain
+    # live: 5.9-6.0 cm in the runs of docs/benchmarks.md; its held-out MPJPE over four subjects is 7.1 cm
+    # (docs/models.md). The bound leaves room for a noisy machine, not for a wrong skeleton.
+    assert report["mpjpe_m"] < 0.12, result.stdout
     for name in ("dca1000_ingest", "range_doppler", "mvdr_pointcloud", "pose_inference"):
         assert name in report["nodes"], report["nodes"]
