@@ -6,12 +6,10 @@ from launch import LaunchDescription
 from launch.actions import ExecuteProcess, TimerAction
 from launch_ros.actions import Node
 
-from radarpose_ros.paths import dds_environment
-
 
 # One BLAS thread per node process: OpenBLAS workers spin and take cores from the other nodes
-# (docs/benchmarks.md); and our Fast DDS discovery profile unless one is set (config/fastdds_discovery.xml).
-NODE_ENV = {"OPENBLAS_NUM_THREADS": "1", "OMP_NUM_THREADS": "1", **dds_environment()}
+# (docs/benchmarks.md).
+NODE_ENV = {"OPENBLAS_NUM_THREADS": "1", "OMP_NUM_THREADS": "1"}
 
 
 def generate_launch_description():

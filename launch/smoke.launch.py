@@ -8,12 +8,10 @@ from ament_index_python.packages import get_package_share_directory
 from launch import LaunchDescription
 from launch_ros.actions import Node
 
-from radarpose_ros.paths import dds_environment
-
 
 # One BLAS thread per node process: OpenBLAS workers spin and take cores from the other nodes
-# (docs/benchmarks.md); and our Fast DDS discovery profile unless one is set (config/fastdds_discovery.xml).
-NODE_ENV = {"OPENBLAS_NUM_THREADS": "1", "OMP_NUM_THREADS": "1", **dds_environment()}
+# (docs/benchmarks.md).
+NODE_ENV = {"OPENBLAS_NUM_THREADS": "1", "OMP_NUM_THREADS": "1"}
 
 
 def generate_launch_description():

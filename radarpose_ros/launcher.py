@@ -18,8 +18,6 @@ import sys
 import time
 from typing import Callable, Mapping, Sequence
 
-from radarpose_ros.paths import dds_environment
-
 
 @dataclasses.dataclass
 class NodeSpec:
@@ -79,7 +77,6 @@ class Launcher:
         # 106 % of a core with the default threads, docs/benchmarks.md).
         for name in ("OPENBLAS_NUM_THREADS", "OMP_NUM_THREADS", "MKL_NUM_THREADS"):
             self.env.setdefault(name, "1")
-        self.env.update(dds_environment(self.env))
         self.grace_period_s = grace_period_s
         self.log = log or (lambda text: print(f"[launcher] {text}", flush=True))
         self.processes: dict[str, subprocess.Popen] = {}

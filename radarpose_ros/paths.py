@@ -1,9 +1,7 @@
 """Where the package's shared files (config/, launch/) are, on any install."""
 from __future__ import annotations
 
-import os
 import sys
-from collections.abc import Mapping
 from pathlib import Path
 
 PACKAGE = "radarpose_ros"
@@ -36,18 +34,3 @@ DEFAULT_RADAR_CFG = "awr1843_pose.cfg"
 # Trained on simulated sessions through our own raw-ADC chain: the model for our point clouds.
 DEFAULT_POSE_MODEL = "pose_sim.onnx"
 
-FASTDDS_PROFILE = "fastdds_discovery.xml"
-_PROFILE_VARIABLES = ("FASTDDS_DEFAULT_PROFILES_FILE", "FASTRTPS_DEFAULT_PROFILES_FILE")
-
-
-def dds_environment(env: Mapping[str, str] | None = None) -> dict[str, str]:
-    """Environment additions for node processes: our Fast DDS discovery profile
-    (config/fastdds_discovery.xml: faster participant announcements), unless the environment
-    already names a profile file or selects another RMW than Fast DDS."""
-    env = os.environ if env is None else env
-    if any(env.get(name) for name in _PROFILE_VARIABLES):
-        return {}
-    if env.get("RMW_IMPLEMENTATION", "rmw_fastrtps_cpp") not in ("", "rmw_fastrtps_cpp", "rmw_fastrtps_dynamic_cpp"):
-        return {}
-    profile = config_path(FASTDDS_PROFILE)
-    return {"FASTDDS_DEFAULT_PROFILES_FILE": str(profile)} if profile.is_file() else {}

@@ -3,7 +3,7 @@
 DDS isolation: every pytest run gets its own ROS domain id and localhost-only
 discovery, set before rclpy is imported so that every node process the tests
 start inherits them. Two test runs on one machine therefore never see each
-other's topics. The Fast DDS discovery profile of the launcher applies too.
+other's topics.
 """
 from __future__ import annotations
 
@@ -17,10 +17,6 @@ os.environ["ROS_DOMAIN_ID"] = os.environ.get("RADARPOSE_TEST_DOMAIN_ID", str(1 +
 os.environ["ROS_AUTOMATIC_DISCOVERY_RANGE"] = "LOCALHOST"
 os.environ.pop("ROS_LOCALHOST_ONLY", None)
 os.environ.setdefault("RCUTILS_LOGGING_BUFFERED_STREAM", "0")
-# The node processes the tests start discover as the launcher's do (config/fastdds_discovery.xml).
-from radarpose_ros.paths import dds_environment  # noqa: E402  (no ROS import)
-
-os.environ.update(dds_environment())
 
 REPO = Path(__file__).resolve().parent.parent
 SHARED_DATA = REPO.parent / "shared" / "data"

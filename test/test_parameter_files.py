@@ -97,17 +97,3 @@ def test_launch_files_compile_and_name_real_executables():
         for config in re.findall(r'"(\w+\.yaml)"', path.read_text()):
             assert (REPO / "config" / config).is_file(), f"{path.name}: config/{config}"
 
-
-def test_the_fast_dds_profile_is_ours_unless_the_user_has_one(tmp_path):
-    """Node processes get config/fastdds_discovery.xml, a well-formed Fast DDS profile, unless the
-    environment names a profile file already or selects another RMW."""
-    import xml.etree.ElementTree as ElementTree
-
-    from radarpose_ros.paths import dds_environment
-
-    env = dds_environment({})
-    profile = env["FASTDDS_DEFAULT_PROFILES_FILE"]
-    root = ElementTree.parse(profile).getroot()
-    assert root.tag.endswith("profiles") and root[0].get("is_default_profile") == "true"
-    assert dds_environment({"FASTRTPS_DEFAULT_PROFILES_FILE": str(tmp_path / "mine.xml")}) == {}
-    assert dds_environment({"RMW_IMPLEMENTATION": "rmw_cyclonedds_cpp"}) == {}
