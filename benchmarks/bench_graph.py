@@ -65,6 +65,8 @@ class Listener:
         # (time since start, latency from the frame's first packet, from its last packet; ms)
         self.latencies: list[tuple[float, float, float]] = []
         self.last_packet: dict[int, int] = {}  # frame stamp -> last_packet_stamp, ns
+        self.frame_stamps: list[int] = []
+        self.skeleton_stamps: list[int] = []
         self.truths: dict[int, np.ndarray] = {}
         self.errors: list[float] = []
         self.started = time.monotonic()
@@ -82,6 +84,7 @@ class Listener:
 
     def _on_frame(self, msg: RadarFrame) -> None:
         self.frames.append((msg.frame_number, msg.complete))
+        self.frame_stamps.append(stamp_ns(msg.header))
         self.last_packet[stamp_ns(msg.header)] = msg.last_packet_stamp.sec * 10**9 + msg.last_packet_stamp.nanosec
         if len(self.last_packet) > 300:
             self.last_packet.pop(next(iter(self.last_packet)))
@@ -99,6 +102,7 @@ class Listener:
     def _on_skeleton(self, msg: Skeleton) -> None:
         now = time.time_ns()
         key = stamp_ns(msg.header)
+        self.skeleton_stamps.append(key)
         last = self.last_packet.pop(key, None)  # None when this listener missed the frame (best effort)
         self.latencies.append((time.monotonic() - self.started, (now - key) / 1e6,
                                (now - last) / 1e6 if last is not None else float("nan")))
@@ -187,6 +191,9 @@ def main() -> int:
 
     numbers = np.array([n for n, _ in listener.frames], dtype=np.int64)
     missing = int(numbers.max() - numbers.min() + 1 - np.unique(numbers).size) if numbers.size else 0
+    first_skeleton = min(listener.skeleton_stamps) if listener.skeleton_stamps else None
+    frames_since = sum(stamp >= first_skeleton for stamp in listener.frame_stamps) if first_skeleton else 0
+    skeletons_since = len(set(listener.skeleton_stamps))
     latency_rows = np.array(listener.latencies).reshape(-1, 3)
     rows_known = latency_rows[np.isfinite(latency_rows[:, 2])]
     times, latency = rows_known[:, 0], rows_known[:, 2]
@@ -207,6 +214,8 @@ def main() -> int:
         "frames_per_s": numbers.size / max(elapsed, 1e-9), "skeletons": int(len(latency_rows)),
         "latency": percentiles(latency), "latency_first": percentiles(first), "latency_last": percentiles(last),
         "latency_from_first_packet": percentiles(latency_rows[:, 1]),
+        # From the first skeleton on (the graph is connected): frames seen here and their skeletons.
+        "frames_since_first_skeleton": frames_since, "skeletons_since_first_skeleton": skeletons_since,
         "mpjpe_m": float(np.mean(listener.errors)) if listener.errors else float("nan"),
         "scored_skeletons": len(listener.errors), "nodes": nodes,
         # What dca1000_ingest itself counted (its last /diagnostics): loss before DDS, not at this listener.
@@ -215,7 +224,8 @@ def main() -> int:
     }
     print(f"this listener: {result['frames']} frames ({result['frames_per_s']:.1f}/s), {missing} missing, "
           f"{result['frames_incomplete']} incomplete; {result['skeletons']} skeletons; "
-          f"MPJPE {100 * result['mpjpe_m']:.1f} cm over {result['scored_skeletons']}")
+          f"MPJPE {100 * result['mpjpe_m']:.1f} cm over {result['scored_skeletons']}; from the first skeleton on: "
+          f"{skeletons_since} skeletons for {frames_since} frames")
     print("dca1000_ingest counted: " + ", ".join(f"{k} {v}" for k, v in result["ingest"].items()))
     for key in ("latency", "latency_first", "latency_last", "latency_from_first_packet"):
         r = result[key]

@@ -34,9 +34,11 @@ def test_sixty_seconds_end_to_end(tmp_path):
     # This listener is one more best-effort subscriber of 252 kB frames on a busy 2-core machine: it may miss
     # a few itself (counted, reported), which says nothing about the nodes.
     assert report["frames_missing"] <= 0.02 * report["frames"], result.stdout
-    # A skeleton for every frame this listener saw (its subscriptions match at start-up like any late
-    # subscriber, so what the ingest node published before that is not counted against the graph).
-    assert report["skeletons"] >= 0.97 * report["frames"], result.stdout
+    # A skeleton for every frame once the graph is connected: from the first skeleton on, every frame this
+    # listener saw has its skeleton. (At start-up DDS discovery matches the five processes' endpoints in its
+    # own time, 1-3 s on these machines, and frames before that have no skeleton: not a loss of the graph.)
+    assert report["skeletons_since_first_skeleton"] >= 0.99 * report["frames_since_first_skeleton"], result.stdout
+    assert report["skeletons"] >= 0.9 * report["frames"], result.stdout
     assert report["scored_skeletons"] >= 0.9 * report["skeletons"], result.stdout
     # The shipped pose_sim.onnx on a subject it never saw (the demo's scene seed), through the raw-ADC chain
     # live: 5.9-6.0 cm in the runs of docs/benchmarks.md; its held-out MPJPE over four subjects is 7.1 cm
