@@ -48,7 +48,7 @@ from diagnostic_msgs.msg import DiagnosticArray  # noqa: E402
 
 from radarpose_msgs.msg import RadarFrame, Skeleton  # noqa: E402
 
-from radarpose_ros.core.timesync import stamp_ns  # noqa: E402
+from radarpose_ros.core.timesync import stamp_ns, time_ns  # noqa: E402
 from radarpose_ros.demo import demo_specs  # noqa: E402
 from radarpose_ros.launcher import Launcher, NodeFailure  # noqa: E402
 from radarpose_ros.ros.conversions import array_from_skeleton  # noqa: E402
@@ -85,7 +85,7 @@ class Listener:
     def _on_frame(self, msg: RadarFrame) -> None:
         self.frames.append((msg.frame_number, msg.complete))
         self.frame_stamps.append(stamp_ns(msg.header))
-        self.last_packet[stamp_ns(msg.header)] = msg.last_packet_stamp.sec * 10**9 + msg.last_packet_stamp.nanosec
+        self.last_packet[stamp_ns(msg.header)] = time_ns(msg.last_packet_stamp)
         if len(self.last_packet) > 300:
             self.last_packet.pop(next(iter(self.last_packet)))
 

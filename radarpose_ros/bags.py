@@ -17,7 +17,7 @@ from rosbags.interfaces import Qos, QosDurability, QosHistory, QosLiveliness, Qo
 from rosbags.rosbag2 import StoragePlugin, Writer
 from rosbags.typesys import Stores, get_types_from_msg, get_typestore
 
-from radarpose_ros.core.timesync import stamp_ns  # noqa: F401  (re-exported)
+from radarpose_ros.core.timesync import sec_nanosec, stamp_ns  # noqa: F401  (stamp_ns re-exported)
 
 OUR_PACKAGE = "radarpose_msgs"
 _SOURCE_MSG_DIR = Path(__file__).resolve().parent.parent / "msg_defs" / "msg"
@@ -72,7 +72,8 @@ def message_class(msgtype: str):
 def stamp(ns: int) -> Any:
     """builtin_interfaces/Time of a nanosecond timestamp."""
     Time = message_class("builtin_interfaces/msg/Time")
-    return Time(sec=int(ns // 1_000_000_000), nanosec=int(ns % 1_000_000_000))
+    sec, nanosec = sec_nanosec(ns)
+    return Time(sec=sec, nanosec=nanosec)
 
 
 def header(ns: int, frame_id: str) -> Any:

@@ -224,7 +224,7 @@ def _feature_spec(args: argparse.Namespace):
     if args.features == "views":
         return FeatureSpec.views(channels or VIEW_CHANNELS)
     side = int(round(args.points ** 0.5))
-    return FeatureSpec(points=args.points, side=side, channels=channels or ("x", "y", "z", "intensity"))
+    return FeatureSpec(points=args.points, side=side, channels=channels or FeatureSpec.channels)
 
 
 def _simulate(args: argparse.Namespace) -> int:

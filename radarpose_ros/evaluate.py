@@ -38,6 +38,7 @@ from radarpose_ros.core.range_doppler import power_db
 from radarpose_ros.core.skeleton import JOINT_NAMES, NUM_JOINTS
 from radarpose_ros.core.timesync import nearest_in_time
 from radarpose_ros.dataset import cloud_from_message
+from radarpose_ros.launcher import BLAS_THREAD_VARIABLES
 from radarpose_ros.pose_model import PoseModel
 
 ADC, POINTS, TRUTH = "/radar/adc", "/radar/points", "/ground_truth/skeleton"
@@ -133,8 +134,8 @@ def _run_parallel(jobs: list[tuple], total: int, progress: bool) -> list[_Part]:
     context = multiprocessing.get_context("spawn")  # no fork of a process that may hold onnxruntime threads
     counter = context.Value("i", 0)
     # One BLAS thread per worker (set before the workers import NumPy; the parent's own setting is kept).
-    saved = {name: os.environ.get(name) for name in _BLAS_THREADS}
-    os.environ.update({name: "1" for name in _BLAS_THREADS})
+    saved = {name: os.environ.get(name) for name in BLAS_THREAD_VARIABLES}
+    os.environ.update({name: "1" for name in BLAS_THREAD_VARIABLES})
     try:
         with context.Pool(len(jobs), _pool_init, (counter,)) as pool:
             pending = pool.map_async(_pool_part, jobs)
@@ -151,8 +152,6 @@ def _run_parallel(jobs: list[tuple], total: int, progress: bool) -> list[_Part]:
             else:
                 os.environ[name] = value
 
-
-_BLAS_THREADS = ("OPENBLAS_NUM_THREADS", "OMP_NUM_THREADS", "MKL_NUM_THREADS")
 
 
 def default_workers() -> int:

@@ -63,6 +63,10 @@ class ProcessSpec:
         return list(self.argv)
 
 
+# The environment variables that set the thread count of NumPy's BLAS (OpenBLAS, OpenMP, MKL).
+BLAS_THREAD_VARIABLES = ("OPENBLAS_NUM_THREADS", "OMP_NUM_THREADS", "MKL_NUM_THREADS")
+
+
 class NodeFailure(RuntimeError):
     """A node of the graph exited on its own; names it."""
 
@@ -75,7 +79,7 @@ class Launcher:
         # One BLAS thread per node: the graph is one process per node already, and OpenBLAS's worker
         # threads spin while they wait, taking a core from the other nodes (measured: mvdr_pointcloud at
         # 106 % of a core with the default threads, docs/benchmarks.md).
-        for name in ("OPENBLAS_NUM_THREADS", "OMP_NUM_THREADS", "MKL_NUM_THREADS"):
+        for name in BLAS_THREAD_VARIABLES:
             self.env.setdefault(name, "1")
         self.grace_period_s = grace_period_s
         self.log = log or (lambda text: print(f"[launcher] {text}", flush=True))

@@ -33,4 +33,3 @@ def config_path(name: str) -> Path:
 DEFAULT_RADAR_CFG = "awr1843_pose.cfg"
 # Trained on simulated sessions through our own raw-ADC chain: the model for our point clouds.
 DEFAULT_POSE_MODEL = "pose_sim.onnx"
-

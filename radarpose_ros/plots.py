@@ -46,29 +46,40 @@ def plot_losses(history: dict, path: str | Path) -> Path:
     return Path(path)
 
 
-def plot_skeletons(points_xyz: np.ndarray, predicted: np.ndarray | None, truth: np.ndarray | None, title: str,
-                   path: str | Path) -> Path:
-    """A point cloud with the predicted (green) and true (orange) skeletons, seen from the radar (y-z) and
-    from the side (x-z), radar_link metres."""
+_VIEWS = ((1, "y (m, left)"), (0, "x (m, from the radar)"))  # (horizontal axis, label): front and side
+
+
+def _draw_views(axes, points_xyz, predicted, truth, point_size: float, alpha: float, legend: bool = False) -> None:
+    """A cloud with the predicted (green) and true (orange) skeletons on a pair of axes: seen from the
+    radar (y-z, +y on the left as the radar sees it) and from the side (x-z), radar_link metres."""
     from radarpose_ros.core.skeleton import BONES
 
-    plt = _pyplot()
-    fig, axes = plt.subplots(1, 2, figsize=(9, 5))
     points_xyz = np.asarray(points_xyz, dtype=float).reshape(-1, 3)
-    for ax, (h, name) in zip(axes, ((1, "y (m, left)"), (0, "x (m, from the radar)"))):
-        ax.scatter(points_xyz[:, h], points_xyz[:, 2], s=3, c="tab:blue", alpha=0.4, label="points")
+    for ax, (h, name) in zip(axes, _VIEWS):
+        ax.scatter(points_xyz[:, h], points_xyz[:, 2], s=point_size, c="tab:blue", alpha=alpha,
+                   label="points" if legend else None)
         for joints, colour, label in ((truth, "tab:orange", "truth"), (predicted, "tab:green", "estimate")):
             if joints is None:
                 continue
             joints = np.asarray(joints, dtype=float)
             for k, (a, b) in enumerate(BONES):
-                ax.plot(joints[[a, b], h], joints[[a, b], 2], color=colour, lw=2, label=label if k == 0 else None)
+                ax.plot(joints[[a, b], h], joints[[a, b], 2], color=colour, lw=2,
+                        label=label if legend and k == 0 else None)
             ax.scatter(joints[:, h], joints[:, 2], color=colour, s=12)
         ax.set_xlabel(name)
         ax.set_ylabel("z (m, up)")
         ax.set_aspect("equal", adjustable="datalim")
         ax.grid(alpha=0.3)
-    axes[0].invert_xaxis()  # as the radar sees it: +y (its left) on the left
+    axes[0].invert_xaxis()
+
+
+def plot_skeletons(points_xyz: np.ndarray, predicted: np.ndarray | None, truth: np.ndarray | None, title: str,
+                   path: str | Path) -> Path:
+    """A point cloud with the predicted (green) and true (orange) skeletons, seen from the radar (y-z) and
+    from the side (x-z), radar_link metres."""
+    plt = _pyplot()
+    fig, axes = plt.subplots(1, 2, figsize=(9, 5))
+    _draw_views(axes, points_xyz, predicted, truth, point_size=3, alpha=0.4, legend=True)
     axes[0].legend(loc="upper right", fontsize=8)
     fig.suptitle(title)
     fig.tight_layout()
@@ -78,29 +89,14 @@ def plot_skeletons(points_xyz: np.ndarray, predicted: np.ndarray | None, truth: 
 
 
 def plot_examples(examples: list[dict], path: str | Path) -> Path:
-    """A row per example frame: its cloud with the estimated (green) and true (orange) skeleton, seen
-    from the radar (y-z) and from the side (x-z). ``examples``: dicts with points [P, 3], predicted and
-    truth [13, 3] or None, frame."""
-    from radarpose_ros.core.skeleton import BONES
-
+    """A row per example frame, drawn as ``plot_skeletons`` draws one. ``examples``: dicts with points
+    [P, 3], predicted and truth [13, 3] or None, frame."""
     plt = _pyplot()
     fig, axes = plt.subplots(len(examples), 2, figsize=(8, 3.6 * len(examples)), squeeze=False)
     for row, example in zip(axes, examples):
-        points = np.asarray(example["points"], dtype=float).reshape(-1, 3)
-        for ax, (h, name) in zip(row, ((1, "y (m, left)"), (0, "x (m, from the radar)"))):
-            ax.scatter(points[:, h], points[:, 2], s=2, c="tab:blue", alpha=0.3)
-            for joints, colour in ((example.get("truth"), "tab:orange"), (example.get("predicted"), "tab:green")):
-                if joints is None:
-                    continue
-                joints = np.asarray(joints, dtype=float)
-                for a, b in BONES:
-                    ax.plot(joints[[a, b], h], joints[[a, b], 2], color=colour, lw=2)
-            ax.set_xlabel(name)
-            ax.set_ylabel("z (m, up)")
-            ax.set_aspect("equal", adjustable="datalim")
-            ax.grid(alpha=0.3)
+        _draw_views(row, example["points"], example.get("predicted"), example.get("truth"), point_size=2, alpha=0.3)
+        for ax in row:
             ax.set_title(f"frame {example['frame']}", fontsize=9)
-        row[0].invert_xaxis()  # as the radar sees it
     fig.suptitle("estimate (green) and truth (orange) over the point cloud")
     fig.tight_layout()
     fig.savefig(path, dpi=80)

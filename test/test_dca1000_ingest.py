@@ -23,6 +23,7 @@ from radarpose_msgs.msg import RadarFrame
 from radarpose_ros.core.fake_dca import delivered_mask
 from radarpose_ros.core.radar_config import load_cfg
 from radarpose_ros.core.test_pattern import pattern_frame_source
+from radarpose_ros.core.timesync import stamp_ns, time_ns
 from radarpose_ros.ros.conversions import array_from_radar_frame
 from radarpose_ros.ros.qos import SENSOR_QOS
 
@@ -136,8 +137,7 @@ def test_lossy_stream_frames_are_exact(graph, tmp_path, study_cfg_path, loss):
         assert msg.lost_bytes == int((~mask).sum()), f"frame {k} lost-byte count"
         assert msg.complete == (msg.lost_bytes == 0)
         # The fake card spreads a frame over the active frame time: its last packet came after its first.
-        first = msg.header.stamp.sec * 10**9 + msg.header.stamp.nanosec
-        last = msg.last_packet_stamp.sec * 10**9 + msg.last_packet_stamp.nanosec
+        first, last = stamp_ns(msg.header), time_ns(msg.last_packet_stamp)
         assert first <= last < first + 10**9, f"frame {k}: last packet {last}, first {first}"
     assert any(not m.complete for m in graph.frames)
     graph.spin_until(lambda: int(graph.diagnostics.get("duplicate_packets", 0)) > 0, 3.0)

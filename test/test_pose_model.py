@@ -187,9 +187,9 @@ def test_an_old_dataset_file_loads_as_point_maps(mars_dataset, tmp_path):
     old = Dataset.load(path)
     assert old.kind == "points" and np.all(old.origins == 0) and old.spec.side == 8
     with pytest.raises(ValueError, match="different features"):
-        Dataset.concatenate([old, old.subset(np.arange(2)).__class__(
-            np.zeros((2, 3, 32, 64), np.float32), old.joints[:2], old.valid[:2], old.groups[:2], old.stamps_ns[:2],
-            old.labels[:2], ("count", "intensity", "velocity"), "views")])
+        Dataset.concatenate([old, Dataset(np.zeros((2, 3, 32, 64), np.float32), old.joints[:2], old.valid[:2],
+                                          old.groups[:2], old.stamps_ns[:2], old.labels[:2],
+                                          ("count", "intensity", "velocity"), "views")])
 
 
 def test_mirror_augmentation_is_the_mirrored_cloud():

@@ -98,6 +98,16 @@ def steering(azimuth_index: np.ndarray, u: np.ndarray) -> np.ndarray:
     return np.exp(1j * np.pi * np.outer(azimuth_index, u))
 
 
+def _loaded_covariance(x: np.ndarray, eps: np.ndarray, snapshots: int | None = None) -> np.ndarray:
+    """[C, C, N] sum_m x_m x_m^H / M + eps I of snapshots [M, C, N] (detections on the last axis);
+    ``snapshots`` is M when the rows of ``x`` are not the snapshots themselves (real and imaginary
+    parts stacked)."""
+    r = (x[:, :, None, :] * x[:, None, :, :].conj()).sum(axis=0) / (snapshots or x.shape[0])
+    diagonal = np.arange(x.shape[1])
+    r[diagonal, diagonal, :] += eps.astype(r.real.dtype)
+    return r
+
+
 def unitary_centro(n: int) -> np.ndarray:
     """The sparse unitary ``Q`` [n, n] that turns centro-Hermitian matrices real (``Q^H R Q``) and
     the steering vectors of an n-element ULA, phase-centred, into real vectors."""
@@ -128,8 +138,9 @@ class MvdrEstimator:
         positions = self.azimuth_index[self.ula].astype(np.float64)
         a = steering(positions - positions.mean(), self.u_grid)  # phase-centred [n, grid]
         if params.forward_backward:
-            self._unitary_conj = unitary_centro(len(self.ula)).conj().astype(np.complex64)
-            v = (self._unitary_conj.T.astype(np.complex128) @ a).real  # Q^H a, real
+            q = unitary_centro(len(self.ula))
+            self._unitary_conj = q.conj().astype(np.complex64)
+            v = (q.conj().T @ a).real  # Q^H a, real
             self._quadratic_ula = (v[:, None, :] * v[None, :, :]).reshape(-1, len(self.u_grid)).astype(np.float32)
         else:
             a = a.astype(np.complex64)
@@ -145,11 +156,8 @@ class MvdrEstimator:
     @staticmethod
     def covariance(snapshots: np.ndarray, loading: float) -> np.ndarray:
         """[N, C, C] loaded sample covariance R = sum_m x_m x_m^H / M of snapshots X [N, M, C]."""
-        m = snapshots.shape[1]
-        r = np.matmul(snapshots.transpose(0, 2, 1), snapshots.conj()) / m
-        diagonal = np.arange(r.shape[-1])
-        r[:, diagonal, diagonal] += MvdrEstimator.loading_level(snapshots, loading)[:, None]
-        return r
+        eps = MvdrEstimator.loading_level(snapshots, loading)
+        return np.moveaxis(_loaded_covariance(snapshots.transpose(1, 2, 0), eps), -1, 0)
 
     @staticmethod
     def loading_level(snapshots: np.ndarray, loading: float) -> np.ndarray:
@@ -168,18 +176,15 @@ class MvdrEstimator:
 
     def _spectrum(self, x_all: np.ndarray, eps: np.ndarray) -> np.ndarray:
         """[N, grid] azimuth spectrum from snapshots [M, C, N] and loading eps [N]."""
-        m, _, n = x_all.shape
+        n = x_all.shape[2]
         size = len(self.ula)
         x = x_all[:, self.ula, :]  # [M, n, N]
         if self.params.forward_backward:
             # z_m = Q^H x_m; Re(Q^H R Q) = sum_m (Re z_m Re z_m^T + Im z_m Im z_m^T) / M.
             z = np.matmul(self._unitary_conj.T, x)  # [M, n, N]
-            z = np.concatenate([z.real, z.imag], axis=0)  # [2M, n, N], real
-            r = (z[:, :, None, :] * z[:, None, :, :]).sum(axis=0) / m
+            r = _loaded_covariance(np.concatenate([z.real, z.imag], axis=0), eps, snapshots=len(z))
         else:
-            r = (x[:, :, None, :] * x[:, None, :, :].conj()).sum(axis=0) / m
-        diagonal = np.arange(size)
-        r[diagonal, diagonal, :] += eps.astype(r.real.dtype)
+            r = _loaded_covariance(x, eps)
         # v^H R^-1 v = sum_ij (R^-1)_ij conj(v_i) v_j: the precomputed [n*n, grid] matrix of
         # conj(v_i) v_j times the flattened inverses, one GEMM for all detections and angles.
         quad = (self._quadratic_ula.T @ inverse_batch_last(r).reshape(size * size, n)).real  # [grid, N]
@@ -191,9 +196,7 @@ class MvdrEstimator:
         m, c, _ = x.shape
         lower, upper = x[:, self.lower, :], x[:, self.upper, :].conj()
         if m >= c:
-            r = (x[:, :, None, :] * x[:, None, :, :].conj()).sum(axis=0) / m
-            r[np.arange(c), np.arange(c), :] += eps
-            return inverse_batch_last(r)[self.lower[:, None], self.upper[None, :], :]
+            return inverse_batch_last(_loaded_covariance(x, eps))[self.lower[:, None], self.upper[None, :], :]
         # Woodbury (module docstring, step 4): the identity has no lower-upper entries, so
         # Q_lu = -(X_L^T (M eps I + conj(X) X^T)^-1 conj(X_U)) / eps.
         g = (x.conj()[:, None, :, :] * x[None, :, :, :]).sum(axis=2)  # [M, M, N]

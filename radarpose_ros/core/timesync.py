@@ -6,9 +6,19 @@ from typing import Any
 import numpy as np
 
 
+def time_ns(stamp: Any) -> int:
+    """Nanoseconds of a builtin_interfaces/Time (rclpy or rosbags message)."""
+    return int(stamp.sec) * 1_000_000_000 + int(stamp.nanosec)
+
+
 def stamp_ns(header: Any) -> int:
     """Nanoseconds of a std_msgs/Header's stamp (rclpy or rosbags message)."""
-    return int(header.stamp.sec) * 1_000_000_000 + int(header.stamp.nanosec)
+    return time_ns(header.stamp)
+
+
+def sec_nanosec(ns: int) -> tuple[int, int]:
+    """(sec, nanosec) of builtin_interfaces/Time for a nanosecond timestamp."""
+    return int(ns // 1_000_000_000), int(ns % 1_000_000_000)
 
 
 def nearest_in_time(reference_ns, query_ns, max_slop_s: float) -> np.ndarray:

@@ -30,7 +30,7 @@ from radarpose_msgs.msg import RadarFrame, Skeleton
 
 from radarpose_ros.core.adc import raw_to_cube
 from radarpose_ros.core.metrics import joint_errors
-from radarpose_ros.core.timesync import stamp_ns
+from radarpose_ros.core.timesync import stamp_ns, time_ns
 from radarpose_ros.ros import diagnostics
 from radarpose_ros.ros.conversions import (ConversionError, array_from_pointcloud2, array_from_radar_frame,
                                            array_from_skeleton, radar_config_from_frame)
@@ -81,7 +81,7 @@ class AdcMonitorNode(Node):
         self._diagnostics = diagnostics.DiagnosticsPublisher(self, "adc stream", self._status)
 
     def _on_frame(self, msg: RadarFrame) -> None:
-        self._last_packet_ns[stamp_ns(msg.header)] = msg.last_packet_stamp.sec * 10**9 + msg.last_packet_stamp.nanosec
+        self._last_packet_ns[stamp_ns(msg.header)] = time_ns(msg.last_packet_stamp)
         while len(self._last_packet_ns) > 120:
             self._last_packet_ns.popitem(last=False)
         try:

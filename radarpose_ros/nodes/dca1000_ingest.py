@@ -25,6 +25,7 @@ from radarpose_ros.core.dca1000 import (CONFIG_PORT, DATA_HEADER_BYTES, DATA_POR
 from radarpose_ros.core.dca1000_client import Dca1000Client
 from radarpose_ros.core.frame_assembler import AssembledFrame, FrameAssembler
 from radarpose_ros.core.radar_config import IqOrder, load_cfg
+from radarpose_ros.core.timesync import sec_nanosec
 from radarpose_ros.core.udp_batch import BatchReceiver, ipv4_to_int
 from radarpose_ros.paths import DEFAULT_RADAR_CFG, config_path
 from radarpose_ros.ros import diagnostics
@@ -242,8 +243,8 @@ class Dca1000IngestNode(Node):
 
 
 def _time(seconds: float) -> Time:
-    whole = int(seconds)
-    return Time(sec=whole, nanosec=int((seconds - whole) * 1e9))
+    sec, nanosec = sec_nanosec(int(seconds * 1e9))
+    return Time(sec=sec, nanosec=nanosec)
 
 
 def main(args=None) -> int:

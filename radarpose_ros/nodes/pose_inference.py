@@ -76,7 +76,8 @@ class PoseInferenceNode(Node):
         self._busy_s += time.perf_counter() - start
 
     def _status(self):
-        values = {"clouds": self.clouds, "skeletons": self.skeletons, "skipped_small_clouds": self.skipped, "rejected_clouds": self.rejected,
+        values = {"clouds": self.clouds, "skeletons": self.skeletons, "skipped_small_clouds": self.skipped,
+                  "rejected_clouds": self.rejected,
                   "mean_inference_ms": 1e3 * self._busy_s / max(self.skeletons, 1),
                   "providers": ",".join(self._model.providers)}
         if not self.skeletons:
