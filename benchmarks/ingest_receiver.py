@@ -2,7 +2,7 @@
 
     python ingest_receiver.py --impl core|node|xwr --port P --frames N --frame-bytes B
 
-core: our receive loop (recvfrom_into + FrameAssembler), no ROS;
+core: our receive path without ROS (core.dca1000_stream.StreamReceiver);
 node: the real dca1000_ingest node (receive thread, assembly, RadarFrame publish over DDS);
 xwr:  the xwr package's DCA1000EVM.stream (its C recvmmsg path), run with xwr's own venv.
 """
@@ -26,38 +26,56 @@ def user_sys() -> tuple[float, float]:
     return usage.ru_utime, usage.ru_stime
 
 
+def thread_cpu_s() -> dict[str, float]:
+    """CPU seconds (user + system) of each thread of this process, by thread name (summed over equal names)."""
+    import os
+
+    ticks = os.sysconf("SC_CLK_TCK")
+    totals: dict[str, float] = {}
+    for tid in os.listdir("/proc/self/task"):
+        try:
+            with open(f"/proc/self/task/{tid}/stat") as f:
+                stat = f.read()
+        except OSError:
+            continue
+        name = stat[stat.index("(") + 1:stat.rindex(")")]
+        fields = stat[stat.rindex(")") + 2:].split()
+        totals[name] = totals.get(name, 0.0) + (int(fields[11]) + int(fields[12])) / ticks
+    return totals
+
+
 def run_core(args) -> dict:
     """The node's receive path without ROS: batched recvmmsg + FrameAssembler.add_batch."""
-    from radarpose_ros.core.dca1000 import data_packet_headers
+    from radarpose_ros.core.dca1000_stream import StreamReceiver
     from radarpose_ros.core.frame_assembler import FrameAssembler
-    from radarpose_ros.core.udp_batch import BatchReceiver
+    from radarpose_ros.core.udp_batch import ipv4_word
 
     sock = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
     sock.setsockopt(socket.SOL_SOCKET, socket.SO_RCVBUF, 8 << 20)
     sock.bind((args.host, args.port))
     sock.setblocking(False)
-    receiver = BatchReceiver(sock, use_recvmmsg=not args.no_recvmmsg, gather_s=args.gather_ms / 1e3)
     assembler = FrameAssembler(args.frame_bytes)
+    receiver = StreamReceiver(sock, ipv4_word("127.0.0.2"), assembler, gather=not args.no_gather,
+                              use_recvmmsg=not args.no_recvmmsg)
     frames = complete = 0
     print("ready", flush=True)
     start = cpu = None
     while frames < args.frames:
-        n = receiver.receive(args.timeout if start is not None else 60.0)
-        if n == 0:
-            break
+        wakeups = receiver.wakeups
+        released = receiver.receive(args.timeout if start is not None else 60.0)
+        if receiver.wakeups == wakeups:
+            break  # the stream has ended
         if start is None:
             start, cpu, split = time.monotonic(), cpu_s(), user_sys()
-        data = receiver.data[:n]
-        sequences, byte_counts = data_packet_headers(data)  # the node's parsing
-        for frame in assembler.add_batch(data, receiver.lengths[:n] - 10, byte_counts, sequences, time.time()):
-            frames += 1
-            complete += frame.complete
+        frames += len(released)
+        complete += sum(frame.complete for frame in released)
     end, cpu_end = time.monotonic(), cpu_s()
     stats = assembler.stats
     user, system = user_sys()
     return {"frames": frames, "complete": complete, "lost_bytes": stats.lost_bytes,
             "missing_frames": stats.missing_frames, "wall_s": end - (start or end), "cpu_s": cpu_end - (cpu or cpu_end),
-            "user_s": user - split[0], "sys_s": system - split[1]}
+            "user_s": user - split[0], "sys_s": system - split[1], "wakeups": receiver.wakeups,
+            "gathered_s": receiver.gathered_s}
 
 
 def run_node(args) -> dict:
@@ -79,16 +97,17 @@ def run_node(args) -> dict:
     stats = node._assembler.stats
     while stats.packets == 0:
         time.sleep(0.001)
-    start, cpu = time.monotonic(), cpu_s()
+    start, cpu, threads = time.monotonic(), cpu_s(), thread_cpu_s()
     last, last_change = -1, time.monotonic()
     while node.published_frames < args.frames and time.monotonic() - last_change < args.timeout:
         if node.published_frames != last:
             last, last_change = node.published_frames, time.monotonic()
-        time.sleep(0.005)
-    end, cpu_end = time.monotonic(), cpu_s()
+        time.sleep(0.1)  # this watcher's own wake-ups count in the node's CPU: few of them
+    end, cpu_end, threads_end = time.monotonic(), cpu_s(), thread_cpu_s()
     result = {"frames": node.published_frames, "complete": stats.complete_frames, "lost_bytes": stats.lost_bytes,
               "missing_frames": stats.missing_frames, "wall_s": end - start, "cpu_s": cpu_end - cpu,
-              "kernel_drops": node.kernel_drops}
+              "kernel_drops": node.kernel_drops, "wakeups": node._receiver.wakeups,
+              "thread_cpu_s": {name: round(t - threads.get(name, 0.0), 3) for name, t in threads_end.items()}}
     node.close()
     executor.shutdown()
     node.destroy_node()
@@ -124,7 +143,7 @@ def main() -> None:
     parser.add_argument("--frames", type=int, required=True)
     parser.add_argument("--frame-bytes", type=int, required=True)
     parser.add_argument("--timeout", type=float, default=1.0)
-    parser.add_argument("--gather-ms", type=float, default=0.0, help="core: wait for a burst to gather")
+    parser.add_argument("--no-gather", action="store_true", help="core: wake whenever data is ready")
     parser.add_argument("--no-recvmmsg", action="store_true", help="core: one recvfrom_into per datagram")
     args = parser.parse_args()
     result = {"core": run_core, "node": run_node, "xwr": run_xwr}[args.impl](args)

@@ -13,7 +13,7 @@ from radarpose_ros.core.pointcloud import CLOUD_DTYPE
 from radarpose_ros.core.radar_config import load_cfg
 from radarpose_ros.core.skeleton import JOINT_NAMES, NUM_JOINTS
 from radarpose_ros.core.test_pattern import point_target_frame
-from radarpose_ros.ros.conversions import (ConversionError, array_from_pointcloud2,
+from radarpose_ros.ros.conversions import (ConversionError, RadarFrameBuilder, array_from_pointcloud2,
                                            array_from_radar_frame, array_from_skeleton, pointcloud2_from_array,
                                            radar_config_from_frame, radar_frame_from_array, skeleton_from_array)
 
@@ -111,6 +111,23 @@ def test_radar_frame_round_trip(study_cfg_path):
                  "wavelength_m", "iq_order"):
         assert getattr(derived, name) == pytest.approx(getattr(config, name)), name
     np.testing.assert_array_equal(raw_to_cube(array_from_radar_frame(msg), derived), raw_to_cube(words, config))
+
+
+def test_radar_frame_builder_matches_a_frame_built_from_scratch(study_cfg_path):
+    """The ingest node's builder reuses one message: every field still comes out as a fresh one's."""
+    config = load_cfg(study_cfg_path)
+    builder = RadarFrameBuilder(config, "radar_link")
+    for number, target in ((7, 1.5), (8, 2.5)):
+        words = point_target_frame(config, target)
+        stamp_ns, last_ns = 1_700_000_000_123_456_789 + number, 1_700_000_000_130_000_000 + number
+        built = builder.build(words.view(np.uint8), number, 1456 * (number - 7), stamp_ns, last_ns)
+        header = Header(frame_id="radar_link")
+        header.stamp.sec, header.stamp.nanosec = divmod(stamp_ns, 1_000_000_000)
+        fresh = radar_frame_from_array(words, config, header, number, 1456 * (number - 7))
+        fresh.last_packet_stamp.sec, fresh.last_packet_stamp.nanosec = divmod(last_ns, 1_000_000_000)
+        assert built == fresh
+    with pytest.raises(ConversionError, match="bytes"):
+        builder.build(np.zeros(10, dtype=np.uint8), 9, 0, 0, 0)
 
 
 def test_radar_frame_errors(study_cfg_path):

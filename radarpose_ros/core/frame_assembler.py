@@ -3,29 +3,33 @@
 The DCA1000 numbers every data packet with the count of ADC bytes it sent
 before it. Frame ``k`` of the stream is bytes ``[k * F, (k + 1) * F)`` for a
 frame of ``F`` bytes, so every payload has exactly one place, whatever order
-packets arrive in and however many are lost. This assembler writes each
-payload at that place in a ring of ``max_open_frames`` frame buffers, counts
-the bytes that really arrived (a byte mask, so duplicates and overlaps count
-once), and releases frames in order:
+packets arrive in and however many are lost. Each open frame (at most
+``max_open_frames``) has a buffer of its own, into which payloads are copied
+straight from the receive batch, and a sorted list of the byte spans that
+really arrived (so duplicates and overlaps count once; a loss-free stream keeps
+one span per frame). Frames are released in order, and the buffer goes with the
+frame (no copy):
 
 - complete frames as soon as their last byte arrives (and every earlier frame
   has been released);
 - incomplete frames once the stream has moved ``reorder_window_bytes`` past
-  their end (a late packet can then no longer be waited for), when the ring is
-  full, or when no packet has arrived for ``stale_timeout_s`` (``expire``).
-  Missing bytes are zeros and ``lost_bytes`` counts them exactly.
+  their end (a late packet can then no longer be waited for), when too many
+  frames are open, or when no packet has arrived for ``stale_timeout_s``
+  (``expire``). Missing bytes are zeros and ``lost_bytes`` counts them exactly.
 
 A packet for a frame that has already been released is *late* and dropped.
 A byte count that goes back by more than ``restart_gap_bytes`` is a stream
 restart (RECORD_STOP/START, or a card reset): open frames are released and
 numbering starts again from the new stream. Frames of which not one byte
 arrived are not produced; they are counted in ``stats.missing_frames``.
-Memory is bounded by ``max_open_frames`` frames (more for frames so small
-that the reorder window spans several of them).
+Memory is bounded by ``capacity`` open frames: ``max_open_frames``, more for
+frames so small that the reorder window spans several of them.
 """
 from __future__ import annotations
 
+import bisect
 import dataclasses
+from typing import Callable, Union
 
 import numpy as np
 
@@ -62,11 +66,74 @@ class AssemblerStats:
     lost_bytes: int = 0
 
 
+Arrival = Union[float, Callable[[int], float]]  # one time, or a function of the packet's index
+
+
+def _arrival_function(arrival_s: Arrival) -> Callable[[int], float]:
+    return arrival_s if callable(arrival_s) else (lambda _: arrival_s)
+
+
 @dataclasses.dataclass
 class _OpenFrame:
+    buffer: np.ndarray  # uint8 [frame_bytes]; only the spans below have been written
+    spans: list[tuple[int, int]]  # sorted, disjoint [start, end) of the bytes that arrived, frame-local
     received: int
     first_arrival_s: float
     last_arrival_s: float
+
+
+def _span_end(span: tuple[int, int]) -> int:
+    return span[1]
+
+
+def _uncovered(spans: list[tuple[int, int]], lo: int, hi: int) -> list[tuple[int, int]]:
+    """The parts of [lo, hi) that no span covers, in order."""
+    parts = []
+    position = lo
+    for start, end in spans[bisect.bisect_right(spans, lo, key=_span_end):]:
+        if start >= hi:
+            break
+        if start > position:
+            parts.append((position, start))
+        position = max(position, end)
+        if position >= hi:
+            break
+    if position < hi:
+        parts.append((position, hi))
+    return parts
+
+
+def _cover(spans: list[tuple[int, int]], lo: int, hi: int) -> None:
+    """Add [lo, hi) to the spans, merging it with every span it overlaps or touches."""
+    first = bisect.bisect_left(spans, lo, key=_span_end)
+    last = first
+    while last < len(spans) and spans[last][0] <= hi:
+        last += 1
+    if first < last:
+        lo, hi = min(lo, spans[first][0]), max(hi, spans[last - 1][1])
+    spans[first:last] = [(lo, hi)]
+
+
+def _copy_payloads(dest: np.ndarray, rows: np.ndarray, offset: int) -> None:
+    """Copy ``len(dest)`` bytes of back-to-back payloads ``rows`` (one per row), from byte ``offset`` on.
+
+    Whole payloads go in one strided copy; a payload cut by the start or end of
+    ``dest`` is copied in part.
+    """
+    size = rows.shape[1]
+    wanted, done = len(dest), 0
+    row, skip = divmod(offset, size)
+    if skip:
+        done = min(size - skip, wanted)
+        dest[:done] = rows[row, skip:skip + done]
+        row += 1
+    whole = (wanted - done) // size
+    if whole:
+        dest[done:done + whole * size].reshape(whole, size)[...] = rows[row:row + whole]
+        done += whole * size
+        row += whole
+    if done < wanted:
+        dest[done:] = rows[row, :wanted - done]
 
 
 class FrameAssembler:
@@ -83,8 +150,6 @@ class FrameAssembler:
         self.capacity = max(max_open_frames, window_frames)
         self.reorder_window_bytes = reorder_window_bytes
         self.restart_gap_bytes = restart_gap_bytes if restart_gap_bytes is not None else 2 * max_open_frames * frame_bytes
-        self._ring = np.zeros(self.capacity * frame_bytes, dtype=np.uint8)
-        self._mask = np.zeros(self.capacity * frame_bytes, dtype=bool)
         self.stats = AssemblerStats()
         self._reset_stream()
         self._stream = 0
@@ -131,7 +196,8 @@ class FrameAssembler:
         last_frame = (end - 1) // self.frame_bytes
         if last_frame >= self._base + self.capacity:
             released += self._release_until(last_frame - self.capacity + 1)
-        new_bytes = self._write(start, end, payload, arrival_s)
+        data = payload if isinstance(payload, np.ndarray) else np.frombuffer(payload, dtype=np.uint8)
+        new_bytes = self._place(start, end, data.reshape(1, -1), lambda _: arrival_s)
         if new_bytes == 0:
             stats.duplicate_packets += 1
         self._highest_end = max(self._highest_end, end)
@@ -139,84 +205,118 @@ class FrameAssembler:
         return released
 
     def add_batch(self, data: np.ndarray, payload_bytes: np.ndarray, byte_counts: np.ndarray,
-                  sequences: np.ndarray, arrival_s: float) -> list[AssembledFrame]:
+                  sequences: np.ndarray, arrival_s: Arrival) -> list[AssembledFrame]:
         """Place a batch of packets: ``data[i, DATA_HEADER_BYTES:DATA_HEADER_BYTES + payload_bytes[i]]``.
 
+        ``arrival_s``: one time for the whole batch, or a function of the packet's index.
         Runs of full, back-to-back packets (the normal, loss-free stream) are
-        written with one copy per run; anything else goes packet by packet
-        through ``add``. The result is the same either way.
+        written with one copy per frame they touch; anything else goes packet
+        by packet through ``add``. The result is the same either way.
         """
         n = len(payload_bytes)
         if n == 0:
             return []
+        at = _arrival_function(arrival_s)
         released: list[AssembledFrame] = []
         full = payload_bytes == MAX_PAYLOAD_BYTES
         joined = full[:-1] & full[1:] & (byte_counts[1:] == byte_counts[:-1] + MAX_PAYLOAD_BYTES) & \
             (sequences[1:] == sequences[:-1] + 1)
         bounds = np.concatenate(([0], np.flatnonzero(~joined) + 1, [n]))
         for a, b in zip(bounds[:-1].tolist(), bounds[1:].tolist()):
+            payloads = data[a:b, DATA_HEADER_BYTES:DATA_HEADER_BYTES + MAX_PAYLOAD_BYTES]
             if b - a > 1:
-                run = self._add_run(data, a, b, int(byte_counts[a]), int(sequences[a]), int(sequences[b - 1]),
-                                    arrival_s)
+                run = self._add_run(payloads, int(byte_counts[a]), int(sequences[a]), int(sequences[b - 1]),
+                                    lambda row, a=a: at(a + row))
                 if run is not None:
                     released += run
                     continue
             for i in range(a, b):
                 payload = data[i, DATA_HEADER_BYTES:DATA_HEADER_BYTES + int(payload_bytes[i])]
-                released += self.add(int(byte_counts[i]), payload, arrival_s, int(sequences[i]))
+                released += self.add(int(byte_counts[i]), payload, at(i), int(sequences[i]))
         return released
 
-    def _add_run(self, data: np.ndarray, a: int, b: int, start: int, first_sequence: int, last_sequence: int,
-                 arrival_s: float) -> list[AssembledFrame] | None:
-        """Packets a..b-1, full and back to back; None when they need the packet-by-packet path."""
-        size = (b - a) * MAX_PAYLOAD_BYTES
+    def add_run(self, payloads: np.ndarray, byte_count: int, first_sequence: int, arrival_s: Arrival,
+                last_payload_bytes: int = MAX_PAYLOAD_BYTES) -> list[AssembledFrame]:
+        """Place packets known to be back to back: ``payloads`` [packets, MAX_PAYLOAD_BYTES], the first
+        at ``byte_count`` with ``first_sequence``, each next one right after it; all full but the last,
+        which carries ``last_payload_bytes``.
+
+        The receiver's fast path for a clean batch; the same result as ``add_batch``.
+        """
+        count = len(payloads)
+        if count == 0:
+            return []
+        at = _arrival_function(arrival_s)
+        released = self._add_run(payloads, byte_count, first_sequence, first_sequence + count - 1, at,
+                                 last_payload_bytes)
+        if released is not None:
+            return released
+        released = []
+        for i in range(count):
+            payload = payloads[i] if i < count - 1 else payloads[i, :last_payload_bytes]
+            released += self.add(byte_count + i * MAX_PAYLOAD_BYTES, payload, at(i), first_sequence + i)
+        return released
+
+    def _add_run(self, payloads: np.ndarray, start: int, first_sequence: int, last_sequence: int,
+                 arrival_of: Callable[[int], float],
+                 last_payload_bytes: int = MAX_PAYLOAD_BYTES) -> list[AssembledFrame] | None:
+        """Back-to-back payloads, all full but perhaps the last; None when they need the packet-by-packet path."""
+        count = len(payloads)
+        size = (count - 1) * MAX_PAYLOAD_BYTES + last_payload_bytes
         end = start + size
-        if start < self._base * self.frame_bytes or size > self._ring.size // 2:
+        if start < self._base * self.frame_bytes:
             return None  # late, a restart, or straddling a released frame
         if (end - 1) // self.frame_bytes >= self._base + self.capacity or self._overlaps(start, end):
             return None  # frames to evict, or duplicates: the careful path counts them
         stats = self.stats
-        stats.packets += b - a
+        stats.packets += count
         stats.payload_bytes += size
-        stats.out_of_order_packets += max(0, min(b - a, self._highest_sequence - first_sequence))
+        stats.out_of_order_packets += max(0, min(count, self._highest_sequence - first_sequence))
         self._highest_sequence = max(self._highest_sequence, last_sequence)
-        flat = np.ascontiguousarray(data[a:b, DATA_HEADER_BYTES:DATA_HEADER_BYTES + MAX_PAYLOAD_BYTES]).reshape(-1)
-        self._write(start, end, flat, arrival_s)
+        self._place(start, end, payloads, arrival_of)
         self._highest_end = max(self._highest_end, end)
         return self._release_ready()
 
     def _overlaps(self, start: int, end: int) -> bool:
         """Whether any byte of [start, end) has arrived already (a duplicate inside the run)."""
-        ring_len = self._ring.size
-        lo, hi = start % ring_len, start % ring_len + (end - start)
-        if hi <= ring_len:
-            return bool(self._mask[lo:hi].any())
-        return bool(self._mask[lo:].any() or self._mask[:hi - ring_len].any())
-
-    def _write(self, start: int, end: int, payload, arrival_s: float) -> int:
         fb = self.frame_bytes
-        ring_len = self._ring.size
-        data = payload if isinstance(payload, np.ndarray) else np.frombuffer(payload, dtype=np.uint8)
+        for frame in range(start // fb, (end - 1) // fb + 1):
+            state = self._open.get(frame)
+            if state is not None:
+                base = frame * fb
+                lo, hi = max(start - base, 0), min(end - base, fb)
+                if _uncovered(state.spans, lo, hi) != [(lo, hi)]:
+                    return True
+        return False
+
+    def _place(self, start: int, end: int, rows: np.ndarray, arrival_of: Callable[[int], float]) -> int:
+        """Copy stream bytes [start, end), the back-to-back payloads ``rows``, into their frames.
+
+        Only bytes not received before are written; returns how many those were.
+        ``arrival_of(i)``: when row ``i`` arrived.
+        """
+        size = rows.shape[1]
+        fb = self.frame_bytes
         new_total = 0
         frame = start // fb
         position = start
         while position < end:
-            frame_end = (frame + 1) * fb
-            stop = min(end, frame_end)
-            lo = position % ring_len
-            hi = lo + (stop - position)
-            chunk = data[position - start:stop - start]
-            new = (stop - position) - int(np.count_nonzero(self._mask[lo:hi]))
-            if new:
-                self._ring[lo:hi] = chunk
-                self._mask[lo:hi] = True
+            base = frame * fb
+            stop = min(end, base + fb)
+            first_arrival, last_arrival = arrival_of((position - start) // size), arrival_of((stop - 1 - start) // size)
             state = self._open.get(frame)
             if state is None:
-                self._open[frame] = _OpenFrame(new, arrival_s, arrival_s)
+                state = self._open[frame] = _OpenFrame(np.empty(fb, dtype=np.uint8), [], 0, first_arrival,
+                                                       last_arrival)
             else:
-                state.received += new
-                state.last_arrival_s = arrival_s
-            new_total += new
+                state.first_arrival_s = min(state.first_arrival_s, first_arrival)
+                state.last_arrival_s = max(state.last_arrival_s, last_arrival)
+            lo, hi = position - base, stop - base
+            for a, b in _uncovered(state.spans, lo, hi):
+                _copy_payloads(state.buffer[a:b], rows, base + a - start)
+                state.received += b - a
+                new_total += b - a
+            _cover(state.spans, lo, hi)
             position = stop
             frame += 1
         return new_total
@@ -254,18 +354,15 @@ class FrameAssembler:
 
     def _pop(self, number: int) -> AssembledFrame:
         state = self._open.pop(number)
-        lo = (number * self.frame_bytes) % self._ring.size
-        hi = lo + self.frame_bytes
-        data = self._ring[lo:hi].copy()
-        self._ring[lo:hi] = 0
-        self._mask[lo:hi] = False
         lost = self.frame_bytes - state.received
         if lost:
+            for a, b in _uncovered(state.spans, 0, self.frame_bytes):
+                state.buffer[a:b] = 0
             self.stats.incomplete_frames += 1
             self.stats.lost_bytes += lost
         else:
             self.stats.complete_frames += 1
-        return AssembledFrame(number, data, lost, state.first_arrival_s, self._stream, state.last_arrival_s)
+        return AssembledFrame(number, state.buffer, lost, state.first_arrival_s, self._stream, state.last_arrival_s)
 
     def expire(self, now_s: float, stale_timeout_s: float) -> list[AssembledFrame]:
         """Release open frames when nothing has arrived for ``stale_timeout_s`` (the sender stopped)."""
@@ -279,6 +376,13 @@ class FrameAssembler:
     def flush(self) -> list[AssembledFrame]:
         """Release every open frame (at shutdown, or when the stream went quiet)."""
         return self._release_until(self._newest() + 1) if self._open else []
+
+    def newest_open_frame(self) -> tuple[int, float] | None:
+        """(bytes still missing, first arrival) of the newest open frame; None when no frame is open."""
+        if not self._open:
+            return None
+        state = self._open[self._newest()]
+        return self.frame_bytes - state.received, state.first_arrival_s
 
     @property
     def open_frames(self) -> int:

@@ -4,11 +4,18 @@ At the study's configuration the DCA1000 sends 173 datagrams per frame, 5,200
 per second. One ``recvfrom_into`` per datagram costs a system call and a
 round of Python bytecode each; ``recvmmsg`` fills up to ``batch`` datagram
 slots of one NumPy buffer per call, and the caller then works on whole
-columns (sequence numbers, byte counts, source addresses) at once.
+columns at once. The columns (lengths, source addresses, arrival times) are
+NumPy views of the very structures the kernel writes, so a call costs no
+Python work per datagram.
+
+Arrival times are the kernel's (``SO_TIMESTAMPNS``: when the datagram reached
+the socket, on the CLOCK_REALTIME that ``time.time()`` reads), so a datagram
+that waited in the receive buffer while the receiver slept is still stamped
+with its true arrival.
 
 Where recvmmsg is not available (not Linux, or a libc without it) the
 receiver falls back to ``recvfrom_into`` one datagram at a time, with the
-same result layout.
+same result layout and the time of the call as arrival.
 """
 from __future__ import annotations
 
@@ -17,13 +24,15 @@ import ctypes.util
 import errno
 import select
 import socket
-import struct
 import sys
 import time
 
 import numpy as np
 
 MSG_DONTWAIT = 0x40
+SO_TIMESTAMPNS = 35  # = SCM_TIMESTAMPNS; the same on every Linux architecture (asm-generic/socket.h)
+SOCKADDR_IN_BYTES = 16
+CONTROL_BYTES = 32  # CMSG_SPACE(sizeof(struct timespec)) on 64-bit Linux: a 16-byte header, then the timespec
 
 
 class _IoVec(ctypes.Structure):
@@ -42,8 +51,8 @@ class _MMsgHdr(ctypes.Structure):
 
 
 def _load_recvmmsg():
-    if not sys.platform.startswith("linux"):
-        return None
+    if not sys.platform.startswith("linux") or ctypes.sizeof(ctypes.c_void_p) != 8:
+        return None  # the control-message layout below is 64-bit Linux's
     try:
         libc = ctypes.CDLL(ctypes.util.find_library("c") or "libc.so.6", use_errno=True)
         function = libc.recvmmsg
@@ -55,35 +64,64 @@ def _load_recvmmsg():
 
 
 _RECVMMSG = _load_recvmmsg()
-SOCKADDR_IN_BYTES = 16
+
+
+def name_this_thread(name: str) -> None:
+    """Give the calling thread an OS-level name (Linux, at most 15 bytes): ``top -H`` and
+    /proc/<pid>/task/*/comm then show which thread takes the CPU. Best effort."""
+    if not sys.platform.startswith("linux"):
+        return
+    try:
+        libc = ctypes.CDLL(ctypes.util.find_library("c") or "libc.so.6")
+        libc.prctl(15, name.encode()[:15], 0, 0, 0)  # PR_SET_NAME
+    except (OSError, AttributeError):
+        pass
+
+
+def ipv4_word(address: str) -> int:
+    """An IPv4 address as ``BatchReceiver.sources`` holds it: its four bytes read as a native uint32."""
+    return int.from_bytes(socket.inet_aton(address), sys.byteorder)
+
+
+def _column(raw: np.ndarray, offset: int, dtype) -> np.ndarray:
+    """Column view of the field at byte ``offset`` of every row of ``raw`` (uint8 [rows, row_bytes])."""
+    size = np.dtype(dtype).itemsize
+    return raw[:, offset:offset + size].view(dtype)[:, 0]
 
 
 class BatchReceiver:
     """Receives up to ``batch`` datagrams of at most ``slot_bytes`` each per call.
 
-    After the first datagram of a burst is ready it waits ``gather_s`` for more.
-
-    ``receive(timeout_s)`` returns the number ``n`` of datagrams; their bytes
-    are ``data[:n, :lengths[i]]``, their IPv4 source addresses (as integers in
-    host order) ``sources[:n]``. The arrays are reused by the next call.
+    ``receive(timeout_s)`` returns the number ``n`` of datagrams. Datagram ``i``
+    is ``data[i, :lengths[i]]``, from the address ``sources[i]`` (see
+    ``ipv4_word``), arrived at ``arrival_s(i)``. The arrays are views reused by
+    the next call.
     """
 
-    def __init__(self, sock: socket.socket, batch: int = 256, slot_bytes: int = 2048, use_recvmmsg: bool = True,
-                 gather_s: float = 0.0):
+    def __init__(self, sock: socket.socket, batch: int = 256, slot_bytes: int = 2048, use_recvmmsg: bool = True):
         self.sock = sock
-        self.gather_s = gather_s
         self.batch = batch
         self.data = np.zeros((batch, slot_bytes), dtype=np.uint8)
-        self.lengths = np.zeros(batch, dtype=np.int64)
-        self.sources = np.zeros(batch, dtype=np.uint32)
         self._names = np.zeros((batch, SOCKADDR_IN_BYTES), dtype=np.uint8)
+        self._control = np.zeros((batch, CONTROL_BYTES), dtype=np.uint8)
+        # sockaddr_in: family (2), port (2), address (4, network order): compared as raw words
+        self.sources = _column(self._names, 4, np.uint32)
+        self._stamp_sec = _column(self._control, 16, np.int64)
+        self._stamp_nsec = _column(self._control, 24, np.int64)
         self._poll = select.poll()
         self._poll.register(sock.fileno(), select.POLLIN)
         self.vectorised = use_recvmmsg and _RECVMMSG is not None
+        self.timestamped = False
+        self._call_time_s = 0.0
         if self.vectorised:
+            try:
+                sock.setsockopt(socket.SOL_SOCKET, SO_TIMESTAMPNS, 1)
+                self.timestamped = True
+            except OSError:
+                pass
             self._iov = (_IoVec * batch)()
             self._msgs = (_MMsgHdr * batch)()
-            base, name_base = self.data.ctypes.data, self._names.ctypes.data
+            base, name_base, control_base = self.data.ctypes.data, self._names.ctypes.data, self._control.ctypes.data
             for i in range(batch):
                 self._iov[i].iov_base = base + i * slot_bytes
                 self._iov[i].iov_len = slot_bytes
@@ -91,41 +129,52 @@ class BatchReceiver:
                 header.msg_name = name_base + i * SOCKADDR_IN_BYTES
                 header.msg_iov = ctypes.pointer(self._iov[i])
                 header.msg_iovlen = 1
-            # NumPy views of the headers' msg_len and msg_namelen fields: whole columns
-            # are read and reset per call instead of 2 x batch ctypes attribute accesses.
+                if self.timestamped:
+                    header.msg_control = control_base + i * CONTROL_BYTES
+            # NumPy views of the headers' fields that the kernel writes (or reads) per datagram:
+            # whole columns are read and reset per call instead of ctypes attribute accesses.
             size = ctypes.sizeof(_MMsgHdr)
             raw = np.frombuffer((ctypes.c_uint8 * (size * batch)).from_address(ctypes.addressof(self._msgs)),
                                 dtype=np.uint8).reshape(batch, size)
-            length_at = _MMsgHdr.msg_len.offset
-            namelen_at = _MMsgHdr.msg_hdr.offset + _MsgHdr.msg_namelen.offset
-            self._msg_len = raw[:, length_at:length_at + 4].view(np.uint32)[:, 0]
-            self._msg_namelen = raw[:, namelen_at:namelen_at + 4].view(np.uint32)[:, 0]
+            self.lengths = _column(raw, _MMsgHdr.msg_len.offset, np.uint32)
+            self._namelen = _column(raw, _MMsgHdr.msg_hdr.offset + _MsgHdr.msg_namelen.offset, np.uint32)
+            self._controllen = _column(raw, _MMsgHdr.msg_hdr.offset + _MsgHdr.msg_controllen.offset, np.uint64)
+        else:
+            self.lengths = np.zeros(batch, dtype=np.uint32)
         self._fallback_view = memoryview(self.data.reshape(-1))
 
     def receive(self, timeout_s: float) -> int:
         """Wait up to ``timeout_s`` for data, then take what is queued (at most ``batch``)."""
         if not self._poll.poll(int(timeout_s * 1000)):
             return 0
-        if self.gather_s:
-            # Let the rest of a burst arrive: a DCA1000 sends a frame as ~170 packets
-            # within a few milliseconds, and one call for many of them costs far less
-            # CPU than one per packet. Adds at most gather_s of latency.
-            time.sleep(self.gather_s)
+        self._call_time_s = time.time()
         if self.vectorised:
             return self._receive_many()
         return self._receive_one_by_one()
 
+    def arrival_s(self, i: int) -> float:
+        """When datagram ``i`` of the last call reached the socket (the call's time if the kernel did not say)."""
+        if self.timestamped and self._controllen[i] >= CONTROL_BYTES:
+            return int(self._stamp_sec[i]) + int(self._stamp_nsec[i]) * 1e-9
+        return self._call_time_s
+
+    def arrivals_s(self, n: int) -> np.ndarray:
+        """``arrival_s(i)`` for datagrams 0..n-1, as float64 seconds."""
+        if not self.timestamped:
+            return np.full(n, self._call_time_s)
+        stamps = self._stamp_sec[:n] + self._stamp_nsec[:n] * 1e-9
+        return np.where(self._controllen[:n] >= CONTROL_BYTES, stamps, self._call_time_s)
+
     def _receive_many(self) -> int:
-        self._msg_namelen[:] = SOCKADDR_IN_BYTES
+        self._namelen[:] = SOCKADDR_IN_BYTES
+        if self.timestamped:
+            self._controllen[:] = CONTROL_BYTES
         count = _RECVMMSG(self.sock.fileno(), self._msgs, self.batch, MSG_DONTWAIT, None)
         if count < 0:
             code = ctypes.get_errno()
             if code in (errno.EAGAIN, errno.EWOULDBLOCK, errno.EINTR):
                 return 0
             raise OSError(code, f"recvmmsg: {errno.errorcode.get(code, code)}")
-        self.lengths[:count] = self._msg_len[:count]
-        # sockaddr_in: family (2), port (2, network order), address (4, network order)
-        self.sources[:count] = self._names[:count, 4:8].copy().view(">u4").ravel()
         return count
 
     def _receive_one_by_one(self) -> int:
@@ -138,10 +187,6 @@ class BatchReceiver:
             except (BlockingIOError, InterruptedError):
                 break
             self.lengths[count] = size
-            self.sources[count] = struct.unpack(">I", socket.inet_aton(sender[0]))[0]
+            self.sources[count] = ipv4_word(sender[0])
             count += 1
         return count
-
-
-def ipv4_to_int(address: str) -> int:
-    return struct.unpack(">I", socket.inet_aton(address))[0]

@@ -2,8 +2,9 @@
 
 Wiring only: the protocol, frame assembly and radar configuration live in
 radarpose_ros.core. UDP is received on a thread of its own (many datagrams per
-system call, see core.udp_batch), so the executor is never blocked; frames are published from that thread (rclpy publishers are
-thread-safe). Packets from any address other than ``dca_ip`` are counted and
+system call, gathered while a frame is arriving: core.dca1000_stream), so the
+executor is never blocked; frames are published from that thread (rclpy
+publishers are thread-safe). Packets from any address other than ``dca_ip`` are counted and
 ignored, as are malformed ones.
 """
 from __future__ import annotations
@@ -13,23 +14,19 @@ import socket
 import threading
 import time
 
-import numpy as np
-from builtin_interfaces.msg import Time
 from rclpy.node import Node
-from std_msgs.msg import Header
 
 from radarpose_msgs.msg import RadarFrame
 
-from radarpose_ros.core.dca1000 import (CONFIG_PORT, DATA_HEADER_BYTES, DATA_PORT, MAX_PAYLOAD_BYTES, DcaError,
-                                        data_packet_headers)
+from radarpose_ros.core.dca1000 import CONFIG_PORT, DATA_PORT, MAX_PAYLOAD_BYTES, DcaError
+from radarpose_ros.core.dca1000_stream import StreamReceiver
 from radarpose_ros.core.dca1000_client import Dca1000Client
 from radarpose_ros.core.frame_assembler import AssembledFrame, FrameAssembler
 from radarpose_ros.core.radar_config import IqOrder, load_cfg
-from radarpose_ros.core.timesync import sec_nanosec
-from radarpose_ros.core.udp_batch import BatchReceiver, ipv4_to_int
+from radarpose_ros.core.udp_batch import ipv4_word, name_this_thread
 from radarpose_ros.paths import DEFAULT_RADAR_CFG, config_path
 from radarpose_ros.ros import diagnostics
-from radarpose_ros.ros.conversions import radar_frame_from_array
+from radarpose_ros.ros.conversions import RadarFrameBuilder
 from radarpose_ros.ros.params import ParameterSet
 from radarpose_ros.ros.qos import SENSOR_QOS
 from radarpose_ros.ros.spin import NodeStartError, run_nodes
@@ -80,6 +77,8 @@ class Dca1000IngestNode(Node):
                                   range=(0.01, 60.0))
         dca_timeout = p.declare("dca_timeout_s", 1.0, "seconds to wait for each DCA1000 command response",
                                 range=(0.01, 30.0))
+        gather = p.declare("gather_packets", True, "while most of a frame is still missing, sleep part of the time "
+                                                   "the rest needs (fewer wake-ups; no added latency)")
         packet_delay = p.declare("packet_delay_us", 25.0, "DCA1000 inter-packet delay", range=(0.0, 500.0))
 
         self._config = load_cfg(cfg_path, iq_order=None if iq_order == "auto" else IqOrder[iq_order],
@@ -87,10 +86,9 @@ class Dca1000IngestNode(Node):
         self._assembler = FrameAssembler(self._config.bytes_per_frame, max_open_frames=max_open,
                                          reorder_window_bytes=reorder_packets * MAX_PAYLOAD_BYTES)
         self._publisher = self.create_publisher(RadarFrame, "/radar/adc", SENSOR_QOS)
+        self._builder = RadarFrameBuilder(self._config, self._frame_id)
 
         self.kernel_drops: int | None = None  # read on the receive thread: no file I/O on the executor
-        self.foreign_packets = 0
-        self.invalid_packets = 0
         self.published_frames = 0
         self.dropped_frames = 0
         self._rate_window: list[tuple[float, int, int]] = [(time.monotonic(), 0, 0)]
@@ -110,6 +108,7 @@ class Dca1000IngestNode(Node):
             raise NodeStartError(f"cannot receive on {self._host_ip}:{data_port}: {error.strerror} "
                                  "(set host_ip to an address of this machine, or free the port)") from None
         self._socket.setblocking(False)
+        self._receiver = StreamReceiver(self._socket, ipv4_word(self._dca_ip), self._assembler, gather=gather)
 
         self._dca: Dca1000Client | None = None
         self._stop = threading.Event()
@@ -164,34 +163,20 @@ class Dca1000IngestNode(Node):
     # -- receive thread -------------------------------------------------
 
     def _receive(self) -> None:
-        receiver = BatchReceiver(self._socket)
-        assembler, dca = self._assembler, ipv4_to_int(self._dca_ip)
+        name_this_thread("dca1000-recv")
+        receiver = self._receiver
         next_drops_read = 0.0
         while not self._stop.is_set():
             if time.monotonic() >= next_drops_read:
                 self.kernel_drops = kernel_udp_drops(self._socket)
                 next_drops_read = time.monotonic() + 1.0
+            wakeups = receiver.wakeups
             try:
-                n = receiver.receive(timeout_s=0.1)
+                frames = receiver.receive(timeout_s=0.1)
             except OSError:
                 return
-            if n == 0:
-                for frame in assembler.expire(time.time(), self._stale_s):
-                    self._publish(frame)
-                continue
-            arrival = time.time()
-            sizes = receiver.lengths[:n]
-            accepted = receiver.sources[:n] == dca
-            foreign = n - int(accepted.sum())
-            valid = accepted & (sizes > DATA_HEADER_BYTES) & (sizes <= DATA_HEADER_BYTES + MAX_PAYLOAD_BYTES)
-            self.foreign_packets += foreign
-            self.invalid_packets += int(accepted.sum() - valid.sum())
-            index = np.flatnonzero(valid)
-            if index.size == 0:
-                continue
-            data = receiver.data[:n] if index.size == n else receiver.data[index]
-            sequences, byte_counts = data_packet_headers(data)
-            frames = assembler.add_batch(data, sizes[index] - DATA_HEADER_BYTES, byte_counts, sequences, arrival)
+            if receiver.wakeups == wakeups:
+                frames = self._assembler.expire(time.time(), self._stale_s)
             for frame in frames:
                 self._publish(frame)
 
@@ -199,9 +184,8 @@ class Dca1000IngestNode(Node):
         if not frame.complete and self._policy == "drop":
             self.dropped_frames += 1
             return
-        header = Header(frame_id=self._frame_id, stamp=_time(frame.first_arrival_s))
-        msg = radar_frame_from_array(frame.data.view(np.int16), self._config, header, frame.frame_number,
-                                     frame.lost_bytes, last_packet_stamp=_time(frame.last_arrival_s))
+        msg = self._builder.build(frame.data, frame.frame_number, frame.lost_bytes, int(frame.first_arrival_s * 1e9),
+                                  int(frame.last_arrival_s * 1e9))
         self._publisher.publish(msg)
         self.published_frames += 1
 
@@ -228,8 +212,9 @@ class Dca1000IngestNode(Node):
             "duplicate_packets": s.duplicate_packets,
             "late_packets": s.late_packets,
             "stream_restarts": s.restarts,
-            "foreign_packets": self.foreign_packets,
-            "invalid_packets": self.invalid_packets,
+            "foreign_packets": self._receiver.foreign_packets,
+            "invalid_packets": self._receiver.invalid_packets,
+            "receive_wakeups": self._receiver.wakeups,
             "kernel_drops": self.kernel_drops,
             "receive_buffer_bytes": self.receive_buffer_bytes,
         }
@@ -240,11 +225,6 @@ class Dca1000IngestNode(Node):
         if s.incomplete_frames or s.missing_frames:
             return diagnostics.WARN, "receiving, with loss", values
         return diagnostics.OK, "receiving", values
-
-
-def _time(seconds: float) -> Time:
-    sec, nanosec = sec_nanosec(int(seconds * 1e9))
-    return Time(sec=sec, nanosec=nanosec)
 
 
 def main(args=None) -> int:

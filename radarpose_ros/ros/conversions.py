@@ -10,6 +10,7 @@ import array
 import typing
 
 import numpy as np
+from builtin_interfaces.msg import Time
 from geometry_msgs.msg import Point
 from sensor_msgs.msg import Image, PointCloud2, PointField
 from std_msgs.msg import Header
@@ -19,6 +20,7 @@ from radarpose_msgs.msg import RadarDetections, RadarFrame, Skeleton
 from radarpose_ros.core.pointcloud import pointfield_layout, points_from_cloud_message
 from radarpose_ros.core.frame_fields import config_from_frame, radar_frame_fields
 from radarpose_ros.core.radar_config import RadarConfig
+from radarpose_ros.core.timesync import sec_nanosec
 from radarpose_ros.core.skeleton import LAYOUT_STUDY13, NUM_JOINTS
 
 if typing.TYPE_CHECKING:  # core.detections brings SciPy; nodes that never build Detections start faster
@@ -78,6 +80,35 @@ def array_from_pointcloud2(msg: PointCloud2, fields: tuple[str, ...] | None = No
 # RadarFrame
 # ---------------------------------------------------------------------------
 
+class RadarFrameBuilder:
+    """RadarFrames of one capture configuration, for a stream: the layout fields are filled once.
+
+    ``build`` sets only what changes from frame to frame and returns the same
+    message object every call (it is for publishing right away: rclpy copies a
+    message when it is published).
+    """
+
+    def __init__(self, config: RadarConfig, frame_id: str):
+        self._words = config.samples_per_frame * 2
+        self._msg = radar_frame_from_array(np.zeros(self._words, dtype=np.int16), config, Header(frame_id=frame_id), 0)
+
+    def build(self, samples: np.ndarray, frame_number: int, lost_bytes: int, stamp_ns: int,
+              last_packet_stamp_ns: int) -> RadarFrame:
+        """``samples``: the frame's raw LVDS words (int16, or their bytes as uint8)."""
+        if samples.nbytes != self._words * 2:
+            raise ConversionError(f"a frame of this configuration has {self._words * 2} bytes, got {samples.nbytes}")
+        msg = self._msg
+        sec, nanosec = sec_nanosec(stamp_ns)
+        msg.header.stamp = Time(sec=sec, nanosec=nanosec)
+        sec, nanosec = sec_nanosec(last_packet_stamp_ns)
+        msg.last_packet_stamp = Time(sec=sec, nanosec=nanosec)
+        msg.frame_number = int(frame_number)
+        msg.lost_bytes = int(lost_bytes)
+        msg.complete = lost_bytes == 0
+        msg.samples = _buffer("h", samples)
+        return msg
+
+
 def radar_frame_from_array(samples: np.ndarray, config: RadarConfig, header: Header, frame_number: int,
                            lost_bytes: int = 0, last_packet_stamp=None) -> RadarFrame:
     """A RadarFrame from raw int16 LVDS words (any shape, LVDS order) and the capture's configuration;
@@ -88,7 +119,9 @@ def radar_frame_from_array(samples: np.ndarray, config: RadarConfig, header: Hea
         raise ConversionError(str(error)) from None
     msg = RadarFrame()
     msg.header = header
-    msg.last_packet_stamp = header.stamp if last_packet_stamp is None else last_packet_stamp
+    if last_packet_stamp is None:  # a copy: the two stamps must not be one object
+        last_packet_stamp = Time(sec=header.stamp.sec, nanosec=header.stamp.nanosec)
+    msg.last_packet_stamp = last_packet_stamp
     for name, value in fields.items():
         if isinstance(value, np.ndarray):
             value = _buffer("h" if value.dtype == np.int16 else "B", value)

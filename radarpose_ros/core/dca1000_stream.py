@@ -1,0 +1,174 @@
+"""The DCA1000 data port: datagrams in, assembled frames out. No ROS import.
+
+``StreamReceiver`` is the whole receive path of ``dca1000_ingest`` (and of the
+ingest benchmark's ROS-free receiver): many datagrams per system call
+(core.udp_batch), packets from other addresses and malformed ones counted and
+ignored, the rest placed by byte count (core.frame_assembler).
+
+**Gathering.** While the radar chirps, the DCA1000 sends a frame's ~170
+packets spread over the active frame time (7 ms at the study's configuration),
+so a receiver that wakes whenever data is ready wakes a dozen times per frame,
+each wake costing the same fixed work however few packets it brings. After a
+wake that left the current frame with much still missing, the receiver sleeps
+for a fraction of the time the rest needs at the rate the last complete frame
+arrived, so it wakes a few times per frame instead. It only sleeps while more
+than ``settle_bytes`` are missing, and for ``gather_fraction`` (a half) of the
+expected remainder at most (and ``max_gather_s``), so it is awake again before
+the frame's last packet arrives: gathering adds no latency to a complete frame.
+"""
+from __future__ import annotations
+
+import socket
+import time
+
+import numpy as np
+
+from radarpose_ros.core.dca1000 import DATA_HEADER_BYTES, MAX_PAYLOAD_BYTES, data_packet_headers
+from radarpose_ros.core.frame_assembler import AssembledFrame, FrameAssembler
+from radarpose_ros.core.udp_batch import BatchReceiver
+
+
+def next_wake_s(now_s: float, newest: tuple[int, float] | None, last_frame_start_s: float | None,
+                duration_s: float | None, period_s: float | None, settle_bytes: int, lead: float) -> float | None:
+    """When to look at the socket next, or None for: as soon as data is ready.
+
+    ``newest``: (bytes missing, first arrival) of the frame being received;
+    ``last_frame_start_s``: first arrival of the last frame released complete;
+    ``duration_s``, ``period_s``: how long a frame's packets take and how far
+    apart frames start (None while unknown). While a frame lacks more than
+    ``settle_bytes``, the answer is shortly before its expected end (``lead``
+    of its duration early); with no frame open, shortly before the end of the
+    next one. Never later than one frame period from now.
+    """
+    if duration_s is None or period_s is None:
+        return None
+    early = lead * duration_s
+    if newest is not None:
+        missing, started = newest
+        if missing <= settle_bytes:
+            return None
+        wake = started + duration_s - early
+    elif last_frame_start_s is not None:
+        wake = last_frame_start_s + period_s + duration_s - early
+    else:
+        return None
+    if wake - now_s < 1e-4:
+        return None
+    return min(wake, now_s + period_s)
+
+
+class StreamReceiver:
+    """Receives a DCA1000 data stream from ``source`` (``udp_batch.ipv4_word``) into ``assembler``.
+
+    ``receive(timeout_s)`` waits for data, takes what is queued, and returns the
+    frames it completed (or released incomplete), in order. Frames are stamped
+    with the kernel's arrival times of their first and last packets.
+    """
+
+    def __init__(self, sock: socket.socket, source: int, assembler: FrameAssembler, gather: bool = True,
+                 lead: float = 0.1, settle_bytes: int = 8 * MAX_PAYLOAD_BYTES, batch: int = 256,
+                 use_recvmmsg: bool = True):
+        if not 0.0 <= lead < 1.0:
+            raise ValueError("lead must be in [0, 1)")
+        self.batch = BatchReceiver(sock, batch=batch, use_recvmmsg=use_recvmmsg)
+        self.source = source
+        self.assembler = assembler
+        self.gather = gather
+        self.lead = lead
+        self.settle_bytes = settle_bytes
+        self.frame_duration_s: float | None = None  # first to last packet of the last complete frame
+        self.frame_period_s: float | None = None  # between the starts of the last two complete frames
+        self._last_frame_start_s: float | None = None
+        self.foreign_packets = 0
+        self.invalid_packets = 0
+        self.wakeups = 0  # receive calls that brought data
+        self.clean_batches = 0  # of those, batches that took the fast path
+        self.gathered_s = 0.0  # total time slept to gather
+        data = self.batch.data
+        self._sequences = data[:, 0:4].view("<u4")[:, 0]
+        self._counts_low = data[:, 4:8].view("<u4")[:, 0]
+        self._counts_high = data[:, 8:10].view("<u2")[:, 0]
+        self._ramp = np.arange(batch, dtype=np.uint32)
+        self._byte_ramp = self._ramp * np.uint32(MAX_PAYLOAD_BYTES)
+
+    def receive(self, timeout_s: float) -> list[AssembledFrame]:
+        """Wait up to ``timeout_s`` for data; [] if none came. Raises OSError if the socket fails."""
+        n = self.batch.receive(timeout_s)
+        if n == 0:
+            self._last_frame_start_s = None  # the stream paused: wake on its next packet
+            return []
+        self.wakeups += 1
+        frames = self._assemble_clean(n)
+        if frames is None:
+            frames = self._assemble(n)
+        else:
+            self.clean_batches += 1
+        for frame in frames:
+            if frame.complete:
+                if self._last_frame_start_s is not None:
+                    self.frame_period_s = frame.first_arrival_s - self._last_frame_start_s
+                self.frame_duration_s = frame.last_arrival_s - frame.first_arrival_s
+                self._last_frame_start_s = frame.first_arrival_s
+        if self.gather:
+            now = time.time()
+            wake = next_wake_s(now, self.assembler.newest_open_frame(), self._last_frame_start_s,
+                               self.frame_duration_s, self.frame_period_s, self.settle_bytes, self.lead)
+            if wake is not None:
+                time.sleep(wake - now)
+                self.gathered_s += wake - now
+        return frames
+
+    def _assemble_clean(self, n: int) -> list[AssembledFrame] | None:
+        """The fast path, for a batch of back-to-back packets from the card: None if the batch is not one.
+
+        Back to back: consecutive sequence numbers and byte counts, every
+        payload full but the last of a run (the card sends a short packet when
+        a frame's data ends): a batch is one or a few such runs.
+        """
+        batch = self.batch
+        if not (batch.sources[:n] == self.source).all():
+            return None
+        lengths = batch.lengths[:n]
+        short = np.flatnonzero(lengths != DATA_HEADER_BYTES + MAX_PAYLOAD_BYTES).tolist()
+        if len(short) > 4:
+            return None
+        ends = short + [n] if not short or short[-1] != n - 1 else short
+        sequences, counts_low, counts_high = self._sequences, self._counts_low, self._counts_high
+        runs, first = [], 0
+        for last in (end if end == n else end + 1 for end in ends):
+            size = int(lengths[last - 1])
+            count = last - first
+            # Byte counts one full payload apart are what places data; the sequence numbers and the
+            # high words need only agree at the ends (a duplicate or a swap breaks the byte counts).
+            if not (DATA_HEADER_BYTES < size <= DATA_HEADER_BYTES + MAX_PAYLOAD_BYTES and
+                    int(sequences[last - 1]) - int(sequences[first]) == count - 1 and
+                    counts_high[last - 1] == counts_high[first] and
+                    ((counts_low[first:last] - counts_low[first]) == self._byte_ramp[:count]).all()):
+                return None
+            runs.append((first, last, size - DATA_HEADER_BYTES))
+            first = last
+        frames = []
+        for first, last, last_payload in runs:
+            byte_count = int(self._counts_low[first]) | int(self._counts_high[first]) << 32
+            payloads = batch.data[first:last, DATA_HEADER_BYTES:DATA_HEADER_BYTES + MAX_PAYLOAD_BYTES]
+            frames += self.assembler.add_run(payloads, byte_count, int(self._sequences[first]),
+                                             lambda i, first=first: batch.arrival_s(first + i), last_payload)
+        return frames
+
+    def _assemble(self, n: int) -> list[AssembledFrame]:
+        """Any batch: foreign and malformed datagrams counted and left out, the rest placed."""
+        batch = self.batch
+        sizes = batch.lengths[:n].astype(np.int64)
+        accepted = batch.sources[:n] == self.source
+        valid = accepted & (sizes > DATA_HEADER_BYTES) & (sizes <= DATA_HEADER_BYTES + MAX_PAYLOAD_BYTES)
+        n_accepted, n_valid = int(accepted.sum()), int(valid.sum())
+        self.foreign_packets += n - n_accepted
+        self.invalid_packets += n_accepted - n_valid
+        if n_valid == 0:
+            return []
+        index = np.flatnonzero(valid)
+        data = batch.data[index]
+        sequences, byte_counts = data_packet_headers(data)
+        arrivals = batch.arrivals_s(n)[index]
+        return self.assembler.add_batch(data, sizes[index] - DATA_HEADER_BYTES, byte_counts, sequences,
+                                        lambda i: float(arrivals[i]))
