@@ -143,16 +143,19 @@ def test_impaired_stream_with_strangers_matches_packet_by_packet_assembly(link, 
 
 
 def test_next_wake_is_before_the_expected_end_of_the_frame():
-    period, duration, settle = 1 / 30, 0.007, 8 * MAX_PAYLOAD_BYTES
+    period, duration, settle, lead = 1 / 30, 0.009, 8 * MAX_PAYLOAD_BYTES, 0.3
     # nothing learned yet: take data as it comes
-    assert next_wake_s(10.0, (100_000, 10.0), None, None, None, settle, 0.1) is None
-    # a frame started at t = 10.0 and lacks much: wake 10 % of its duration before its end
-    assert next_wake_s(10.001, (200_000, 10.0), 9.9, duration, period, settle, 0.1) == pytest.approx(10.0063)
+    assert next_wake_s(10.0, (100_000, 10.0), None, None, None, settle, lead) is None
+    # a frame began at t = 10.0 and lacks much: wake 30 % of its duration before its end ...
+    assert next_wake_s(10.001, (200_000, 10.0), 9.9, duration, period, settle, lead) == pytest.approx(10.0063)
+    # ... or, past that, 10 %
+    assert next_wake_s(10.0065, (50_000, 10.0), 9.9, duration, period, settle, lead) == pytest.approx(10.0081)
+    # then (or when the frame is late) no more sleeping
+    assert next_wake_s(10.0081, (50_000, 10.0), 9.9, duration, period, settle, lead) is None
+    assert next_wake_s(10.0095, (200_000, 10.0), 9.9, duration, period, settle, lead) is None
     # a frame nearly complete: its last packets are taken as they come
-    assert next_wake_s(10.006, (settle, 10.0), 9.9, duration, period, settle, 0.1) is None
-    # already past the expected end (the frame is late): do not sleep
-    assert next_wake_s(10.008, (200_000, 10.0), 9.9, duration, period, settle, 0.1) is None
-    # no frame open: shortly before the end of the next one, one period after the last one began
-    assert next_wake_s(10.008, None, 10.0, duration, period, settle, 0.1) == pytest.approx(10.0 + period + 0.0063)
+    assert next_wake_s(10.001, (settle, 10.0), 9.9, duration, period, settle, lead) is None
+    # no frame open: before the end of the next one, one period after the last one began
+    assert next_wake_s(10.009, None, 10.0, duration, period, settle, lead) == pytest.approx(10.0 + period + 0.0063)
     # never longer than one period from now, whatever the estimates say
-    assert next_wake_s(10.0, None, 10.0, 5.0, period, settle, 0.1) == pytest.approx(10.0 + period)
+    assert next_wake_s(10.0, None, 10.0, 5.0, period, settle, lead) == pytest.approx(10.0 + period)

@@ -8,13 +8,18 @@ ignored, the rest placed by byte count (core.frame_assembler).
 **Gathering.** While the radar chirps, the DCA1000 sends a frame's ~170
 packets spread over the active frame time (7 ms at the study's configuration),
 so a receiver that wakes whenever data is ready wakes a dozen times per frame,
-each wake costing the same fixed work however few packets it brings. After a
-wake that left the current frame with much still missing, the receiver sleeps
-for a fraction of the time the rest needs at the rate the last complete frame
-arrived, so it wakes a few times per frame instead. It only sleeps while more
-than ``settle_bytes`` are missing, and for ``gather_fraction`` (a half) of the
-expected remainder at most (and ``max_gather_s``), so it is awake again before
-the frame's last packet arrives: gathering adds no latency to a complete frame.
+and each wake costs the same fixed work however few packets it brings (on a
+virtual machine whose CPU idles between wakes, several times the work's warm
+cost). The receiver learns how long a frame's packets take and how far apart
+frames begin (from the kernel's arrival stamps of complete frames) and, after
+each wake, sleeps until shortly before the current (or next) frame's expected
+end: ``lead`` (30 %) of the frame's duration early, then a third of that
+(``next_wake_s``), and takes the last ``settle_bytes`` of a frame as they
+come. So it wakes about three times per frame instead of 15, and is awake
+before the frame's last packet arrives: latency from the last packet is the
+same as without gathering (docs/benchmarks.md). Data never waits for a
+prediction to be right: the kernel buffers what arrives during a sleep, and a
+wrong estimate costs only wake-ups or a little time.
 """
 from __future__ import annotations
 
@@ -36,9 +41,10 @@ def next_wake_s(now_s: float, newest: tuple[int, float] | None, last_frame_start
     ``last_frame_start_s``: first arrival of the last frame released complete;
     ``duration_s``, ``period_s``: how long a frame's packets take and how far
     apart frames start (None while unknown). While a frame lacks more than
-    ``settle_bytes``, the answer is shortly before its expected end (``lead``
-    of its duration early); with no frame open, shortly before the end of the
-    next one. Never later than one frame period from now.
+    ``settle_bytes``, the answer is before its expected end: ``lead`` of its
+    duration early or, when that has passed, a third of that early; with no
+    frame open, the same before the end of the next frame.
+    Never later than one frame period from now.
     """
     if duration_s is None or period_s is None:
         return None
@@ -47,14 +53,15 @@ def next_wake_s(now_s: float, newest: tuple[int, float] | None, last_frame_start
         missing, started = newest
         if missing <= settle_bytes:
             return None
-        wake = started + duration_s - early
+        end = started + duration_s
     elif last_frame_start_s is not None:
-        wake = last_frame_start_s + period_s + duration_s - early
+        end = last_frame_start_s + period_s + duration_s
     else:
         return None
-    if wake - now_s < 1e-4:
-        return None
-    return min(wake, now_s + period_s)
+    for wake in (end - early, end - early / 3):  # past the first point of wake-up: one closer to the end
+        if wake - now_s >= 1e-4:
+            return min(wake, now_s + period_s)
+    return None
 
 
 class StreamReceiver:
@@ -66,7 +73,7 @@ class StreamReceiver:
     """
 
     def __init__(self, sock: socket.socket, source: int, assembler: FrameAssembler, gather: bool = True,
-                 lead: float = 0.1, settle_bytes: int = 8 * MAX_PAYLOAD_BYTES, batch: int = 256,
+                 lead: float = 0.3, settle_bytes: int = 8 * MAX_PAYLOAD_BYTES, batch: int = 256,
                  use_recvmmsg: bool = True):
         if not 0.0 <= lead < 1.0:
             raise ValueError("lead must be in [0, 1)")
@@ -79,6 +86,7 @@ class StreamReceiver:
         self.frame_duration_s: float | None = None  # first to last packet of the last complete frame
         self.frame_period_s: float | None = None  # between the starts of the last two complete frames
         self._last_frame_start_s: float | None = None
+        self._wake_at_s: float | None = None  # when the next receive should look at the socket
         self.foreign_packets = 0
         self.invalid_packets = 0
         self.wakeups = 0  # receive calls that brought data
@@ -92,8 +100,20 @@ class StreamReceiver:
         self._byte_ramp = self._ramp * np.uint32(MAX_PAYLOAD_BYTES)
 
     def receive(self, timeout_s: float) -> list[AssembledFrame]:
-        """Wait up to ``timeout_s`` for data; [] if none came. Raises OSError if the socket fails."""
-        n = self.batch.receive(timeout_s)
+        """Wait up to ``timeout_s`` for data; [] if none came. Raises OSError if the socket fails.
+
+        With gathering, the wait begins with the sleep planned at the end of the
+        previous call (never longer than ``timeout_s``); frames go back to the
+        caller as soon as they are complete, never after a sleep.
+        """
+        if self._wake_at_s is not None:
+            pause = min(self._wake_at_s - time.time(), timeout_s)
+            self._wake_at_s = None
+            if pause > 0:
+                time.sleep(pause)
+                self.gathered_s += pause
+                timeout_s -= pause
+        n = self.batch.receive(max(timeout_s, 0.0))
         if n == 0:
             self._last_frame_start_s = None  # the stream paused: wake on its next packet
             return []
@@ -109,13 +129,9 @@ class StreamReceiver:
                     self.frame_period_s = frame.first_arrival_s - self._last_frame_start_s
                 self.frame_duration_s = frame.last_arrival_s - frame.first_arrival_s
                 self._last_frame_start_s = frame.first_arrival_s
-        if self.gather:
-            now = time.time()
-            wake = next_wake_s(now, self.assembler.newest_open_frame(), self._last_frame_start_s,
-                               self.frame_duration_s, self.frame_period_s, self.settle_bytes, self.lead)
-            if wake is not None:
-                time.sleep(wake - now)
-                self.gathered_s += wake - now
+        if self.gather and n < self.batch.batch:  # a full batch: more is queued already, take it now
+            self._wake_at_s = next_wake_s(time.time(), self.assembler.newest_open_frame(), self._last_frame_start_s,
+                                          self.frame_duration_s, self.frame_period_s, self.settle_bytes, self.lead)
         return frames
 
     def _assemble_clean(self, n: int) -> list[AssembledFrame] | None:
