@@ -49,7 +49,7 @@ def scene(config, frames: int, targets: int = 30, seed: int = 0) -> list[np.ndar
     return cubes
 
 
-def run_ours(config, raws, detections_wanted: int) -> dict[str, list[float]]:
+def run_ours(config, raws, detections_wanted: int, period_s: float = 0.0) -> dict[str, list[float]]:
     """The node's code path: raw_to_cube, RangeDopplerFrontEnd.process, MvdrEstimator.estimate, points.
 
     The range-Doppler and CFAR stages are timed again on their own (same input)
@@ -60,6 +60,8 @@ def run_ours(config, raws, detections_wanted: int) -> dict[str, list[float]]:
     times: dict[str, list[float]] = {k: [] for k in ("raw_to_cube", "range_doppler", "cfar", "snapshots", "mvdr",
                                                       "points", "total", "detections")}
     for k, raw in enumerate(raws):
+        if period_s:
+            time.sleep(period_s)
         t0 = time.perf_counter()
         cube = raw_to_cube(raw, config)
         t1 = time.perf_counter()
@@ -70,6 +72,8 @@ def run_ours(config, raws, detections_wanted: int) -> dict[str, list[float]]:
         points_from_angles(det.range_m[angles.detection], det.velocity_m_s[angles.detection], angles.u, angles.w,
                            angles.power)
         t4 = time.perf_counter()
+        if period_s:
+            time.sleep(period_s)  # the breakdown, idle before it as the chain was
         s0 = time.perf_counter()
         _, power = front.processor.process(cube)
         s1 = time.perf_counter()
@@ -84,7 +88,7 @@ def run_ours(config, raws, detections_wanted: int) -> dict[str, list[float]]:
     return times
 
 
-def run_openradar(config, raws, detections_wanted: int) -> dict[str, list[float]]:
+def run_openradar(config, raws, detections_wanted: int, period_s: float = 0.0) -> dict[str, list[float]]:
     import mmwave.dsp as dsp
     from mmwave.dsp.utils import Window
 
@@ -98,6 +102,8 @@ def run_openradar(config, raws, detections_wanted: int) -> dict[str, list[float]
         # OpenRadar wants chirps in TX order along axis 0: [loops * slots, rx, samples].
         chirps = cube.reshape(config.chirp_loops, config.num_tx_slots, config.rx_count, -1).reshape(
             config.chirp_loops * config.num_tx_slots, config.rx_count, -1)
+        if period_s:
+            time.sleep(period_s)
         t0 = time.perf_counter()
         radar_cube = dsp.range_processing(chirps, window_type_1d=Window.HANNING)
         t1 = time.perf_counter()
@@ -135,12 +141,16 @@ def main() -> None:
     parser.add_argument("--frames", type=int, default=60)
     parser.add_argument("--detections", type=int, default=100)
     parser.add_argument("--skip-openradar", action="store_true")
+    parser.add_argument("--period", type=float, default=0.0,
+                        help="sleep this long before each frame (0.033: as a live node idles between frames; on "
+                             "a virtual machine a CPU that has idled runs the next frame several times slower)")
+    parser.add_argument("--out", default=str(REPO / "bench_out" / "dsp.json"))
     args = parser.parse_args()
     config = load_cfg(REPO / "config" / "awr1843_pose.cfg")
     raws = scene(config, args.frames + 9)
-    results = {"ours": run_ours(config, raws, args.detections)}
+    results = {"ours": run_ours(config, raws, args.detections, args.period)}
     if not args.skip_openradar:
-        results["openradar"] = run_openradar(config, raws, args.detections)
+        results["openradar"] = run_openradar(config, raws, args.detections, args.period)
     summary = {impl: {stage: statistics.median(values) for stage, values in times.items()}
                for impl, times in results.items()}
     for impl, stages in summary.items():
@@ -148,9 +158,9 @@ def main() -> None:
                                       for stage, value in stages.items()))
     if "openradar" in summary:
         print(f"ratio ours/openradar total: {summary['ours']['total'] / summary['openradar']['total']:.3f}")
-    out = REPO / "bench_out"
-    out.mkdir(exist_ok=True)
-    (out / "dsp.json").write_text(json.dumps(summary, indent=2))
+    out = Path(args.out)
+    out.parent.mkdir(exist_ok=True)
+    out.write_text(json.dumps(summary, indent=2))
 
 
 if __name__ == "__main__":

@@ -46,7 +46,8 @@ from rclpy.signals import SignalHandlerOptions  # noqa: E402
 
 from diagnostic_msgs.msg import DiagnosticArray  # noqa: E402
 
-from radarpose_msgs.msg import RadarFrame, Skeleton  # noqa: E402
+from radarpose_msgs.msg import RadarDetections, RadarFrame, Skeleton  # noqa: E402
+from sensor_msgs.msg import PointCloud2  # noqa: E402
 
 from radarpose_ros.core.timesync import stamp_ns, time_ns  # noqa: E402
 from radarpose_ros.demo import demo_specs  # noqa: E402
@@ -59,8 +60,11 @@ WARM_UP_S = 10.0
 
 
 class Listener:
-    def __init__(self, context):
+    def __init__(self, context, stages: bool = False):
         self.node = rclpy.create_node("bench_graph_listener", context=context)
+        # --stages: when each stage's output arrived here, per frame stamp (ns), to split the latency
+        self.arrivals: dict[str, dict[int, int]] = {"adc": {}, "detections": {}, "points": {}}
+        self.stage_latencies: dict[str, list[float]] = {"adc": [], "detections": [], "points": [], "skeleton": []}
         self.frames: list[tuple[int, bool]] = []
         # (time since start, latency from the frame's first packet, from its last packet; ms)
         self.latencies: list[tuple[float, float, float]] = []
@@ -74,15 +78,32 @@ class Listener:
         self.node.create_subscription(Skeleton, "/radar/skeleton", self._on_skeleton, RELIABLE_QOS)
         self.node.create_subscription(Skeleton, "/ground_truth/skeleton", self._on_truth, RELIABLE_QOS)
         self.node.create_subscription(DiagnosticArray, "/diagnostics", self._on_diagnostics, 10)
+        if stages:
+            self.node.create_subscription(RadarDetections, "/radar/detections",
+                                          lambda m: self._arrived("detections", m), SENSOR_QOS)
+            self.node.create_subscription(PointCloud2, "/radar/points", lambda m: self._arrived("points", m),
+                                          SENSOR_QOS)
         self.pending: dict[int, np.ndarray] = {}
         self.ingest: dict[str, str] = {}
+        self.processing_ms: dict[str, float] = {}  # each node's own mean callback time, from its /diagnostics
 
     def _on_diagnostics(self, msg: DiagnosticArray) -> None:
         for status in msg.status:
+            values = {kv.key: kv.value for kv in status.values}
             if status.name.startswith("dca1000_ingest"):
-                self.ingest = {kv.key: kv.value for kv in status.values}
+                self.ingest = values
+            for key in ("mean_processing_ms", "mean_inference_ms"):
+                if key in values:
+                    self.processing_ms[status.name.split(":")[0]] = float(values[key])
+
+    def _arrived(self, stage: str, msg) -> None:
+        arrivals = self.arrivals[stage]
+        arrivals[stamp_ns(msg.header)] = time.time_ns()
+        if len(arrivals) > 300:
+            arrivals.pop(next(iter(arrivals)))
 
     def _on_frame(self, msg: RadarFrame) -> None:
+        self._arrived("adc", msg)
         self.frames.append((msg.frame_number, msg.complete))
         self.frame_stamps.append(stamp_ns(msg.header))
         self.last_packet[stamp_ns(msg.header)] = time_ns(msg.last_packet_stamp)
@@ -104,6 +125,11 @@ class Listener:
         key = stamp_ns(msg.header)
         self.skeleton_stamps.append(key)
         last = self.last_packet.pop(key, None)  # None when this listener missed the frame (best effort)
+        if last is not None:
+            for stage, arrivals in self.arrivals.items():
+                if key in arrivals:
+                    self.stage_latencies[stage].append((arrivals.pop(key) - last) / 1e6)
+            self.stage_latencies["skeleton"].append((now - last) / 1e6)
         self.latencies.append((time.monotonic() - self.started, (now - key) / 1e6,
                                (now - last) / 1e6 if last is not None else float("nan")))
         joints, _ = array_from_skeleton(msg)
@@ -139,12 +165,15 @@ def main() -> int:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--duration", type=float, default=60.0, help="seconds of streaming")
     parser.add_argument("--json", help="also write the results here")
+    parser.add_argument("--stages", action="store_true",
+                        help="also subscribe to /radar/detections and /radar/points and report when each stage's "
+                             "output arrives (two more subscribers: they add some load)")
     args = parser.parse_args()
 
     signal.signal(signal.SIGINT, signal.default_int_handler)  # Ctrl-C works when started in the background too
     context = rclpy.Context()
     rclpy.init(context=context, signal_handler_options=SignalHandlerOptions.NO)
-    listener = Listener(context)
+    listener = Listener(context, args.stages)
     executor = SingleThreadedExecutor(context=context)
     executor.add_node(listener.node)
     stop = threading.Event()
@@ -218,6 +247,9 @@ def main() -> int:
         "frames_since_first_skeleton": frames_since, "skeletons_since_first_skeleton": skeletons_since,
         "mpjpe_m": float(np.mean(listener.errors)) if listener.errors else float("nan"),
         "scored_skeletons": len(listener.errors), "nodes": nodes,
+        "mean_processing_ms": listener.processing_ms,
+        "stage_arrival_from_last_packet": {stage: percentiles(values) for stage, values in
+                                           listener.stage_latencies.items() if values} if args.stages else {},
         # What dca1000_ingest itself counted (its last /diagnostics): loss before DDS, not at this listener.
         "ingest": {k: listener.ingest.get(k) for k in ("published_frames", "complete_frames", "incomplete_frames",
                                                        "missing_frames", "lost_bytes", "kernel_drops")},
@@ -230,6 +262,10 @@ def main() -> int:
     for key in ("latency", "latency_first", "latency_last", "latency_from_first_packet"):
         r = result[key]
         print(f"{key:<25} p50 {r['p50_ms']:6.1f} ms  p99 {r['p99_ms']:6.1f} ms  ({r['count']} skeletons)")
+    print("mean callback time per frame (the nodes' /diagnostics): " +
+          ", ".join(f"{name} {ms:.2f} ms" for name, ms in listener.processing_ms.items()))
+    for stage, r in result["stage_arrival_from_last_packet"].items():
+        print(f"{'/radar/' + stage + ' arrives':<25} p50 {r['p50_ms']:6.1f} ms  p99 {r['p99_ms']:6.1f} ms after the last packet")
     print(f"{'process':<18} {'CPU %':>6} {'RSS MB':>8} {'growth MB':>10}")
     for name, n in nodes.items():
         print(f"{name:<18} {n['cpu_percent']:6.1f} {n['rss_mb_end']:8.1f} {n['rss_growth_mb']:10.1f}")

@@ -35,6 +35,19 @@ def test_word_order_by_hand(config, order):
     np.testing.assert_array_equal(cube_to_raw(cube, config), words)
 
 
+@pytest.mark.parametrize("order", [IqOrder.I_FIRST, IqOrder.Q_FIRST])
+def test_lane_shuffle_matches_the_plain_transpose(config, order, monkeypatch):
+    """The fast path (16-bit lanes moved within uint64 groups) against the portable one, on
+    negative and extreme words too (no sign bit may leak between lanes)."""
+    config = dataclasses.replace(config, iq_order=order)
+    words = np.random.default_rng(1).integers(-32768, 32768, config.samples_per_frame * 2).astype(np.int16)
+    words[:8] = [-1, 32767, -32768, 0, -2, 1, -32768, 32767]
+    fast = raw_to_cube(words, config)
+    monkeypatch.setattr("radarpose_ros.core.adc.sys.byteorder", "big")
+    np.testing.assert_array_equal(raw_to_cube(words, config), fast)
+    np.testing.assert_array_equal(raw_to_cube(words, config, dtype=np.complex128), fast.astype(np.complex128))
+
+
 def test_round_trip_of_a_real_frame(shared_data):
     """OpenRadar's doppler_example_1.npy (Apache-2.0): I and Q stored as uint16, cast to int16."""
     raw = np.load(shared_data / "openradar" / "doppler_example_1.npy", allow_pickle=False)

@@ -72,8 +72,8 @@ class RangeDopplerFrontEnd:
         self.power_map: np.ndarray | None = None
 
     def process(self, cube: np.ndarray, frame_number: int) -> Detections:
-        rd, power = self.processor.process(cube)
-        self._history[self._frames_seen % self.params.snapshots] = rd
+        # The map goes straight into its slot of the snapshot history (no copy).
+        _, power = self.processor.process(cube, out=self._history[self._frames_seen % self.params.snapshots])
         self._frames_seen += 1
         self.power_map = power
         rows, cols, snr_db = self.cfar.detect(power, self.range_slice)

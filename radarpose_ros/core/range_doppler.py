@@ -85,18 +85,42 @@ class RangeDopplerProcessor:
     def velocity_m_s(self) -> np.ndarray:
         return (np.arange(self.doppler_bins) - self.doppler_offset) * self.velocity_bin_m_s
 
-    def process(self, cube: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-        """(complex map [doppler, channels, range] complex64, summed power [doppler, range] float32)."""
+    def process(self, cube: np.ndarray, out: np.ndarray | None = None) -> tuple[np.ndarray, np.ndarray]:
+        """(complex map [doppler, channels, range] complex64, summed power [doppler, range] float32).
+
+        ``out``: where to put the complex map (C-contiguous complex64 of that
+        shape; its previous contents are overwritten), else a new array. The
+        windowed cube is written into it, zero-padded, and both FFTs run in
+        place: no padded copies.
+        """
         cube = np.asarray(cube, dtype=np.complex64)
+        loops, channels, samples = cube.shape
+        shape = (self.doppler_bins, channels, self.range_fft)
+        if out is None:
+            out = np.zeros(shape, dtype=np.complex64)
+        elif out.shape != shape or out.dtype != np.complex64 or not out.flags.c_contiguous:
+            raise ValueError(f"out must be a C-contiguous complex64 array of shape {shape}")
+        else:
+            out[:loops, :, samples:] = 0
+            out[loops:] = 0
         if self.params.clutter_removal:
             cube = cube - cube.mean(axis=0, keepdims=True)
-        windowed = cube * self._window
-        range_map = scipy.fft.fft(windowed, n=self.range_fft, axis=-1, overwrite_x=True, workers=1)
-        rd = scipy.fft.fft(range_map, n=self.doppler_bins, axis=0, overwrite_x=True, workers=1)
+        np.multiply(cube, self._window, out=out[:loops, :, :samples])
+        _fft_in_place(out[:loops], axis=-1)
+        _fft_in_place(out, axis=0)
         if not self._shift_in_window:
-            rd = scipy.fft.fftshift(rd, axes=0)
-        power = (np.square(rd.real) + np.square(rd.imag)).sum(axis=1)
-        return rd, power
+            out[...] = scipy.fft.fftshift(out, axes=0)
+        power = (np.square(out.real) + np.square(out.imag)).sum(axis=1)
+        return out, power
+
+
+def _fft_in_place(x: np.ndarray, axis: int) -> None:
+    """FFT of the contiguous complex64 ``x`` along ``axis``, into ``x``. SciPy's pocketfft transforms
+    such an array in place when allowed to overwrite it; should a version return a new array
+    instead, its result is copied back."""
+    result = scipy.fft.fft(x, axis=axis, overwrite_x=True, workers=1)
+    if result.__array_interface__["data"][0] != x.__array_interface__["data"][0]:
+        x[...] = result
 
 
 def power_db(power: np.ndarray) -> np.ndarray:
