@@ -17,5 +17,6 @@ dca1000_ingest:
     max_open_frames: 4             # [2, 64] frames assembled at once
     reorder_window_packets: 64     # [0, 100000]
     stale_timeout_s: 0.5           # [0.01, 60]
+    gather_packets: true           # sleep while a frame arrives: ~3 wake-ups per frame, not 15
     dca_timeout_s: 1.0             # [0.01, 30]
     packet_delay_us: 25.0          # [0, 500]

@@ -12,7 +12,7 @@ from radarpose_ros.core.dca1000 import MAX_PAYLOAD_BYTES, decode_data_packet, en
 from radarpose_ros.core.dca1000_stream import StreamReceiver, next_wake_s
 from radarpose_ros.core.frame_assembler import FrameAssembler
 from radarpose_ros.core.pcap import read_udp
-from radarpose_ros.core.udp_batch import ipv4_word
+from radarpose_ros.core.udp_batch import BatchReceiver, ipv4_word
 
 from dca_stream import impaired_packets, stream_bytes
 
@@ -20,8 +20,28 @@ STUDY_FRAME_BYTES = 252_192
 CARD = "127.0.0.2"  # the sender's address: loopback has all of 127/8
 
 
+@pytest.fixture(scope="module")
+def timestamping():
+    """Keeps one socket with kernel receive timestamps open for the module: Linux turns receive
+    timestamping on for the whole stack in deferred work when the first socket asks for it, and
+    datagrams of the first moments are stamped when read. Returns once stamps are early."""
+    probe = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
+    probe.bind(("127.0.0.1", 0))
+    probe.setblocking(False)
+    receiver = BatchReceiver(probe)
+    for _ in range(100):
+        probe.sendto(b"probe", probe.getsockname())
+        time.sleep(0.02)
+        if receiver.receive(1.0) and receiver._call_time_s - receiver.arrival_s(0) > 0.01:
+            break
+    else:
+        pytest.fail("the kernel never stamped a datagram on arrival")
+    yield
+    probe.close()
+
+
 @pytest.fixture
-def link():
+def link(timestamping):
     """(receiving socket, sending socket bound to CARD)."""
     receiving = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
     receiving.setsockopt(socket.SOL_SOCKET, socket.SO_RCVBUF, 8 << 20)

@@ -230,14 +230,17 @@ def test_node_labels_synchronised_frames_over_dds(ros_context, tmp_path):
     executor = SingleThreadedExecutor(context=ros_context)
     executor.add_node(node)
     got: list[Skeleton] = []
-    node.create_subscription(Skeleton, "/ground_truth/skeleton", got.append, RELIABLE_QOS)
+    skeletons = node.create_subscription(Skeleton, "/ground_truth/skeleton", got.append, RELIABLE_QOS)
     # As realsense2_camera publishes by default: reliable.
     color_pub = node.create_publisher(Image, "/camera/camera/color/image_raw", CAMERA_QOS)
     depth_pub = node.create_publisher(Image, "/camera/camera/aligned_depth_to_color/image_raw", CAMERA_QOS)
     info_pub = node.create_publisher(CameraInfo, "/camera/camera/color/camera_info", CAMERA_QOS)
     try:
-        assert spin_until(executor, lambda: node.count_subscribers("/camera/camera/color/image_raw") > 0
-                          and node.count_publishers("/ground_truth/skeleton") > 0, 30.0), labeller.stderr.read()
+        # Every endpoint matched (not only discovered): reliable, volatile messages sent before
+        # a match are not delivered, and a late match would look like the labeller losing frames.
+        assert spin_until(executor, lambda: all(pub.get_subscription_count() > 0 for pub in
+                                                (color_pub, depth_pub, info_pub))
+                          and skeletons.get_publisher_count() > 0, 30.0), labeller.stderr.read()
         rgb = np.full((HEIGHT, WIDTH, 3), 90, np.uint8)
         rng = np.random.default_rng(3)
         sent = 0

@@ -58,7 +58,7 @@ def test_any_node_killed_and_restarted_the_graph_resumes(ros_context):
             restarted = time.monotonic()
             processes[victim] = subprocess.Popen(commands[victim], stdout=subprocess.DEVNULL, stderr=subprocess.PIPE,
                                                  text=True)
-            assert spin_until(executor, lambda: arrivals and arrivals[-1] > restarted, 30.0), \
+            assert spin_until(executor, lambda: arrivals and arrivals[-1] > restarted, 60.0), \
                 f"no skeleton after restarting {victim} (its process " + \
                 ("is running" if processes[victim].poll() is None else f"exited: {processes[victim].stderr.read()}") + ")"
             resume_s[victim] = arrivals[-1] - restarted

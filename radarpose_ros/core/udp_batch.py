@@ -11,7 +11,9 @@ Python work per datagram.
 Arrival times are the kernel's (``SO_TIMESTAMPNS``: when the datagram reached
 the socket, on the CLOCK_REALTIME that ``time.time()`` reads), so a datagram
 that waited in the receive buffer while the receiver slept is still stamped
-with its true arrival.
+with its true arrival. (Linux turns receive timestamping on for the whole stack
+when the first socket asks for it, in deferred work: datagrams in the first
+moments after that are stamped when they are read instead.)
 
 Where recvmmsg is not available (not Linux, or a libc without it) the
 receiver falls back to ``recvfrom_into`` one datagram at a time, with the
