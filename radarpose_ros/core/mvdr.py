@@ -101,8 +101,11 @@ def steering(azimuth_index: np.ndarray, u: np.ndarray) -> np.ndarray:
 def _loaded_covariance(x: np.ndarray, eps: np.ndarray, snapshots: int | None = None) -> np.ndarray:
     """[C, C, N] sum_m x_m x_m^H / M + eps I of snapshots [M, C, N] (detections on the last axis);
     ``snapshots`` is M when the rows of ``x`` are not the snapshots themselves (real and imaginary
-    parts stacked)."""
-    r = (x[:, :, None, :] * x[:, None, :, :].conj()).sum(axis=0) / (snapshots or x.shape[0])
+    parts stacked). One batched matrix product (N small GEMMs), then to the batch-last layout."""
+    per_detection = np.ascontiguousarray(x.transpose(2, 1, 0))  # [N, C, M]
+    r = np.matmul(per_detection, per_detection.conj().transpose(0, 2, 1))  # [N, C, C]
+    r = np.ascontiguousarray(r.transpose(1, 2, 0))
+    r /= snapshots or x.shape[0]
     diagonal = np.arange(x.shape[1])
     r[diagonal, diagonal, :] += eps.astype(r.real.dtype)
     return r
@@ -187,8 +190,8 @@ class MvdrEstimator:
             r = _loaded_covariance(x, eps)
         # v^H R^-1 v = sum_ij (R^-1)_ij conj(v_i) v_j: the precomputed [n*n, grid] matrix of
         # conj(v_i) v_j times the flattened inverses, one GEMM for all detections and angles.
-        quad = (self._quadratic_ula.T @ inverse_batch_last(r).reshape(size * size, n)).real  # [grid, N]
-        return 1.0 / np.maximum(quad.T, 1e-30)
+        quad = (inverse_batch_last(r).reshape(size * size, n).T @ self._quadratic_ula).real  # [N, grid]
+        return 1.0 / np.maximum(quad, 1e-30)
 
     def _lower_upper_inverse(self, x: np.ndarray, eps: np.ndarray) -> np.ndarray:
         """[L, U, N]: the block of R^-1 between the lower and the upper elevation row (loaded R, no
@@ -199,8 +202,9 @@ class MvdrEstimator:
             return inverse_batch_last(_loaded_covariance(x, eps))[self.lower[:, None], self.upper[None, :], :]
         # Woodbury (module docstring, step 4): the identity has no lower-upper entries, so
         # Q_lu = -(X_L^T (M eps I + conj(X) X^T)^-1 conj(X_U)) / eps.
-        g = (x.conj()[:, None, :, :] * x[None, :, :, :]).sum(axis=2)  # [M, M, N]
-        g[np.arange(m), np.arange(m), :] += m * eps
+        per_detection = np.ascontiguousarray(x.transpose(2, 0, 1))  # [N, M, C]
+        g = np.ascontiguousarray(np.matmul(per_detection.conj(), per_detection.transpose(0, 2, 1)).transpose(1, 2, 0))
+        g[np.arange(m), np.arange(m), :] += m * eps  # [M, M, N]
         right = (inverse_batch_last(g)[:, :, None, :] * upper[None, :, :, :]).sum(axis=1)  # [M, U, N]
         block = (lower[:, :, None, :] * right[:, None, :, :]).sum(axis=0)  # [L, U, N]
         return -block / eps
@@ -209,6 +213,12 @@ class MvdrEstimator:
         """(detection index, grid index) of the selected angles."""
         k = min(self.params.angles_per_detection, spectrum.shape[1])
         if self.params.selection == "top_k":
+            # The k-th highest value of each row from a (SIMD) sort, then every value at or above
+            # it: faster than argpartition row by row. Ties at the k-th value would give more.
+            kth = np.sort(spectrum, axis=1)[:, -k]
+            rows, columns = np.nonzero(spectrum >= kth[:, None])
+            if len(rows) == k * spectrum.shape[0]:
+                return rows, columns
             top = np.argpartition(-spectrum, k - 1, axis=1)[:, :k]
             return np.repeat(np.arange(spectrum.shape[0]), k), top.ravel()
         padded = np.pad(spectrum, ((0, 0), (1, 1)), constant_values=-np.inf)
