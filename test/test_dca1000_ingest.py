@@ -48,8 +48,8 @@ class Graph:
         self.executor.add_node(self.node)
         self.frames: list[RadarFrame] = []
         self.diagnostics: dict[str, str] = {}
-        self.node.create_subscription(RadarFrame, "/radar/adc", self.frames.append, SENSOR_QOS)
-        self.node.create_subscription(DiagnosticArray, "/diagnostics", self._on_diagnostics, 10)
+        self._frames = self.node.create_subscription(RadarFrame, "/radar/adc", self.frames.append, SENSOR_QOS)
+        self._diagnostics = self.node.create_subscription(DiagnosticArray, "/diagnostics", self._on_diagnostics, 10)
         self.processes: list[subprocess.Popen] = []
 
     def _on_diagnostics(self, msg: DiagnosticArray) -> None:
@@ -64,12 +64,15 @@ class Graph:
         return process
 
     def wait_for_node(self, timeout_s: float = 20.0) -> None:
-        """Wait until DDS discovery connected us to the node's /radar/adc publisher.
+        """Wait until our subscriptions are matched with the node's /radar/adc and /diagnostics publishers.
 
         Discovery can take a few seconds (a missed initial announcement waits for
-        the next periodic one); frames published before it are not ours to see.
+        the next periodic one); frames published before the match are not ours to
+        see. Matched, not only discovered: the graph can list a publisher a moment
+        before its data reaches us.
         """
-        assert self.spin_until(lambda: self.node.count_publishers("/radar/adc") > 0, timeout_s), \
+        assert self.spin_until(lambda: self._frames.get_publisher_count() > 0
+                               and self._diagnostics.get_publisher_count() > 0, timeout_s), \
             "the node's /radar/adc publisher was not discovered"
 
     def spin_until(self, done, timeout_s: float) -> bool:
@@ -260,13 +263,13 @@ def test_the_downstream_chain_keeps_producing_under_loss(graph, tmp_path):
     from sensor_msgs.msg import PointCloud2
 
     clouds: list = []
-    graph.node.create_subscription(PointCloud2, "/radar/points", clouds.append, SENSOR_QOS)
+    points = graph.node.create_subscription(PointCloud2, "/radar/points", clouds.append, SENSOR_QOS)
     data_port, config_port = free_port(HOST_IP), free_port(FAKE_IP)
     graph.start(ingest_command(data_port, config_port, "-p", "configure_dca:=false"))
     graph.start(node_command("radarpose_ros.nodes.range_doppler"))
     graph.start(node_command("radarpose_ros.nodes.mvdr_pointcloud"))
     graph.wait_for_node()
-    assert graph.spin_until(lambda: graph.node.count_publishers("/radar/points") > 0, 20.0)
+    assert graph.spin_until(lambda: points.get_publisher_count() > 0, 20.0)
     time.sleep(1.0)
     fake = graph.start(fake_command(data_port, config_port, 90, tmp_path / "l.json", "--autostart", "--loss", "0.05",
                                     "--reorder", "8", "--seed", "4"))
