@@ -53,7 +53,7 @@ from radarpose_ros.core.timesync import stamp_ns, time_ns  # noqa: E402
 from radarpose_ros.demo import demo_specs  # noqa: E402
 from radarpose_ros.launcher import Launcher, NodeFailure  # noqa: E402
 from radarpose_ros.ros.conversions import array_from_skeleton  # noqa: E402
-from radarpose_ros.ros.qos import RELIABLE_QOS, SENSOR_QOS  # noqa: E402
+from radarpose_ros.ros.qos import RECORDER_QOS, RELIABLE_QOS  # noqa: E402
 
 CLOCK_TICKS = os.sysconf("SC_CLK_TCK")
 WARM_UP_S = 10.0
@@ -74,15 +74,15 @@ class Listener:
         self.truths: dict[int, np.ndarray] = {}
         self.errors: list[float] = []
         self.started = time.monotonic()
-        self.node.create_subscription(RadarFrame, "/radar/adc", self._on_frame, SENSOR_QOS)
+        self.node.create_subscription(RadarFrame, "/radar/adc", self._on_frame, RECORDER_QOS)
         self.node.create_subscription(Skeleton, "/radar/skeleton", self._on_skeleton, RELIABLE_QOS)
         self.node.create_subscription(Skeleton, "/ground_truth/skeleton", self._on_truth, RELIABLE_QOS)
         self.node.create_subscription(DiagnosticArray, "/diagnostics", self._on_diagnostics, 10)
         if stages:
             self.node.create_subscription(RadarDetections, "/radar/detections",
-                                          lambda m: self._arrived("detections", m), SENSOR_QOS)
+                                          lambda m: self._arrived("detections", m), RECORDER_QOS)
             self.node.create_subscription(PointCloud2, "/radar/points", lambda m: self._arrived("points", m),
-                                          SENSOR_QOS)
+                                          RECORDER_QOS)
         self.pending: dict[int, np.ndarray] = {}
         self.ingest: dict[str, str] = {}
         self.processing_ms: dict[str, float] = {}  # each node's own mean callback time, from its /diagnostics

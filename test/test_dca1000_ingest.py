@@ -25,7 +25,7 @@ from radarpose_ros.core.radar_config import load_cfg
 from radarpose_ros.core.test_pattern import pattern_frame_source
 from radarpose_ros.core.timesync import stamp_ns, time_ns
 from radarpose_ros.ros.conversions import array_from_radar_frame
-from radarpose_ros.ros.qos import SENSOR_QOS
+from radarpose_ros.ros.qos import RECORDER_QOS
 
 from conftest import REPO, node_command
 from ros_helpers import spin_until
@@ -48,7 +48,9 @@ class Graph:
         self.executor.add_node(self.node)
         self.frames: list[RadarFrame] = []
         self.diagnostics: dict[str, str] = {}
-        self._frames = self.node.create_subscription(RadarFrame, "/radar/adc", self.frames.append, SENSOR_QOS)
+        # Best effort as the publisher, but a deep queue: the test counts what the node sends, and a
+        # busy test process must not drop frames of its own (SENSOR_QOS keeps 5).
+        self._frames = self.node.create_subscription(RadarFrame, "/radar/adc", self.frames.append, RECORDER_QOS)
         self._diagnostics = self.node.create_subscription(DiagnosticArray, "/diagnostics", self._on_diagnostics, 10)
         self.processes: list[subprocess.Popen] = []
 
@@ -263,7 +265,7 @@ def test_the_downstream_chain_keeps_producing_under_loss(graph, tmp_path):
     from sensor_msgs.msg import PointCloud2
 
     clouds: list = []
-    points = graph.node.create_subscription(PointCloud2, "/radar/points", clouds.append, SENSOR_QOS)
+    points = graph.node.create_subscription(PointCloud2, "/radar/points", clouds.append, RECORDER_QOS)
     data_port, config_port = free_port(HOST_IP), free_port(FAKE_IP)
     graph.start(ingest_command(data_port, config_port, "-p", "configure_dca:=false"))
     graph.start(node_command("radarpose_ros.nodes.range_doppler"))
