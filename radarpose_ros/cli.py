@@ -121,6 +121,8 @@ def _fake_dca(args: argparse.Namespace) -> int:
     import signal
 
     def interrupt(signum, frame):
+        for sig in (signal.SIGINT, signal.SIGTERM):  # one stop is enough: a second signal must not
+            signal.signal(sig, signal.SIG_IGN)       # interrupt the clean-up below
         raise KeyboardInterrupt
 
     for sig in (signal.SIGINT, signal.SIGTERM):

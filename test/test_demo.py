@@ -26,7 +26,7 @@ def test_demo_streams_frames_through_the_graph():
     # sim_ground_truth's true skeletons reach adc_monitor with the estimates' stamps: a live MPJPE.
     scores = re.findall(r"MPJPE ([\d.]+) cm \(last \d+\), ([\d.]+) cm over (\d+)", output)
     assert scores and int(scores[-1][2]) >= 60, output
-    assert "Traceback" not in output
+    assert "Traceback" not in output, output[max(0, output.find("Traceback") - 2000):]
 
 
 def test_run_starts_the_live_graph_from_one_parameter_file(tmp_path):
