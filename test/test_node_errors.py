@@ -1,7 +1,9 @@
 """A node that cannot start says why in one line and exits non-zero; the launcher names it."""
 from __future__ import annotations
 
+import signal
 import subprocess
+import time
 
 import pytest
 
@@ -48,6 +50,30 @@ def test_launcher_names_the_node_that_failed(tmp_path):
         launcher.run(duration_s=60.0)
     # The other node was stopped, cleanly.
     assert launcher.processes["adc_monitor"].returncode == 0
+
+
+@pytest.mark.parametrize("stop", [signal.SIGINT, signal.SIGTERM])
+def test_a_node_stopped_while_it_is_still_starting_exits_cleanly(stop):
+    """A launcher may stop the graph while a node is still importing (another node failed at once):
+    exit code 0, no KeyboardInterrupt traceback, even though the node never got to spin."""
+    process = subprocess.Popen(node_command("radarpose_ros.nodes.range_doppler"), stdout=subprocess.PIPE,
+                               stderr=subprocess.PIPE, text=True)
+    try:
+        # Signal it while it imports: once NumPy's library is mapped (the import of rclpy, SciPy and the
+        # node's modules still takes a few hundred ms), long before run_nodes installs its handlers.
+        deadline = time.monotonic() + 20.0
+        while time.monotonic() < deadline and process.poll() is None:
+            with open(f"/proc/{process.pid}/maps") as maps:
+                if "_multiarray_umath" in maps.read():
+                    break
+            time.sleep(0.002)
+        process.send_signal(stop)
+        _, stderr = process.communicate(timeout=30)
+    finally:
+        if process.poll() is None:
+            process.kill()
+    assert process.returncode == 0, stderr
+    assert "Traceback" not in stderr, stderr
 
 
 def test_unknown_simulated_pose_is_one_clear_error():

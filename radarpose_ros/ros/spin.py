@@ -14,6 +14,7 @@ from rclpy.signals import SignalHandlerOptions
 
 from radarpose_ros.core.radar_config import ConfigError
 from radarpose_ros.ros.params import ParameterError
+from radarpose_ros.startup import STOP_REQUESTED
 
 
 class NodeStartError(RuntimeError):
@@ -34,7 +35,6 @@ def run_nodes(factories: list[Callable[[], Node]], args: list[str] | None = None
     (a DCA1000 frame being assembled); then the executor and the context stop.
     rclpy's own signal handler would shut the context down first.
     """
-    rclpy.init(args=args, signal_handler_options=SignalHandlerOptions.NO)
     stop = threading.Event()
 
     def request_stop(signum, frame) -> None:
@@ -42,6 +42,11 @@ def run_nodes(factories: list[Callable[[], Node]], args: list[str] | None = None
 
     # Installed explicitly: a process started in the background inherits SIGINT ignored.
     previous = {sig: signal.signal(sig, request_stop) for sig in (signal.SIGINT, signal.SIGTERM)}
+    if STOP_REQUESTED.is_set():  # stopped while still importing (radarpose_ros.startup): nothing to stop
+        for sig, handler in previous.items():
+            signal.signal(sig, handler)
+        return 0
+    rclpy.init(args=args, signal_handler_options=SignalHandlerOptions.NO)
     nodes: list[Node] = []
     code = 0
     executor = None
