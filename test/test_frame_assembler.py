@@ -187,3 +187,28 @@ def test_100k_random_packets_never_break_the_assembler():
             released += 1
         assert assembler.open_frames <= assembler.capacity
     assert assembler.stats.packets <= 100_000 and released > 0
+
+
+def test_received_spans_match_a_byte_mask():
+    """The span bookkeeping (what arrived, what is new in a packet) against a plain boolean mask,
+    on random overlapping, touching and nested pieces."""
+    from radarpose_ros.core.frame_assembler import _cover, _uncovered
+
+    rng = np.random.default_rng(7)
+    for _ in range(200):
+        size = int(rng.integers(1, 400))
+        mask = np.zeros(size, dtype=bool)
+        spans: list[tuple[int, int]] = []
+        for _ in range(int(rng.integers(1, 30))):
+            lo = int(rng.integers(0, size))
+            hi = int(rng.integers(lo + 1, size + 1))
+            new = _uncovered(spans, lo, hi)
+            expected_new = np.flatnonzero(~mask[lo:hi]) + lo
+            assert sorted(i for a, b in new for i in range(a, b)) == expected_new.tolist()
+            _cover(spans, lo, hi)
+            mask[lo:hi] = True
+            assert all(a < b for a, b in spans) and all(b1 < a2 for (_, b1), (a2, _) in zip(spans, spans[1:]))
+            covered = np.zeros(size, dtype=bool)
+            for a, b in spans:
+                covered[a:b] = True
+            np.testing.assert_array_equal(covered, mask)
