@@ -32,7 +32,7 @@ def timestamping():
     for _ in range(100):
         probe.sendto(b"probe", probe.getsockname())
         time.sleep(0.02)
-        if receiver.receive(1.0) and receiver._call_time_s - receiver.arrival_s(0) > 0.01:
+        if receiver.receive(1.0) and time.time() - receiver.arrival_s(0) > 0.01:
             break
     else:
         pytest.fail("the kernel never stamped a datagram on arrival")

@@ -222,12 +222,17 @@ def decode_data_packet(data: bytes | bytearray | memoryview) -> DataPacket:
     return DataPacket(sequence, byte_count, memoryview(data)[DATA_HEADER_BYTES:])
 
 
+def data_header_columns(packets: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """Views (no copies) of the header fields of packets stacked as rows of a uint8 array: the u32
+    sequence numbers and the byte counts' low u32 and high u16 words (the u48 is little-endian)."""
+    return (packets[:, 0:4].view("<u4")[:, 0], packets[:, 4:8].view("<u4")[:, 0],
+            packets[:, 8:10].view("<u2")[:, 0])
+
+
 def data_packet_headers(packets: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
     """(sequence numbers, byte counts) as int64 columns of packets stacked as rows of a uint8 array."""
-    sequences = np.ascontiguousarray(packets[:, 0:4]).view("<u4").ravel().astype(np.int64)
-    counts = np.zeros((len(packets), 8), dtype=np.uint8)
-    counts[:, :6] = packets[:, 4:10]
-    return sequences, counts.view("<u8").ravel().astype(np.int64)
+    sequences, low, high = data_header_columns(packets)
+    return sequences.astype(np.int64), low.astype(np.int64) | high.astype(np.int64) << 32
 
 
 def encode_data_packet(sequence: int, byte_count: int, payload: bytes | memoryview) -> bytes:

@@ -28,7 +28,8 @@ import time
 
 import numpy as np
 
-from radarpose_ros.core.dca1000 import DATA_HEADER_BYTES, MAX_PAYLOAD_BYTES, data_packet_headers
+from radarpose_ros.core.dca1000 import (DATA_HEADER_BYTES, MAX_PAYLOAD_BYTES, data_header_columns,
+                                        data_packet_headers)
 from radarpose_ros.core.frame_assembler import AssembledFrame, FrameAssembler
 from radarpose_ros.core.udp_batch import BatchReceiver
 
@@ -68,13 +69,14 @@ class StreamReceiver:
     """Receives a DCA1000 data stream from ``source`` (``udp_batch.ipv4_word``) into ``assembler``.
 
     ``receive(timeout_s)`` waits for data, takes what is queued, and returns the
-    frames it completed (or released incomplete), in order. Frames are stamped
+    frames it completed (or released incomplete), in order; when the stream has
+    been quiet for ``stale_timeout_s``, the frames still open. Frames are stamped
     with the kernel's arrival times of their first and last packets.
     """
 
     def __init__(self, sock: socket.socket, source: int, assembler: FrameAssembler, gather: bool = True,
                  lead: float = 0.3, settle_bytes: int = 8 * MAX_PAYLOAD_BYTES, batch: int = 256,
-                 use_recvmmsg: bool = True):
+                 use_recvmmsg: bool = True, stale_timeout_s: float = 0.5):
         if not 0.0 <= lead < 1.0:
             raise ValueError("lead must be in [0, 1)")
         self.batch = BatchReceiver(sock, batch=batch, use_recvmmsg=use_recvmmsg)
@@ -83,6 +85,7 @@ class StreamReceiver:
         self.gather = gather
         self.lead = lead
         self.settle_bytes = settle_bytes
+        self.stale_timeout_s = stale_timeout_s
         self.frame_duration_s: float | None = None  # first to last packet of the last complete frame
         self.frame_period_s: float | None = None  # between the starts of the last two complete frames
         self._last_frame_start_s: float | None = None
@@ -92,15 +95,12 @@ class StreamReceiver:
         self.wakeups = 0  # receive calls that brought data
         self.clean_batches = 0  # of those, batches that took the fast path
         self.gathered_s = 0.0  # total time slept to gather
-        data = self.batch.data
-        self._sequences = data[:, 0:4].view("<u4")[:, 0]
-        self._counts_low = data[:, 4:8].view("<u4")[:, 0]
-        self._counts_high = data[:, 8:10].view("<u2")[:, 0]
-        self._ramp = np.arange(batch, dtype=np.uint32)
-        self._byte_ramp = self._ramp * np.uint32(MAX_PAYLOAD_BYTES)
+        self._sequences, self._counts_low, self._counts_high = data_header_columns(self.batch.data)
+        self._byte_ramp = np.arange(batch, dtype=np.uint32) * np.uint32(MAX_PAYLOAD_BYTES)
 
     def receive(self, timeout_s: float) -> list[AssembledFrame]:
-        """Wait up to ``timeout_s`` for data; [] if none came. Raises OSError if the socket fails.
+        """Wait up to ``timeout_s`` for data; without data, what ``FrameAssembler.expire`` releases.
+        Raises OSError if the socket fails.
 
         With gathering, the wait begins with the sleep planned at the end of the
         previous call (never longer than ``timeout_s``); frames go back to the
@@ -116,7 +116,7 @@ class StreamReceiver:
         n = self.batch.receive(max(timeout_s, 0.0))
         if n == 0:
             self._last_frame_start_s = None  # the stream paused: wake on its next packet
-            return []
+            return self.assembler.expire(time.time(), self.stale_timeout_s)
         self.wakeups += 1
         frames = self._assemble_clean(n)
         if frames is None:

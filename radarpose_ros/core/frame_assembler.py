@@ -77,9 +77,12 @@ def _arrival_function(arrival_s: Arrival) -> Callable[[int], float]:
 class _OpenFrame:
     buffer: np.ndarray  # uint8 [frame_bytes]; only the spans below have been written
     spans: list[tuple[int, int]]  # sorted, disjoint [start, end) of the bytes that arrived, frame-local
-    received: int
     first_arrival_s: float
     last_arrival_s: float
+
+    @property
+    def received(self) -> int:
+        return sum(end - start for start, end in self.spans)
 
 
 def _span_end(span: tuple[int, int]) -> int:
@@ -197,7 +200,7 @@ class FrameAssembler:
         if last_frame >= self._base + self.capacity:
             released += self._release_until(last_frame - self.capacity + 1)
         data = payload if isinstance(payload, np.ndarray) else np.frombuffer(payload, dtype=np.uint8)
-        new_bytes = self._place(start, end, data.reshape(1, -1), lambda _: arrival_s)
+        new_bytes = self._place(start, end, data.reshape(1, -1), _arrival_function(arrival_s))
         if new_bytes == 0:
             stats.duplicate_packets += 1
         self._highest_end = max(self._highest_end, end)
@@ -306,7 +309,7 @@ class FrameAssembler:
             first_arrival, last_arrival = arrival_of((position - start) // size), arrival_of((stop - 1 - start) // size)
             state = self._open.get(frame)
             if state is None:
-                state = self._open[frame] = _OpenFrame(np.empty(fb, dtype=np.uint8), [], 0, first_arrival,
+                state = self._open[frame] = _OpenFrame(np.empty(fb, dtype=np.uint8), [], first_arrival,
                                                        last_arrival)
             else:
                 state.first_arrival_s = min(state.first_arrival_s, first_arrival)
@@ -314,7 +317,6 @@ class FrameAssembler:
             lo, hi = position - base, stop - base
             for a, b in _uncovered(state.spans, lo, hi):
                 _copy_payloads(state.buffer[a:b], rows, base + a - start)
-                state.received += b - a
                 new_total += b - a
             _cover(state.spans, lo, hi)
             position = stop

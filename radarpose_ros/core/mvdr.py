@@ -202,9 +202,8 @@ class MvdrEstimator:
             return inverse_batch_last(_loaded_covariance(x, eps))[self.lower[:, None], self.upper[None, :], :]
         # Woodbury (module docstring, step 4): the identity has no lower-upper entries, so
         # Q_lu = -(X_L^T (M eps I + conj(X) X^T)^-1 conj(X_U)) / eps.
-        per_detection = np.ascontiguousarray(x.transpose(2, 0, 1))  # [N, M, C]
-        g = np.ascontiguousarray(np.matmul(per_detection.conj(), per_detection.transpose(0, 2, 1)).transpose(1, 2, 0))
-        g[np.arange(m), np.arange(m), :] += m * eps  # [M, M, N]
+        # M eps I + conj(X) X^T: the loaded "covariance" of the M snapshot vectors over the C channels.
+        g = _loaded_covariance(x.transpose(1, 0, 2).conj(), m * eps, snapshots=1)  # [M, M, N]
         right = (inverse_batch_last(g)[:, :, None, :] * upper[None, :, :, :]).sum(axis=1)  # [M, U, N]
         block = (lower[:, :, None, :] * right[:, None, :, :]).sum(axis=0)  # [L, U, N]
         return -block / eps

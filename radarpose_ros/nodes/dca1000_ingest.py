@@ -4,8 +4,8 @@ Wiring only: the protocol, frame assembly and radar configuration live in
 radarpose_ros.core. UDP is received on a thread of its own (many datagrams per
 system call, gathered while a frame is arriving: core.dca1000_stream), so the
 executor is never blocked; frames are published from that thread (rclpy
-publishers are thread-safe). Packets from any address other than ``dca_ip`` are counted and
-ignored, as are malformed ones.
+publishers are thread-safe). Packets from any address other than ``dca_ip``
+are counted and ignored, as are malformed ones.
 """
 from __future__ import annotations
 
@@ -73,7 +73,7 @@ class Dca1000IngestNode(Node):
         reorder_packets = p.declare("reorder_window_packets", 64,
                                     "packets a frame waits for reordered data before it is released incomplete",
                                     range=(0, 100000))
-        self._stale_s = p.declare("stale_timeout_s", 0.5, "release open frames when the stream is quiet this long",
+        stale_s = p.declare("stale_timeout_s", 0.5, "release open frames when the stream is quiet this long",
                                   range=(0.01, 60.0))
         dca_timeout = p.declare("dca_timeout_s", 1.0, "seconds to wait for each DCA1000 command response",
                                 range=(0.01, 30.0))
@@ -108,7 +108,8 @@ class Dca1000IngestNode(Node):
             raise NodeStartError(f"cannot receive on {self._host_ip}:{data_port}: {error.strerror} "
                                  "(set host_ip to an address of this machine, or free the port)") from None
         self._socket.setblocking(False)
-        self._receiver = StreamReceiver(self._socket, ipv4_word(self._dca_ip), self._assembler, gather=gather)
+        self._receiver = StreamReceiver(self._socket, ipv4_word(self._dca_ip), self._assembler, gather=gather,
+                                        stale_timeout_s=stale_s)
 
         self._dca: Dca1000Client | None = None
         self._stop = threading.Event()
@@ -170,13 +171,10 @@ class Dca1000IngestNode(Node):
             if time.monotonic() >= next_drops_read:
                 self.kernel_drops = kernel_udp_drops(self._socket)
                 next_drops_read = time.monotonic() + 1.0
-            wakeups = receiver.wakeups
             try:
                 frames = receiver.receive(timeout_s=0.1)
             except OSError:
                 return
-            if receiver.wakeups == wakeups:
-                frames = self._assembler.expire(time.time(), self._stale_s)
             for frame in frames:
                 self._publish(frame)
 
