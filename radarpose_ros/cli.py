@@ -310,7 +310,7 @@ def _train(args: argparse.Namespace) -> int:
         dataset.save(args.save_dataset)
     params = TrainParams(epochs=args.epochs, seed=args.seed, progress=not args.no_progress,
                          augment_shift_m=args.augment_shift, augment_mirror=args.augment_mirror, centre=args.centre,
-                         time_limit_s=args.time_limit * 60.0)
+                         time_limit_s=args.time_limit * 60.0, lr_schedule=args.lr_schedule)
     try:
         report = train(dataset, args.out, params, test_groups=tuple(args.test_group or ()),
                        description=args.description, window=args.window, k_folds=args.folds)
@@ -506,6 +506,9 @@ def build_parser() -> argparse.ArgumentParser:
     tr.add_argument("--augment-shift", type=float, default=0.0, help="random translation of samples, up to m")
     tr.add_argument("--time-limit", type=float, default=0.0,
                     help="minutes: stop after the epoch that passes this (the best epoch is exported)")
+    tr.add_argument("--lr-schedule", default="plateau", choices=("plateau", "cosine"),
+                    help="plateau: the study's (halve the rate when validation stops improving); cosine: anneal "
+                         "it to 2 %% over --epochs or --time-limit, whichever ends first")
     tr.add_argument("--augment-mirror", action="store_true",
                     help="views: mirror half of every batch left-right (front view, joints y -> -y, left <-> right)")
     tr.add_argument("--centre", default="", choices=("", "xy", "xyz"),

@@ -215,3 +215,20 @@ def test_mirror_augmentation_is_the_mirrored_cloud():
     assert targets[0, left, 1] == -joints[0, right, 1] and targets[0, left, 0] == joints[0, right, 0]
     same, _ = mirror_views(torch.zeros(1, 3, 32, 64), torch.from_numpy(joints), torch.tensor([False]))
     assert not same.any()
+
+
+def test_cosine_schedule_anneals_over_the_run(mars_dataset, tmp_path):
+    """--lr-schedule cosine: the rate falls from the initial one to its final fraction, by epochs or by the
+    time limit, whichever is further along; an unknown schedule is one clear error."""
+    from radarpose_ros.training.train import cosine_rate
+
+    assert cosine_rate(5e-4, 0.02, 0.0) == pytest.approx(5e-4)
+    assert cosine_rate(5e-4, 0.02, 0.5) == pytest.approx(5e-4 * 0.51)
+    assert cosine_rate(5e-4, 0.02, 1.0) == pytest.approx(1e-5) == cosine_rate(5e-4, 0.02, 3.0)
+    params = TrainParams(epochs=3, progress=False, lr_schedule="cosine")
+    report = train(mars_dataset.subset(np.arange(300)), tmp_path / "cos.onnx", params)
+    rates = report["history"]["learning_rate"]
+    assert len(rates) == 3 and 5e-4 > rates[0] > rates[1] > rates[2] > 1e-5
+    with pytest.raises(ValueError, match="unknown learning-rate schedule 'step'"):
+        train(mars_dataset.subset(np.arange(100)), tmp_path / "bad.onnx",
+              TrainParams(epochs=1, progress=False, lr_schedule="step"))

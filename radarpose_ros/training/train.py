@@ -15,6 +15,7 @@ from __future__ import annotations
 
 import dataclasses
 import json
+import math
 import sys
 import time
 from pathlib import Path
@@ -80,6 +81,9 @@ def build_model(dataset: Dataset, dropout: float) -> nn.Module:
     return StudyCnn(channels, rows, dropout)
 
 
+LR_SCHEDULES = ("plateau", "cosine")
+
+
 @dataclasses.dataclass
 class TrainParams:
     epochs: int = 150
@@ -95,6 +99,8 @@ class TrainParams:
     augment_mirror: bool = False  # views: mirror half the samples left-right (front view and joints, y -> -y)
     time_limit_s: float = 0.0  # stop after the epoch that passes this (0: no limit); the best epoch is kept
     centre: str = ""  # "xy" / "xyz": those coordinates and the joints relative to each map's mean point
+    lr_schedule: str = "plateau"  # "plateau" (the study's) or "cosine": annealed over the run (below)
+    lr_final_fraction: float = 0.02  # cosine: the learning rate at the end, as a fraction of the initial one
 
 
 def split(dataset: Dataset, validation_fraction: float = 0.2, test_groups: tuple[int, ...] = ()
@@ -192,6 +198,12 @@ def train_model(dataset: Dataset, train_idx: np.ndarray, val_idx: np.ndarray, pa
             batch = order[start:start + params.batch_size]
             if len(batch) < 2:
                 continue  # batch norm needs two samples
+            if params.lr_schedule == "cosine":
+                progress = (epoch + start / len(xt)) / params.epochs
+                if params.time_limit_s:
+                    progress = max(progress, (time.monotonic() - started) / params.time_limit_s)
+                for group in optimiser.param_groups:
+                    group["lr"] = cosine_rate(params.learning_rate, params.lr_final_fraction, progress)
             optimiser.zero_grad()
             inputs, targets = xt[batch], yt[batch]
             if params.augment_shift_m > 0:
@@ -206,7 +218,8 @@ def train_model(dataset: Dataset, train_idx: np.ndarray, val_idx: np.ndarray, pa
         model.eval()
         with torch.no_grad():
             val_loss = float(l1(model(xv), yv, vv)) if len(xv) else total / max(count, 1)
-        scheduler.step(val_loss)
+        if params.lr_schedule == "plateau":
+            scheduler.step(val_loss)
         history["train_mae_m"].append(total / max(count, 1))
         history["validation_mae_m"].append(val_loss)
         history["learning_rate"].append(optimiser.param_groups[0]["lr"])
@@ -241,6 +254,14 @@ def _shift(inputs, targets, limit_m: float, xyz: list[int], mean, std, generator
         shifted = raw[:, c] + (offset[:, axis] / float(std[c]))[:, None, None]
         raw[:, c] = torch.where(padding, raw[:, c], shifted)
     return raw, targets + offset[:, None, :]
+
+
+def cosine_rate(initial: float, final_fraction: float, progress: float) -> float:
+    """Cosine annealing from ``initial`` (progress 0) to ``initial * final_fraction`` (progress 1 and
+    after). Progress is the larger of the epochs done and the time used, as fractions of their limits:
+    a run stopped by its time limit still ends annealed, however many epochs fitted."""
+    progress = min(max(progress, 0.0), 1.0)
+    return initial * (final_fraction + (1.0 - final_fraction) * 0.5 * (1.0 + math.cos(math.pi * progress)))
 
 
 def mirror_views(inputs, targets, which):
@@ -318,6 +339,10 @@ def train(dataset: Dataset, out: str | Path, params: TrainParams = TrainParams()
     started = time.time()
     if params.centre and dataset.kind != "points":
         raise ValueError(f"--centre applies to point maps; '{dataset.kind}' features are centred already")
+    if params.lr_schedule not in LR_SCHEDULES:
+        raise ValueError(f"unknown learning-rate schedule '{params.lr_schedule}'; one of {LR_SCHEDULES}")
+    if not 0.0 < params.lr_final_fraction <= 1.0:
+        raise ValueError(f"the final learning-rate fraction must be in (0, 1], got {params.lr_final_fraction}")
     if params.augment_mirror and dataset.kind != "views":
         raise ValueError("mirror augmentation applies to views features (--features views)")
     if params.augment_shift_m > 0 and dataset.kind != "points":
