@@ -303,6 +303,7 @@ def _train(args: argparse.Namespace) -> int:
         if not parts:
             raise ValueError("give at least one --bag or --dataset")
         dataset = Dataset.concatenate(parts)
+        del parts  # the parts' arrays are copied into the dataset: free them before training
     except (BagError, ValueError, OSError) as error:
         print(f"radarpose train: {error}", file=sys.stderr)
         return 2

@@ -169,12 +169,14 @@ def train_model(dataset: Dataset, train_idx: np.ndarray, val_idx: np.ndarray, pa
     torch.set_flush_denormal(True)
     started = time.monotonic()
     x = dataset.features
-    mean = x[train_idx].mean(axis=(0, 2, 3))
-    std = x[train_idx].std(axis=(0, 2, 3)) + 1e-6
+    mean, std = channel_statistics(x, train_idx)
 
     def tensors(idx):
-        features = (x[idx] - mean[None, :, None, None]) / std[None, :, None, None]
-        return (torch.from_numpy(features.astype(np.float32)), torch.from_numpy(dataset.joints[idx]),
+        # One copy of the samples, normalised in place (a large dataset does not fit several times).
+        features = np.asarray(x[idx], dtype=np.float32)
+        features -= mean.astype(np.float32)[None, :, None, None]
+        features /= std.astype(np.float32)[None, :, None, None]
+        return (torch.from_numpy(features), torch.from_numpy(dataset.joints[idx]),
                 torch.from_numpy(dataset.valid[idx]))
 
     xt, yt, vt = tensors(train_idx)
@@ -254,6 +256,21 @@ def _shift(inputs, targets, limit_m: float, xyz: list[int], mean, std, generator
         shifted = raw[:, c] + (offset[:, axis] / float(std[c]))[:, None, None]
         raw[:, c] = torch.where(padding, raw[:, c], shifted)
     return raw, targets + offset[:, None, :]
+
+
+def channel_statistics(x: np.ndarray, idx: np.ndarray, chunk: int = 4096) -> tuple[np.ndarray, np.ndarray]:
+    """Mean and standard deviation (+1e-6) per channel of the samples ``x[idx]`` [N, C, H, W], in float64,
+    accumulated over chunks of samples so that no copy of the whole selection is made."""
+    channels = x.shape[1]
+    total, squares, count = np.zeros(channels), np.zeros(channels), 0
+    for start in range(0, len(idx), chunk):
+        part = np.asarray(x[idx[start:start + chunk]], dtype=np.float64)
+        total += part.sum(axis=(0, 2, 3))
+        squares += np.square(part).sum(axis=(0, 2, 3))
+        count += part.shape[0] * part.shape[2] * part.shape[3]
+    mean = total / max(count, 1)
+    std = np.sqrt(np.maximum(squares / max(count, 1) - mean ** 2, 0.0)) + 1e-6
+    return mean, std
 
 
 def cosine_rate(initial: float, final_fraction: float, progress: float) -> float:
