@@ -24,7 +24,7 @@ setup(
     data_files=[
         ("share/ament_index/resource_index/packages", [f"resource/{PACKAGE}"]),
         (f"share/{PACKAGE}", ["package.xml"]),
-        (f"share/{PACKAGE}/config", glob("config/*.cfg") + glob("config/*.yaml")),
+        (f"share/{PACKAGE}/config", glob("config/*.cfg") + glob("config/*.yaml") + glob("config/*.xml")),
         (f"share/{PACKAGE}/config/models", glob("config/models/*")),
         (f"share/{PACKAGE}/launch", glob("launch/*.launch.py")),
     ],

@@ -53,7 +53,10 @@ from radarpose_ros.core.timesync import stamp_ns, time_ns  # noqa: E402
 from radarpose_ros.demo import demo_specs  # noqa: E402
 from radarpose_ros.launcher import Launcher, NodeFailure  # noqa: E402
 from radarpose_ros.ros.conversions import array_from_skeleton  # noqa: E402
+from radarpose_ros.ros.dds import use_graph_dds_profile  # noqa: E402
 from radarpose_ros.ros.qos import RECORDER_QOS, RELIABLE_QOS  # noqa: E402
+
+use_graph_dds_profile()  # as the nodes do: this script's listener is one of their peers
 
 CLOCK_TICKS = os.sysconf("SC_CLK_TCK")
 WARM_UP_S = 10.0

@@ -13,6 +13,7 @@ from rclpy.node import Node
 from rclpy.signals import SignalHandlerOptions
 
 from radarpose_ros.core.radar_config import ConfigError
+from radarpose_ros.ros.dds import use_graph_dds_profile
 from radarpose_ros.ros.params import ParameterError
 from radarpose_ros.startup import STOP_REQUESTED
 
@@ -46,6 +47,11 @@ def run_nodes(factories: list[Callable[[], Node]], args: list[str] | None = None
         for sig, handler in previous.items():
             signal.signal(sig, handler)
         return 0
+    try:
+        use_graph_dds_profile()
+    except ValueError as error:
+        print(f"[FATAL] {error}", file=sys.stderr, flush=True)
+        return 1
     rclpy.init(args=args, signal_handler_options=SignalHandlerOptions.NO)
     nodes: list[Node] = []
     code = 0
