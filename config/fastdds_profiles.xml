@@ -24,23 +24,24 @@
     </rtps>
   </participant>
 
-  <!-- Readers of these topics receive over UDP on loopback instead of shared memory: a reader
-       that replaces a killed one received nothing from the shared-memory transport for up to
-       30 s. /radar/adc (252 kB per frame) stays on shared memory: frames of that size over
-       UDP need receive buffers larger than the kernel's default. -->
+  <!-- Readers of these topics receive over UDP instead of shared memory: a reader that replaced
+       a killed one received nothing from the shared-memory transport for up to 30 s. Address
+       0.0.0.0: Fast DDS announces every interface's address (from another machine too, the
+       readers are reachable). /radar/adc (252 kB per frame) stays on shared memory: frames of
+       that size over UDP need receive buffers larger than the kernel's default. -->
   <data_reader profile_name="/radar/detections">
     <unicastLocatorList>
-      <locator><udpv4><address>127.0.0.1</address></udpv4></locator>
+      <locator><udpv4><address>0.0.0.0</address></udpv4></locator>
     </unicastLocatorList>
   </data_reader>
   <data_reader profile_name="/radar/points">
     <unicastLocatorList>
-      <locator><udpv4><address>127.0.0.1</address></udpv4></locator>
+      <locator><udpv4><address>0.0.0.0</address></udpv4></locator>
     </unicastLocatorList>
   </data_reader>
   <data_reader profile_name="/radar/skeleton">
     <unicastLocatorList>
-      <locator><udpv4><address>127.0.0.1</address></udpv4></locator>
+      <locator><udpv4><address>0.0.0.0</address></udpv4></locator>
     </unicastLocatorList>
   </data_reader>
 </profiles>
