@@ -242,23 +242,37 @@ def test_node_labels_synchronised_frames_over_dds(ros_context, tmp_path):
                                                 (color_pub, depth_pub, info_pub))
                           and skeletons.get_publisher_count() > 0, 30.0), labeller.stderr.read()
         rgb = np.full((HEIGHT, WIDTH, 3), 90, np.uint8)
+
+        def publish_set(stamps_ns, encoding: str = "bgr8", with_depth: bool = True) -> None:
+            color = Image(header=Header(stamp=_stamp(stamps_ns[0]), frame_id="camera_color_optical_frame"),
+                          height=HEIGHT, width=WIDTH, encoding=encoding, step=WIDTH * 3, data=rgb.tobytes())
+            depth_msg = Image(header=Header(stamp=_stamp(stamps_ns[1])), height=HEIGHT, width=WIDTH,
+                              encoding="16UC1", step=WIDTH * 2, data=depth.tobytes())
+            info = CameraInfo(header=Header(stamp=_stamp(stamps_ns[2])), width=WIDTH, height=HEIGHT,
+                              k=[INTRINSICS.fx, 0.0, INTRINSICS.cx, 0.0, INTRINSICS.fy, INTRINSICS.cy, 0.0, 0.0, 1.0])
+            if with_depth:
+                depth_pub.publish(depth_msg)
+            color_pub.publish(color)
+            info_pub.publish(info)
+
+        # Matched on this side is not yet matched on the labeller's: sets until one skeleton comes back
+        # (every endpoint matched both ways), then the sequence under test.
+        warm_up = 0
+        while not got and warm_up < 300:
+            publish_set([1_000_000_000 + warm_up * 33_333_333] * 3)
+            warm_up += 1
+            spin_until(executor, lambda: bool(got), 0.1)
+        assert got, "the labeller never answered a warm-up set"
+        spin_until(executor, lambda: False, 0.3)
+        got.clear()
         rng = np.random.default_rng(3)
         sent = 0
         for k in range(30):
             base = 2_000_000_000 + k * 33_333_333
             jitter = rng.integers(-4_000_000, 4_000_000, 3)
-            color = Image(header=Header(stamp=_stamp(base + int(jitter[0])), frame_id="camera_color_optical_frame"),
-                          height=HEIGHT, width=WIDTH, encoding="bgr8", step=WIDTH * 3, data=rgb.tobytes())
-            if k == 5:  # a frame of the wrong encoding: counted, skipped, the node carries on
-                color.encoding = "yuv422"
-            depth_msg = Image(header=Header(stamp=_stamp(base + int(jitter[1]))), height=HEIGHT, width=WIDTH,
-                              encoding="16UC1", step=WIDTH * 2, data=depth.tobytes())
-            info = CameraInfo(header=Header(stamp=_stamp(base + int(jitter[2]))), width=WIDTH, height=HEIGHT,
-                              k=[INTRINSICS.fx, 0.0, INTRINSICS.cx, 0.0, INTRINSICS.fy, INTRINSICS.cy, 0.0, 0.0, 1.0])
-            if k % 7 != 3:  # some depth frames never arrive
-                depth_pub.publish(depth_msg)
-            color_pub.publish(color)
-            info_pub.publish(info)
+            # k == 5: a frame of the wrong encoding (counted, skipped, the node carries on); k % 7 == 3:
+            # a depth frame that never arrives.
+            publish_set([base + int(j) for j in jitter], "yuv422" if k == 5 else "bgr8", k % 7 != 3)
             sent += k % 7 != 3 and k != 5
             spin_until(executor, lambda: False, 0.04)
         spin_until(executor, lambda: len(got) >= sent - 3, 10.0)
