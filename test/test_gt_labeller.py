@@ -256,7 +256,8 @@ def test_node_labels_synchronised_frames_over_dds(ros_context, tmp_path):
             info_pub.publish(info)
 
         # Matched on this side is not yet matched on the labeller's: sets until one skeleton comes back
-        # (every endpoint matched both ways), then the sequence under test.
+        # (every endpoint matched both ways), then the sequence under test. The warm-up stamps (1-11 s)
+        # all precede the sequence's (from 20 s): the labeller pairs sets in time order.
         warm_up = 0
         while not got and warm_up < 300:
             publish_set([1_000_000_000 + warm_up * 33_333_333] * 3)
@@ -268,7 +269,7 @@ def test_node_labels_synchronised_frames_over_dds(ros_context, tmp_path):
         rng = np.random.default_rng(3)
         sent = 0
         for k in range(30):
-            base = 2_000_000_000 + k * 33_333_333
+            base = 20_000_000_000 + k * 33_333_333
             jitter = rng.integers(-4_000_000, 4_000_000, 3)
             # k == 5: a frame of the wrong encoding (counted, skipped, the node carries on); k % 7 == 3:
             # a depth frame that never arrives.
