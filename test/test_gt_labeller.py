@@ -264,7 +264,13 @@ def test_node_labels_synchronised_frames_over_dds(ros_context, tmp_path):
             warm_up += 1
             spin_until(executor, lambda: bool(got), 0.1)
         assert got, "the labeller never answered a warm-up set"
-        spin_until(executor, lambda: False, 0.3)
+        # Until the labeller has worked off the warm-up sets still queued (0.5 s without a skeleton).
+        settle_deadline = time.monotonic() + 15.0
+        while time.monotonic() < settle_deadline:
+            before = len(got)
+            spin_until(executor, lambda: False, 0.5)
+            if len(got) == before:
+                break
         got.clear()
         rng = np.random.default_rng(3)
         sent = 0
