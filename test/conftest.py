@@ -17,12 +17,6 @@ os.environ["ROS_DOMAIN_ID"] = os.environ.get("RADARPOSE_TEST_DOMAIN_ID", str(1 +
 os.environ["ROS_AUTOMATIC_DISCOVERY_RANGE"] = "LOCALHOST"
 os.environ.pop("ROS_LOCALHOST_ONLY", None)
 os.environ.setdefault("RCUTILS_LOGGING_BUFFERED_STREAM", "0")
-# The graph's Fast DDS profile (config/fastdds_profiles.xml) for the test process's own participant as
-# well: the nodes set it themselves when they start (radarpose_ros.ros.dds), and the test listeners
-# are peers of theirs.
-from radarpose_ros.ros.dds import use_graph_dds_profile  # noqa: E402
-
-use_graph_dds_profile()
 
 REPO = Path(__file__).resolve().parent.parent
 SHARED_DATA = REPO.parent / "shared" / "data"

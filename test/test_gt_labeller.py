@@ -280,8 +280,14 @@ def test_node_labels_synchronised_frames_over_dds(ros_context, tmp_path):
             # k == 5: a frame of the wrong encoding (counted, skipped, the node carries on); k % 7 == 3:
             # a depth frame that never arrives.
             publish_set([base + int(j) for j in jitter], "yuv422" if k == 5 else "bgr8", k % 7 != 3)
-            sent += k % 7 != 3 and k != 5
-            spin_until(executor, lambda: False, 0.04)
+            expected = k % 7 != 3 and k != 5
+            sent += expected
+            # At the labeller's pace (a cold start in CI took longer than the camera's 33 ms per set and
+            # lost sets to its queue): the skeleton of a complete set, or 40 ms for the others.
+            if expected:
+                spin_until(executor, lambda: len(got) >= sent, 2.0)
+            else:
+                spin_until(executor, lambda: False, 0.04)
         spin_until(executor, lambda: len(got) >= sent - 3, 10.0)
         if len(got) < sent - 3:
             labeller.send_signal(signal.SIGINT)
