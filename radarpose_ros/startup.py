@@ -21,10 +21,12 @@ def _request_stop(signum, frame) -> None:
 
 
 def catch_stop_signals() -> None:
-    """From now on SIGINT and SIGTERM only set STOP_REQUESTED (where they still have Python's defaults)."""
+    """From now on SIGINT and SIGTERM only set STOP_REQUESTED (where they have Python's defaults or are ignored)."""
     if threading.current_thread() is not threading.main_thread():
         return
+    # Ignored ones too: run_nodes installs its handlers whatever it inherits (a process started in the
+    # background inherits some signals ignored), so a stop that arrives while importing must count.
     defaults = {signal.SIGINT: signal.default_int_handler, signal.SIGTERM: signal.SIG_DFL}
     for sig, default in defaults.items():
-        if signal.getsignal(sig) is default:
+        if signal.getsignal(sig) in (default, signal.SIG_IGN):
             signal.signal(sig, _request_stop)
