@@ -6,6 +6,7 @@ import json
 import sys
 
 from radarpose_ros.core.radar_config import ConfigError, format_summary, load_cfg
+from radarpose_ros.training import LR_SCHEDULES
 
 
 def _run_reporting(command: str, call, errors: tuple[type[Exception], ...]):
@@ -507,7 +508,7 @@ def build_parser() -> argparse.ArgumentParser:
     tr.add_argument("--augment-shift", type=float, default=0.0, help="random translation of samples, up to m")
     tr.add_argument("--time-limit", type=float, default=0.0,
                     help="minutes: stop after the epoch that passes this (the best epoch is exported)")
-    tr.add_argument("--lr-schedule", default="plateau", choices=("plateau", "cosine"),
+    tr.add_argument("--lr-schedule", default="plateau", choices=LR_SCHEDULES,
                     help="plateau: the study's (halve the rate when validation stops improving); cosine: anneal "
                          "it to 2 %% over --epochs or --time-limit, whichever ends first")
     tr.add_argument("--augment-mirror", action="store_true",

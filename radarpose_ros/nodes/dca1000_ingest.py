@@ -74,7 +74,7 @@ class Dca1000IngestNode(Node):
                                     "packets a frame waits for reordered data before it is released incomplete",
                                     range=(0, 100000))
         stale_s = p.declare("stale_timeout_s", 0.5, "release open frames when the stream is quiet this long",
-                                  range=(0.01, 60.0))
+                            range=(0.01, 60.0))
         dca_timeout = p.declare("dca_timeout_s", 1.0, "seconds to wait for each DCA1000 command response",
                                 range=(0.01, 30.0))
         gather = p.declare("gather_packets", True, "while most of a frame is still missing, sleep part of the time "

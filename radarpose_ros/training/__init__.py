@@ -2,3 +2,6 @@
 
 Nothing here is imported by the nodes; `pose_inference` only needs onnxruntime.
 """
+
+# Learning-rate schedules of `radarpose train` (here, without torch: the command line lists them).
+LR_SCHEDULES = ("plateau", "cosine")

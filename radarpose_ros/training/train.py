@@ -26,6 +26,7 @@ from torch import nn
 
 from radarpose_ros.core.metrics import mae, mae_per_axis, mpjpe, pje
 from radarpose_ros.core.skeleton import JOINT_NAMES, NUM_JOINTS
+from radarpose_ros.training import LR_SCHEDULES
 from radarpose_ros.dataset import Dataset
 from radarpose_ros.pose_model import METADATA_KEY, ModelMetadata
 
@@ -79,9 +80,6 @@ def build_model(dataset: Dataset, dropout: float) -> nn.Module:
     if dataset.kind == "views":
         return ViewCnn(channels, rows, columns, dropout)
     return StudyCnn(channels, rows, dropout)
-
-
-LR_SCHEDULES = ("plateau", "cosine")
 
 
 @dataclasses.dataclass
