@@ -27,6 +27,7 @@ from torch import nn
 from radarpose_ros.core.metrics import mae, mae_per_axis, mpjpe, pje
 from radarpose_ros.core.skeleton import JOINT_NAMES, NUM_JOINTS
 from radarpose_ros.training import LR_SCHEDULES
+from radarpose_ros.training.compact import CompactionReport, compact
 from radarpose_ros.dataset import Dataset
 from radarpose_ros.pose_model import METADATA_KEY, ModelMetadata
 
@@ -311,7 +312,10 @@ def evaluation(predicted: np.ndarray, dataset: Dataset, idx: np.ndarray) -> dict
             "pje_m": np.nan_to_num(pje(predicted, truth, valid), nan=-1.0).tolist()}
 
 
-def export_onnx(model, path: Path, metadata: ModelMetadata, shape: tuple[int, int, int]) -> None:
+def export_onnx(model, path: Path, metadata: ModelMetadata, shape: tuple[int, int, int],
+                compact_units: bool = True) -> CompactionReport | None:
+    """Write ``model`` as ONNX with ``metadata``; with ``compact_units`` the units training left dead are
+    removed and tiny weights flushed (training.compact; the same outputs, a fraction of the time)."""
     import onnx
 
     dummy = torch.zeros(1, *shape)
@@ -321,7 +325,11 @@ def export_onnx(model, path: Path, metadata: ModelMetadata, shape: tuple[int, in
     entry = proto.metadata_props.add()
     entry.key, entry.value = METADATA_KEY, metadata.to_json()
     proto.doc_string = "radarpose_ros skeleton CNN (13 joints in radar_link)"
+    compaction = None
+    if compact_units:
+        proto, compaction = compact(proto)
     onnx.save(proto, str(path))
+    return compaction
 
 
 def write_plots(report: dict, history: dict, out_prefix: Path) -> list[str]:
@@ -393,7 +401,8 @@ def train(dataset: Dataset, out: str | Path, params: TrainParams = TrainParams()
                                            "description": description},
                              metrics={k: report[k] and {m: report[k][m] for m in ("mpjpe_m", "mae_m", "frames")}
                                       for k in ("validation", "test")})
-    export_onnx(model, out, metadata, spec.shape)
+    compaction = export_onnx(model, out, metadata, spec.shape)
+    report["compaction"] = dataclasses.asdict(compaction)
     report["plots"] = write_plots(report, history, out.with_suffix(""))
     if k_folds > 1:
         report["cross_validation"] = cross_validate(dataset, k_folds, params)
