@@ -214,7 +214,8 @@ def _add_feature_arguments(parser: argparse.ArgumentParser, what: str) -> None:
                              "views of the whole cloud (docs/models.md)")
     parser.add_argument("--channels", default="",
                         help="feature channels (points: x,y,z,intensity[,velocity], the default without velocity; "
-                             "views: count,intensity,velocity, the default)")
+                             "views: count,intensity,velocity, the default, and range: the centre's distance "
+                             "from the radar, which training adds to stored views datasets)")
     parser.add_argument("--points", type=int, default=64, help="points maps: strongest points per sample (a "
                                                                 "square: 64 = the study's 8 x 8, 256 = 16 x 16)")
 
@@ -228,6 +229,22 @@ def _feature_spec(args: argparse.Namespace):
         return FeatureSpec.views(channels or VIEW_CHANNELS)
     side = int(round(args.points ** 0.5))
     return FeatureSpec(points=args.points, side=side, channels=channels or FeatureSpec.channels)
+
+
+def _derived_channels(args: argparse.Namespace, spec, dataset) -> tuple[str, ...]:
+    """The channels ``--channels`` asks for beyond a dataset's own that are derived from each sample's
+    origin (views' ``range``): training builds them per batch. ValueError for any other difference."""
+    from radarpose_ros.core.features import VIEW_DERIVED
+
+    if not args.channels or not args.dataset:
+        return ()
+    wanted, stored = tuple(spec.channels), tuple(dataset.channels)
+    extra = wanted[len(stored):]
+    if dataset.kind != spec.kind or wanted[:len(stored)] != stored or any(c not in VIEW_DERIVED for c in extra):
+        raise ValueError(f"--channels {','.join(wanted)} does not fit the datasets' {dataset.kind} channels "
+                         f"{','.join(stored)}: only channels derived from the origin ({', '.join(VIEW_DERIVED)}) "
+                         "can be added, after the stored ones")
+    return extra
 
 
 def _simulate(args: argparse.Namespace) -> int:
@@ -305,6 +322,7 @@ def _train(args: argparse.Namespace) -> int:
             raise ValueError("give at least one --bag or --dataset")
         dataset = Dataset.concatenate(parts)
         del parts  # the parts' arrays are copied into the dataset: free them before training
+        extra = _derived_channels(args, spec, dataset)
     except (BagError, ValueError, OSError) as error:
         print(f"radarpose train: {error}", file=sys.stderr)
         return 2
@@ -312,7 +330,7 @@ def _train(args: argparse.Namespace) -> int:
         dataset.save(args.save_dataset)
     params = TrainParams(epochs=args.epochs, seed=args.seed, progress=not args.no_progress,
                          augment_shift_m=args.augment_shift, augment_mirror=args.augment_mirror, centre=args.centre,
-                         time_limit_s=args.time_limit * 60.0, lr_schedule=args.lr_schedule)
+                         time_limit_s=args.time_limit * 60.0, lr_schedule=args.lr_schedule, extra_channels=extra)
     try:
         report = train(dataset, args.out, params, test_groups=tuple(args.test_group or ()),
                        description=args.description, window=args.window, k_folds=args.folds)

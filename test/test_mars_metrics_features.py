@@ -8,7 +8,8 @@ import numpy as np
 import pytest
 
 from radarpose_ros.bags import read_messages
-from radarpose_ros.core.features import FeatureSpec, encode, feature_map, normalise, view_maps, views_centre
+from radarpose_ros.core.features import (FeatureSpec, encode, feature_map, normalise, origin_channels, view_maps,
+                                         views_centre)
 from radarpose_ros.core.metrics import mae, mae_per_axis, mpjpe, pje, pje_per_label
 from radarpose_ros.core.pointcloud import CLOUD_DTYPE
 from radarpose_ros.core.skeleton import JOINT_INDEX
@@ -143,6 +144,22 @@ def test_views_put_every_point_in_its_cells():
     assert empty.shape == (3, 32, 64) and not empty.any() and not origin.any()
     with pytest.raises(ValueError, match="unknown feature channels"):
         FeatureSpec.views(("x", "count"))
+
+
+def test_the_range_channel_is_the_centres_distance(subject4):
+    """Every cell of the views' optional range channel holds the centre's horizontal distance from the radar,
+    exactly what training derives per batch from a stored dataset's origins."""
+    _, clouds, _ = subject4
+    spec = FeatureSpec.views(("count", "intensity", "velocity", "range"))
+    for cloud in clouds[:50:7]:
+        maps, origin = encode(cloud, spec)
+        assert maps.shape == (4, 32, 64)
+        np.testing.assert_array_equal(maps[3], np.full((32, 64), np.hypot(origin[0], origin[1]), np.float32))
+        assert maps[3, 0, 0] == origin_channels(origin[None], ("range",))[0, 0]
+        plain, _ = encode(cloud, FeatureSpec.views())
+        np.testing.assert_array_equal(maps[:3], plain)  # the other channels do not change
+    with pytest.raises(ValueError, match="not a channel derived from the origin"):
+        origin_channels(np.zeros((1, 3)), ("count",))
 
 
 def test_nearest_in_time():

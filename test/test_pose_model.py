@@ -7,7 +7,7 @@ import numpy as np
 import pytest
 import torch
 
-from radarpose_ros.core.features import FeatureSpec
+from radarpose_ros.core.features import FeatureSpec, normalise
 from radarpose_ros.dataset import Dataset, dataset_from_bag
 from radarpose_ros.mars import import_mars
 from radarpose_ros.pose_model import METADATA_KEY, ModelError, ModelMetadata, PoseModel, resolve_providers
@@ -232,3 +232,25 @@ def test_cosine_schedule_anneals_over_the_run(mars_dataset, tmp_path):
     with pytest.raises(ValueError, match="unknown learning-rate schedule 'step'"):
         train(mars_dataset.subset(np.arange(100)), tmp_path / "bad.onnx",
               TrainParams(epochs=1, progress=False, lr_schedule="step"))
+
+
+def test_a_derived_range_channel_trains_as_inference_computes_it(mars_bag, tmp_path):
+    """A stored 3-channel views dataset trained with the range channel added per batch: the exported model,
+    fed the 4-channel views that inference computes from the clouds, scores exactly the report's figure."""
+    from radarpose_ros.core.metrics import mpjpe
+    from radarpose_ros.training.train import split
+
+    plain = dataset_from_bag(mars_bag, FeatureSpec.views()).subset(np.arange(300))
+    full = dataset_from_bag(mars_bag, FeatureSpec.views(("count", "intensity", "velocity", "range"))).subset(
+        np.arange(300))
+    np.testing.assert_array_equal(full.features[:, :3], plain.features)
+    report = train(plain, tmp_path / "range.onnx", TrainParams(epochs=2, progress=False, extra_channels=("range",)))
+    model = PoseModel(tmp_path / "range.onnx")
+    assert model.metadata.channels == ["count", "intensity", "velocity", "range"] and model.spec.shape == (4, 32, 64)
+    _, val_idx, _ = split(full)
+    features = normalise(full.features[val_idx], model._mean, model._std)
+    joints = model.predict_features(features) + full.origins[val_idx][:, None, :]
+    assert mpjpe(joints, full.joints[val_idx], full.valid[val_idx]) == pytest.approx(
+        report["validation"]["mpjpe_m"], abs=1e-5)
+    with pytest.raises(ValueError, match="cannot add channels"):
+        train(plain, tmp_path / "again.onnx", TrainParams(epochs=1, progress=False, extra_channels=("count",)))

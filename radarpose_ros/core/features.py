@@ -21,7 +21,11 @@ and ``velocity`` (mean radial velocity per cell). x and y are taken relative to
 the mean of the 256 strongest points (``views_centre``; z stays absolute, the
 floor does not move), and the model predicts joints relative to that centre.
 Every point counts, not only the strongest: the study's selection keeps the
-torso, whose RCS is largest, and loses the arms (docs/models.md).
+torso, whose RCS is largest, and loses the arms (docs/models.md). An optional
+channel ``range`` holds, in every cell, the centre's horizontal distance from
+the radar (m): the views are relative in depth, so without it a network cannot
+tell how far the person is, and a cloud's vertical spread grows with range (the
+elevation beam is wide).
 """
 from __future__ import annotations
 
@@ -30,7 +34,8 @@ import dataclasses
 import numpy as np
 
 CHANNELS = ("x", "y", "z", "intensity", "velocity")
-VIEW_CHANNELS = ("count", "intensity", "velocity")
+VIEW_CHANNELS = ("count", "intensity", "velocity")  # the default
+VIEW_DERIVED = ("range",)  # a constant per sample, from its origin (``origin_channels``)
 KINDS = ("points", "views")
 
 # The views' extents, m: height absolute in radar_link, lateral and depth relative to the centre.
@@ -52,7 +57,7 @@ class FeatureSpec:
     def __post_init__(self):
         if self.kind not in KINDS:
             raise ValueError(f"unknown feature kind '{self.kind}'; one of {KINDS}")
-        known = CHANNELS if self.kind == "points" else VIEW_CHANNELS
+        known = CHANNELS if self.kind == "points" else VIEW_CHANNELS + VIEW_DERIVED
         unknown = set(self.channels) - set(known)
         if unknown or not self.channels:
             raise ValueError(f"unknown feature channels {sorted(unknown)} for '{self.kind}'; known: {known}")
@@ -128,7 +133,9 @@ def view_maps(cloud: np.ndarray, spec: FeatureSpec, origin: np.ndarray) -> np.nd
     cells = b * 2 * b
     counts = np.bincount(flat, minlength=cells)
     for c, name in enumerate(spec.channels):
-        if name == "count":
+        if name in VIEW_DERIVED:
+            out[c] = origin_channels(origin[None], (name,))[0, 0]
+        elif name == "count":
             out[c].flat[:] = np.log1p(counts)
         elif name == "intensity":
             strongest = np.zeros(cells, dtype=np.float32)
@@ -140,6 +147,18 @@ def view_maps(cloud: np.ndarray, spec: FeatureSpec, origin: np.ndarray) -> np.nd
                                 minlength=cells)
             out[c].flat[:] = total / np.maximum(counts, 1)
     return out
+
+
+def origin_channels(origins: np.ndarray, names: tuple[str, ...]) -> np.ndarray:
+    """[N, len(names)] float32: the per-sample constant channels (VIEW_DERIVED) of views with ``origins``
+    [N, 3]: ``range``, the origin's horizontal distance from the radar."""
+    origins = np.asarray(origins, dtype=np.float32)
+    columns = []
+    for name in names:
+        if name != "range":
+            raise ValueError(f"'{name}' is not a channel derived from the origin; those are {VIEW_DERIVED}")
+        columns.append(np.hypot(origins[:, 0], origins[:, 1]))
+    return np.stack(columns, axis=1).astype(np.float32) if columns else np.zeros((len(origins), 0), np.float32)
 
 
 def feature_map(cloud: np.ndarray, spec: FeatureSpec = FeatureSpec()) -> np.ndarray:

@@ -24,6 +24,7 @@ import numpy as np
 import torch
 from torch import nn
 
+from radarpose_ros.core.features import VIEW_DERIVED, origin_channels
 from radarpose_ros.core.metrics import mae, mae_per_axis, mpjpe, pje
 from radarpose_ros.core.skeleton import JOINT_NAMES, NUM_JOINTS
 from radarpose_ros.training import LR_SCHEDULES
@@ -75,9 +76,11 @@ class ViewCnn(nn.Module):
         return self.head(self.features(x)).view(-1, NUM_JOINTS, 3)
 
 
-def build_model(dataset: Dataset, dropout: float) -> nn.Module:
-    """The network for the dataset's features: StudyCnn for point maps, ViewCnn for views."""
+def build_model(dataset: Dataset, dropout: float, extra_channels: int = 0) -> nn.Module:
+    """The network for the dataset's features (and ``extra_channels`` derived ones): StudyCnn for point
+    maps, ViewCnn for views."""
     channels, rows, columns = dataset.features.shape[1:]
+    channels += extra_channels
     if dataset.kind == "views":
         return ViewCnn(channels, rows, columns, dropout)
     return StudyCnn(channels, rows, dropout)
@@ -100,6 +103,9 @@ class TrainParams:
     centre: str = ""  # "xy" / "xyz": those coordinates and the joints relative to each map's mean point
     lr_schedule: str = "plateau"  # "plateau" (the study's) or "cosine": annealed over the run (below)
     lr_final_fraction: float = 0.02  # cosine: the learning rate at the end, as a fraction of the initial one
+    # views: channels computed from each sample's origin (core.features.VIEW_DERIVED, e.g. "range"), after
+    # the dataset's own; built per batch, so a large dataset is not copied with one more channel.
+    extra_channels: tuple[str, ...] = ()
 
 
 def split(dataset: Dataset, validation_fraction: float = 0.2, test_groups: tuple[int, ...] = ()
@@ -141,7 +147,8 @@ def cross_validate(dataset: Dataset, k: int, params: TrainParams) -> dict:
         sub = dataset.subset(rest)
         train_idx, val_idx, _ = split(sub)
         model, mean, std, _ = train_model(sub, train_idx, val_idx, dataclasses.replace(params, progress=False))
-        results.append(evaluation(predict(model, dataset, held_out, mean, std), dataset, held_out))
+        results.append(evaluation(predict(model, dataset, held_out, mean, std, params.extra_channels), dataset,
+                                  held_out))
         if params.progress:
             sys.stderr.write(f"fold {i + 1}/{k}: MPJPE {results[-1]['mpjpe_m'] * 100:.1f} cm\n")
     mpjpes = np.array([r["mpjpe_m"] for r in results])
@@ -168,20 +175,25 @@ def train_model(dataset: Dataset, train_idx: np.ndarray, val_idx: np.ndarray, pa
     torch.set_flush_denormal(True)
     started = time.monotonic()
     x = dataset.features
+    stored = x.shape[1]
     mean, std = channel_statistics(x, train_idx)
+    extra = origin_channels(dataset.origins, params.extra_channels)  # [N, k]: one value per sample and channel
+    mean = np.concatenate([mean, extra[train_idx].mean(axis=0, dtype=np.float64)])
+    std = np.concatenate([std, extra[train_idx].std(axis=0, dtype=np.float64) + 1e-6])
 
     def tensors(idx):
         # One copy of the samples, normalised in place (a large dataset does not fit several times).
         features = np.asarray(x[idx], dtype=np.float32)
-        features -= mean.astype(np.float32)[None, :, None, None]
-        features /= std.astype(np.float32)[None, :, None, None]
-        return (torch.from_numpy(features), torch.from_numpy(dataset.joints[idx]),
+        features -= mean[:stored].astype(np.float32)[None, :, None, None]
+        features /= std[:stored].astype(np.float32)[None, :, None, None]
+        constants = ((extra[idx] - mean[stored:]) / std[stored:]).astype(np.float32)
+        return (torch.from_numpy(features), torch.from_numpy(constants), torch.from_numpy(dataset.joints[idx]),
                 torch.from_numpy(dataset.valid[idx]))
 
-    xt, yt, vt = tensors(train_idx)
+    xt, et, yt, vt = tensors(train_idx)
     xyz = [dataset.channels.index(c) for c in ("x", "y", "z")] if params.augment_shift_m > 0 else []
-    xv, yv, vv = tensors(val_idx)
-    model = build_model(dataset, params.dropout)
+    xv, ev, yv, vv = tensors(val_idx)
+    model = build_model(dataset, params.dropout, len(params.extra_channels))
     optimiser = torch.optim.Adam(model.parameters(), lr=params.learning_rate, weight_decay=params.weight_decay)
     scheduler = torch.optim.lr_scheduler.ReduceLROnPlateau(optimiser, factor=0.5, patience=params.lr_patience)
 
@@ -206,7 +218,7 @@ def train_model(dataset: Dataset, train_idx: np.ndarray, val_idx: np.ndarray, pa
                 for group in optimiser.param_groups:
                     group["lr"] = cosine_rate(params.learning_rate, params.lr_final_fraction, progress)
             optimiser.zero_grad()
-            inputs, targets = xt[batch], yt[batch]
+            inputs, targets = with_constants(xt[batch], et[batch]), yt[batch]
             if params.augment_shift_m > 0:
                 inputs, targets = _shift(inputs, targets, params.augment_shift_m, xyz, mean, std, generator)
             if params.augment_mirror:
@@ -218,7 +230,7 @@ def train_model(dataset: Dataset, train_idx: np.ndarray, val_idx: np.ndarray, pa
             count += len(batch)
         model.eval()
         with torch.no_grad():
-            val_loss = float(l1(model(xv), yv, vv)) if len(xv) else total / max(count, 1)
+            val_loss = validation_mae(model, xv, ev, yv, vv) if len(xv) else total / max(count, 1)
         if params.lr_schedule == "plateau":
             scheduler.step(val_loss)
         history["train_mae_m"].append(total / max(count, 1))
@@ -241,6 +253,26 @@ def train_model(dataset: Dataset, train_idx: np.ndarray, val_idx: np.ndarray, pa
     model.load_state_dict(best_state)
     model.eval()
     return model, mean.astype(np.float32), std.astype(np.float32), history
+
+
+def validation_mae(model, xv, ev, yv, vv, batch: int = 2048) -> float:
+    """The L1 loss over the validation set, in batches (the whole set at once needs gigabytes of
+    activations)."""
+    error, weight = 0.0, 0.0
+    for start in range(0, len(xv), batch):
+        part = slice(start, start + batch)
+        pred = model(with_constants(xv[part], ev[part]))
+        error += float(((pred - yv[part]).abs() * vv[part][..., None]).sum())
+        weight += float(vv[part].sum()) * 3
+    return error / max(weight, 1.0)
+
+
+def with_constants(inputs, constants):
+    """``inputs`` [N, C, H, W] with one more channel per column of ``constants`` [N, k], constant over it."""
+    if constants.shape[1] == 0:
+        return inputs
+    n, _, rows, columns = inputs.shape
+    return torch.cat([inputs, constants[:, :, None, None].expand(n, constants.shape[1], rows, columns)], dim=1)
 
 
 def _shift(inputs, targets, limit_m: float, xyz: list[int], mean, std, generator):
@@ -299,10 +331,18 @@ MIRRORED_JOINTS = [JOINT_NAMES.index(name.replace("left", "@").replace("right", 
                    for name in JOINT_NAMES]
 
 
-def predict(model, dataset: Dataset, idx: np.ndarray, mean: np.ndarray, std: np.ndarray) -> np.ndarray:
-    features = (dataset.features[idx] - mean[None, :, None, None]) / std[None, :, None, None]
-    with torch.no_grad():
-        return model(torch.from_numpy(features.astype(np.float32))).numpy()
+def predict(model, dataset: Dataset, idx: np.ndarray, mean: np.ndarray, std: np.ndarray,
+            extra_channels: tuple[str, ...] = (), batch: int = 4096) -> np.ndarray:
+    stored = dataset.features.shape[1]
+    out = []
+    for start in range(0, len(idx), batch):
+        part = idx[start:start + batch]
+        features = (dataset.features[part] - mean[None, :stored, None, None]) / std[None, :stored, None, None]
+        constants = (origin_channels(dataset.origins[part], extra_channels) - mean[stored:]) / std[stored:]
+        with torch.no_grad():
+            out.append(model(with_constants(torch.from_numpy(features.astype(np.float32)),
+                                            torch.from_numpy(constants.astype(np.float32)))).numpy())
+    return np.concatenate(out) if out else np.zeros((0, NUM_JOINTS, 3), np.float32)
 
 
 def evaluation(predicted: np.ndarray, dataset: Dataset, idx: np.ndarray) -> dict:
@@ -370,6 +410,12 @@ def train(dataset: Dataset, out: str | Path, params: TrainParams = TrainParams()
         raise ValueError("mirror augmentation applies to views features (--features views)")
     if params.augment_shift_m > 0 and dataset.kind != "points":
         raise ValueError(f"shift augmentation applies to point maps, not to '{dataset.kind}' features")
+    if params.extra_channels and dataset.kind != "views":
+        raise ValueError(f"channels derived from the origin ({VIEW_DERIVED}) apply to views features")
+    unknown = [c for c in params.extra_channels if c not in VIEW_DERIVED or c in dataset.channels]
+    if unknown:
+        raise ValueError(f"cannot add channels {unknown}: the derived ones are {VIEW_DERIVED}, "
+                         f"the dataset has {dataset.channels}")
     # Targets are the joints relative to each sample's origin (zero for point maps); distances, and
     # so every metric below, are the same either way.
     dataset = dataclasses.replace(dataset, joints=(dataset.joints - dataset.origins[:, None, :]).astype(np.float32))
@@ -382,26 +428,28 @@ def train(dataset: Dataset, out: str | Path, params: TrainParams = TrainParams()
     model, mean, std, history = train_model(dataset, train_idx, val_idx, params)
     report = {"model_version": MODEL_VERSION, "description": description, "window": window,
               "train_frames": int(len(train_idx)),
-              "validation": evaluation(predict(model, dataset, val_idx, mean, std), dataset, val_idx),
-              "test": evaluation(predict(model, dataset, test_idx, mean, std), dataset, test_idx) if len(test_idx)
+              "validation": evaluation(predict(model, dataset, val_idx, mean, std, params.extra_channels), dataset,
+                                       val_idx),
+              "test": evaluation(predict(model, dataset, test_idx, mean, std, params.extra_channels), dataset,
+                                 test_idx) if len(test_idx)
               else None,
               "validation_by_group": {},
               "epochs_run": len(history["train_mae_m"]), "params": dataclasses.asdict(params),
               "seconds": time.time() - started, "history": history}
-    val_predicted = predict(model, dataset, val_idx, mean, std)
+    val_predicted = predict(model, dataset, val_idx, mean, std, params.extra_channels)
     for group in np.unique(dataset.groups[val_idx]):
         members = dataset.groups[val_idx] == group
         report["validation_by_group"][str(int(group))] = evaluation(val_predicted[members], dataset,
                                                                     val_idx[members])
     spec = dataset.spec
-    metadata = ModelMetadata(channels=list(dataset.channels), points=spec.points, side=spec.side, mean=mean.tolist(),
-                             std=std.tolist(), joint_names=list(JOINT_NAMES), frame_id="radar_link", window=window,
+    channels = list(dataset.channels) + list(params.extra_channels)
+    metadata = ModelMetadata(channels=channels, points=spec.points, side=spec.side, mean=mean.tolist(), std=std.tolist(), joint_names=list(JOINT_NAMES), frame_id="radar_link", window=window,
                              centre_axes=params.centre, kind=spec.kind, bins=spec.bins if spec.kind == "views" else 0,
                              data_summary={"frames": int(len(dataset)), "groups": int(len(np.unique(dataset.groups))),
                                            "description": description},
                              metrics={k: report[k] and {m: report[k][m] for m in ("mpjpe_m", "mae_m", "frames")}
                                       for k in ("validation", "test")})
-    compaction = export_onnx(model, out, metadata, spec.shape)
+    compaction = export_onnx(model, out, metadata, (spec.shape[0] + len(params.extra_channels),) + spec.shape[1:])
     report["compaction"] = dataclasses.asdict(compaction)
     report["plots"] = write_plots(report, history, out.with_suffix(""))
     if k_folds > 1:
