@@ -347,6 +347,31 @@ def _train(args: argparse.Namespace) -> int:
     return 0
 
 
+def _ensemble(args: argparse.Namespace) -> int:
+    try:
+        import onnx
+
+        from radarpose_ros.training.ensemble import combine
+    except ImportError as error:
+        print(f"radarpose ensemble needs onnx (pip install onnx): {error}", file=sys.stderr)
+        return 2
+    members = []
+    for path in args.models:
+        try:
+            members.append(onnx.load(path))
+        except Exception as error:  # onnx raises OSError, DecodeError and its own types
+            print(f"radarpose ensemble: {path}: not a loadable ONNX model ({error})", file=sys.stderr)
+            return 2
+    try:
+        combined = combine(members, mirror=args.mirror, description=args.description)
+    except ValueError as error:
+        print(f"radarpose ensemble: {error}", file=sys.stderr)
+        return 2
+    onnx.save(combined, args.out)
+    print(f"wrote {args.out}: the mean of {len(members)} model(s){' and their mirror images' if args.mirror else ''}")
+    return 0
+
+
 def _record(args: argparse.Namespace) -> int:
     import time
 
@@ -538,6 +563,18 @@ def build_parser() -> argparse.ArgumentParser:
     tr.add_argument("--seed", type=int, default=0)
     tr.add_argument("--no-progress", action="store_true")
     tr.set_defaults(func=_train)
+
+    ens = commands.add_parser("ensemble", help="average trained models (and their mirror images) in one ONNX model",
+                              description="Combine models of `radarpose train` that share their input (features, "
+                                          "normalisation) into one ONNX model whose output is the mean of the "
+                                          "members' predictions, with --mirror also on the mirrored views "
+                                          "(test-time augmentation). pose_inference and evaluate run it as any "
+                                          "model.")
+    ens.add_argument("models", nargs="+", help="member models (.onnx of radarpose train)")
+    ens.add_argument("--out", required=True, help="the combined .onnx to write")
+    ens.add_argument("--mirror", action="store_true", help="views models: average with the mirror image too")
+    ens.add_argument("--description", default="", help="stored in the model's metadata")
+    ens.set_defaults(func=_ensemble)
 
     ev = commands.add_parser("evaluate", help="run the pipeline over a bag against its ground truth",
                              description="Deterministic offline evaluation without DDS: from raw frames "

@@ -82,6 +82,16 @@ def test_a_graph_that_is_not_a_plain_chain_is_refused():
 
 @pytest.mark.parametrize("name", ["pose_sim.onnx", "pose_mars.onnx"])
 def test_the_shipped_models_are_compact(name):
-    """A model shipped without compaction runs its dead units (and subnormal products) every frame."""
-    _, report = compact(onnx.load(str(config_path(f"models/{name}"))))
-    assert report.units_after == report.units_before and report.flushed_weights == 0
+    """A model shipped without compaction runs its dead units (and subnormal products) every frame. An
+    ensemble (training.ensemble) is not a chain itself: its members were compacted when it was made."""
+    import json
+
+    model = onnx.load(str(config_path(f"models/{name}")))
+    for init in model.graph.initializer:
+        values = numpy_helper.to_array(init)
+        if values.dtype.kind == "f":
+            assert not np.any((values != 0) & (np.abs(values) < 1e-20)), init.name
+    summary = json.loads({p.key: p.value for p in model.metadata_props}["radarpose"]).get("data_summary", {})
+    if "ensemble" not in summary:
+        _, report = compact(model)
+        assert report.units_after == report.units_before and report.flushed_weights == 0

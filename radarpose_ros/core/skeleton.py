@@ -24,6 +24,9 @@ JOINT_NAMES: tuple[str, ...] = (
 )
 NUM_JOINTS = len(JOINT_NAMES)
 JOINT_INDEX = {name: index for index, name in enumerate(JOINT_NAMES)}
+# The joint order of the mirror image (left and right swapped): mirrored[k] = joints[MIRRORED_JOINTS[k]].
+MIRRORED_JOINTS: tuple[int, ...] = tuple(
+    JOINT_INDEX[name.replace("left", "@").replace("right", "left").replace("@", "right")] for name in JOINT_NAMES)
 
 LAYOUT_STUDY13 = 0
 

@@ -26,7 +26,7 @@ from torch import nn
 
 from radarpose_ros.core.features import VIEW_DERIVED, origin_channels
 from radarpose_ros.core.metrics import mae, mae_per_axis, mpjpe, pje
-from radarpose_ros.core.skeleton import JOINT_NAMES, NUM_JOINTS
+from radarpose_ros.core.skeleton import JOINT_NAMES, MIRRORED_JOINTS, NUM_JOINTS
 from radarpose_ros.training import LR_SCHEDULES
 from radarpose_ros.training.compact import CompactionReport, compact
 from radarpose_ros.dataset import Dataset
@@ -321,14 +321,10 @@ def mirror_views(inputs, targets, which):
     inputs, targets = inputs.clone(), targets.clone()
     front = inputs.shape[3] // 2
     inputs[which, :, :, :front] = torch.flip(inputs[which, :, :, :front], dims=[3])
-    mirrored = targets[which][:, MIRRORED_JOINTS]
+    mirrored = targets[which][:, list(MIRRORED_JOINTS)]
     mirrored[..., 1] = -mirrored[..., 1]
     targets[which] = mirrored
     return inputs, targets
-
-
-MIRRORED_JOINTS = [JOINT_NAMES.index(name.replace("left", "@").replace("right", "left").replace("@", "right"))
-                   for name in JOINT_NAMES]
 
 
 def predict(model, dataset: Dataset, idx: np.ndarray, mean: np.ndarray, std: np.ndarray,

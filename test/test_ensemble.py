@@ -1,0 +1,68 @@
+"""Models averaged in one ONNX graph: the mean of the members, the mirror images turned back, refusals."""
+from __future__ import annotations
+
+import subprocess
+import sys
+
+import numpy as np
+import onnx
+import pytest
+
+from radarpose_ros.core.features import FeatureSpec, encode
+from radarpose_ros.core.skeleton import JOINT_INDEX, MIRRORED_JOINTS
+from radarpose_ros.mars import read_pair
+from radarpose_ros.paths import config_path
+from radarpose_ros.pose_model import PoseModel
+from radarpose_ros.training.ensemble import combine
+
+
+@pytest.fixture(scope="module")
+def views(shared_data):
+    """Views of real MARS clouds (MIT licence), as the shipped views model normalises them."""
+    _, clouds, _ = read_pair(shared_data / "mars" / "subject4_radar_validate.csv",
+                             shared_data / "mars" / "subject4_kinect_validate.csv")
+    model = PoseModel(config_path("models/pose_sim.onnx"))
+    maps = np.stack([encode(np.concatenate(clouds[k:k + 9]), model.spec)[0] for k in range(0, 900, 30)])
+    return model, ((maps - model._mean[:, None, None]) / model._std[:, None, None]).astype(np.float32)
+
+
+def run(model_proto, features):
+    import onnxruntime as ort
+
+    session = ort.InferenceSession(model_proto.SerializeToString(), providers=["CPUExecutionProvider"])
+    return session.run(None, {session.get_inputs()[0].name: features})[0]
+
+
+def test_mirror_images_are_turned_back_and_averaged(views):
+    model, features = views
+    member = onnx.load(str(model.path))
+    combined = combine([member], mirror=True)
+    mirrored = features.copy()
+    front = features.shape[3] // 2
+    mirrored[:, :, :, :front] = features[:, :, :, front - 1::-1]
+    back = run(member, mirrored)[:, list(MIRRORED_JOINTS)]
+    back[..., 1] *= -1
+    expected = (run(member, features) + back) / 2
+    np.testing.assert_allclose(run(combined, features), expected, atol=1e-5)
+    assert MIRRORED_JOINTS[JOINT_INDEX["left_wrist"]] == JOINT_INDEX["right_wrist"]
+
+
+def test_members_are_averaged(views, tmp_path):
+    model, features = views
+    member = onnx.load(str(model.path))
+    np.testing.assert_allclose(run(combine([member, member]), features), run(member, features), atol=1e-5)
+    onnx.save(combine([member], mirror=True), str(tmp_path / "tta.onnx"))
+    loaded = PoseModel(tmp_path / "tta.onnx")  # an ordinary radarpose model
+    assert loaded.spec == model.spec and loaded.metadata.data_summary["ensemble"]["mirror"] is True
+
+
+def test_members_that_do_not_fit_are_refused(tmp_path):
+    views_model = onnx.load(str(config_path("models/pose_sim.onnx")))
+    points_model = onnx.load(str(config_path("models/pose_mars.onnx")))
+    with pytest.raises(ValueError, match="member 1 differs from member 0 in 'kind'"):
+        combine([views_model, points_model])
+    with pytest.raises(ValueError, match="mirroring applies to views models"):
+        combine([points_model], mirror=True)
+    out = subprocess.run([sys.executable, "-m", "radarpose_ros.cli", "ensemble", str(tmp_path / "none.onnx"),
+                          "--out", str(tmp_path / "x.onnx")], capture_output=True, text=True)
+    assert out.returncode == 2 and "none.onnx: not a loadable ONNX model" in out.stderr
