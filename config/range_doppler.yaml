@@ -18,4 +18,4 @@ range_doppler:
     min_range_m: 0.3            # [0, 100] TX-RX leakage cut
     max_range_m: 0.0            # [0, 100], 0 = no limit
     tdm_compensation: true
-    publish_image: true
+    publish_image: true         # while /radar/range_doppler has subscribers

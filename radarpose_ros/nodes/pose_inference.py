@@ -71,7 +71,8 @@ class PoseInferenceNode(Node):
         score = min(1.0, len(cloud) / self._model.spec.full_cloud)
         confidence = np.full(len(joints), score, dtype=np.float32)
         self._skeleton_pub.publish(skeleton_from_array(joints, msg.header, confidence, score=score))
-        self._marker_pub.publish(skeleton_markers(joints, confidence, msg.header))
+        if self._marker_pub.get_subscription_count():  # built only when listened to
+            self._marker_pub.publish(skeleton_markers(joints, confidence, msg.header))
         self.skeletons += 1
         self._busy_s += time.perf_counter() - start
 

@@ -57,7 +57,8 @@ class RangeDopplerNode(Node):
             max_range_m=p.declare("max_range_m", 0.0, "no detections farther (0 = no limit)", range=(0.0, 100.0)),
             tdm_compensation=p.declare("tdm_compensation", True, "TDM-MIMO Doppler phase compensation"),
         )
-        self._publish_image = p.declare("publish_image", True, "publish /radar/range_doppler (dB)")
+        self._publish_image = p.declare("publish_image", True, "publish /radar/range_doppler (dB) while it has "
+                                                               "subscribers")
         self._pipeline: RangeDopplerFrontEnd | None = None
         self._layout = None
         self._detections_pub = self.create_publisher(RadarDetections, "/radar/detections", SENSOR_QOS)
@@ -88,7 +89,7 @@ class RangeDopplerNode(Node):
                 f"bin {self._pipeline.processor.range_bin_m * 100:.2f} cm)")
         detections = self._pipeline.process(cube, msg.frame_number)
         self._detections_pub.publish(detections_to_msg(detections, msg.header))
-        if self._publish_image:
+        if self._publish_image and self._image_pub.get_subscription_count():  # built only when listened to
             self._image_pub.publish(image_from_map(power_db(self._pipeline.power_map), msg.header))
         self.frames += 1
         self.last_detections = len(detections)
