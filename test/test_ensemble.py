@@ -66,3 +66,43 @@ def test_members_that_do_not_fit_are_refused(tmp_path):
     out = subprocess.run([sys.executable, "-m", "radarpose_ros.cli", "ensemble", str(tmp_path / "none.onnx"),
                           "--out", str(tmp_path / "x.onnx")], capture_output=True, text=True)
     assert out.returncode == 2 and "none.onnx: not a loadable ONNX model" in out.stderr
+
+
+def widened(model_proto):
+    """The same network with a fourth input channel (range) that its first convolution ignores."""
+    import json
+
+    from onnx import numpy_helper
+
+    wide = onnx.ModelProto()
+    wide.CopyFrom(model_proto)
+    first = wide.graph.node[0].input[1]
+    for k, init in enumerate(wide.graph.initializer):
+        if init.name == first:
+            w = numpy_helper.to_array(init)
+            w = np.concatenate([w, np.full(w.shape[:1] + (1,) + w.shape[2:], 0.0, w.dtype)], axis=1)
+            wide.graph.initializer[k].CopyFrom(numpy_helper.from_array(w, first))
+    dims = wide.graph.input[0].type.tensor_type.shape.dim
+    dims[1].dim_value = 4
+    prop = next(p for p in wide.metadata_props if p.key == "radarpose")
+    meta = json.loads(prop.value)
+    meta["channels"] = meta["channels"] + ["range"]
+    meta["mean"], meta["std"] = meta["mean"] + [2.5], meta["std"] + [0.5]
+    prop.value = json.dumps(meta)
+    return wide
+
+
+def test_members_with_fewer_channels_read_their_own(views):
+    model, features = views
+    member = onnx.load(str(model.path))
+    wide = widened(member)
+    four = np.concatenate([features, np.full(features[:, :1].shape, 0.3, np.float32)], axis=1)
+    np.testing.assert_allclose(run(wide, four), run(member, features), atol=1e-5)
+    combined = combine([member, wide], mirror=True)
+    assert combined.graph.input[0].type.tensor_type.shape.dim[1].dim_value == 4
+    np.testing.assert_allclose(run(combined, four), run(combine([member], mirror=True), features), atol=1e-5)
+    shifted = widened(member)
+    prop = next(p for p in shifted.metadata_props if p.key == "radarpose")
+    prop.value = prop.value.replace('"mean": [', '"mean": [0.5, ', 1).replace(', 2.5]', ']', 1)
+    with pytest.raises(ValueError, match="member 1 differs from member 0 in 'mean'"):
+        combine([shifted, wide])

@@ -8,9 +8,12 @@ negated) and outputs the mean of all of them. The result is an ordinary
 radarpose model: one input, one output, the members' metadata, so
 ``pose_inference`` and ``radarpose evaluate`` run it unchanged.
 
-Members must agree on everything their metadata says about the input (kind,
-channels, sizes, normalisation, window, centring). They are compacted first
-(training.compact), so that each copy runs only its live units.
+Members must agree on what their metadata says about the input (kind, sizes,
+window, centring); their channels may be a subset of the widest member's (which
+the combined model takes), with the same normalisation on the shared channels:
+a model trained with the views' ``range`` channel and one trained without it on
+the same data can be combined. They are compacted first (training.compact), so
+that each copy runs only its live units.
 """
 from __future__ import annotations
 
@@ -23,9 +26,9 @@ from radarpose_ros.core.skeleton import MIRRORED_JOINTS, NUM_JOINTS
 from radarpose_ros.pose_model import METADATA_KEY
 from radarpose_ros.training.compact import compact
 
-# Metadata fields that define the input and the output frame: members must agree on all of them.
-_INPUT_FIELDS = ("kind", "channels", "points", "side", "bins", "mean", "std", "window", "centre_axes",
-                 "joint_names", "frame_id")
+# Metadata fields that define the input and the output frame: members must agree on all of them. Their
+# channels may be a subset of the widest member's, with the same normalisation on the channels they share.
+_INPUT_FIELDS = ("kind", "points", "side", "bins", "window", "centre_axes", "joint_names", "frame_id")
 _MIRROR_INVARIANT = VIEW_CHANNELS + VIEW_DERIVED  # left-right mirroring leaves these channels' values as they are
 
 
@@ -52,16 +55,29 @@ def combine(models: list, mirror: bool = False, description: str = ""):
             if meta.get(field) != metas[0].get(field):
                 raise ValueError(f"member {k} differs from member 0 in '{field}': "
                                  f"{meta.get(field)!r} != {metas[0].get(field)!r}")
+    # The combined model's input: the channels of the widest member; the others read the ones they use.
+    widest = max(range(len(metas)), key=lambda k: len(metas[k]["channels"]))
+    channels = metas[widest]["channels"]
+    picks = []
+    for k, meta in enumerate(metas):
+        missing = [c for c in meta["channels"] if c not in channels]
+        if missing:
+            raise ValueError(f"member {k}'s channels {meta['channels']} are not among member {widest}'s {channels}")
+        index = [channels.index(c) for c in meta["channels"]]
+        for field in ("mean", "std"):
+            mine, theirs = np.asarray(meta[field]), np.asarray(metas[widest][field])[index]
+            if not np.allclose(mine, theirs, rtol=1e-6, atol=0):
+                raise ValueError(f"member {k} differs from member {widest} in '{field}' of its channels "
+                                 f"{meta['channels']}: {mine.tolist()} != {theirs.tolist()}")
+        picks.append(None if index == list(range(len(channels))) else index)
     opsets = {tuple((o.domain, o.version) for o in m.opset_import) for m in models}
     if len(opsets) > 1:
         raise ValueError(f"members use different opsets: {sorted(opsets)}")
-    if mirror and (metas[0].get("kind") != "views" or
-                   any(c not in _MIRROR_INVARIANT for c in metas[0]["channels"])):
+    if mirror and (metas[0].get("kind") != "views" or any(c not in _MIRROR_INVARIANT for c in channels)):
         raise ValueError("mirroring applies to views models whose channels are all left-right invariant "
-                         f"({', '.join(_MIRROR_INVARIANT)}); this one is {metas[0].get('kind')} "
-                         f"{metas[0]['channels']}")
+                         f"({', '.join(_MIRROR_INVARIANT)}); this one is {metas[0].get('kind')} {channels}")
     members = [compact(m)[0] for m in models]
-    graph_input = members[0].graph.input[0]
+    graph_input = members[widest].graph.input[0]
     name_in = graph_input.name
     columns = graph_input.type.tensor_type.shape.dim[3].dim_value
     nodes, initializers, outputs = [], [], []
@@ -78,11 +94,19 @@ def combine(models: list, mirror: bool = False, description: str = ""):
         initializers += [numpy_helper.from_array(numpy_helper.to_array(t), f"{prefix}/{t.name}")
                          for t in member.graph.initializer]
         weights = {t.name for t in member.graph.initializer}
+        if picks[i] is not None:
+            initializers.append(numpy_helper.from_array(np.array(picks[i], np.int64), f"{prefix}/channels"))
         for variant, source in (("", name_in),) + ((("mirrored", "mirror/features"),) if mirror else ()):
             scope = f"{prefix}{'/' + variant if variant else ''}"
+            if picks[i] is not None:  # this member reads a subset of the channels
+                nodes.append(helper.make_node("Gather", [source, f"{prefix}/channels"], [f"{scope}/input"], axis=1,
+                                              name=f"{scope}/channels"))
+                source = f"{scope}/input"
+
+            member_input = member.graph.input[0].name
 
             def rename(tensor: str) -> str:
-                if tensor == name_in:
+                if tensor == member_input:
                     return source
                 if tensor in weights:
                     return f"{prefix}/{tensor}"
@@ -109,12 +133,12 @@ def combine(models: list, mirror: bool = False, description: str = ""):
     output = helper.make_tensor_value_info("joints", TensorProto.FLOAT, ["batch", NUM_JOINTS, 3])
     graph = helper.make_graph(nodes, "radarpose_ensemble", [graph_input], [output], initializers)
     combined = helper.make_model(graph, opset_imports=list(members[0].opset_import))
-    combined.ir_version = members[0].ir_version
+    combined.ir_version = max(m.ir_version for m in members)
     combined.doc_string = (f"radarpose_ros skeleton CNN: mean of {len(members)} member(s)"
                            f"{' and their mirror images' if mirror else ''} (13 joints in radar_link)")
-    meta = dict(metas[0])
-    meta["data_summary"] = {**metas[0].get("data_summary", {}), "description": description or
-                            metas[0].get("data_summary", {}).get("description", ""),
+    meta = dict(metas[widest])
+    meta["data_summary"] = {**metas[widest].get("data_summary", {}), "description": description or
+                            metas[widest].get("data_summary", {}).get("description", ""),
                             "ensemble": {"members": len(members), "mirror": bool(mirror),
                                          "member_metrics": [m.get("metrics", {}) for m in metas]}}
     entry = combined.metadata_props.add()
