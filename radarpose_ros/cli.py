@@ -363,12 +363,13 @@ def _ensemble(args: argparse.Namespace) -> int:
             print(f"radarpose ensemble: {path}: not a loadable ONNX model ({error})", file=sys.stderr)
             return 2
     try:
-        combined = combine(members, mirror=args.mirror, description=args.description)
+        mirror = False if args.mirror is None else (args.mirror or True)
+        combined = combine(members, mirror=mirror, description=args.description)
     except ValueError as error:
         print(f"radarpose ensemble: {error}", file=sys.stderr)
         return 2
     onnx.save(combined, args.out)
-    print(f"wrote {args.out}: the mean of {len(members)} model(s){' and their mirror images' if args.mirror else ''}")
+    print(f"wrote {args.out}: {combined.doc_string.split(': ', 1)[1]}")
     return 0
 
 
@@ -572,7 +573,9 @@ def build_parser() -> argparse.ArgumentParser:
                                           "model.")
     ens.add_argument("models", nargs="+", help="member models (.onnx of radarpose train)")
     ens.add_argument("--out", required=True, help="the combined .onnx to write")
-    ens.add_argument("--mirror", action="store_true", help="views models: average with the mirror image too")
+    ens.add_argument("--mirror", nargs="*", type=int, metavar="K",
+                     help="views models: also average the predictions on the mirrored views, of every member, "
+                          "or of members K ... only (0 is the first)")
     ens.add_argument("--description", default="", help="stored in the model's metadata")
     ens.set_defaults(func=_ensemble)
 

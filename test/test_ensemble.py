@@ -8,22 +8,28 @@ import numpy as np
 import onnx
 import pytest
 
-from radarpose_ros.core.features import FeatureSpec, encode
+from radarpose_ros.core.features import FeatureSpec
 from radarpose_ros.core.skeleton import JOINT_INDEX, MIRRORED_JOINTS
-from radarpose_ros.mars import read_pair
 from radarpose_ros.paths import config_path
 from radarpose_ros.pose_model import PoseModel
 from radarpose_ros.training.ensemble import combine
 
 
 @pytest.fixture(scope="module")
-def views(shared_data):
-    """Views of real MARS clouds (MIT licence), as the shipped views model normalises them."""
-    _, clouds, _ = read_pair(shared_data / "mars" / "subject4_radar_validate.csv",
-                             shared_data / "mars" / "subject4_kinect_validate.csv")
-    model = PoseModel(config_path("models/pose_sim.onnx"))
-    maps = np.stack([encode(np.concatenate(clouds[k:k + 9]), model.spec)[0] for k in range(0, 900, 30)])
-    return model, ((maps - model._mean[:, None, None]) / model._std[:, None, None]).astype(np.float32)
+def views(shared_data, tmp_path_factory):
+    """A small views model of `radarpose train` (the shipped one is an ensemble itself) and views of real
+    MARS clouds (MIT licence), normalised as it expects."""
+    from radarpose_ros.dataset import dataset_from_bag
+    from radarpose_ros.mars import import_mars
+    from radarpose_ros.training.train import TrainParams, train
+
+    folder = tmp_path_factory.mktemp("ensemble")
+    mars = shared_data / "mars"
+    import_mars([(mars / "subject4_radar_validate.csv", mars / "subject4_kinect_validate.csv")], folder / "bag")
+    data = dataset_from_bag(folder / "bag", FeatureSpec.views(), window=9).subset(np.arange(0, 1500, 5))
+    train(data, folder / "views.onnx", TrainParams(epochs=1, progress=False))
+    model = PoseModel(folder / "views.onnx")
+    return model, ((data.features[:40] - model._mean[:, None, None]) / model._std[:, None, None]).astype(np.float32)
 
 
 def run(model_proto, features):
@@ -53,7 +59,7 @@ def test_members_are_averaged(views, tmp_path):
     np.testing.assert_allclose(run(combine([member, member]), features), run(member, features), atol=1e-5)
     onnx.save(combine([member], mirror=True), str(tmp_path / "tta.onnx"))
     loaded = PoseModel(tmp_path / "tta.onnx")  # an ordinary radarpose model
-    assert loaded.spec == model.spec and loaded.metadata.data_summary["ensemble"]["mirror"] is True
+    assert loaded.spec == model.spec and loaded.metadata.data_summary["ensemble"]["mirrored"] == [0]
 
 
 def test_members_that_do_not_fit_are_refused(tmp_path):
@@ -63,6 +69,8 @@ def test_members_that_do_not_fit_are_refused(tmp_path):
         combine([views_model, points_model])
     with pytest.raises(ValueError, match="mirroring applies to views models"):
         combine([points_model], mirror=True)
+    with pytest.raises(ValueError, match="member 0: .*combine the original members"):
+        combine([views_model])  # the shipped pose_sim.onnx is an ensemble already
     out = subprocess.run([sys.executable, "-m", "radarpose_ros.cli", "ensemble", str(tmp_path / "none.onnx"),
                           "--out", str(tmp_path / "x.onnx")], capture_output=True, text=True)
     assert out.returncode == 2 and "none.onnx: not a loadable ONNX model" in out.stderr

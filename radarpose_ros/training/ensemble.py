@@ -41,14 +41,18 @@ def _metadata(model) -> dict:
     return meta
 
 
-def combine(models: list, mirror: bool = False, description: str = ""):
+def combine(models: list, mirror: bool | list[int] = False, description: str = ""):
     """One ONNX ModelProto averaging ``models`` (ModelProtos of `radarpose train`) and, with ``mirror``,
-    their predictions on the mirrored views. ValueError when the members do not fit together."""
+    their predictions on the mirrored views: True for every member, or the indices of the members to
+    mirror (each prediction counts once in the mean). ValueError when the members do not fit together."""
     import onnx
     from onnx import TensorProto, helper, numpy_helper
 
     if not models:
         raise ValueError("no member models")
+    mirrored = set(range(len(models))) if mirror is True else set(mirror or ())
+    if mirrored - set(range(len(models))):
+        raise ValueError(f"members to mirror {sorted(mirrored)} are not all among the {len(models)} members")
     metas = [_metadata(m) for m in models]
     for k, meta in enumerate(metas[1:], start=1):
         for field in _INPUT_FIELDS:
@@ -73,15 +77,20 @@ def combine(models: list, mirror: bool = False, description: str = ""):
     opsets = {tuple((o.domain, o.version) for o in m.opset_import) for m in models}
     if len(opsets) > 1:
         raise ValueError(f"members use different opsets: {sorted(opsets)}")
-    if mirror and (metas[0].get("kind") != "views" or any(c not in _MIRROR_INVARIANT for c in channels)):
+    if mirrored and (metas[0].get("kind") != "views" or any(c not in _MIRROR_INVARIANT for c in channels)):
         raise ValueError("mirroring applies to views models whose channels are all left-right invariant "
                          f"({', '.join(_MIRROR_INVARIANT)}); this one is {metas[0].get('kind')} {channels}")
-    members = [compact(m)[0] for m in models]
+    members = []
+    for i, model in enumerate(models):
+        try:
+            members.append(compact(model)[0])
+        except ValueError as error:
+            raise ValueError(f"member {i}: {error} (combine the original members instead of an ensemble)") from None
     graph_input = members[widest].graph.input[0]
     name_in = graph_input.name
     columns = graph_input.type.tensor_type.shape.dim[3].dim_value
     nodes, initializers, outputs = [], [], []
-    if mirror:
+    if mirrored:
         front = columns // 2
         order = np.concatenate([np.arange(front)[::-1], np.arange(front, columns)]).astype(np.int64)
         initializers += [numpy_helper.from_array(order, "mirror/columns"),
@@ -96,7 +105,7 @@ def combine(models: list, mirror: bool = False, description: str = ""):
         weights = {t.name for t in member.graph.initializer}
         if picks[i] is not None:
             initializers.append(numpy_helper.from_array(np.array(picks[i], np.int64), f"{prefix}/channels"))
-        for variant, source in (("", name_in),) + ((("mirrored", "mirror/features"),) if mirror else ()):
+        for variant, source in (("", name_in),) + ((("mirrored", "mirror/features"),) if i in mirrored else ()):
             scope = f"{prefix}{'/' + variant if variant else ''}"
             if picks[i] is not None:  # this member reads a subset of the channels
                 nodes.append(helper.make_node("Gather", [source, f"{prefix}/channels"], [f"{scope}/input"], axis=1,
@@ -134,12 +143,12 @@ def combine(models: list, mirror: bool = False, description: str = ""):
     graph = helper.make_graph(nodes, "radarpose_ensemble", [graph_input], [output], initializers)
     combined = helper.make_model(graph, opset_imports=list(members[0].opset_import))
     combined.ir_version = max(m.ir_version for m in members)
-    combined.doc_string = (f"radarpose_ros skeleton CNN: mean of {len(members)} member(s)"
-                           f"{' and their mirror images' if mirror else ''} (13 joints in radar_link)")
+    combined.doc_string = (f"radarpose_ros skeleton CNN: mean of {len(outputs)} predictions by {len(members)} "
+                           f"member(s), {len(mirrored)} of them also on the mirrored views (13 joints in radar_link)")
     meta = dict(metas[widest])
     meta["data_summary"] = {**metas[widest].get("data_summary", {}), "description": description or
                             metas[widest].get("data_summary", {}).get("description", ""),
-                            "ensemble": {"members": len(members), "mirror": bool(mirror),
+                            "ensemble": {"members": len(members), "mirrored": sorted(mirrored),
                                          "member_metrics": [m.get("metrics", {}) for m in metas]}}
     entry = combined.metadata_props.add()
     entry.key, entry.value = METADATA_KEY, json.dumps(meta)
