@@ -50,8 +50,8 @@ from radarpose_msgs.msg import RadarDetections, RadarFrame, Skeleton  # noqa: E4
 from sensor_msgs.msg import PointCloud2  # noqa: E402
 
 from radarpose_ros.core.timesync import stamp_ns, time_ns  # noqa: E402
-from radarpose_ros.demo import demo_specs  # noqa: E402
-from radarpose_ros.launcher import Launcher, NodeFailure  # noqa: E402
+from radarpose_ros.demo import affinity_map, demo_specs  # noqa: E402
+from radarpose_ros.launcher import Launcher, NodeFailure, parse_cpus  # noqa: E402
 from radarpose_ros.ros.conversions import array_from_skeleton  # noqa: E402
 from radarpose_ros.ros.dds import use_graph_dds_profile  # noqa: E402
 from radarpose_ros.ros.qos import RECORDER_QOS, RELIABLE_QOS  # noqa: E402
@@ -171,7 +171,12 @@ def main() -> int:
     parser.add_argument("--stages", action="store_true",
                         help="also subscribe to /radar/detections and /radar/points and report when each stage's "
                              "output arrives (two more subscribers: they add some load)")
+    parser.add_argument("--pipeline-cpus", help="run the four pipeline nodes on these CPUs (as radarpose demo)")
+    parser.add_argument("--other-cpus", help="run the other processes, this listener among them, on these CPUs")
     args = parser.parse_args()
+    pipeline_cpus, other_cpus = (parse_cpus(text) if text else None for text in (args.pipeline_cpus, args.other_cpus))
+    if other_cpus:
+        os.sched_setaffinity(0, other_cpus)  # before rclpy starts its threads: they inherit it
 
     signal.signal(signal.SIGINT, signal.default_int_handler)  # Ctrl-C works when started in the background too
     context = rclpy.Context()
@@ -191,7 +196,7 @@ def main() -> int:
     # Only the pipeline runs: the fake card simulates its 10 s loop before it streams, and adc_monitor is left
     # out (this process does the accounting).
     specs = demo_specs(scene_duration_s=10.0, monitor=False, prerender=True)
-    launcher = Launcher(specs, log=lambda _: None)
+    launcher = Launcher(specs, log=lambda _: None, affinity=affinity_map(specs, pipeline_cpus, other_cpus))
     # --duration counts streaming: add the start-up (the card simulating its loop before it answers).
     startup_s = sum(spec.delay_s for spec in specs)
     samples: dict[str, list[tuple[float, float, float]]] = {}
@@ -240,7 +245,8 @@ def main() -> int:
         nodes[name] = {"cpu_percent": float(cpu), "rss_mb_after_warm_up": float(steady[0, 2]),
                        "rss_mb_end": float(steady[-1, 2]), "rss_growth_mb": float(steady[-1, 2] - steady[0, 2])}
     result = {
-        "duration_s": elapsed, "frames": int(numbers.size), "frames_missing": missing,
+        "duration_s": elapsed, "pipeline_cpus": args.pipeline_cpus, "other_cpus": args.other_cpus,
+        "frames": int(numbers.size), "frames_missing": missing,
         "frames_incomplete": int(sum(not c for _, c in listener.frames)),
         "incomplete_frame_numbers": [int(n) for n, c in listener.frames if not c][:50],
         "frames_per_s": numbers.size / max(elapsed, 1e-9), "skeletons": int(len(latency_rows)),

@@ -62,11 +62,30 @@ def _evaluate(args: argparse.Namespace) -> int:
     return 0
 
 
+def _cpu_options(args: argparse.Namespace):
+    """(pipeline CPUs, other CPUs) of --pipeline-cpus / --other-cpus; None each when not given."""
+    from radarpose_ros.launcher import parse_cpus
+
+    return tuple(parse_cpus(text) if text else None for text in (args.pipeline_cpus, args.other_cpus))
+
+
+def _add_cpu_arguments(parser: argparse.ArgumentParser) -> None:
+    parser.add_argument("--pipeline-cpus", metavar="LIST",
+                        help="run dca1000_ingest, range_doppler, mvdr_pointcloud and pose_inference on these CPUs "
+                             "(1, 0,2 or 2-3); on a 2-core machine one core for them is faster (docs/benchmarks.md)")
+    parser.add_argument("--other-cpus", metavar="LIST", help="run the graph's other processes on these CPUs")
+
+
 def _demo(args: argparse.Namespace) -> int:
     from radarpose_ros.demo import run_demo
 
+    try:
+        pipeline, other = _cpu_options(args)
+    except ValueError as error:
+        print(f"radarpose demo: {error}", file=sys.stderr)
+        return 2
     return run_demo(duration_s=args.duration, out_dir=None if args.no_output else args.out_dir,
-                    record_raw=args.record_raw)
+                    record_raw=args.record_raw, pipeline_cpus=pipeline, other_cpus=other)
 
 
 def _run(args: argparse.Namespace) -> int:
@@ -75,8 +94,10 @@ def _run(args: argparse.Namespace) -> int:
 
     params = args.params or str(config_path("awr1843_live.yaml"))
     try:
-        return run_live(params, uart_port=args.uart_port, restart=args.restart, duration_s=args.duration)
-    except RunError as error:
+        pipeline, other = _cpu_options(args)
+        return run_live(params, uart_port=args.uart_port, restart=args.restart, duration_s=args.duration,
+                        pipeline_cpus=pipeline, other_cpus=other)
+    except (RunError, ValueError) as error:
         print(f"radarpose run: {error}", file=sys.stderr)
         return 2
 
@@ -626,6 +647,7 @@ def build_parser() -> argparse.ArgumentParser:
     run.add_argument("--uart-port", help="the radar's CLI port (overrides the file), e.g. /dev/ttyACM0")
     run.add_argument("--restart", action="store_true", help="restart a node that fails instead of stopping all")
     run.add_argument("--duration", type=float, default=0.0, help="stop after this many seconds (0 = at Ctrl-C)")
+    _add_cpu_arguments(run)
     run.set_defaults(func=_run)
 
     demo = commands.add_parser("demo", help="run the live demo graph (no radar needed)",
@@ -636,6 +658,7 @@ def build_parser() -> argparse.ArgumentParser:
                       help="where the demo writes its MCAP recording and PNG snapshot (default ./demo_output)")
     demo.add_argument("--no-output", action="store_true", help="record nothing, write no snapshot")
     demo.add_argument("--record-raw", action="store_true", help="also record /radar/adc (7.6 MB/s)")
+    _add_cpu_arguments(demo)
     demo.set_defaults(func=_demo)
     return parser
 

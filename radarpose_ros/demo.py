@@ -59,7 +59,24 @@ def demo_specs(scene_seed: int = DEMO_SCENE_SEED, scene_duration_s: float = DEMO
     return specs
 
 
-def run_demo(duration_s: float = 10.0, out_dir: str | Path | None = "demo_output", record_raw: bool = False) -> int:
+# The nodes a frame passes through on its way to a skeleton.
+PIPELINE = ("dca1000_ingest", "range_doppler", "mvdr_pointcloud", "pose_inference")
+
+
+def affinity_map(specs, pipeline_cpus: frozenset[int] | None, other_cpus: frozenset[int] | None) -> dict:
+    """CPUs per process: the PIPELINE nodes on ``pipeline_cpus``, every other process on ``other_cpus``
+    (None: wherever the kernel puts them). On the 2-core development machine, the pipeline on one core and
+    the rest on the other took 1-1.7 ms off the median latency (docs/benchmarks.md)."""
+    out = {}
+    for spec in specs:
+        cpus = pipeline_cpus if spec.name in PIPELINE else other_cpus
+        if cpus:
+            out[spec.name] = cpus
+    return out
+
+
+def run_demo(duration_s: float = 10.0, out_dir: str | Path | None = "demo_output", record_raw: bool = False,
+             pipeline_cpus: frozenset[int] | None = None, other_cpus: frozenset[int] | None = None) -> int:
     """Run the demo graph; with ``out_dir``, record an MCAP bag and a PNG snapshot there."""
     bag = snapshot = None
     if out_dir is not None:
@@ -67,7 +84,8 @@ def run_demo(duration_s: float = 10.0, out_dir: str | Path | None = "demo_output
         out_dir.mkdir(parents=True, exist_ok=True)
         stamp = time.strftime("%Y%m%d-%H%M%S")
         bag, snapshot = out_dir / f"demo_{stamp}", out_dir / f"demo_{stamp}.png"
-    launcher = Launcher(demo_specs(bag=bag, snapshot=snapshot, record_raw=record_raw))
+    specs = demo_specs(bag=bag, snapshot=snapshot, record_raw=record_raw)
+    launcher = Launcher(specs, affinity=affinity_map(specs, pipeline_cpus, other_cpus))
     print("radarpose demo: fake DCA1000 (a simulated person) --UDP--> dca1000_ingest --/radar/adc--> range_doppler "
           "--/radar/detections--> mvdr_pointcloud --/radar/points--> pose_inference --/radar/skeleton--> "
           "adc_monitor (+ sim_ground_truth --/ground_truth/skeleton--> adc_monitor), "
@@ -119,8 +137,10 @@ def live_specs(params_file: str | Path, uart_port: str | None = None, restart: b
 
 
 def run_live(params_file: str | Path, uart_port: str | None = None, restart: bool = False,
-             duration_s: float = 0.0) -> int:
-    launcher = Launcher(live_specs(params_file, uart_port, restart))
+             duration_s: float = 0.0, pipeline_cpus: frozenset[int] | None = None,
+             other_cpus: frozenset[int] | None = None) -> int:
+    specs = live_specs(params_file, uart_port, restart)
+    launcher = Launcher(specs, affinity=affinity_map(specs, pipeline_cpus, other_cpus))
     print(f"radarpose run: {', '.join(name for name, _ in LIVE_NODES)} with {params_file}"
           f"{' (nodes restart when they fail)' if restart else ''}", flush=True)
     return _run_graph(launcher, duration_s, "run")

@@ -71,10 +71,33 @@ class NodeFailure(RuntimeError):
     """A node of the graph exited on its own; names it."""
 
 
+def parse_cpus(text: str) -> frozenset[int]:
+    """CPUs from '1', '0,2' or '2-3'; ValueError for other text or CPUs this process may not use."""
+    cpus: set[int] = set()
+    try:
+        for part in filter(None, (p.strip() for p in text.split(","))):
+            first, _, last = part.partition("-")
+            cpus.update(range(int(first), int(last or first) + 1))
+    except ValueError:
+        raise ValueError(f"'{text}' is not a CPU list (such as 1, 0,2 or 2-3)") from None
+    available = os.sched_getaffinity(0)
+    if not cpus or not cpus <= available:
+        raise ValueError(f"CPUs {sorted(cpus - available) or text!r} are not available here "
+                         f"(this process may use {sorted(available)})")
+    return frozenset(cpus)
+
+
 class Launcher:
     def __init__(self, specs: Sequence[NodeSpec | ProcessSpec], env: Mapping[str, str] | None = None,
-                 grace_period_s: float = 5.0, log: Callable[[str], None] | None = None):
+                 grace_period_s: float = 5.0, log: Callable[[str], None] | None = None,
+                 affinity: Mapping[str, frozenset[int]] | None = None):
+        """``affinity``: CPUs per process name, set in the child before it starts (every thread it
+        makes inherits them); the others run wherever the kernel puts them."""
         self.specs = list(specs)
+        self.affinity = dict(affinity or {})
+        unknown = sorted(set(self.affinity) - {spec.name for spec in self.specs})
+        if unknown:
+            raise ValueError(f"CPU affinity for {unknown}, which the graph does not run")
         self.env = dict(os.environ if env is None else env)
         # One BLAS thread per node: the graph is one process per node already, and OpenBLAS's worker
         # threads spin while they wait, taking a core from the other nodes (measured: mvdr_pointcloud at
@@ -94,7 +117,9 @@ class Launcher:
             self._start(spec)
 
     def _start(self, spec: NodeSpec | ProcessSpec) -> None:
-        self.processes[spec.name] = subprocess.Popen(spec.command(), env=self.env)
+        cpus = self.affinity.get(spec.name)
+        pin = (lambda: os.sched_setaffinity(0, cpus)) if cpus else None
+        self.processes[spec.name] = subprocess.Popen(spec.command(), env=self.env, preexec_fn=pin)
         self.log(f"started {spec.name} (pid {self.processes[spec.name].pid})")
 
     def poll(self) -> None:

@@ -94,3 +94,34 @@ def test_simulate_command_errors_are_one_line(tmp_path):
                                 capture_output=True, text=True, timeout=60)
         assert result.returncode == 2, result.stderr
         assert cause in result.stderr and "Traceback" not in result.stderr, result.stderr
+
+
+def test_launcher_pins_processes_to_their_cpus(tmp_path):
+    """Each process starts on the CPUs the launcher was given for it (its threads inherit them)."""
+    import os
+    import sys
+
+    from radarpose_ros.demo import PIPELINE, affinity_map, demo_specs
+    from radarpose_ros.launcher import ProcessSpec, parse_cpus
+
+    cpus = sorted(os.sched_getaffinity(0))
+    probe = "import os, sys, threading; t = threading.Thread(target=lambda: None); t.start(); " \
+            "open(sys.argv[1], 'w').write(','.join(map(str, sorted(os.sched_getaffinity(0)))))"
+    specs = [ProcessSpec(f"p{k}", [sys.executable, "-c", probe, str(tmp_path / f"p{k}")]) for k in range(2)]
+    launcher = Launcher(specs, log=lambda _: None, affinity={"p0": frozenset(cpus[-1:])})
+    launcher.start()
+    for process in launcher.processes.values():
+        process.wait(timeout=30)
+    assert (tmp_path / "p0").read_text() == str(cpus[-1])
+    assert (tmp_path / "p1").read_text() == ",".join(map(str, cpus))  # not pinned: where the launcher may run
+    with pytest.raises(ValueError, match="which the graph does not run"):
+        Launcher(specs, affinity={"nobody": frozenset(cpus[:1])})
+    with pytest.raises(ValueError, match="not available here"):
+        parse_cpus(str(max(cpus) + 1))
+    with pytest.raises(ValueError, match="not a CPU list"):
+        parse_cpus("one")
+    assert parse_cpus(f"{cpus[0]}-{cpus[-1]}") == frozenset(cpus)
+    demo = demo_specs()
+    pinned = affinity_map(demo, frozenset(cpus[-1:]), frozenset(cpus[:1]))
+    assert {name for name, c in pinned.items() if c == frozenset(cpus[-1:])} >= set(PIPELINE)
+    assert pinned["fake_dca1000"] == frozenset(cpus[:1])
