@@ -48,7 +48,6 @@ class _Layer:
     weight: str
     bias: str
     relu: bool = False  # a Relu follows (before the next layer)
-    flatten: bool = False  # a Flatten follows
 
 
 def _layers(graph) -> list[_Layer]:
@@ -77,8 +76,6 @@ def _layers(graph) -> list[_Layer]:
                 continue
             if node.op_type == "Relu":
                 layers[-1].relu = True
-            elif node.op_type == "Flatten":
-                layers[-1].flatten = True
         elif node.op_type in ("Constant", "Reshape"):
             continue
         else:
