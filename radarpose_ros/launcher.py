@@ -153,8 +153,15 @@ class Launcher:
             self.stop()
 
     def stop(self) -> dict[str, int | None]:
-        """Stop every node; returns their exit codes."""
-        alive = {name: p for name, p in self.processes.items() if p.poll() is None}
+        """Stop the nodes, then the other processes: a fake DCA1000 still answers the ingest node's
+        RECORD_STOP, a recorder keeps the nodes' last messages. Returns every exit code."""
+        nodes = {spec.name for spec in self.specs if isinstance(spec, NodeSpec)}
+        for wave in (nodes, set(self.processes) - nodes):
+            self._stop_all({name: p for name, p in self.processes.items() if name in wave and p.poll() is None})
+        return {name: p.returncode for name, p in self.processes.items()}
+
+    def _stop_all(self, alive: dict[str, subprocess.Popen]) -> None:
+        """SIGINT to all of ``alive`` at once, then SIGTERM and SIGKILL for what outlives the grace period."""
         for process in alive.values():
             process.send_signal(signal.SIGINT)
         deadline = time.monotonic() + self.grace_period_s
@@ -169,4 +176,3 @@ class Launcher:
                 except subprocess.TimeoutExpired:
                     process.kill()
                     process.wait()
-        return {name: p.returncode for name, p in self.processes.items()}
