@@ -41,6 +41,56 @@ def _metadata(model) -> dict:
     return meta
 
 
+def _input_layout(metas: list[dict]) -> tuple[int, list[list[int] | None]]:
+    """(the widest member, for each member the indices of its channels in the widest one's, None when it
+    reads them all). ValueError when the members' inputs do not fit together."""
+    for k, meta in enumerate(metas[1:], start=1):
+        for field in _INPUT_FIELDS:
+            if meta.get(field) != metas[0].get(field):
+                raise ValueError(f"member {k} differs from member 0 in '{field}': "
+                                 f"{meta.get(field)!r} != {metas[0].get(field)!r}")
+    widest = max(range(len(metas)), key=lambda k: len(metas[k]["channels"]))
+    channels = metas[widest]["channels"]
+    picks: list[list[int] | None] = []
+    for k, meta in enumerate(metas):
+        if any(c not in channels for c in meta["channels"]):
+            raise ValueError(f"member {k}'s channels {meta['channels']} are not among member {widest}'s {channels}")
+        index = [channels.index(c) for c in meta["channels"]]
+        for field in ("mean", "std"):
+            mine, theirs = np.asarray(meta[field]), np.asarray(metas[widest][field])[index]
+            if not np.allclose(mine, theirs, rtol=1e-6, atol=0):
+                raise ValueError(f"member {k} differs from member {widest} in '{field}' of its channels "
+                                 f"{meta['channels']}: {mine.tolist()} != {theirs.tolist()}")
+        picks.append(None if index == list(range(len(channels))) else index)
+    return widest, picks
+
+
+def _copied_nodes(member, prefix: str, scope: str, source: str) -> tuple[list, str]:
+    """The member's nodes reading ``source`` instead of its input, their tensors renamed into ``scope``
+    (its weights into ``prefix``, shared by its copies); returns (nodes, the name of their output)."""
+    import onnx
+
+    member_input = member.graph.input[0].name
+    weights = {t.name for t in member.graph.initializer}
+
+    def rename(tensor: str) -> str:
+        if tensor == member_input:
+            return source
+        if tensor in weights:
+            return f"{prefix}/{tensor}"
+        return f"{scope}/{tensor}" if tensor else tensor
+
+    nodes = []
+    for node in member.graph.node:
+        copy = onnx.NodeProto()
+        copy.CopyFrom(node)
+        copy.name = f"{scope}/{node.name}"
+        copy.input[:] = [rename(t) for t in node.input]
+        copy.output[:] = [rename(t) for t in node.output]
+        nodes.append(copy)
+    return nodes, rename(member.graph.output[0].name)
+
+
 def combine(models: list, mirror: bool | list[int] = False, description: str = ""):
     """One ONNX ModelProto averaging ``models`` (ModelProtos of `radarpose train`) and, with ``mirror``,
     their predictions on the mirrored views: True for every member, or the indices of the members to
@@ -54,26 +104,8 @@ def combine(models: list, mirror: bool | list[int] = False, description: str = "
     if mirrored - set(range(len(models))):
         raise ValueError(f"members to mirror {sorted(mirrored)} are not all among the {len(models)} members")
     metas = [_metadata(m) for m in models]
-    for k, meta in enumerate(metas[1:], start=1):
-        for field in _INPUT_FIELDS:
-            if meta.get(field) != metas[0].get(field):
-                raise ValueError(f"member {k} differs from member 0 in '{field}': "
-                                 f"{meta.get(field)!r} != {metas[0].get(field)!r}")
-    # The combined model's input: the channels of the widest member; the others read the ones they use.
-    widest = max(range(len(metas)), key=lambda k: len(metas[k]["channels"]))
+    widest, picks = _input_layout(metas)  # the combined input: the widest member's channels
     channels = metas[widest]["channels"]
-    picks = []
-    for k, meta in enumerate(metas):
-        missing = [c for c in meta["channels"] if c not in channels]
-        if missing:
-            raise ValueError(f"member {k}'s channels {meta['channels']} are not among member {widest}'s {channels}")
-        index = [channels.index(c) for c in meta["channels"]]
-        for field in ("mean", "std"):
-            mine, theirs = np.asarray(meta[field]), np.asarray(metas[widest][field])[index]
-            if not np.allclose(mine, theirs, rtol=1e-6, atol=0):
-                raise ValueError(f"member {k} differs from member {widest} in '{field}' of its channels "
-                                 f"{meta['channels']}: {mine.tolist()} != {theirs.tolist()}")
-        picks.append(None if index == list(range(len(channels))) else index)
     opsets = {tuple((o.domain, o.version) for o in m.opset_import) for m in models}
     if len(opsets) > 1:
         raise ValueError(f"members use different opsets: {sorted(opsets)}")
@@ -88,9 +120,9 @@ def combine(models: list, mirror: bool | list[int] = False, description: str = "
             raise ValueError(f"member {i}: {error} (combine the original members instead of an ensemble)") from None
     graph_input = members[widest].graph.input[0]
     name_in = graph_input.name
-    columns = graph_input.type.tensor_type.shape.dim[3].dim_value
     nodes, initializers, outputs = [], [], []
     if mirrored:
+        columns = graph_input.type.tensor_type.shape.dim[3].dim_value
         front = columns // 2
         order = np.concatenate([np.arange(front)[::-1], np.arange(front, columns)]).astype(np.int64)
         initializers += [numpy_helper.from_array(order, "mirror/columns"),
@@ -102,34 +134,17 @@ def combine(models: list, mirror: bool | list[int] = False, description: str = "
         prefix = f"m{i}"
         initializers += [numpy_helper.from_array(numpy_helper.to_array(t), f"{prefix}/{t.name}")
                          for t in member.graph.initializer]
-        weights = {t.name for t in member.graph.initializer}
         if picks[i] is not None:
             initializers.append(numpy_helper.from_array(np.array(picks[i], np.int64), f"{prefix}/channels"))
         for variant, source in (("", name_in),) + ((("mirrored", "mirror/features"),) if i in mirrored else ()):
-            scope = f"{prefix}{'/' + variant if variant else ''}"
+            scope = f"{prefix}/{variant}" if variant else prefix
             if picks[i] is not None:  # this member reads a subset of the channels
                 nodes.append(helper.make_node("Gather", [source, f"{prefix}/channels"], [f"{scope}/input"], axis=1,
                                               name=f"{scope}/channels"))
                 source = f"{scope}/input"
-
-            member_input = member.graph.input[0].name
-
-            def rename(tensor: str) -> str:
-                if tensor == member_input:
-                    return source
-                if tensor in weights:
-                    return f"{prefix}/{tensor}"
-                return f"{scope}/{tensor}" if tensor else tensor
-
-            for node in member.graph.node:
-                copy = onnx.NodeProto()
-                copy.CopyFrom(node)
-                copy.name = f"{scope}/{node.name}"
-                copy.input[:] = [rename(t) for t in node.input]
-                copy.output[:] = [rename(t) for t in node.output]
-                nodes.append(copy)
-            out = rename(member.graph.output[0].name)
-            if variant:
+            copied, out = _copied_nodes(member, prefix, scope, source)
+            nodes += copied
+            if variant:  # the prediction of the mirror image, turned back
                 nodes += [helper.make_node("Gather", [out, "mirror/joints"], [f"{scope}/swapped"], axis=1,
                                            name=f"{scope}/swap_left_right"),
                           helper.make_node("Mul", [f"{scope}/swapped", "mirror/flip_y"], [f"{scope}/unmirrored"],
@@ -146,8 +161,8 @@ def combine(models: list, mirror: bool | list[int] = False, description: str = "
     combined.doc_string = (f"radarpose_ros skeleton CNN: mean of {len(outputs)} predictions by {len(members)} "
                            f"member(s), {len(mirrored)} of them also on the mirrored views (13 joints in radar_link)")
     meta = dict(metas[widest])
-    meta["data_summary"] = {**metas[widest].get("data_summary", {}), "description": description or
-                            metas[widest].get("data_summary", {}).get("description", ""),
+    summary = metas[widest].get("data_summary", {})
+    meta["data_summary"] = {**summary, "description": description or summary.get("description", ""),
                             "ensemble": {"members": len(members), "mirrored": sorted(mirrored),
                                          "member_metrics": [m.get("metrics", {}) for m in metas]}}
     entry = combined.metadata_props.add()
