@@ -439,7 +439,8 @@ def train(dataset: Dataset, out: str | Path, params: TrainParams = TrainParams()
                                                                     val_idx[members])
     spec = dataset.spec
     channels = list(dataset.channels) + list(params.extra_channels)
-    metadata = ModelMetadata(channels=channels, points=spec.points, side=spec.side, mean=mean.tolist(), std=std.tolist(), joint_names=list(JOINT_NAMES), frame_id="radar_link", window=window,
+    metadata = ModelMetadata(channels=channels, points=spec.points, side=spec.side, mean=mean.tolist(),
+                             std=std.tolist(), joint_names=list(JOINT_NAMES), frame_id="radar_link", window=window,
                              centre_axes=params.centre, kind=spec.kind, bins=spec.bins if spec.kind == "views" else 0,
                              data_summary={"frames": int(len(dataset)), "groups": int(len(np.unique(dataset.groups))),
                                            "description": description},
