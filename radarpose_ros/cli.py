@@ -4,6 +4,7 @@ from __future__ import annotations
 import argparse
 import json
 import sys
+from pathlib import Path
 
 from radarpose_ros.core.radar_config import ConfigError, format_summary, load_cfg
 from radarpose_ros.training import LR_SCHEDULES
@@ -335,6 +336,8 @@ def _train(args: argparse.Namespace) -> int:
     from radarpose_ros.dataset import Dataset, dataset_from_bag
 
     try:
+        # Before the data are read and the hours of training: an --out that cannot be written fails now.
+        Path(args.out).parent.mkdir(parents=True, exist_ok=True)
         spec = _feature_spec(args)
         parts = [dataset_from_bag(bag, spec, group=i, max_slop_s=args.max_slop, window=args.window)
                  for i, bag in enumerate(args.bag or [])]
@@ -361,6 +364,10 @@ def _train(args: argparse.Namespace) -> int:
     held = report["test"] or report["validation"]
     print(f"wrote {args.out}: {'test' if report['test'] else 'validation'} MPJPE {held['mpjpe_m'] * 100:.1f} cm, "
           f"MAE {held['mae_m'] * 100:.1f} cm over {held['frames']} frames ({report['epochs_run']} epochs)")
+    if report.get("compaction"):
+        from radarpose_ros.training.compact import CompactionReport
+
+        print(f"compacted at export: {CompactionReport(**report['compaction']).summary()}")
     if "cross_validation" in report:
         cv = report["cross_validation"]
         print(f"{len(cv['folds'])}-fold cross-validation: MPJPE {cv['mpjpe_m_mean'] * 100:.1f} "

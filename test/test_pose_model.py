@@ -254,3 +254,17 @@ def test_a_derived_range_channel_trains_as_inference_computes_it(mars_bag, tmp_p
         report["validation"]["mpjpe_m"], abs=1e-5)
     with pytest.raises(ValueError, match="cannot add channels"):
         train(plain, tmp_path / "again.onnx", TrainParams(epochs=1, progress=False, extra_channels=("count",)))
+
+
+def test_an_unwritable_out_fails_before_training(tmp_path):
+    """`radarpose train --out` in a folder that cannot exist fails at once with one line, not after the
+    training; a folder that does not exist yet is made."""
+    import subprocess
+    import sys
+
+    blocker = tmp_path / "a_file"
+    blocker.write_text("")
+    result = subprocess.run([sys.executable, "-m", "radarpose_ros.cli", "train", "--dataset", str(tmp_path / "no.npz"),
+                             "--out", str(blocker / "m.onnx")], capture_output=True, text=True, timeout=120)
+    assert result.returncode == 2 and "radarpose train:" in result.stderr and "a_file" in result.stderr
+    assert "Traceback" not in result.stderr
