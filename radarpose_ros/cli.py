@@ -396,7 +396,12 @@ def _ensemble(args: argparse.Namespace) -> int:
     except ValueError as error:
         print(f"radarpose ensemble: {error}", file=sys.stderr)
         return 2
-    onnx.save(combined, args.out)
+    try:
+        Path(args.out).parent.mkdir(parents=True, exist_ok=True)
+        onnx.save(combined, args.out)
+    except OSError as error:
+        print(f"radarpose ensemble: cannot write {args.out}: {error}", file=sys.stderr)
+        return 2
     print(f"wrote {args.out}: {combined.doc_string.split(': ', 1)[1]}")
     return 0
 
