@@ -75,8 +75,9 @@ def test_members_that_do_not_fit_are_refused(tmp_path):
                           "--out", str(tmp_path / "x.onnx")], capture_output=True, text=True)
     assert out.returncode == 2 and "none.onnx: not a loadable ONNX model" in out.stderr
     (tmp_path / "a_file").write_text("")
-    out = subprocess.run([sys.executable, "-m", "radarpose_ros.cli", "ensemble", str(config_path("models/pose_mars.onnx")),
-                          "--out", str(tmp_path / "a_file" / "x.onnx")], capture_output=True, text=True)
+    out = subprocess.run([sys.executable, "-m", "radarpose_ros.cli", "ensemble",
+                          str(config_path("models/pose_mars.onnx")), "--out", str(tmp_path / "a_file" / "x.onnx")],
+                         capture_output=True, text=True)
     assert out.returncode == 2 and "cannot write" in out.stderr and "Traceback" not in out.stderr
 
 

@@ -264,7 +264,8 @@ def test_an_unwritable_out_fails_before_training(tmp_path):
 
     blocker = tmp_path / "a_file"
     blocker.write_text("")
-    result = subprocess.run([sys.executable, "-m", "radarpose_ros.cli", "train", "--dataset", str(tmp_path / "no.npz"),
-                             "--out", str(blocker / "m.onnx")], capture_output=True, text=True, timeout=120)
+    result = subprocess.run([sys.executable, "-m", "radarpose_ros.cli", "train", "--dataset",
+                             str(tmp_path / "no.npz"), "--out", str(blocker / "m.onnx")],
+                            capture_output=True, text=True, timeout=120)
     assert result.returncode == 2 and "radarpose train:" in result.stderr and "a_file" in result.stderr
     assert "Traceback" not in result.stderr
