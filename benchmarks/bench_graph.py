@@ -174,7 +174,7 @@ def main() -> int:
     parser.add_argument("--pipeline-cpus", help="run the four pipeline nodes on these CPUs (as radarpose demo)")
     parser.add_argument("--other-cpus", help="run the other processes, this listener among them, on these CPUs")
     args = parser.parse_args()
-    pipeline_cpus, other_cpus = (parse_cpus(text) if text else None for text in (args.pipeline_cpus, args.other_cpus))
+    pipeline_cpus, other_cpus = parse_cpus(args.pipeline_cpus), parse_cpus(args.other_cpus)
     if other_cpus:
         os.sched_setaffinity(0, other_cpus)  # before rclpy starts its threads: they inherit it
 

@@ -63,25 +63,19 @@ def _evaluate(args: argparse.Namespace) -> int:
     return 0
 
 
-def _cpu_options(args: argparse.Namespace):
-    """(pipeline CPUs, other CPUs) of --pipeline-cpus / --other-cpus; None each when not given."""
-    from radarpose_ros.launcher import parse_cpus
-
-    return tuple(parse_cpus(text) if text else None for text in (args.pipeline_cpus, args.other_cpus))
-
-
 def _add_cpu_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--pipeline-cpus", metavar="LIST",
                         help="run dca1000_ingest, range_doppler, mvdr_pointcloud and pose_inference on these CPUs "
-                             "(1, 0,2 or 2-3); on a 2-core machine one core for them is faster (docs/benchmarks.md)")
+                             "(1, 0,2 or 2-3), e.g. away from other robot software (docs/benchmarks.md)")
     parser.add_argument("--other-cpus", metavar="LIST", help="run the graph's other processes on these CPUs")
 
 
 def _demo(args: argparse.Namespace) -> int:
     from radarpose_ros.demo import run_demo
+    from radarpose_ros.launcher import parse_cpus
 
     try:
-        pipeline, other = _cpu_options(args)
+        pipeline, other = parse_cpus(args.pipeline_cpus), parse_cpus(args.other_cpus)
     except ValueError as error:
         print(f"radarpose demo: {error}", file=sys.stderr)
         return 2
@@ -91,11 +85,12 @@ def _demo(args: argparse.Namespace) -> int:
 
 def _run(args: argparse.Namespace) -> int:
     from radarpose_ros.demo import RunError, run_live
+    from radarpose_ros.launcher import parse_cpus
     from radarpose_ros.paths import config_path
 
     params = args.params or str(config_path("awr1843_live.yaml"))
     try:
-        pipeline, other = _cpu_options(args)
+        pipeline, other = parse_cpus(args.pipeline_cpus), parse_cpus(args.other_cpus)
         return run_live(params, uart_port=args.uart_port, restart=args.restart, duration_s=args.duration,
                         pipeline_cpus=pipeline, other_cpus=other)
     except (RunError, ValueError) as error:

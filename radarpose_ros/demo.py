@@ -65,8 +65,8 @@ PIPELINE = ("dca1000_ingest", "range_doppler", "mvdr_pointcloud", "pose_inferenc
 
 def affinity_map(specs, pipeline_cpus: frozenset[int] | None, other_cpus: frozenset[int] | None) -> dict:
     """CPUs per process: the PIPELINE nodes on ``pipeline_cpus``, every other process on ``other_cpus``
-    (None: wherever the kernel puts them). On the 2-core development machine, the pipeline on one core and
-    the rest on the other took 1-1.7 ms off the median latency (docs/benchmarks.md)."""
+    (None: wherever the kernel puts them). On the 2-core development machine it gave no consistent latency
+    gain (docs/benchmarks.md); it is for machines with cores to spare."""
     out = {}
     for spec in specs:
         cpus = pipeline_cpus if spec.name in PIPELINE else other_cpus

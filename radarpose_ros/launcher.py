@@ -71,8 +71,11 @@ class NodeFailure(RuntimeError):
     """A node of the graph exited on its own; names it."""
 
 
-def parse_cpus(text: str) -> frozenset[int]:
-    """CPUs from '1', '0,2' or '2-3'; ValueError for other text or CPUs this process may not use."""
+def parse_cpus(text: str | None) -> frozenset[int] | None:
+    """CPUs from '1', '0,2' or '2-3' (None or '' for no choice: None); ValueError for other text or CPUs
+    this process may not use."""
+    if not text:
+        return None
     cpus: set[int] = set()
     try:
         for part in filter(None, (p.strip() for p in text.split(","))):

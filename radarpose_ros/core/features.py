@@ -35,7 +35,9 @@ import numpy as np
 
 CHANNELS = ("x", "y", "z", "intensity", "velocity")
 VIEW_CHANNELS = ("count", "intensity", "velocity")  # the default
-VIEW_DERIVED = ("range",)  # a constant per sample, from its origin (``origin_channels``)
+# Channels that are one constant per sample, computed from its origin [N, 3] (``origin_channels``).
+_FROM_ORIGIN = {"range": lambda origins: np.hypot(origins[:, 0], origins[:, 1])}  # horizontal distance, m
+VIEW_DERIVED = tuple(_FROM_ORIGIN)
 KINDS = ("points", "views")
 
 # The views' extents, m: height absolute in radar_link, lateral and depth relative to the centre.
@@ -153,12 +155,13 @@ def origin_channels(origins: np.ndarray, names: tuple[str, ...]) -> np.ndarray:
     """[N, len(names)] float32: the per-sample constant channels (VIEW_DERIVED) of views with ``origins``
     [N, 3]: ``range``, the origin's horizontal distance from the radar."""
     origins = np.asarray(origins, dtype=np.float32)
-    columns = []
     for name in names:
-        if name != "range":
+        if name not in _FROM_ORIGIN:
             raise ValueError(f"'{name}' is not a channel derived from the origin; those are {VIEW_DERIVED}")
-        columns.append(np.hypot(origins[:, 0], origins[:, 1]))
-    return np.stack(columns, axis=1).astype(np.float32) if columns else np.zeros((len(origins), 0), np.float32)
+    out = np.zeros((len(origins), len(names)), dtype=np.float32)
+    for k, name in enumerate(names):
+        out[:, k] = _FROM_ORIGIN[name](origins)
+    return out
 
 
 def feature_map(cloud: np.ndarray, spec: FeatureSpec = FeatureSpec()) -> np.ndarray:

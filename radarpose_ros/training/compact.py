@@ -43,11 +43,20 @@ class CompactionReport:
 
 @dataclasses.dataclass
 class _Layer:
-    node: object
-    kind: str  # "Conv" or "Gemm"
-    weight: str
-    bias: str
+    node: object  # a Conv or Gemm NodeProto: inputs (x, weight, bias)
     relu: bool = False  # a Relu follows (before the next layer)
+
+    @property
+    def kind(self) -> str:
+        return self.node.op_type
+
+    @property
+    def weight(self) -> str:
+        return self.node.input[1]
+
+    @property
+    def bias(self) -> str:
+        return self.node.input[2]
 
 
 def _layers(graph) -> list[_Layer]:
@@ -59,18 +68,15 @@ def _layers(graph) -> list[_Layer]:
         if node.op_type in ("Conv", "Gemm"):
             if len(node.input) != 3:
                 raise ValueError(f"{node.op_type} {node.name} has no bias input; not a chain `radarpose train` exports")
-            if node.op_type == "Gemm":
-                attributes = {a.name: helper.get_attribute_value(a) for a in node.attribute}
-                if attributes.get("transB", 0) != 1 or attributes.get("transA", 0) != 0 or \
-                        attributes.get("alpha", 1.0) != 1.0 or attributes.get("beta", 1.0) != 1.0:
-                    raise ValueError(f"Gemm {node.name} is not a plain dense layer (transB=1, alpha=beta=1)")
-            if node.op_type == "Conv":
-                attributes = {a.name: helper.get_attribute_value(a) for a in node.attribute}
-                if attributes.get("group", 1) != 1:
-                    raise ValueError(f"Conv {node.name} is grouped; not supported")
+            attributes = {a.name: helper.get_attribute_value(a) for a in node.attribute}
+            if node.op_type == "Gemm" and (attributes.get("transB", 0) != 1 or attributes.get("transA", 0) != 0 or
+                                           attributes.get("alpha", 1.0) != 1.0 or attributes.get("beta", 1.0) != 1.0):
+                raise ValueError(f"Gemm {node.name} is not a plain dense layer (transB=1, alpha=beta=1)")
+            if node.op_type == "Conv" and attributes.get("group", 1) != 1:
+                raise ValueError(f"Conv {node.name} is grouped; not supported")
             if layers and layers[-1].kind == "Gemm" and node.op_type == "Conv":
                 raise ValueError("a convolution after a dense layer; not a chain `radarpose train` exports")
-            layers.append(_Layer(node, node.op_type, node.input[1], node.input[2]))
+            layers.append(_Layer(node))
         elif node.op_type in _BETWEEN:
             if not layers:
                 continue
@@ -108,12 +114,10 @@ def compact(model, tol: float = TOLERANCE):
             spread = w_next.shape[1] // units  # flattened positions per channel (NCHW order)
             columns = w_next.reshape(w_next.shape[0], units, spread)
             b_next = b_next + (columns[:, dead, :].sum(axis=2) * constant[dead]).sum(axis=1).astype(b_next.dtype)
-            remove = dead
-            keep = ~remove
+            keep = ~dead
             w_next = columns[:, keep, :].reshape(w_next.shape[0], -1)
         else:  # a convolution: its zero padding sees 0, not the constant, at the borders
-            remove = dead & (np.abs(constant) < tol)
-            keep = ~remove
+            keep = ~(dead & (np.abs(constant) < tol))
             w_next = w_next[:, keep]
         if not keep.any():
             raise ValueError(f"every unit of {layer.node.name} is dead: a broken model, nothing to compact")

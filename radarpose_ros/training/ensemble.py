@@ -17,50 +17,49 @@ that each copy runs only its live units.
 """
 from __future__ import annotations
 
-import json
+import dataclasses
 
 import numpy as np
 
-from radarpose_ros.core.features import VIEW_CHANNELS, VIEW_DERIVED
 from radarpose_ros.core.skeleton import MIRRORED_JOINTS, NUM_JOINTS
-from radarpose_ros.pose_model import METADATA_KEY
+from radarpose_ros.pose_model import METADATA_KEY, ModelMetadata
 from radarpose_ros.training.compact import compact
 
 # Metadata fields that define the input and the output frame: members must agree on all of them. Their
 # channels may be a subset of the widest member's, with the same normalisation on the channels they share.
 _INPUT_FIELDS = ("kind", "points", "side", "bins", "window", "centre_axes", "joint_names", "frame_id")
-_MIRROR_INVARIANT = VIEW_CHANNELS + VIEW_DERIVED  # left-right mirroring leaves these channels' values as they are
 
 
-def _metadata(model) -> dict:
+def _metadata(model) -> ModelMetadata:
     props = {p.key: p.value for p in model.metadata_props}
     if METADATA_KEY not in props:
         raise ValueError(f"a member has no '{METADATA_KEY}' metadata; not a radarpose skeleton model")
-    meta = json.loads(props[METADATA_KEY])
-    meta.setdefault("kind", "points")  # models from before views carry no kind
-    return meta
+    try:
+        return ModelMetadata.from_json(props[METADATA_KEY])
+    except (ValueError, TypeError) as error:
+        raise ValueError(f"a member's radarpose metadata is unreadable ({error})") from None
 
 
-def _input_layout(metas: list[dict]) -> tuple[int, list[list[int] | None]]:
+def _input_layout(metas: list[ModelMetadata]) -> tuple[int, list[list[int] | None]]:
     """(the widest member, for each member the indices of its channels in the widest one's, None when it
     reads them all). ValueError when the members' inputs do not fit together."""
     for k, meta in enumerate(metas[1:], start=1):
         for field in _INPUT_FIELDS:
-            if meta.get(field) != metas[0].get(field):
+            if getattr(meta, field) != getattr(metas[0], field):
                 raise ValueError(f"member {k} differs from member 0 in '{field}': "
-                                 f"{meta.get(field)!r} != {metas[0].get(field)!r}")
-    widest = max(range(len(metas)), key=lambda k: len(metas[k]["channels"]))
-    channels = metas[widest]["channels"]
+                                 f"{getattr(meta, field)!r} != {getattr(metas[0], field)!r}")
+    widest = max(range(len(metas)), key=lambda k: len(metas[k].channels))
+    channels = metas[widest].channels
     picks: list[list[int] | None] = []
     for k, meta in enumerate(metas):
-        if any(c not in channels for c in meta["channels"]):
-            raise ValueError(f"member {k}'s channels {meta['channels']} are not among member {widest}'s {channels}")
-        index = [channels.index(c) for c in meta["channels"]]
+        if any(c not in channels for c in meta.channels):
+            raise ValueError(f"member {k}'s channels {meta.channels} are not among member {widest}'s {channels}")
+        index = [channels.index(c) for c in meta.channels]
         for field in ("mean", "std"):
-            mine, theirs = np.asarray(meta[field]), np.asarray(metas[widest][field])[index]
+            mine, theirs = np.asarray(getattr(meta, field)), np.asarray(getattr(metas[widest], field))[index]
             if not np.allclose(mine, theirs, rtol=1e-6, atol=0):
                 raise ValueError(f"member {k} differs from member {widest} in '{field}' of its channels "
-                                 f"{meta['channels']}: {mine.tolist()} != {theirs.tolist()}")
+                                 f"{meta.channels}: {mine.tolist()} != {theirs.tolist()}")
         picks.append(None if index == list(range(len(channels))) else index)
     return widest, picks
 
@@ -105,13 +104,12 @@ def combine(models: list, mirror: bool | list[int] = False, description: str = "
         raise ValueError(f"members to mirror {sorted(mirrored)} are not all among the {len(models)} members")
     metas = [_metadata(m) for m in models]
     widest, picks = _input_layout(metas)  # the combined input: the widest member's channels
-    channels = metas[widest]["channels"]
     opsets = {tuple((o.domain, o.version) for o in m.opset_import) for m in models}
     if len(opsets) > 1:
         raise ValueError(f"members use different opsets: {sorted(opsets)}")
-    if mirrored and (metas[0].get("kind") != "views" or any(c not in _MIRROR_INVARIANT for c in channels)):
-        raise ValueError("mirroring applies to views models whose channels are all left-right invariant "
-                         f"({', '.join(_MIRROR_INVARIANT)}); this one is {metas[0].get('kind')} {channels}")
+    # Every views channel (counts, intensities, radial velocities, range) keeps its value in the mirror image.
+    if mirrored and metas[0].kind != "views":
+        raise ValueError(f"mirroring applies to views models; this one is {metas[0].kind} {metas[0].channels}")
     members = []
     for i, model in enumerate(models):
         try:
@@ -160,12 +158,12 @@ def combine(models: list, mirror: bool | list[int] = False, description: str = "
     combined.ir_version = max(m.ir_version for m in members)
     combined.doc_string = (f"radarpose_ros skeleton CNN: mean of {len(outputs)} predictions by {len(members)} "
                            f"member(s), {len(mirrored)} of them also on the mirrored views (13 joints in radar_link)")
-    meta = dict(metas[widest])
-    summary = metas[widest].get("data_summary", {})
-    meta["data_summary"] = {**summary, "description": description or summary.get("description", ""),
-                            "ensemble": {"members": len(members), "mirrored": sorted(mirrored),
-                                         "member_metrics": [m.get("metrics", {}) for m in metas]}}
+    summary = metas[widest].data_summary
+    meta = dataclasses.replace(metas[widest], data_summary={
+        **summary, "description": description or summary.get("description", ""),
+        "ensemble": {"members": len(members), "mirrored": sorted(mirrored),
+                     "member_metrics": [m.metrics for m in metas]}})
     entry = combined.metadata_props.add()
-    entry.key, entry.value = METADATA_KEY, json.dumps(meta)
+    entry.key, entry.value = METADATA_KEY, meta.to_json()
     onnx.checker.check_model(combined)
     return combined

@@ -174,19 +174,13 @@ def train_model(dataset: Dataset, train_idx: np.ndarray, val_idx: np.ndarray, pa
     # flushed to zero.
     torch.set_flush_denormal(True)
     started = time.monotonic()
-    x = dataset.features
-    stored = x.shape[1]
-    mean, std = channel_statistics(x, train_idx)
-    extra = origin_channels(dataset.origins, params.extra_channels)  # [N, k]: one value per sample and channel
-    mean = np.concatenate([mean, extra[train_idx].mean(axis=0, dtype=np.float64)])
-    std = np.concatenate([std, extra[train_idx].std(axis=0, dtype=np.float64) + 1e-6])
+    mean, std = channel_statistics(dataset.features, train_idx)
+    extra = origin_channels(dataset.origins[train_idx], params.extra_channels)  # one value per sample and channel
+    mean = np.concatenate([mean, extra.mean(axis=0, dtype=np.float64)])
+    std = np.concatenate([std, extra.std(axis=0, dtype=np.float64) + 1e-6])
 
     def tensors(idx):
-        # One copy of the samples, normalised in place (a large dataset does not fit several times).
-        features = np.asarray(x[idx], dtype=np.float32)
-        features -= mean[:stored].astype(np.float32)[None, :, None, None]
-        features /= std[:stored].astype(np.float32)[None, :, None, None]
-        constants = ((extra[idx] - mean[stored:]) / std[stored:]).astype(np.float32)
+        features, constants = normalised_inputs(dataset, idx, mean, std, params.extra_channels)
         return (torch.from_numpy(features), torch.from_numpy(constants), torch.from_numpy(dataset.joints[idx]),
                 torch.from_numpy(dataset.valid[idx]))
 
@@ -253,6 +247,19 @@ def train_model(dataset: Dataset, train_idx: np.ndarray, val_idx: np.ndarray, pa
     model.load_state_dict(best_state)
     model.eval()
     return model, mean.astype(np.float32), std.astype(np.float32), history
+
+
+def normalised_inputs(dataset: Dataset, idx: np.ndarray, mean: np.ndarray, std: np.ndarray,
+                      extra_channels: tuple[str, ...]) -> tuple[np.ndarray, np.ndarray]:
+    """(the samples ``idx``' stored features, normalised: one float32 copy, normalised in place, as a large
+    dataset does not fit several times; their origin-derived channels [n, k], normalised).
+    ``mean`` and ``std`` cover the stored channels, then the derived ones."""
+    stored = dataset.features.shape[1]
+    features = np.asarray(dataset.features[idx], dtype=np.float32)
+    features -= mean[:stored].astype(np.float32)[None, :, None, None]
+    features /= std[:stored].astype(np.float32)[None, :, None, None]
+    constants = (origin_channels(dataset.origins[idx], extra_channels) - mean[stored:]) / std[stored:]
+    return features, constants.astype(np.float32)
 
 
 def validation_mae(model, xv, ev, yv, vv, batch: int = 2048) -> float:
@@ -329,15 +336,11 @@ def mirror_views(inputs, targets, which):
 
 def predict(model, dataset: Dataset, idx: np.ndarray, mean: np.ndarray, std: np.ndarray,
             extra_channels: tuple[str, ...] = (), batch: int = 4096) -> np.ndarray:
-    stored = dataset.features.shape[1]
     out = []
     for start in range(0, len(idx), batch):
-        part = idx[start:start + batch]
-        features = (dataset.features[part] - mean[None, :stored, None, None]) / std[None, :stored, None, None]
-        constants = (origin_channels(dataset.origins[part], extra_channels) - mean[stored:]) / std[stored:]
+        features, constants = normalised_inputs(dataset, idx[start:start + batch], mean, std, extra_channels)
         with torch.no_grad():
-            out.append(model(with_constants(torch.from_numpy(features.astype(np.float32)),
-                                            torch.from_numpy(constants.astype(np.float32)))).numpy())
+            out.append(model(with_constants(torch.from_numpy(features), torch.from_numpy(constants))).numpy())
     return np.concatenate(out) if out else np.zeros((0, NUM_JOINTS, 3), np.float32)
 
 
@@ -348,10 +351,9 @@ def evaluation(predicted: np.ndarray, dataset: Dataset, idx: np.ndarray) -> dict
             "pje_m": np.nan_to_num(pje(predicted, truth, valid), nan=-1.0).tolist()}
 
 
-def export_onnx(model, path: Path, metadata: ModelMetadata, shape: tuple[int, int, int],
-                compact_units: bool = True) -> CompactionReport | None:
-    """Write ``model`` as ONNX with ``metadata``; with ``compact_units`` the units training left dead are
-    removed and tiny weights flushed (training.compact; the same outputs, a fraction of the time)."""
+def export_onnx(model, path: Path, metadata: ModelMetadata, shape: tuple[int, int, int]) -> CompactionReport:
+    """Write ``model`` as ONNX with ``metadata``, the units training left dead removed and tiny weights
+    flushed (training.compact: the same outputs, a fraction of the time)."""
     import onnx
 
     dummy = torch.zeros(1, *shape)
@@ -361,9 +363,7 @@ def export_onnx(model, path: Path, metadata: ModelMetadata, shape: tuple[int, in
     entry = proto.metadata_props.add()
     entry.key, entry.value = METADATA_KEY, metadata.to_json()
     proto.doc_string = "radarpose_ros skeleton CNN (13 joints in radar_link)"
-    compaction = None
-    if compact_units:
-        proto, compaction = compact(proto)
+    proto, compaction = compact(proto)
     onnx.save(proto, str(path))
     return compaction
 
