@@ -12,11 +12,13 @@ CFAR detections per frame, 9 frames of snapshots. Times are medians over
 from __future__ import annotations
 
 import argparse
+import itertools
 import json
 import statistics
 import sys
 import time
 from pathlib import Path
+from typing import Iterator
 
 import numpy as np
 
@@ -49,16 +51,15 @@ def scene(config, frames: int, targets: int = 30, seed: int = 0) -> list[np.ndar
     return cubes
 
 
-def run_ours(config, raws, detections_wanted: int, period_s: float = 0.0) -> dict[str, list[float]]:
+def run_ours(config, raws, detections_wanted: int, period_s: float = 0.0) -> Iterator[dict[str, float] | None]:
     """The node's code path: raw_to_cube, RangeDopplerFrontEnd.process, MvdrEstimator.estimate, points.
+    Yields each frame's stage times (ms; None while the snapshot history fills).
 
     The range-Doppler and CFAR stages are timed again on their own (same input)
     for the breakdown; "snapshots" is the rest of the front end.
     """
     front = RangeDopplerFrontEnd(config, cfar=CfarParams(max_detections=detections_wanted))
     estimator = MvdrEstimator(front.azimuth_index, front.elevation_index)
-    times: dict[str, list[float]] = {k: [] for k in ("raw_to_cube", "range_doppler", "cfar", "snapshots", "mvdr",
-                                                      "points", "total", "detections")}
     for k, raw in enumerate(raws):
         if period_s:
             time.sleep(period_s)
@@ -79,26 +80,33 @@ def run_ours(config, raws, detections_wanted: int, period_s: float = 0.0) -> dic
         s1 = time.perf_counter()
         front.cfar.detect(power, front.range_slice)
         s2 = time.perf_counter()
-        if k >= 9:  # full snapshot history
-            for name, value in (("raw_to_cube", t1 - t0), ("range_doppler", s1 - s0), ("cfar", s2 - s1),
-                                ("snapshots", (t2 - t1) - (s2 - s0)), ("mvdr", t3 - t2), ("points", t4 - t3),
-                                ("total", t4 - t0)):
-                times[name].append(value * 1e3)
-            times["detections"].append(len(det))
-    return times
+        if k < 9:  # the snapshot history is not full yet
+            yield None
+            continue
+        stages = {"raw_to_cube": t1 - t0, "range_doppler": s1 - s0, "cfar": s2 - s1,
+                  "snapshots": (t2 - t1) - (s2 - s0), "mvdr": t3 - t2, "points": t4 - t3, "total": t4 - t0}
+        yield {**{name: value * 1e3 for name, value in stages.items()}, "detections": len(det)}
 
 
-def run_openradar(config, raws, detections_wanted: int, period_s: float = 0.0) -> dict[str, list[float]]:
+def run_openradar(config, raws, detections_wanted: int, period_s: float = 0.0) -> Iterator[dict[str, float] | None]:
+    """OpenRadar's functions on the same frames; yields each frame's stage times as run_ours."""
     import mmwave.dsp as dsp
+    from mmwave.dataloader import DCA1000
     from mmwave.dsp.utils import Window
 
     ula = config.azimuth_ula_channels()
     grid = np.radians(np.arange(-70, 71, 1.0))
     steering = np.exp(1j * np.pi * np.outer(np.arange(len(ula)), np.sin(grid))).T.astype(np.complex64)  # [G, 8]
     history = []
-    times: dict[str, list[float]] = {k: [] for k in ("range", "doppler", "cfar", "capon", "total", "detections")}
     for k, raw in enumerate(raws):
-        cube = raw_to_cube(raw, config)  # [loops, channels, samples]; not timed (same input as ours)
+        if period_s:
+            time.sleep(period_s)
+        d0 = time.perf_counter()
+        # OpenRadar's own LVDS decoding of the same words, timed on its own: it assumes I0 I1 Q0 Q1, so the
+        # chain below is fed our decoding (the same data for both chains) and only the time counts.
+        DCA1000.organize(raw, config.chirp_loops * config.num_tx_slots, config.rx_count, config.samples_per_chirp)
+        decode_ms = (time.perf_counter() - d0) * 1e3
+        cube = raw_to_cube(raw, config)  # [loops, channels, samples]
         # OpenRadar wants chirps in TX order along axis 0: [loops * slots, rx, samples].
         chirps = cube.reshape(config.chirp_loops, config.num_tx_slots, config.rx_count, -1).reshape(
             config.chirp_loops * config.num_tx_slots, config.rx_count, -1)
@@ -128,12 +136,12 @@ def run_openradar(config, raws, detections_wanted: int, period_s: float = 0.0) -
             x = np.stack([h[r, :, d] for h in history], axis=1)[ula]  # [8 channels, 9 snapshots]
             dsp.aoa_capon(x, steering)
         t4 = time.perf_counter()
-        if k >= 9:
-            for name, a, b in (("range", t0, t1), ("doppler", t1, t2), ("cfar", t2, t3), ("capon", t3, t4),
-                               ("total", t0, t4)):
-                times[name].append((b - a) * 1e3)
-            times["detections"].append(len(rows))
-    return times
+        if k < 9:
+            yield None
+            continue
+        stages = {"range": t1 - t0, "doppler": t2 - t1, "cfar": t3 - t2, "capon": t4 - t3, "total": t4 - t0}
+        yield {**{name: value * 1e3 for name, value in stages.items()}, "detections": len(rows),
+               "decode": decode_ms, "total_with_decode": decode_ms + (t4 - t0) * 1e3}
 
 
 def main() -> None:
@@ -141,6 +149,7 @@ def main() -> None:
     parser.add_argument("--frames", type=int, default=60)
     parser.add_argument("--detections", type=int, default=100)
     parser.add_argument("--skip-openradar", action="store_true")
+    parser.add_argument("--block", type=int, default=10, help="frames per turn of each chain (they alternate)")
     parser.add_argument("--period", type=float, default=0.0,
                         help="sleep this long before each frame (0.033: as a live node idles between frames; on "
                              "a virtual machine a CPU that has idled runs the next frame several times slower)")
@@ -148,16 +157,28 @@ def main() -> None:
     args = parser.parse_args()
     config = load_cfg(REPO / "config" / "awr1843_pose.cfg")
     raws = scene(config, args.frames + 9)
-    results = {"ours": run_ours(config, raws, args.detections, args.period)}
+    chains = {"ours": run_ours(config, raws, args.detections, args.period)}
     if not args.skip_openradar:
-        results["openradar"] = run_openradar(config, raws, args.detections, args.period)
+        chains["openradar"] = run_openradar(config, raws, args.detections, args.period)
+    # In turns of --block frames: within a turn a chain runs warm, frame after frame, as it would alone;
+    # the turns alternate so that both see the machine's speed, which drifts on a shared machine.
+    results: dict[str, dict[str, list[float]]] = {name: {} for name in chains}
+    remaining = len(raws)
+    while remaining > 0:
+        for name, chain in chains.items():
+            for stages in itertools.islice(chain, min(args.block, remaining)):
+                for stage, value in (stages or {}).items():
+                    results[name].setdefault(stage, []).append(value)
+        remaining -= args.block
     summary = {impl: {stage: statistics.median(values) for stage, values in times.items()}
                for impl, times in results.items()}
     for impl, stages in summary.items():
         print(impl + ": " + ", ".join(f"{stage} {value:.3f}" + ("" if stage == "detections" else " ms")
                                       for stage, value in stages.items()))
     if "openradar" in summary:
-        print(f"ratio ours/openradar total: {summary['ours']['total'] / summary['openradar']['total']:.3f}")
+        ours, theirs = summary["ours"]["total"], summary["openradar"]
+        print(f"ratio ours/openradar: {ours / theirs['total']:.3f} against its four stages (range, Doppler, CFAR, "
+              f"Capon), {ours / theirs['total_with_decode']:.3f} against them and its LVDS decoding")
     out = Path(args.out)
     out.parent.mkdir(exist_ok=True)
     out.write_text(json.dumps(summary, indent=2))

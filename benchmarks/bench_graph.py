@@ -69,8 +69,9 @@ class Listener:
         self.arrivals: dict[str, dict[int, int]] = {"adc": {}, "detections": {}, "points": {}}
         self.stage_latencies: dict[str, list[float]] = {"adc": [], "detections": [], "points": [], "skeleton": []}
         self.frames: list[tuple[int, bool]] = []
-        # (time since start, latency from the frame's first packet, from its last packet; ms)
-        self.latencies: list[tuple[float, float, float]] = []
+        # (time since start, latency from the frame's first packet, from its last packet, from its last packet
+        # to the skeleton's publication (the DDS source timestamp of the sample); ms)
+        self.latencies: list[tuple[float, float, float, float]] = []
         self.last_packet: dict[int, int] = {}  # frame stamp -> last_packet_stamp, ns
         self.frame_stamps: list[int] = []
         self.skeleton_stamps: list[int] = []
@@ -123,8 +124,9 @@ class Listener:
         if len(self.truths) > 300:
             self.truths.pop(next(iter(self.truths)))
 
-    def _on_skeleton(self, msg: Skeleton) -> None:
+    def _on_skeleton(self, msg: Skeleton, info: dict) -> None:  # rclpy passes MessageInfo to two-argument callbacks
         now = time.time_ns()
+        published = info.get("source_timestamp", 0) or float("nan")  # ns, the publisher's clock (this machine's)
         key = stamp_ns(msg.header)
         self.skeleton_stamps.append(key)
         last = self.last_packet.pop(key, None)  # None when this listener missed the frame (best effort)
@@ -134,7 +136,8 @@ class Listener:
                     self.stage_latencies[stage].append((arrivals.pop(key) - last) / 1e6)
             self.stage_latencies["skeleton"].append((now - last) / 1e6)
         self.latencies.append((time.monotonic() - self.started, (now - key) / 1e6,
-                               (now - last) / 1e6 if last is not None else float("nan")))
+                               (now - last) / 1e6 if last is not None else float("nan"),
+                               (published - last) / 1e6 if last is not None else float("nan")))
         joints, _ = array_from_skeleton(msg)
         truth = self.truths.pop(key, None)
         if truth is not None:
@@ -231,8 +234,9 @@ def main() -> int:
     first_skeleton = min(listener.skeleton_stamps) if listener.skeleton_stamps else None
     frames_since = sum(stamp >= first_skeleton for stamp in listener.frame_stamps) if first_skeleton else 0
     skeletons_since = len(set(listener.skeleton_stamps))
-    latency_rows = np.array(listener.latencies).reshape(-1, 3)
+    latency_rows = np.array(listener.latencies).reshape(-1, 4)
     rows_known = latency_rows[np.isfinite(latency_rows[:, 2])]
+    published = latency_rows[np.isfinite(latency_rows[:, 3]), 3]
     times, latency = rows_known[:, 0], rows_known[:, 2]
     span = min(60.0, (times.max() - times.min()) / 3) if times.size else 0.0
     first = latency[times <= times.min() + span] if times.size else latency
@@ -252,6 +256,8 @@ def main() -> int:
         "frames_per_s": numbers.size / max(elapsed, 1e-9), "skeletons": int(len(latency_rows)),
         "latency": percentiles(latency), "latency_first": percentiles(first), "latency_last": percentiles(last),
         "latency_from_first_packet": percentiles(latency_rows[:, 1]),
+        # From the last packet to the skeleton's publication by pose_inference (no last hop to this listener).
+        "latency_to_publication": percentiles(published),
         # From the first skeleton on (the graph is connected): frames seen here and their skeletons.
         "frames_since_first_skeleton": frames_since, "skeletons_since_first_skeleton": skeletons_since,
         "mpjpe_m": float(np.mean(listener.errors)) if listener.errors else float("nan"),
@@ -268,7 +274,7 @@ def main() -> int:
           f"MPJPE {100 * result['mpjpe_m']:.1f} cm over {result['scored_skeletons']}; from the first skeleton on: "
           f"{skeletons_since} skeletons for {frames_since} frames")
     print("dca1000_ingest counted: " + ", ".join(f"{k} {v}" for k, v in result["ingest"].items()))
-    for key in ("latency", "latency_first", "latency_last", "latency_from_first_packet"):
+    for key in ("latency", "latency_first", "latency_last", "latency_from_first_packet", "latency_to_publication"):
         r = result[key]
         print(f"{key:<25} p50 {r['p50_ms']:6.1f} ms  p99 {r['p99_ms']:6.1f} ms  ({r['count']} skeletons)")
     print("mean callback time per frame (the nodes' /diagnostics): " +

@@ -6,7 +6,7 @@ import dataclasses
 import numpy as np
 import pytest
 
-from radarpose_ros.core.adc import cube_to_raw, raw_to_cube
+from radarpose_ros.core.adc import cube_to_raw, decode_groups, raw_to_cube
 from radarpose_ros.core.radar_config import IqOrder, load_cfg
 
 
@@ -36,16 +36,22 @@ def test_word_order_by_hand(config, order):
 
 
 @pytest.mark.parametrize("order", [IqOrder.I_FIRST, IqOrder.Q_FIRST])
-def test_lane_shuffle_matches_the_plain_transpose(config, order, monkeypatch):
-    """The fast path (16-bit lanes moved within uint64 groups) against the portable one, on
-    negative and extreme words too (no sign bit may leak between lanes)."""
+def test_decoding_matches_the_definition(config, order):
+    """Against complex numbers assembled from the words' definition, on negative and extreme words too,
+    in both precisions and from big-endian words."""
     config = dataclasses.replace(config, iq_order=order)
     words = np.random.default_rng(1).integers(-32768, 32768, config.samples_per_frame * 2).astype(np.int16)
     words[:8] = [-1, 32767, -32768, 0, -2, 1, -32768, 32767]
-    fast = raw_to_cube(words, config)
-    monkeypatch.setattr("radarpose_ros.core.adc.sys.byteorder", "big")
-    np.testing.assert_array_equal(raw_to_cube(words, config), fast)
-    np.testing.assert_array_equal(raw_to_cube(words, config, dtype=np.complex128), fast.astype(np.complex128))
+    groups = words.reshape(-1, 4).astype(np.float64)  # I0 I1 Q0 Q1 or Q0 Q1 I0 I1
+    first, second = groups[:, :2], groups[:, 2:]
+    real, imag = (first, second) if order == IqOrder.I_FIRST else (second, first)
+    shape = (config.chirp_loops, config.num_virtual_channels, config.samples_per_chirp)
+    expected = (real + 1j * imag).reshape(shape)
+    np.testing.assert_array_equal(raw_to_cube(words, config), expected.astype(np.complex64))
+    np.testing.assert_array_equal(raw_to_cube(words.astype(">i2"), config, dtype=np.complex128), expected)
+    out = np.empty(words.size, dtype=np.float32)
+    decode_groups(words.reshape(-1, 4), order, out.reshape(-1, 4))
+    np.testing.assert_array_equal(out.view(np.complex64), expected.ravel().astype(np.complex64))
 
 
 def test_round_trip_of_a_real_frame(shared_data):

@@ -10,29 +10,26 @@ The cube is ``[chirp_loops, virtual_channels, samples]`` with virtual channel
 """
 from __future__ import annotations
 
-import sys
-
 import numpy as np
 
 from radarpose_ros.core.radar_config import IqOrder, RadarConfig
 
 
 # For each IqOrder, the input word of a group of four that goes to each place of the output
-# group I0 Q0 I1 Q1 (two complex numbers).
+# group re0 im0 re1 im1 (two complex numbers).
 _TO_COMPLEX_ORDER = {IqOrder.I_FIRST: (0, 2, 1, 3), IqOrder.Q_FIRST: (2, 0, 3, 1)}
 
 
-def _interleave_groups(words: np.ndarray, order: tuple[int, int, int, int]) -> np.ndarray:
-    """int16 words in groups of four, reordered as ``order`` says, with whole-group integer operations:
-    each group read as one little-endian uint64, its 16-bit lanes moved by shifts and masks (a few
-    contiguous passes, where a transposing copy of 2 x 2 blocks costs several times more)."""
-    groups = words.view(np.uint64)
-    out = np.zeros_like(groups)
-    for lane, source in enumerate(order):
-        shift = 16 * (lane - source)
-        moved = groups << np.uint64(shift) if shift > 0 else groups >> np.uint64(-shift) if shift < 0 else groups
-        out |= moved & np.uint64(0xFFFF << (16 * lane))
-    return out.view(np.int16)
+def decode_groups(groups: np.ndarray, iq_order: IqOrder, out: np.ndarray) -> None:
+    """int16 words in groups of four ``groups`` [..., 4] -> ``out`` [..., 4] float (re0 im0 re1 im1 of the
+    group's two complex samples).
+
+    Four strided copies, one per place in the group, each casting as it copies. They beat moving
+    16-bit lanes inside uint64 words (twelve whole-array passes with temporaries) and a transposing
+    copy of 2 x 2 blocks, most of all when the caches are cold, as they are for a node that waited a
+    frame period (docs/benchmarks.md)."""
+    for place, word in enumerate(_TO_COMPLEX_ORDER[IqOrder(iq_order)]):
+        out[..., place] = groups[..., word]
 
 
 def raw_to_cube(words: np.ndarray, config: RadarConfig, dtype: np.dtype = np.complex64) -> np.ndarray:
@@ -40,17 +37,11 @@ def raw_to_cube(words: np.ndarray, config: RadarConfig, dtype: np.dtype = np.com
     words = np.asarray(words)
     if words.size != config.samples_per_frame * 2:
         raise ValueError(f"a frame has {config.samples_per_frame * 2} int16 words, got {words.size}")
-    real_type = np.float32 if dtype == np.complex64 else np.float64
-    shape = (config.chirp_loops, config.num_virtual_channels, config.samples_per_chirp)
-    if sys.byteorder == "little":
-        interleaved = _interleave_groups(np.ascontiguousarray(words, dtype=np.int16).ravel(),
-                                         _TO_COMPLEX_ORDER[IqOrder(config.iq_order)])
-        return interleaved.astype(real_type).view(dtype).reshape(shape)
-    groups = words.astype(real_type).reshape(-1, 2, 2)  # [sample pairs, half of the group, sample in pair]
-    if config.iq_order == IqOrder.Q_FIRST:
-        groups = groups[:, ::-1, :]  # -> (I, Q)
-    # [pairs, sample in pair, (I, Q)]: the memory layout of complex numbers.
-    return np.ascontiguousarray(groups.transpose(0, 2, 1)).view(dtype).reshape(shape)
+    real_type = np.float32 if np.dtype(dtype) == np.complex64 else np.float64
+    cube = np.empty((config.chirp_loops, config.num_virtual_channels, config.samples_per_chirp), dtype=dtype)
+    decode_groups(np.asarray(words, dtype=np.int16).reshape(-1, 4), config.iq_order,
+                  cube.view(real_type).reshape(-1, 4))
+    return cube
 
 
 def cube_to_raw(cube: np.ndarray, config: RadarConfig) -> np.ndarray:
