@@ -352,7 +352,8 @@ def _train(args: argparse.Namespace) -> int:
                          time_limit_s=args.time_limit * 60.0, lr_schedule=args.lr_schedule, extra_channels=extra)
     try:
         report = train(dataset, args.out, params, test_groups=tuple(args.test_group or ()),
-                       description=args.description, window=args.window, k_folds=args.folds)
+                       description=args.description, window=args.window, k_folds=args.folds,
+                       test_fraction=args.test_fraction, stretch_gap_s=args.stretch_gap)
     except ValueError as error:
         print(f"radarpose train: {error}", file=sys.stderr)
         return 2
@@ -572,6 +573,11 @@ def build_parser() -> argparse.ArgumentParser:
     tr.add_argument("--out", required=True, help="the .onnx to write (report: <out>_report.json, plots)")
     tr.add_argument("--epochs", type=int, default=150)
     tr.add_argument("--test-group", type=int, action="append", help="hold this group out as the test set")
+    tr.add_argument("--test-fraction", type=float, default=0.0,
+                    help="also hold out the last fraction in time of every recording (or stretch) as test")
+    tr.add_argument("--stretch-gap", type=float, default=0.0, metavar="SECONDS",
+                    help="a recording whose stamps jump by more than this is separate stretches (MARS: its "
+                         "movements); the held-out fractions then come from the end of every stretch")
     _add_feature_arguments(tr, "made from --bag clouds")
     tr.add_argument("--max-slop", type=float, default=0.05, help="cloud-to-skeleton pairing tolerance, s")
     tr.add_argument("--save-dataset", help="also write the paired dataset as .npz")

@@ -11,7 +11,7 @@ from radarpose_ros.core.features import FeatureSpec, normalise
 from radarpose_ros.dataset import Dataset, dataset_from_bag
 from radarpose_ros.mars import import_mars
 from radarpose_ros.pose_model import METADATA_KEY, ModelError, ModelMetadata, PoseModel, resolve_providers
-from radarpose_ros.training.train import StudyCnn, TrainParams, export_onnx, split, train
+from radarpose_ros.training.train import StudyCnn, TrainParams, export_onnx, split, stretches, train
 
 
 @pytest.fixture(scope="module")
@@ -44,6 +44,31 @@ def test_splits_never_mix_a_time_span():
     train_idx, val_idx, test_idx = split(data, 0.2, test_groups=(1,))
     assert set(test_idx) == set(range(10, 20))
     assert list(train_idx) == list(range(8)) and list(val_idx) == [8, 9]  # the last 20 % in time
+
+
+def test_held_out_parts_come_from_the_end_of_every_stretch(mars_dataset):
+    """Two stretches per recording (its stamps jump by 100 s, as between MARS's movements; frames lost
+    within a stretch are not a jump): test and validation come from the end of each, training sees both,
+    and a guard keeps held-out samples from sharing frames with training windows."""
+    stamps = np.concatenate([np.arange(50), np.arange(50) + 1000]) * 100_000_000  # 10 Hz, 100 s apart
+    stamps[10:] += 300_000_000  # three frames lost: still one stretch
+    data = Dataset(np.zeros((100, 4, 8, 8), np.float32), np.zeros((100, 13, 3), np.float32),
+                   np.ones((100, 13), bool), np.zeros(100, np.int64), stamps.astype(np.int64),
+                   np.array([""] * 100), ("x", "y", "z", "intensity"))
+    train_idx, val_idx, test_idx = split(data, 0.2, test_fraction=0.2, stretch_gap_s=5.0, guard=2)
+    assert list(test_idx) == list(range(42, 50)) + list(range(92, 100))  # the last 10 of each, less the guard
+    assert list(val_idx) == list(range(34, 40)) + list(range(84, 90))  # the last 8 of the other 40, less 2
+    assert list(train_idx) == list(range(32)) + list(range(50, 82))
+    # Without the gap the recording is one stretch, as before: the held-out parts are its end.
+    train_idx, val_idx, test_idx = split(data, 0.2, test_fraction=0.2)
+    assert list(test_idx) == list(range(80, 100)) and list(val_idx) == list(range(64, 80))
+    with pytest.raises(ValueError, match="fractions"):
+        split(data, 0.2, test_fraction=1.0)
+    # On MARS (subject 4): its recording is 9 stretches of about 170 frames (its movements), each giving
+    # test frames.
+    _, _, test_idx = split(mars_dataset, 0.2, test_fraction=0.2, stretch_gap_s=5.0)
+    parts = stretches(mars_dataset.stamps_ns, 5.0)
+    assert len(parts) == 9 and all(np.isin(part, test_idx).any() for part in parts)
 
 
 def test_tiny_training_exports_a_loadable_model(mars_dataset, tmp_path):

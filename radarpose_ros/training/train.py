@@ -108,21 +108,46 @@ class TrainParams:
     extra_channels: tuple[str, ...] = ()
 
 
-def split(dataset: Dataset, validation_fraction: float = 0.2, test_groups: tuple[int, ...] = ()
+def stretches(stamps_ns: np.ndarray, gap_s: float) -> list[np.ndarray]:
+    """Indices into ``stamps_ns`` (in time order) of its continuous stretches: a new one starts wherever
+    the stamps jump by more than ``gap_s`` (0: one stretch)."""
+    order = np.argsort(stamps_ns, kind="stable")
+    if gap_s <= 0 or len(order) < 2:
+        return [order]
+    jumps = np.flatnonzero(np.diff(stamps_ns[order]) > gap_s * 1e9) + 1
+    return np.split(order, jumps)
+
+
+def split(dataset: Dataset, validation_fraction: float = 0.2, test_groups: tuple[int, ...] = (),
+          test_fraction: float = 0.0, stretch_gap_s: float = 0.0, guard: int = 0
           ) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
-    """(train, validation, test) indices: test = the given groups; validation = the last
-    ``validation_fraction`` in time of every other group (frames of one time span never on both sides)."""
+    """(train, validation, test) indices, frames of one time span never on two sides.
+
+    Test: the given groups, whole, and the last ``test_fraction`` in time of every other group.
+    Validation: the last ``validation_fraction`` of what remains of each. With ``stretch_gap_s`` a group
+    is cut into its continuous stretches (stamps.stretches; e.g. MARS's separate movements) and the
+    fractions are taken from the end of every stretch, so that training sees every stretch. ``guard``
+    samples are dropped at the start of each held-out part: with windows of W frames, W - 1 keeps a
+    held-out sample's frames out of every training window.
+    """
+    if not 0.0 <= test_fraction < 1.0 or not 0.0 < validation_fraction < 1.0:
+        raise ValueError(f"the held-out fractions must be in [0, 1), got test {test_fraction}, "
+                         f"validation {validation_fraction}")
     index = np.arange(len(dataset))
-    test = index[np.isin(dataset.groups, test_groups)]
+    test = [index[np.isin(dataset.groups, test_groups)]]
     rest = index[~np.isin(dataset.groups, test_groups)]
     train, validation = [], []
     for group in np.unique(dataset.groups[rest]):
         members = rest[dataset.groups[rest] == group]
-        members = members[np.argsort(dataset.stamps_ns[members], kind="stable")]
-        cut = int(round(len(members) * (1 - validation_fraction)))
-        train.append(members[:cut])
-        validation.append(members[cut:])
-    return np.concatenate(train), np.concatenate(validation), test
+        for stretch in stretches(dataset.stamps_ns[members], stretch_gap_s):
+            ordered = members[stretch]
+            test_cut = int(round(len(ordered) * (1 - test_fraction)))
+            validation_cut = int(round(test_cut * (1 - validation_fraction)))
+            train.append(ordered[:validation_cut])
+            validation.append(ordered[validation_cut + guard:test_cut])
+            if test_fraction:
+                test.append(ordered[test_cut + guard:])
+    return np.concatenate(train), np.concatenate(validation), np.concatenate(test)
 
 
 def folds(dataset: Dataset, k: int) -> list[np.ndarray]:
@@ -392,8 +417,10 @@ def centred_dataset(dataset: Dataset, axes: str = "xyz") -> Dataset:
 
 
 def train(dataset: Dataset, out: str | Path, params: TrainParams = TrainParams(), test_groups: tuple[int, ...] = (),
-          description: str = "", window: int = 1, k_folds: int = 0) -> dict:
-    """Train, evaluate on the held-out parts, export ``out`` (.onnx) with ``out``_report.json and plots."""
+          description: str = "", window: int = 1, k_folds: int = 0, test_fraction: float = 0.0,
+          stretch_gap_s: float = 0.0) -> dict:
+    """Train, evaluate on the held-out parts, export ``out`` (.onnx) with ``out``_report.json and plots.
+    The held-out parts are ``split``'s, with a guard of ``window - 1`` samples."""
     out = Path(out)
     started = time.time()
     if params.centre and dataset.kind != "points":
@@ -418,7 +445,8 @@ def train(dataset: Dataset, out: str | Path, params: TrainParams = TrainParams()
     if params.centre:
         # Distances are the same relative to the centre: the metrics below need no offset added back.
         dataset = centred_dataset(dataset, params.centre)
-    train_idx, val_idx, test_idx = split(dataset, test_groups=test_groups)
+    train_idx, val_idx, test_idx = split(dataset, test_groups=test_groups, test_fraction=test_fraction,
+                                         stretch_gap_s=stretch_gap_s, guard=max(window - 1, 0))
     if len(train_idx) < 4 or len(val_idx) < 1:
         raise ValueError(f"too little data to train: {len(train_idx)} training and {len(val_idx)} validation frames")
     model, mean, std, history = train_model(dataset, train_idx, val_idx, params)
@@ -429,14 +457,14 @@ def train(dataset: Dataset, out: str | Path, params: TrainParams = TrainParams()
               "test": evaluation(predict(model, dataset, test_idx, mean, std, params.extra_channels), dataset,
                                  test_idx) if len(test_idx)
               else None,
-              "validation_by_group": {},
+              "validation_by_group": {}, "test_by_group": {},
               "epochs_run": len(history["train_mae_m"]), "params": dataclasses.asdict(params),
               "seconds": time.time() - started, "history": history}
-    val_predicted = predict(model, dataset, val_idx, mean, std, params.extra_channels)
-    for group in np.unique(dataset.groups[val_idx]):
-        members = dataset.groups[val_idx] == group
-        report["validation_by_group"][str(int(group))] = evaluation(val_predicted[members], dataset,
-                                                                    val_idx[members])
+    for part, indices in (("validation", val_idx), ("test", test_idx)):
+        predicted = predict(model, dataset, indices, mean, std, params.extra_channels)
+        for group in np.unique(dataset.groups[indices]):
+            members = dataset.groups[indices] == group
+            report[f"{part}_by_group"][str(int(group))] = evaluation(predicted[members], dataset, indices[members])
     spec = dataset.spec
     channels = list(dataset.channels) + list(params.extra_channels)
     metadata = ModelMetadata(channels=channels, points=spec.points, side=spec.side, mean=mean.tolist(),
