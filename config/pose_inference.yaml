@@ -4,3 +4,4 @@ pose_inference:
     model: ""            # empty: the package's config/models/pose_sim.onnx
     providers: [cpu]     # in order of preference: cpu, cuda, tensorrt; unavailable ones fall back to cpu
     min_points: 10       # [1, 10000] clouds with fewer points give no skeleton
+    smoothing: 0.0       # [0, 1] weight of the newest skeleton in an average over the stream (1: none); 0: the model's own

@@ -51,8 +51,12 @@ def _evaluate(args: argparse.Namespace) -> int:
     if args.workers < 0:
         print("radarpose evaluate: --workers must be 0 (one per core) or more", file=sys.stderr)
         return 2
+    if not 0.0 <= args.smoothing <= 1.0:
+        print(f"radarpose evaluate: --smoothing must be in [0, 1] (0: the model's own), got {args.smoothing}",
+              file=sys.stderr)
+        return 2
     report = _run_reporting("evaluate", lambda: evaluate(args.bag, model, progress=not args.no_progress,
-                                                         workers=args.workers),
+                                                         workers=args.workers, smoothing=args.smoothing),
                             (EvaluationError, BagError, ModelError))
     if report is None:
         return 2
@@ -388,7 +392,7 @@ def _ensemble(args: argparse.Namespace) -> int:
             return 2
     try:
         mirror = False if args.mirror is None else (args.mirror or True)
-        combined = combine(members, mirror=mirror, description=args.description)
+        combined = combine(members, mirror=mirror, description=args.description, smoothing=args.smoothing)
     except ValueError as error:
         print(f"radarpose ensemble: {error}", file=sys.stderr)
         return 2
@@ -611,6 +615,9 @@ def build_parser() -> argparse.ArgumentParser:
                      help="views models: also average the predictions on the mirrored views, of every member, "
                           "or of members K ... only (0 is the first)")
     ens.add_argument("--description", default="", help="stored in the model's metadata")
+    ens.add_argument("--smoothing", type=float, default=0.0,
+                     help="the weight of the newest skeleton in the average over the stream that the model "
+                          "recommends to pose_inference and evaluate (1: none; default: the members')")
     ens.set_defaults(func=_ensemble)
 
     ev = commands.add_parser("evaluate", help="run the pipeline over a bag against its ground truth",
@@ -623,6 +630,9 @@ def build_parser() -> argparse.ArgumentParser:
     ev.add_argument("--workers", type=int, default=0,
                     help="processes for raw frames (0: one per core up to 4, for bags of 300 frames or more); "
                          "the results do not depend on it")
+    ev.add_argument("--smoothing", type=float, default=0.0,
+                    help="weight of the newest skeleton in the average over the stream, as pose_inference's "
+                         "parameter (1: none; default 0: the model's own)")
     ev.add_argument("--no-progress", action="store_true")
     ev.set_defaults(func=_evaluate)
 

@@ -36,6 +36,7 @@ from radarpose_ros.core.metrics import mae, mae_per_axis, mpjpe, pje, pje_per_la
 from radarpose_ros.core.pointcloud import PointCloudBuilder, SlidingWindow
 from radarpose_ros.core.range_doppler import power_db
 from radarpose_ros.core.skeleton import JOINT_NAMES, NUM_JOINTS
+from radarpose_ros.core.smoothing import check_weight, smooth_skeletons
 from radarpose_ros.core.timesync import nearest_in_time
 from radarpose_ros.dataset import cloud_from_message
 from radarpose_ros.launcher import BLAS_THREAD_VARIABLES
@@ -159,9 +160,12 @@ def default_workers() -> int:
 
 
 def evaluate(bag: str | Path, model_path: str | Path, max_slop_s: float = 0.05, progress: bool = True,
-             workers: int = 0) -> dict:
-    """Evaluate ``bag``; ``workers`` processes for raw frames (0: one per core, up to 4)."""
-    PoseModel(model_path)  # a bad model is one clear error before anything runs
+             workers: int = 0, smoothing: float = 0.0) -> dict:
+    """Evaluate ``bag``; ``workers`` processes for raw frames (0: one per core, up to 4). The skeletons are
+    smoothed over the stream as pose_inference does (core.smoothing), with ``smoothing`` as the weight of
+    the newest, 0: the model's own."""
+    metadata = PoseModel(model_path).metadata  # a bad model is one clear error before anything runs
+    weight = check_weight(smoothing) if smoothing else metadata.smoothing
     topics = bag_topics(bag)
     # Raw frames win when a bag has both: then the whole chain is evaluated.
     source = ADC if ADC in topics else POINTS if POINTS in topics else None
@@ -197,6 +201,8 @@ def evaluate(bag: str | Path, model_path: str | Path, max_slop_s: float = 0.05, 
         raise EvaluationError(f"{bag}: no ground truth on {TRUTH}")
     stamps = [stamp for p in parts for stamp in p.stamps]
     estimates = np.concatenate([p.joints for p in parts]) if stamps else np.zeros((0, NUM_JOINTS, 3))
+    # Over the whole stream in its order, after the parts are joined: the same for any number of workers.
+    estimates = smooth_skeletons(stamps, estimates, weight)
     match = np.asarray(nearest_in_time(truth_stamps, stamps, max_slop_s), dtype=int)
     kept = np.flatnonzero(match >= 0)
     if not kept.size:
@@ -214,7 +220,8 @@ def evaluate(bag: str | Path, model_path: str | Path, max_slop_s: float = 0.05, 
                                  "predicted": by_stamp.get(stamp), "truth": truth_joints[k] if k >= 0 else None})
     rd = next((p for p in parts if p.range_doppler_db is not None), None)
     return {
-        "bag": str(bag), "model": str(model_path), "source_topic": source, "frames": int(len(predicted)),
+        "bag": str(bag), "model": str(model_path), "smoothing": weight, "source_topic": source,
+        "frames": int(len(predicted)),
         "frames_processed": processed, "frames_per_s": processed / max(elapsed, 1e-9), "workers": workers,
         "mpjpe_m": mpjpe(predicted, truth, valid), "mae_m": mae(predicted, truth, valid),
         "mae_axis_m": mae_per_axis(predicted, truth, valid).tolist(),

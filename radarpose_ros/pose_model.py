@@ -40,6 +40,9 @@ class ModelMetadata:
     centre_axes: str = ""  # "xy" / "xyz": those coordinates relative to the map's mean point (core.features)
     kind: str = "points"  # core.features: "points" (the study's map) or "views"
     bins: int = 0  # views: image rows
+    # Weight of the newest skeleton in the exponential average over the stream that pose_inference and
+    # evaluate apply (core.smoothing); 1: none.
+    smoothing: float = 1.0
     data_summary: dict = dataclasses.field(default_factory=dict)
     metrics: dict = dataclasses.field(default_factory=dict)
 
@@ -111,6 +114,8 @@ class PoseModel:
         if len(self.metadata.mean) != len(self.spec.channels) or len(self.metadata.std) != len(self.spec.channels):
             raise ModelError(f"{self.path}: normalisation has {len(self.metadata.mean)} values for "
                              f"{len(self.spec.channels)} channels")
+        if not 0.0 < self.metadata.smoothing <= 1.0:
+            raise ModelError(f"{self.path}: its smoothing weight {self.metadata.smoothing} is not in (0, 1]")
         self._input = inputs[0].name
         self._mean = np.array(self.metadata.mean, dtype=np.float32)
         self._std = np.array(self.metadata.std, dtype=np.float32)

@@ -60,6 +60,11 @@ def test_members_are_averaged(views, tmp_path):
     onnx.save(combine([member], mirror=True), str(tmp_path / "tta.onnx"))
     loaded = PoseModel(tmp_path / "tta.onnx")  # an ordinary radarpose model
     assert loaded.spec == model.spec and loaded.metadata.data_summary["ensemble"]["mirrored"] == [0]
+    assert loaded.metadata.smoothing == 1.0  # the members': none
+    onnx.save(combine([member, member], smoothing=0.6), str(tmp_path / "smooth.onnx"))
+    assert PoseModel(tmp_path / "smooth.onnx").metadata.smoothing == 0.6
+    with pytest.raises(ValueError, match="smoothing weight"):
+        combine([member], smoothing=1.5)
 
 
 def test_members_that_do_not_fit_are_refused(tmp_path):

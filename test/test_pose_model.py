@@ -122,6 +122,11 @@ def test_models_that_do_not_fit_are_refused(tmp_path):
     plain_onnx(tmp_path / "order.onnx", metadata=wrong)
     with pytest.raises(ModelError, match="not the study's 13 in our order"):
         PoseModel(tmp_path / "order.onnx")
+    frozen = good_metadata()
+    frozen.smoothing = 0.0  # would never follow the person
+    plain_onnx(tmp_path / "frozen.onnx", metadata=frozen)
+    with pytest.raises(ModelError, match=r"smoothing weight 0.0 is not in \(0, 1\]"):
+        PoseModel(tmp_path / "frozen.onnx")
     plain_onnx(tmp_path / "ok.onnx", metadata=good_metadata())
     assert PoseModel(tmp_path / "ok.onnx", providers=["cuda", "cpu"]).providers == ["CPUExecutionProvider"]
 

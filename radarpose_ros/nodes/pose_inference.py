@@ -3,6 +3,8 @@
 Wiring only; the model is radarpose_ros.pose_model (onnxruntime). Clouds with
 fewer than ``min_points`` points give no skeleton (counted); otherwise the
 skeleton's score grows with the number of points, up to 1 at a full feature map.
+Skeletons are smoothed over the stream with the model's weight unless the
+``smoothing`` parameter sets one (core.smoothing).
 """
 from __future__ import annotations
 
@@ -16,6 +18,8 @@ from visualization_msgs.msg import MarkerArray
 from radarpose_msgs.msg import Skeleton
 
 from radarpose_ros.core.pointcloud import SlidingWindow
+from radarpose_ros.core.smoothing import SkeletonSmoother
+from radarpose_ros.core.timesync import stamp_ns
 from radarpose_ros.pose_model import ModelError, PoseModel
 from radarpose_ros.paths import DEFAULT_POSE_MODEL, config_path
 from radarpose_ros.ros import diagnostics
@@ -36,12 +40,16 @@ class PoseInferenceNode(Node):
         providers = p.declare("providers", ["cpu"], "onnxruntime execution providers in order of preference: "
                                                     "cpu, cuda, tensorrt (or full provider names)")
         self._min_points = p.declare("min_points", 10, "clouds with fewer points give no skeleton", range=(1, 10000))
+        smoothing = p.declare("smoothing", 0.0, "weight of the newest skeleton in an exponential average over "
+                                                "the stream (1: none); 0: the model's own (its metadata)",
+                              range=(0.0, 1.0))
         try:
             self._model = PoseModel(model_path, list(providers), log=self.get_logger().warning)
         except ModelError as error:
             raise NodeStartError(f"pose model refused: {error}") from None
         # A model trained on windows of several single-frame clouds (MARS) sees the same here.
         self._window = SlidingWindow(self._model.metadata.window)
+        self._smoother = SkeletonSmoother(smoothing or self._model.metadata.smoothing)
         self._skeleton_pub = self.create_publisher(Skeleton, "/radar/skeleton", RELIABLE_QOS)
         self._marker_pub = self.create_publisher(MarkerArray, "/radar/skeleton/markers", RELIABLE_QOS)
         self.create_subscription(PointCloud2, "/radar/points", self._on_cloud, SENSOR_QOS)
@@ -52,7 +60,8 @@ class PoseInferenceNode(Node):
         self._busy_s = 0.0
         self._diagnostics = diagnostics.DiagnosticsPublisher(self, "pose inference", self._status)
         self.get_logger().info(f"model {model_path} on {self._model.providers}, input {self._model.spec.shape}, "
-                               f"window {self._model.metadata.window} cloud(s)")
+                               f"window {self._model.metadata.window} cloud(s), smoothing weight "
+                               f"{self._smoother.weight:g}")
 
     def _on_cloud(self, msg: PointCloud2) -> None:
         start = time.perf_counter()
@@ -67,7 +76,7 @@ class PoseInferenceNode(Node):
         if len(cloud) < self._min_points:
             self.skipped += 1
             return
-        joints = self._model.predict(cloud)
+        joints = self._smoother.push(stamp_ns(msg.header), self._model.predict(cloud))
         score = min(1.0, len(cloud) / self._model.spec.full_cloud)
         confidence = np.full(len(joints), score, dtype=np.float32)
         self._skeleton_pub.publish(skeleton_from_array(joints, msg.header, confidence, score=score))

@@ -22,6 +22,7 @@ import dataclasses
 import numpy as np
 
 from radarpose_ros.core.skeleton import MIRRORED_JOINTS, NUM_JOINTS
+from radarpose_ros.core.smoothing import check_weight
 from radarpose_ros.pose_model import METADATA_KEY, ModelMetadata
 from radarpose_ros.training.compact import compact
 
@@ -90,10 +91,12 @@ def _copied_nodes(member, prefix: str, scope: str, source: str) -> tuple[list, s
     return nodes, rename(member.graph.output[0].name)
 
 
-def combine(models: list, mirror: bool | list[int] = False, description: str = ""):
+def combine(models: list, mirror: bool | list[int] = False, description: str = "", smoothing: float = 0.0):
     """One ONNX ModelProto averaging ``models`` (ModelProtos of `radarpose train`) and, with ``mirror``,
     their predictions on the mirrored views: True for every member, or the indices of the members to
-    mirror (each prediction counts once in the mean). ValueError when the members do not fit together."""
+    mirror (each prediction counts once in the mean). ``smoothing``: the weight over the stream that the
+    combined model recommends (ModelMetadata.smoothing; 0: the widest member's). ValueError when the
+    members do not fit together."""
     import onnx
     from onnx import TensorProto, helper, numpy_helper
 
@@ -163,6 +166,8 @@ def combine(models: list, mirror: bool | list[int] = False, description: str = "
         **summary, "description": description or summary.get("description", ""),
         "ensemble": {"members": len(members), "mirrored": sorted(mirrored),
                      "member_metrics": [m.metrics for m in metas]}})
+    if smoothing:
+        meta = dataclasses.replace(meta, smoothing=check_weight(smoothing))
     entry = combined.metadata_props.add()
     entry.key, entry.value = METADATA_KEY, meta.to_json()
     onnx.checker.check_model(combined)

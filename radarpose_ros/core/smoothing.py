@@ -1,0 +1,60 @@
+"""Temporal smoothing of a stream of skeletons. No ROS import.
+
+A causal exponential average of the joint positions,
+``s_k = w * x_k + (1 - w) * s_(k-1)``, with ``w`` the weight of the newest
+estimate (1: no smoothing). It starts again from the newest estimate after a
+gap in the stream longer than ``reset_gap_s`` (nothing seen of the person in
+between) or when time goes backwards (a replay restarted). ``pose_inference``
+applies it to what it publishes and ``radarpose evaluate`` to what it scores,
+with the weight a model recommends in its metadata (``ModelMetadata.smoothing``),
+so that live and offline figures agree.
+
+It helps where the per-frame estimates scatter around the truth (MARS: real
+clouds of 20-60 points, people moving continuously); where their error is a
+bias that persists over many frames (simulated clouds of a person holding a
+pose) it only adds lag, and those models recommend no smoothing
+(docs/models.md).
+"""
+from __future__ import annotations
+
+import numpy as np
+
+DEFAULT_RESET_GAP_S = 1.0
+
+
+def check_weight(weight: float) -> float:
+    if not 0.0 < weight <= 1.0:
+        raise ValueError(f"the smoothing weight of the newest skeleton must be in (0, 1], got {weight}")
+    return float(weight)
+
+
+class SkeletonSmoother:
+    """The exponential average of one stream, estimate by estimate (the node's)."""
+
+    def __init__(self, weight: float = 1.0, reset_gap_s: float = DEFAULT_RESET_GAP_S):
+        self.weight = check_weight(weight)
+        self.reset_gap_ns = int(reset_gap_s * 1e9)
+        self._state: np.ndarray | None = None
+        self._stamp_ns = 0
+
+    def push(self, stamp_ns: int, joints: np.ndarray) -> np.ndarray:
+        """The smoothed [13, 3] joints at ``stamp_ns`` given this estimate."""
+        joints = np.asarray(joints, dtype=np.float32)
+        gap = stamp_ns - self._stamp_ns
+        if self._state is None or self.weight == 1.0 or not 0 <= gap <= self.reset_gap_ns:
+            self._state = joints.copy()
+        else:
+            self._state = self.weight * joints + (1.0 - self.weight) * self._state
+        self._stamp_ns = stamp_ns
+        return self._state.copy()
+
+
+def smooth_skeletons(stamps_ns, joints: np.ndarray, weight: float,
+                     reset_gap_s: float = DEFAULT_RESET_GAP_S) -> np.ndarray:
+    """[N, 13, 3]: ``joints`` of a stream in the order given (stamps ``stamps_ns``) as SkeletonSmoother
+    would publish them (offline evaluation: the same numbers)."""
+    joints = np.asarray(joints, dtype=np.float32)
+    if check_weight(weight) == 1.0 or len(joints) == 0:
+        return joints.copy()
+    smoother = SkeletonSmoother(weight, reset_gap_s)
+    return np.stack([smoother.push(int(stamp), frame) for stamp, frame in zip(stamps_ns, joints)])
