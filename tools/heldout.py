@@ -1,0 +1,101 @@
+"""Held-out MPJPE and MAE of exported models on a stored dataset, split exactly as `radarpose train` splits it.
+
+    .venv/bin/python tools/heldout.py --dataset D.npz [--dataset ...] [--test-group G ...] \
+        [--test-fraction F --stretch-gap S --window W] [--smoothing 0.5] MODEL.onnx [MODEL.onnx ...]
+
+For each model, and for the mean of their predictions when there are several
+(what `radarpose ensemble` builds), prints MPJPE and MAE over the test part and
+per group (subject), and the same for the validation part; with ``--smoothing``
+also after the product's smoothing over each recording in time order
+(core.smoothing, as pose_inference and evaluate apply it). The split's options
+are those of `radarpose train` (the guard is ``window - 1`` samples, as there),
+so that a choice made on the validation part can be checked on the test part
+that no training or choice saw.
+"""
+from __future__ import annotations
+
+import argparse
+import sys
+from pathlib import Path
+
+import numpy as np
+
+sys.path.insert(0, str(Path(__file__).resolve().parent.parent))
+
+from radarpose_ros.core.features import origin_channels  # noqa: E402
+from radarpose_ros.core.metrics import mae, mpjpe  # noqa: E402
+from radarpose_ros.core.smoothing import smooth_skeletons  # noqa: E402
+from radarpose_ros.dataset import Dataset  # noqa: E402
+from radarpose_ros.pose_model import PoseModel  # noqa: E402
+from radarpose_ros.training.train import split  # noqa: E402
+
+
+def predictions(model: PoseModel, data: Dataset, index: np.ndarray, batch: int = 256) -> np.ndarray:
+    """[N, 13, 3] joints in radar_link for the samples ``index`` (channels the model derives from the
+    origin are added as training adds them)."""
+    out = []
+    extra = tuple(c for c in model.metadata.channels if c not in data.channels)
+    for start in range(0, len(index), batch):
+        part = index[start:start + batch]
+        features = data.features[part]
+        if extra:
+            derived = origin_channels(data.origins[part], extra)[:, :, None, None]
+            features = np.concatenate([features, np.broadcast_to(derived, (len(part), len(extra))
+                                                                 + features.shape[2:])], axis=1)
+        normalised = (features - model._mean[None, :, None, None]) / model._std[None, :, None, None]
+        out.append(model.predict_features(normalised.astype(np.float32)) + data.origins[part][:, None, :])
+    return np.concatenate(out) if out else np.zeros((0, 13, 3), np.float32)
+
+
+def smoothed(data: Dataset, index: np.ndarray, joints: np.ndarray, weight: float) -> np.ndarray:
+    out = joints.copy()
+    for group in np.unique(data.groups[index]):
+        members = np.flatnonzero(data.groups[index] == group)
+        members = members[np.argsort(data.stamps_ns[index][members], kind="stable")]
+        out[members] = smooth_skeletons(data.stamps_ns[index][members], joints[members], weight)
+    return out
+
+
+def line(name: str, data: Dataset, index: np.ndarray, joints: np.ndarray) -> str:
+    truth, valid = data.joints[index], data.valid[index]
+    text = f"{name}: MPJPE {100 * mpjpe(joints, truth, valid):.2f} cm, MAE {100 * mae(joints, truth, valid):.2f} cm"
+    groups = np.unique(data.groups[index])
+    if len(groups) > 1:
+        text += " (" + ", ".join(
+            f"group {g}: {100 * mpjpe(joints[k], truth[k], valid[k]):.2f} / {100 * mae(joints[k], truth[k], valid[k]):.2f}"
+            for g in groups for k in [data.groups[index] == g]) + ")"
+    return text
+
+
+def main() -> int:
+    parser = argparse.ArgumentParser(description=__doc__.split("\n")[0])
+    parser.add_argument("models", nargs="+")
+    parser.add_argument("--dataset", action="append", required=True)
+    parser.add_argument("--test-group", type=int, action="append", default=[])
+    parser.add_argument("--test-fraction", type=float, default=0.0)
+    parser.add_argument("--stretch-gap", type=float, default=0.0)
+    parser.add_argument("--window", type=int, default=1)
+    parser.add_argument("--smoothing", type=float, action="append", default=[],
+                        help="also after smoothing with this weight (repeatable)")
+    args = parser.parse_args()
+    data = Dataset.concatenate([Dataset.load(path) for path in args.dataset])
+    _, validation, test = split(data, test_groups=tuple(args.test_group), test_fraction=args.test_fraction,
+                                stretch_gap_s=args.stretch_gap, guard=max(args.window - 1, 0))
+    models = [PoseModel(path) for path in args.models]
+    for part, index in (("validation", validation), ("test", test)):
+        if not len(index):
+            continue
+        print(f"{part} ({len(index)} samples)")
+        joints = [predictions(model, data, index) for model in models]
+        for path, prediction in zip(args.models, joints):
+            print("  " + line(Path(path).name, data, index, prediction))
+        mean = np.mean(joints, axis=0)
+        if len(models) > 1:
+            print("  " + line(f"mean of {len(models)}", data, index, mean))
+        for weight in args.smoothing:
+            print("  " + line(f"smoothed {weight:g}", data, index, smoothed(data, index, mean, weight)))
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())
