@@ -12,6 +12,7 @@ from radarpose_ros.core.features import FeatureSpec
 from radarpose_ros.core.skeleton import JOINT_INDEX, MIRRORED_JOINTS
 from radarpose_ros.paths import config_path
 from radarpose_ros.pose_model import PoseModel
+from radarpose_ros.training.compact import compact
 from radarpose_ros.training.ensemble import combine
 
 
@@ -63,6 +64,12 @@ def test_members_are_averaged(views, tmp_path):
     assert loaded.metadata.smoothing == 1.0  # the members': none
     onnx.save(combine([member, member], smoothing=0.6), str(tmp_path / "smooth.onnx"))
     assert PoseModel(tmp_path / "smooth.onnx").metadata.smoothing == 0.6
+    single = combine([member], smoothing=0.7, description="one")  # the model itself, with new metadata
+    assert [n.op_type for n in single.graph.node] == [n.op_type for n in compact(member)[0].graph.node]
+    onnx.save(single, str(tmp_path / "single.onnx"))
+    again = PoseModel(tmp_path / "single.onnx")
+    assert again.metadata.smoothing == 0.7 and again.metadata.data_summary["description"] == "one"
+    np.testing.assert_allclose(run(single, features), run(member, features), atol=1e-5)
     with pytest.raises(ValueError, match="smoothing weight"):
         combine([member], smoothing=1.5)
 

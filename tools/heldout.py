@@ -15,6 +15,7 @@ that no training or choice saw.
 from __future__ import annotations
 
 import argparse
+import json
 import sys
 from pathlib import Path
 
@@ -56,6 +57,18 @@ def smoothed(data: Dataset, index: np.ndarray, joints: np.ndarray, weight: float
     return out
 
 
+def scores(data: Dataset, index: np.ndarray, joints: np.ndarray) -> dict:
+    """MPJPE and MAE (m) overall and per group."""
+    truth, valid = data.joints[index], data.valid[index]
+    out = {"frames": int(len(index)), "mpjpe_m": mpjpe(joints, truth, valid), "mae_m": mae(joints, truth, valid),
+           "by_group": {}}
+    for group in np.unique(data.groups[index]):
+        k = data.groups[index] == group
+        out["by_group"][str(int(group))] = {"frames": int(k.sum()), "mpjpe_m": mpjpe(joints[k], truth[k], valid[k]),
+                                            "mae_m": mae(joints[k], truth[k], valid[k])}
+    return out
+
+
 def line(name: str, data: Dataset, index: np.ndarray, joints: np.ndarray) -> str:
     truth, valid = data.joints[index], data.valid[index]
     text = f"{name}: MPJPE {100 * mpjpe(joints, truth, valid):.2f} cm, MAE {100 * mae(joints, truth, valid):.2f} cm"
@@ -77,23 +90,32 @@ def main() -> int:
     parser.add_argument("--window", type=int, default=1)
     parser.add_argument("--smoothing", type=float, action="append", default=[],
                         help="also after smoothing with this weight (repeatable)")
+    parser.add_argument("--json", help="also write the figures here")
     args = parser.parse_args()
     data = Dataset.concatenate([Dataset.load(path) for path in args.dataset])
     _, validation, test = split(data, test_groups=tuple(args.test_group), test_fraction=args.test_fraction,
                                 stretch_gap_s=args.stretch_gap, guard=max(args.window - 1, 0))
     models = [PoseModel(path) for path in args.models]
+    report: dict = {"models": args.models, "split": {k: getattr(args, k) for k in (
+        "test_group", "test_fraction", "stretch_gap", "window")}}
     for part, index in (("validation", validation), ("test", test)):
         if not len(index):
             continue
         print(f"{part} ({len(index)} samples)")
         joints = [predictions(model, data, index) for model in models]
+        figures = report[part] = {}
         for path, prediction in zip(args.models, joints):
             print("  " + line(Path(path).name, data, index, prediction))
+            figures[Path(path).name] = scores(data, index, prediction)
         mean = np.mean(joints, axis=0)
         if len(models) > 1:
             print("  " + line(f"mean of {len(models)}", data, index, mean))
+            figures["mean"] = scores(data, index, mean)
         for weight in args.smoothing:
             print("  " + line(f"smoothed {weight:g}", data, index, smoothed(data, index, mean, weight)))
+            figures[f"mean, smoothed {weight:g}"] = scores(data, index, smoothed(data, index, mean, weight))
+    if args.json:
+        Path(args.json).write_text(json.dumps(report, indent=2))
     return 0
 
 

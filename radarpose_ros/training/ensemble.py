@@ -95,8 +95,9 @@ def combine(models: list, mirror: bool | list[int] = False, description: str = "
     """One ONNX ModelProto averaging ``models`` (ModelProtos of `radarpose train`) and, with ``mirror``,
     their predictions on the mirrored views: True for every member, or the indices of the members to
     mirror (each prediction counts once in the mean). ``smoothing``: the weight over the stream that the
-    combined model recommends (ModelMetadata.smoothing; 0: the widest member's). ValueError when the
-    members do not fit together."""
+    combined model recommends (ModelMetadata.smoothing; 0: the widest member's). One member and no mirror:
+    that member (compacted) with the new description and smoothing. ValueError when the members do not
+    fit together."""
     import onnx
     from onnx import TensorProto, helper, numpy_helper
 
@@ -119,6 +120,17 @@ def combine(models: list, mirror: bool | list[int] = False, description: str = "
             members.append(compact(model)[0])
         except ValueError as error:
             raise ValueError(f"member {i}: {error} (combine the original members instead of an ensemble)") from None
+    if len(members) == 1 and not mirrored:  # a mean of one is the model itself: only its metadata may change
+        meta = metas[0]
+        if description:
+            meta = dataclasses.replace(meta, data_summary={**meta.data_summary, "description": description})
+        if smoothing:
+            meta = dataclasses.replace(meta, smoothing=check_weight(smoothing))
+        single = members[0]
+        for entry in single.metadata_props:
+            if entry.key == METADATA_KEY:
+                entry.value = meta.to_json()
+        return single
     graph_input = members[widest].graph.input[0]
     name_in = graph_input.name
     nodes, initializers, outputs = [], [], []
