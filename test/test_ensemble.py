@@ -126,8 +126,25 @@ def test_members_with_fewer_channels_read_their_own(views):
     combined = combine([member, wide], mirror=True)
     assert combined.graph.input[0].type.tensor_type.shape.dim[1].dim_value == 4
     np.testing.assert_allclose(run(combined, four), run(combine([member], mirror=True), features), atol=1e-5)
-    shifted = widened(member)
-    prop = next(p for p in shifted.metadata_props if p.key == "radarpose")
-    prop.value = prop.value.replace('"mean": [', '"mean": [0.5, ', 1).replace(', 2.5]', ']', 1)
-    with pytest.raises(ValueError, match="member 1 differs from member 0 in 'mean'"):
-        combine([shifted, wide])
+
+
+
+def test_members_normalised_differently_get_their_own_normalisation(views):
+    """A member trained on other data (other normalisation statistics) sees its own normalised input:
+    the combined model, fed the first member's normalisation, gives the mean of what each gives alone."""
+    import json
+
+    model, features = views
+    member = onnx.load(str(model.path))
+    other = onnx.ModelProto()
+    other.CopyFrom(member)
+    prop = next(p for p in other.metadata_props if p.key == "radarpose")
+    meta = json.loads(prop.value)
+    mean, std = np.array(meta["mean"]), np.array(meta["std"])
+    meta["mean"], meta["std"] = (mean + [0.2, -0.1, 0.05]).tolist(), (std * [1.5, 0.8, 2.0]).tolist()
+    prop.value = json.dumps(meta)
+    raw = features * std[:, None, None] + mean[:, None, None]  # the maps before normalisation
+    theirs = ((raw - np.array(meta["mean"])[:, None, None]) / np.array(meta["std"])[:, None, None]).astype(np.float32)
+    expected = (run(member, features) + run(other, theirs)) / 2
+    np.testing.assert_allclose(run(combine([member, other]), features), expected, atol=1e-5)
+    np.testing.assert_allclose(run(combine([other, member]), theirs), expected, atol=1e-5)

@@ -10,9 +10,11 @@ radarpose model: one input, one output, the members' metadata, so
 
 Members must agree on what their metadata says about the input (kind, sizes,
 window, centring); their channels may be a subset of the widest member's (which
-the combined model takes), with the same normalisation on the shared channels:
-a model trained with the views' ``range`` channel and one trained without it on
-the same data can be combined. They are compacted first (training.compact), so
+the combined model takes, normalised as that member is): a model trained with
+the views' ``range`` channel and one trained without it can be combined. A
+member trained on other data, and so normalised with other statistics, gets its
+own normalisation back inside the graph, a per-channel scale and shift of the
+combined input. They are compacted first (training.compact), so
 that each copy runs only its live units.
 """
 from __future__ import annotations
@@ -41,9 +43,16 @@ def _metadata(model) -> ModelMetadata:
         raise ValueError(f"a member's radarpose metadata is unreadable ({error})") from None
 
 
-def _input_layout(metas: list[ModelMetadata]) -> tuple[int, list[list[int] | None]]:
+def _divisor(std) -> np.ndarray:
+    std = np.asarray(std, dtype=np.float64)
+    return np.where(std > 0, std, 1.0)  # as core.features.normalise divides
+
+
+def _input_layout(metas: list[ModelMetadata]) -> tuple[int, list[list[int] | None],
+                                                     list[tuple[np.ndarray, np.ndarray] | None]]:
     """(the widest member, for each member the indices of its channels in the widest one's, None when it
-    reads them all). ValueError when the members' inputs do not fit together."""
+    reads them all, and the per-channel (scale, shift) that turns the widest member's normalised input into
+    its own, None when they normalise alike). ValueError when the members' inputs do not fit together."""
     for k, meta in enumerate(metas[1:], start=1):
         for field in _INPUT_FIELDS:
             if getattr(meta, field) != getattr(metas[0], field):
@@ -52,17 +61,22 @@ def _input_layout(metas: list[ModelMetadata]) -> tuple[int, list[list[int] | Non
     widest = max(range(len(metas)), key=lambda k: len(metas[k].channels))
     channels = metas[widest].channels
     picks: list[list[int] | None] = []
+    affines: list[tuple[np.ndarray, np.ndarray] | None] = []
     for k, meta in enumerate(metas):
         if any(c not in channels for c in meta.channels):
             raise ValueError(f"member {k}'s channels {meta.channels} are not among member {widest}'s {channels}")
         index = [channels.index(c) for c in meta.channels]
-        for field in ("mean", "std"):
-            mine, theirs = np.asarray(getattr(meta, field)), np.asarray(getattr(metas[widest], field))[index]
-            if not np.allclose(mine, theirs, rtol=1e-6, atol=0):
-                raise ValueError(f"member {k} differs from member {widest} in '{field}' of its channels "
-                                 f"{meta.channels}: {mine.tolist()} != {theirs.tolist()}")
         picks.append(None if index == list(range(len(channels))) else index)
-    return widest, picks
+        # raw = x_w * std_w + mean_w, and the member wants (raw - mean_k) / std_k.
+        mean_w, std_w = np.asarray(metas[widest].mean, np.float64)[index], _divisor(metas[widest].std)[index]
+        mean_k, std_k = np.asarray(meta.mean, np.float64), _divisor(meta.std)
+        if np.allclose(mean_k, mean_w, rtol=1e-6, atol=0) and np.allclose(std_k, std_w, rtol=1e-6, atol=0):
+            affines.append(None)
+        else:
+            shape = (len(index), 1, 1)
+            affines.append(((std_w / std_k).astype(np.float32).reshape(shape),
+                            ((mean_w - mean_k) / std_k).astype(np.float32).reshape(shape)))
+    return widest, picks, affines
 
 
 def _copied_nodes(member, prefix: str, scope: str, source: str) -> tuple[list, str]:
@@ -107,7 +121,7 @@ def combine(models: list, mirror: bool | list[int] = False, description: str = "
     if mirrored - set(range(len(models))):
         raise ValueError(f"members to mirror {sorted(mirrored)} are not all among the {len(models)} members")
     metas = [_metadata(m) for m in models]
-    widest, picks = _input_layout(metas)  # the combined input: the widest member's channels
+    widest, picks, affines = _input_layout(metas)  # the combined input: the widest member's channels
     opsets = {tuple((o.domain, o.version) for o in m.opset_import) for m in models}
     if len(opsets) > 1:
         raise ValueError(f"members use different opsets: {sorted(opsets)}")
@@ -149,12 +163,21 @@ def combine(models: list, mirror: bool | list[int] = False, description: str = "
                          for t in member.graph.initializer]
         if picks[i] is not None:
             initializers.append(numpy_helper.from_array(np.array(picks[i], np.int64), f"{prefix}/channels"))
+        if affines[i] is not None:
+            initializers += [numpy_helper.from_array(affines[i][0], f"{prefix}/renormalise_scale"),
+                             numpy_helper.from_array(affines[i][1], f"{prefix}/renormalise_shift")]
         for variant, source in (("", name_in),) + ((("mirrored", "mirror/features"),) if i in mirrored else ()):
             scope = f"{prefix}/{variant}" if variant else prefix
             if picks[i] is not None:  # this member reads a subset of the channels
                 nodes.append(helper.make_node("Gather", [source, f"{prefix}/channels"], [f"{scope}/input"], axis=1,
                                               name=f"{scope}/channels"))
                 source = f"{scope}/input"
+            if affines[i] is not None:  # this member was normalised with other statistics
+                nodes += [helper.make_node("Mul", [source, f"{prefix}/renormalise_scale"], [f"{scope}/scaled"],
+                                           name=f"{scope}/renormalise_scale"),
+                          helper.make_node("Add", [f"{scope}/scaled", f"{prefix}/renormalise_shift"],
+                                           [f"{scope}/renormalised"], name=f"{scope}/renormalise_shift")]
+                source = f"{scope}/renormalised"
             copied, out = _copied_nodes(member, prefix, scope, source)
             nodes += copied
             if variant:  # the prediction of the mirror image, turned back

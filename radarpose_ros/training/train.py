@@ -136,7 +136,8 @@ def split(dataset: Dataset, validation_fraction: float = 0.2, test_groups: tuple
     index = np.arange(len(dataset))
     test = [index[np.isin(dataset.groups, test_groups)]]
     rest = index[~np.isin(dataset.groups, test_groups)]
-    train, validation = [], []
+    empty = np.zeros(0, dtype=index.dtype)
+    train, validation = [empty], [empty]  # (every group may be a test group)
     for group in np.unique(dataset.groups[rest]):
         members = rest[dataset.groups[rest] == group]
         for stretch in stretches(dataset.stamps_ns[members], stretch_gap_s):
