@@ -8,7 +8,7 @@ the median and 99th percentile; then the same clouds in batches of 64, as
 offline evaluation does. Clouds: ``sim`` runs 10 s of a simulated person (held-out
 subject 28, seed 228) through the default raw-ADC chain (what /radar/points carries:
 9 frames, about 3,000 points); ``mars`` takes the real MARS clouds of subject 4
-(../shared/data/mars, 3-frame windows as pose_mars uses them).
+(../shared/data/mars, in windows of as many frames as the model's metadata says: 9 for pose_mars).
 """
 from __future__ import annotations
 
