@@ -110,6 +110,7 @@ def run_node(args) -> dict:
               "thread_cpu_s": {name: round(t - threads.get(name, 0.0), 3) for name, t in threads_end.items()}}
     node.close()
     executor.shutdown()
+    spinner.join(5.0)  # spin has returned: no thread is inside rclpy while it shuts down
     node.destroy_node()
     rclpy.try_shutdown()
     return result
