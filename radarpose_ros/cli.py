@@ -402,10 +402,7 @@ def _ensemble(args: argparse.Namespace) -> int:
     except OSError as error:
         print(f"radarpose ensemble: cannot write {args.out}: {error}", file=sys.stderr)
         return 2
-    if len(members) == 1 and not mirror:
-        print(f"wrote {args.out}: {args.models[0]} itself, with the new metadata (a mean of one model)")
-    else:
-        print(f"wrote {args.out}: {combined.doc_string.split(': ', 1)[1]}")
+    print(f"wrote {args.out}: {combined.doc_string.split(': ', 1)[1]}")
     return 0
 
 

@@ -36,7 +36,7 @@ from radarpose_ros.core.metrics import mae, mae_per_axis, mpjpe, pje, pje_per_la
 from radarpose_ros.core.pointcloud import PointCloudBuilder, SlidingWindow
 from radarpose_ros.core.range_doppler import power_db
 from radarpose_ros.core.skeleton import JOINT_NAMES, NUM_JOINTS
-from radarpose_ros.core.smoothing import check_weight, smooth_skeletons
+from radarpose_ros.core.smoothing import resolve_weight, smooth_skeletons
 from radarpose_ros.core.timesync import nearest_in_time
 from radarpose_ros.dataset import cloud_from_message
 from radarpose_ros.launcher import BLAS_THREAD_VARIABLES
@@ -164,8 +164,8 @@ def evaluate(bag: str | Path, model_path: str | Path, max_slop_s: float = 0.05, 
     """Evaluate ``bag``; ``workers`` processes for raw frames (0: one per core, up to 4). The skeletons are
     smoothed over the stream as pose_inference does (core.smoothing), with ``smoothing`` as the weight of
     the newest, 0: the model's own."""
-    metadata = PoseModel(model_path).metadata  # a bad model is one clear error before anything runs
-    weight = check_weight(smoothing) if smoothing else metadata.smoothing
+    # A bad model is one clear error before anything runs.
+    weight = resolve_weight(smoothing, PoseModel(model_path).metadata.smoothing)
     topics = bag_topics(bag)
     # Raw frames win when a bag has both: then the whole chain is evaluated.
     source = ADC if ADC in topics else POINTS if POINTS in topics else None

@@ -15,8 +15,10 @@ from typing import Callable
 
 import numpy as np
 
-from radarpose_ros.core.features import FeatureSpec, centre_offsets, centred, encode, normalise
+from radarpose_ros.core.features import (FeatureSpec, centre_offsets, centred, encode, normalise,
+                                         origin_channels)
 from radarpose_ros.core.skeleton import JOINT_NAMES, NUM_JOINTS
+from radarpose_ros.core.smoothing import check_weight
 
 METADATA_KEY = "radarpose"
 PROVIDER_ALIASES = {"cpu": "CPUExecutionProvider", "cuda": "CUDAExecutionProvider",
@@ -114,8 +116,10 @@ class PoseModel:
         if len(self.metadata.mean) != len(self.spec.channels) or len(self.metadata.std) != len(self.spec.channels):
             raise ModelError(f"{self.path}: normalisation has {len(self.metadata.mean)} values for "
                              f"{len(self.spec.channels)} channels")
-        if not 0.0 < self.metadata.smoothing <= 1.0:
-            raise ModelError(f"{self.path}: its smoothing weight {self.metadata.smoothing} is not in (0, 1]")
+        try:
+            check_weight(self.metadata.smoothing)
+        except ValueError:
+            raise ModelError(f"{self.path}: its smoothing weight {self.metadata.smoothing} is not in (0, 1]") from None
         self._input = inputs[0].name
         self._mean = np.array(self.metadata.mean, dtype=np.float32)
         self._std = np.array(self.metadata.std, dtype=np.float32)
@@ -147,6 +151,23 @@ class PoseModel:
         origins = np.stack([o for _, o in encoded])
         out = [self.predict_features(features[i:i + batch]) for i in range(0, len(features), batch)]
         return np.concatenate(out) + origins[:, None, :]
+
+    def predict_maps(self, maps: np.ndarray, origins: np.ndarray, channels: tuple[str, ...],
+                     batch: int = 256) -> np.ndarray:
+        """[N, 13, 3] joints of stored input maps (a dataset's features [N, C, H, W] with channels ``channels``,
+        not normalised, and their origins [N, 3]): the channels the model derives from the origin that the
+        maps lack are added as training adds them, then normalised and run in batches."""
+        extra = tuple(c for c in self.metadata.channels if c not in channels)
+        if list(channels) + list(extra) != list(self.metadata.channels):
+            raise ModelError(f"{self.path}: reads channels {self.metadata.channels}, the maps have {list(channels)}")
+        out = []
+        for start in range(0, len(maps), batch):
+            part, where = maps[start:start + batch], origins[start:start + batch]
+            if extra:
+                derived = origin_channels(where, extra)[:, :, None, None]
+                part = np.concatenate([part, np.broadcast_to(derived, derived.shape[:2] + part.shape[2:])], axis=1)
+            out.append(self.predict_features(normalise(part, self._mean, self._std)) + where[:, None, :])
+        return np.concatenate(out) if out else np.zeros((0, NUM_JOINTS, 3), np.float32)
 
     def predict_features(self, features: np.ndarray) -> np.ndarray:
         """[N, 13, 3] network outputs for normalised features [N, C, H, W] (relative to each map's

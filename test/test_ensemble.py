@@ -8,7 +8,7 @@ import numpy as np
 import onnx
 import pytest
 
-from radarpose_ros.core.features import FeatureSpec
+from radarpose_ros.core.features import FeatureSpec, normalise
 from radarpose_ros.core.skeleton import JOINT_INDEX, MIRRORED_JOINTS
 from radarpose_ros.paths import config_path
 from radarpose_ros.pose_model import PoseModel
@@ -30,7 +30,7 @@ def views(shared_data, tmp_path_factory):
     data = dataset_from_bag(folder / "bag", FeatureSpec.views(), window=9).subset(np.arange(0, 1500, 5))
     train(data, folder / "views.onnx", TrainParams(epochs=1, progress=False))
     model = PoseModel(folder / "views.onnx")
-    return model, ((data.features[:40] - model._mean[:, None, None]) / model._std[:, None, None]).astype(np.float32)
+    return model, normalise(data.features[:40], model.metadata.mean, model.metadata.std)
 
 
 def run(model_proto, features):

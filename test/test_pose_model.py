@@ -13,6 +13,8 @@ from radarpose_ros.mars import import_mars
 from radarpose_ros.pose_model import METADATA_KEY, ModelError, ModelMetadata, PoseModel, resolve_providers
 from radarpose_ros.training.train import StudyCnn, TrainParams, export_onnx, split, stretches, train
 
+from conftest import REPO
+
 
 @pytest.fixture(scope="module")
 def mars_bag(shared_data, tmp_path_factory):
@@ -129,6 +131,19 @@ def test_models_that_do_not_fit_are_refused(tmp_path):
         PoseModel(tmp_path / "frozen.onnx")
     plain_onnx(tmp_path / "ok.onnx", metadata=good_metadata())
     assert PoseModel(tmp_path / "ok.onnx", providers=["cuda", "cpu"]).providers == ["CPUExecutionProvider"]
+
+
+def test_stored_maps_are_normalised_and_completed_as_in_training(mars_dataset):
+    """predict_maps on a dataset's raw maps = the network on the normalised maps, plus each origin; a model
+    reading channels the maps do not have (and cannot derive) is refused."""
+    model = PoseModel(REPO / "config" / "models" / "pose_sim.onnx")
+    maps = np.random.default_rng(0).random((5, 3, 32, 64)).astype(np.float32)
+    origins = np.random.default_rng(1).random((5, 3)).astype(np.float32)
+    expected = model.predict_features(normalise(maps, model.metadata.mean, model.metadata.std)) + origins[:, None]
+    np.testing.assert_allclose(model.predict_maps(maps, origins, ("count", "intensity", "velocity"), batch=2),
+                               expected, atol=1e-6)
+    with pytest.raises(ModelError, match="the maps have"):
+        model.predict_maps(mars_dataset.features[:2], mars_dataset.origins[:2], mars_dataset.channels)
 
 
 def test_provider_fallback():

@@ -12,7 +12,7 @@ from std_msgs.msg import Header
 
 from radarpose_msgs.msg import Skeleton
 
-from radarpose_ros.core.smoothing import SkeletonSmoother, smooth_skeletons
+from radarpose_ros.core.smoothing import SkeletonSmoother, resolve_weight, smooth_skeletons
 from radarpose_ros.mars import read_pair
 from radarpose_ros.pose_model import PoseModel
 from radarpose_ros.ros.conversions import array_from_skeleton, pointcloud2_from_array
@@ -38,6 +38,9 @@ def test_the_exponential_average_and_its_restarts():
     for weight in (0.0, 1.5, -0.1):
         with pytest.raises(ValueError, match=r"in \(0, 1\]"):
             SkeletonSmoother(weight)
+    assert resolve_weight(0.0, 0.6) == 0.6 and resolve_weight(0.3, 0.6) == 0.3  # 0: the model's own
+    with pytest.raises(ValueError, match=r"in \(0, 1\]"):
+        resolve_weight(1.5, 0.6)
 
 
 def test_offline_smoothing_is_what_the_node_publishes():

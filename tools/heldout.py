@@ -23,29 +23,11 @@ import numpy as np
 
 sys.path.insert(0, str(Path(__file__).resolve().parent.parent))
 
-from radarpose_ros.core.features import origin_channels  # noqa: E402
 from radarpose_ros.core.metrics import mae, mpjpe  # noqa: E402
 from radarpose_ros.core.smoothing import smooth_skeletons  # noqa: E402
 from radarpose_ros.dataset import Dataset  # noqa: E402
 from radarpose_ros.pose_model import PoseModel  # noqa: E402
 from radarpose_ros.training.train import split  # noqa: E402
-
-
-def predictions(model: PoseModel, data: Dataset, index: np.ndarray, batch: int = 256) -> np.ndarray:
-    """[N, 13, 3] joints in radar_link for the samples ``index`` (channels the model derives from the
-    origin are added as training adds them)."""
-    out = []
-    extra = tuple(c for c in model.metadata.channels if c not in data.channels)
-    for start in range(0, len(index), batch):
-        part = index[start:start + batch]
-        features = data.features[part]
-        if extra:
-            derived = origin_channels(data.origins[part], extra)[:, :, None, None]
-            features = np.concatenate([features, np.broadcast_to(derived, (len(part), len(extra))
-                                                                 + features.shape[2:])], axis=1)
-        normalised = (features - model._mean[None, :, None, None]) / model._std[None, :, None, None]
-        out.append(model.predict_features(normalised.astype(np.float32)) + data.origins[part][:, None, :])
-    return np.concatenate(out) if out else np.zeros((0, 13, 3), np.float32)
 
 
 def smoothed(data: Dataset, index: np.ndarray, joints: np.ndarray, weight: float) -> np.ndarray:
@@ -102,7 +84,8 @@ def main() -> int:
         if not len(index):
             continue
         print(f"{part} ({len(index)} samples)")
-        joints = [predictions(model, data, index) for model in models]
+        joints = [model.predict_maps(data.features[index], data.origins[index], data.channels)
+                  for model in models]
         figures = report[part] = {}
         for path, prediction in zip(args.models, joints):
             print("  " + line(Path(path).name, data, index, prediction))

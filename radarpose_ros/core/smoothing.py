@@ -28,6 +28,12 @@ def check_weight(weight: float) -> float:
     return float(weight)
 
 
+def resolve_weight(override: float, recommended: float) -> float:
+    """The weight to use: ``override`` (a node parameter, a command option), 0 meaning the model's
+    ``recommended`` one."""
+    return check_weight(override if override else recommended)
+
+
 class SkeletonSmoother:
     """The exponential average of one stream, estimate by estimate (the node's)."""
 

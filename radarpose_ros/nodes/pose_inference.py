@@ -18,7 +18,7 @@ from visualization_msgs.msg import MarkerArray
 from radarpose_msgs.msg import Skeleton
 
 from radarpose_ros.core.pointcloud import SlidingWindow
-from radarpose_ros.core.smoothing import SkeletonSmoother
+from radarpose_ros.core.smoothing import SkeletonSmoother, resolve_weight
 from radarpose_ros.core.timesync import stamp_ns
 from radarpose_ros.pose_model import ModelError, PoseModel
 from radarpose_ros.paths import DEFAULT_POSE_MODEL, config_path
@@ -49,7 +49,7 @@ class PoseInferenceNode(Node):
             raise NodeStartError(f"pose model refused: {error}") from None
         # A model trained on windows of several single-frame clouds (MARS) sees the same here.
         self._window = SlidingWindow(self._model.metadata.window)
-        self._smoother = SkeletonSmoother(smoothing or self._model.metadata.smoothing)
+        self._smoother = SkeletonSmoother(resolve_weight(smoothing, self._model.metadata.smoothing))
         self._skeleton_pub = self.create_publisher(Skeleton, "/radar/skeleton", RELIABLE_QOS)
         self._marker_pub = self.create_publisher(MarkerArray, "/radar/skeleton/markers", RELIABLE_QOS)
         self.create_subscription(PointCloud2, "/radar/points", self._on_cloud, SENSOR_QOS)

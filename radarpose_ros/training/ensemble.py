@@ -105,6 +105,19 @@ def _copied_nodes(member, prefix: str, scope: str, source: str) -> tuple[list, s
     return nodes, rename(member.graph.output[0].name)
 
 
+def _with_metadata(model, meta: ModelMetadata, description: str, smoothing: float, ensemble: dict | None = None):
+    """``model`` with ``meta`` as its radarpose metadata, updated: the description when one is given, the
+    recommended smoothing when one is given (0: keep), the ensemble summary when there is one."""
+    summary = {**meta.data_summary, "description": description or meta.data_summary.get("description", "")}
+    if ensemble is not None:
+        summary["ensemble"] = ensemble
+    meta = dataclasses.replace(meta, data_summary=summary,
+                               smoothing=check_weight(smoothing) if smoothing else meta.smoothing)
+    entry = model.metadata_props.add()
+    entry.key, entry.value = METADATA_KEY, meta.to_json()
+    return model
+
+
 def combine(models: list, mirror: bool | list[int] = False, description: str = "", smoothing: float = 0.0):
     """One ONNX ModelProto averaging ``models`` (ModelProtos of `radarpose train`) and, with ``mirror``,
     their predictions on the mirrored views: True for every member, or the indices of the members to
@@ -135,16 +148,12 @@ def combine(models: list, mirror: bool | list[int] = False, description: str = "
         except ValueError as error:
             raise ValueError(f"member {i}: {error} (combine the original members instead of an ensemble)") from None
     if len(members) == 1 and not mirrored:  # a mean of one is the model itself: only its metadata may change
-        meta = metas[0]
-        if description:
-            meta = dataclasses.replace(meta, data_summary={**meta.data_summary, "description": description})
-        if smoothing:
-            meta = dataclasses.replace(meta, smoothing=check_weight(smoothing))
         single = members[0]
-        for entry in single.metadata_props:
-            if entry.key == METADATA_KEY:
-                entry.value = meta.to_json()
-        return single
+        kept = [entry for entry in single.metadata_props if entry.key != METADATA_KEY]
+        del single.metadata_props[:]
+        single.metadata_props.extend(kept)
+        single.doc_string = "radarpose_ros skeleton CNN: the model itself with new metadata (a mean of one)"
+        return _with_metadata(single, metas[0], description, smoothing)
     graph_input = members[widest].graph.input[0]
     name_in = graph_input.name
     nodes, initializers, outputs = [], [], []
@@ -196,14 +205,7 @@ def combine(models: list, mirror: bool | list[int] = False, description: str = "
     combined.ir_version = max(m.ir_version for m in members)
     combined.doc_string = (f"radarpose_ros skeleton CNN: mean of {len(outputs)} predictions by {len(members)} "
                            f"member(s), {len(mirrored)} of them also on the mirrored views (13 joints in radar_link)")
-    summary = metas[widest].data_summary
-    meta = dataclasses.replace(metas[widest], data_summary={
-        **summary, "description": description or summary.get("description", ""),
-        "ensemble": {"members": len(members), "mirrored": sorted(mirrored),
-                     "member_metrics": [m.metrics for m in metas]}})
-    if smoothing:
-        meta = dataclasses.replace(meta, smoothing=check_weight(smoothing))
-    entry = combined.metadata_props.add()
-    entry.key, entry.value = METADATA_KEY, meta.to_json()
+    ensemble = {"members": len(members), "mirrored": sorted(mirrored), "member_metrics": [m.metrics for m in metas]}
+    combined = _with_metadata(combined, metas[widest], description, smoothing, ensemble)
     onnx.checker.check_model(combined)
     return combined

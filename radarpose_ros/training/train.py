@@ -125,7 +125,7 @@ def split(dataset: Dataset, validation_fraction: float = 0.2, test_groups: tuple
 
     Test: the given groups, whole, and the last ``test_fraction`` in time of every other group.
     Validation: the last ``validation_fraction`` of what remains of each. With ``stretch_gap_s`` a group
-    is cut into its continuous stretches (stamps.stretches; e.g. MARS's separate movements) and the
+    is cut into its continuous stretches (``stretches``; e.g. MARS's separate movements) and the
     fractions are taken from the end of every stretch, so that training sees every stretch. ``guard``
     samples are dropped at the start of each held-out part: with windows of W frames, W - 1 keeps a
     held-out sample's frames out of every training window.
@@ -146,8 +146,7 @@ def split(dataset: Dataset, validation_fraction: float = 0.2, test_groups: tuple
             validation_cut = int(round(test_cut * (1 - validation_fraction)))
             train.append(ordered[:validation_cut])
             validation.append(ordered[validation_cut + guard:test_cut])
-            if test_fraction:
-                test.append(ordered[test_cut + guard:])
+            test.append(ordered[test_cut + guard:])  # empty without a test fraction
     return np.concatenate(train), np.concatenate(validation), np.concatenate(test)
 
 
