@@ -165,8 +165,10 @@ class MvdrEstimator:
     @staticmethod
     def loading_level(snapshots: np.ndarray, loading: float) -> np.ndarray:
         """[N] diagonal loading eps = delta * trace(R) / C, from the snapshots X [N, M, C] directly."""
-        power = np.square(snapshots.real) + np.square(snapshots.imag)
-        return loading * power.mean(axis=(1, 2)) + 1e-12
+        snapshots = np.ascontiguousarray(snapshots, dtype=np.complex64)
+        floats = snapshots.view(np.float32).reshape(len(snapshots), -1)  # re, im of every value
+        power = np.einsum("ij,ij->i", floats, floats) / (snapshots.shape[1] * snapshots.shape[2])
+        return loading * power + 1e-12
 
     def azimuth_spectrum(self, snapshots: np.ndarray) -> np.ndarray:
         """[N, grid] MVDR azimuth power of every detection (ULA channels only)."""
@@ -203,10 +205,14 @@ class MvdrEstimator:
         # Woodbury (module docstring, step 4): the identity has no lower-upper entries, so
         # Q_lu = -(X_L^T (M eps I + conj(X) X^T)^-1 conj(X_U)) / eps.
         # M eps I + conj(X) X^T: the loaded "covariance" of the M snapshot vectors over the C channels.
-        g = _loaded_covariance(x.transpose(1, 0, 2).conj(), m * eps, snapshots=1)  # [M, M, N]
+        per_detection = x.transpose(2, 0, 1)  # [N, M, C], a view
+        g = np.ascontiguousarray(np.matmul(per_detection.conj(), per_detection.transpose(0, 2, 1)).transpose(1, 2, 0))
+        diagonal = np.arange(m)
+        g[diagonal, diagonal, :] += (m * eps).astype(g.real.dtype)  # [M, M, N]
         right = (inverse_batch_last(g)[:, :, None, :] * upper[None, :, :, :]).sum(axis=1)  # [M, U, N]
         block = (lower[:, :, None, :] * right[:, None, :, :]).sum(axis=0)  # [L, U, N]
-        return -block / eps
+        block *= -1.0 / eps
+        return block
 
     def _select(self, spectrum: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
         """(detection index, grid index) of the selected angles."""
@@ -215,9 +221,9 @@ class MvdrEstimator:
             # The k-th highest value of each row from a (SIMD) sort, then every value at or above
             # it: faster than argpartition row by row. Ties at the k-th value would give more.
             kth = np.sort(spectrum, axis=1)[:, -k]
-            rows, columns = np.nonzero(spectrum >= kth[:, None])
-            if len(rows) == k * spectrum.shape[0]:
-                return rows, columns
+            selected = np.flatnonzero(spectrum >= kth[:, None])  # row-major, as np.nonzero; faster
+            if len(selected) == k * spectrum.shape[0]:
+                return np.divmod(selected, spectrum.shape[1])
             top = np.argpartition(-spectrum, k - 1, axis=1)[:, :k]
             return np.repeat(np.arange(spectrum.shape[0]), k), top.ravel()
         padded = np.pad(spectrum, ((0, 0), (1, 1)), constant_values=-np.inf)

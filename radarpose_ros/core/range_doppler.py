@@ -110,7 +110,12 @@ class RangeDopplerProcessor:
         _fft_in_place(out, axis=0)
         if not self._shift_in_window:
             out[...] = scipy.fft.fftshift(out, axes=0)
-        power = (np.square(out.real) + np.square(out.imag)).sum(axis=1)
+        # |z|^2 summed over channels: one pass over the map's floats (re and im of each range bin
+        # side by side), then each bin's two halves added; half the time of squaring the real and
+        # imaginary views into temporaries.
+        floats = out.view(np.float32).reshape(out.shape[0], channels, 2 * self.range_fft)
+        halves = np.einsum("dcr,dcr->dr", floats, floats)
+        power = halves[:, 0::2] + halves[:, 1::2]
         return out, power
 
 
