@@ -5,3 +5,4 @@ pose_inference:
     providers: [cpu]     # in order of preference: cpu, cuda, tensorrt; unavailable ones fall back to cpu
     min_points: 10       # [1, 10000] clouds with fewer points give no skeleton
     smoothing: 0.0       # [0, 1] weight of the newest skeleton in an average over the stream (1: none); 0: the model's own
+    height_adaptation: true  # scale skeletons to the height estimated over the stream when the model has a fit for it

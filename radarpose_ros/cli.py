@@ -56,7 +56,8 @@ def _evaluate(args: argparse.Namespace) -> int:
               file=sys.stderr)
         return 2
     report = _run_reporting("evaluate", lambda: evaluate(args.bag, model, progress=not args.no_progress,
-                                                         workers=args.workers, smoothing=args.smoothing),
+                                                         workers=args.workers, smoothing=args.smoothing,
+                                                         height_adaptation=not args.no_height_adaptation),
                             (EvaluationError, BagError, ModelError))
     if report is None:
         return 2
@@ -633,6 +634,9 @@ def build_parser() -> argparse.ArgumentParser:
     ev.add_argument("--smoothing", type=float, default=0.0,
                     help="weight of the newest skeleton in the average over the stream, as pose_inference's "
                          "parameter (1: none; default 0: the model's own)")
+    ev.add_argument("--no-height-adaptation", action="store_true",
+                    help="score the skeletons without the model's height adaptation (core.height), as "
+                         "pose_inference with height_adaptation:=false")
     ev.add_argument("--no-progress", action="store_true")
     ev.set_defaults(func=_evaluate)
 

@@ -36,6 +36,7 @@ from radarpose_ros.core.metrics import mae, mae_per_axis, mpjpe, pje, pje_per_la
 from radarpose_ros.core.pointcloud import PointCloudBuilder, SlidingWindow
 from radarpose_ros.core.range_doppler import power_db
 from radarpose_ros.core.skeleton import JOINT_NAMES, NUM_JOINTS
+from radarpose_ros.core.height import adapt_heights
 from radarpose_ros.core.smoothing import resolve_weight, smooth_skeletons
 from radarpose_ros.core.timesync import nearest_in_time
 from radarpose_ros.dataset import cloud_from_message
@@ -160,12 +161,16 @@ def default_workers() -> int:
 
 
 def evaluate(bag: str | Path, model_path: str | Path, max_slop_s: float = 0.05, progress: bool = True,
-             workers: int = 0, smoothing: float = 0.0) -> dict:
+             workers: int = 0, smoothing: float = 0.0, height_adaptation: bool = True) -> dict:
     """Evaluate ``bag``; ``workers`` processes for raw frames (0: one per core, up to 4). The skeletons are
-    smoothed over the stream as pose_inference does (core.smoothing), with ``smoothing`` as the weight of
-    the newest, 0: the model's own."""
+    post-processed over the stream as pose_inference does: scaled to the estimated height when the model
+    carries a height adaptation and ``height_adaptation`` is on (core.height), then smoothed
+    (core.smoothing) with ``smoothing`` as the weight of the newest, 0: the model's own."""
     # A bad model is one clear error before anything runs.
-    weight = resolve_weight(smoothing, PoseModel(model_path).metadata.smoothing)
+    model = PoseModel(model_path)
+    weight = resolve_weight(smoothing, model.metadata.smoothing)
+    adaptation = model.height_adaptation if height_adaptation else None
+    del model
     topics = bag_topics(bag)
     # Raw frames win when a bag has both: then the whole chain is evaluated.
     source = ADC if ADC in topics else POINTS if POINTS in topics else None
@@ -202,7 +207,7 @@ def evaluate(bag: str | Path, model_path: str | Path, max_slop_s: float = 0.05, 
     stamps = [stamp for p in parts for stamp in p.stamps]
     estimates = np.concatenate([p.joints for p in parts]) if stamps else np.zeros((0, NUM_JOINTS, 3))
     # Over the whole stream in its order, after the parts are joined: the same for any number of workers.
-    estimates = smooth_skeletons(stamps, estimates, weight)
+    estimates = smooth_skeletons(stamps, adapt_heights(stamps, estimates, adaptation), weight)
     match = np.asarray(nearest_in_time(truth_stamps, stamps, max_slop_s), dtype=int)
     kept = np.flatnonzero(match >= 0)
     if not kept.size:
@@ -220,7 +225,8 @@ def evaluate(bag: str | Path, model_path: str | Path, max_slop_s: float = 0.05, 
                                  "predicted": by_stamp.get(stamp), "truth": truth_joints[k] if k >= 0 else None})
     rd = next((p for p in parts if p.range_doppler_db is not None), None)
     return {
-        "bag": str(bag), "model": str(model_path), "smoothing": weight, "source_topic": source,
+        "bag": str(bag), "model": str(model_path), "smoothing": weight,
+        "height_adaptation": adaptation.to_dict() if adaptation else None, "source_topic": source,
         "frames": int(len(predicted)),
         "frames_processed": processed, "frames_per_s": processed / max(elapsed, 1e-9), "workers": workers,
         "mpjpe_m": mpjpe(predicted, truth, valid), "mae_m": mae(predicted, truth, valid),

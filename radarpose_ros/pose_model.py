@@ -18,6 +18,7 @@ import numpy as np
 from radarpose_ros.core.features import (FeatureSpec, centre_offsets, centred, encode, normalise,
                                          origin_channels)
 from radarpose_ros.core.skeleton import JOINT_NAMES, NUM_JOINTS
+from radarpose_ros.core.height import HeightAdaptation
 from radarpose_ros.core.smoothing import check_weight
 
 METADATA_KEY = "radarpose"
@@ -45,6 +46,9 @@ class ModelMetadata:
     # Weight of the newest skeleton in the exponential average over the stream that pose_inference and
     # evaluate apply (core.smoothing); 1: none.
     smoothing: float = 1.0
+    # core.height: {"intercept", "slope", "alpha"} of the height adaptation that pose_inference and evaluate
+    # apply; empty: none.
+    height_adaptation: dict = dataclasses.field(default_factory=dict)
     data_summary: dict = dataclasses.field(default_factory=dict)
     metrics: dict = dataclasses.field(default_factory=dict)
 
@@ -120,6 +124,10 @@ class PoseModel:
             check_weight(self.metadata.smoothing)
         except ValueError:
             raise ModelError(f"{self.path}: its smoothing weight {self.metadata.smoothing} is not in (0, 1]") from None
+        try:
+            self.height_adaptation = HeightAdaptation.from_dict(self.metadata.height_adaptation)
+        except ValueError as error:
+            raise ModelError(f"{self.path}: unusable height adaptation in its metadata ({error})") from None
         self._input = inputs[0].name
         self._mean = np.array(self.metadata.mean, dtype=np.float32)
         self._std = np.array(self.metadata.std, dtype=np.float32)

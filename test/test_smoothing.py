@@ -73,7 +73,7 @@ def test_the_node_smooths_with_its_parameter(ros_context, shared_data):
     node.create_subscription(Skeleton, "/radar/skeleton", skeletons.append, RELIABLE_QOS)
     publisher = node.create_publisher(PointCloud2, "/radar/points", SENSOR_QOS)
     process = subprocess.Popen(node_command("radarpose_ros.nodes.pose_inference", "-p", f"model:={model_path}",
-                                            "-p", "smoothing:=0.5"))
+                                            "-p", "smoothing:=0.5", "-p", "height_adaptation:=false"))
     stamp = [0]
 
     def send(cloud) -> None:

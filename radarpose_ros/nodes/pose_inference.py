@@ -3,8 +3,10 @@
 Wiring only; the model is radarpose_ros.pose_model (onnxruntime). Clouds with
 fewer than ``min_points`` points give no skeleton (counted); otherwise the
 skeleton's score grows with the number of points, up to 1 at a full feature map.
-Skeletons are smoothed over the stream with the model's weight unless the
-``smoothing`` parameter sets one (core.smoothing).
+Skeletons are scaled to the person's height estimated over the stream when the
+model carries a height adaptation and ``height_adaptation`` is on
+(core.height), then smoothed over the stream with the model's weight unless
+the ``smoothing`` parameter sets one (core.smoothing).
 """
 from __future__ import annotations
 
@@ -17,6 +19,7 @@ from visualization_msgs.msg import MarkerArray
 
 from radarpose_msgs.msg import Skeleton
 
+from radarpose_ros.core.height import HeightAdapter
 from radarpose_ros.core.pointcloud import SlidingWindow
 from radarpose_ros.core.smoothing import SkeletonSmoother, resolve_weight
 from radarpose_ros.core.timesync import stamp_ns
@@ -43,6 +46,9 @@ class PoseInferenceNode(Node):
         smoothing = p.declare("smoothing", 0.0, "weight of the newest skeleton in an exponential average over "
                                                 "the stream (1: none); 0: the model's own (its metadata)",
                               range=(0.0, 1.0))
+        adapt_height = p.declare("height_adaptation", True, "scale skeletons to the person's height estimated over "
+                                                           "the stream, when the model carries a fit for it "
+                                                           "(core.height); false: as the network gives them")
         try:
             self._model = PoseModel(model_path, list(providers), log=self.get_logger().warning)
         except ModelError as error:
@@ -50,6 +56,8 @@ class PoseInferenceNode(Node):
         # A model trained on windows of several single-frame clouds (MARS) sees the same here.
         self._window = SlidingWindow(self._model.metadata.window)
         self._smoother = SkeletonSmoother(resolve_weight(smoothing, self._model.metadata.smoothing))
+        adaptation = self._model.height_adaptation if adapt_height else None
+        self._height = HeightAdapter(adaptation) if adaptation else None
         self._skeleton_pub = self.create_publisher(Skeleton, "/radar/skeleton", RELIABLE_QOS)
         self._marker_pub = self.create_publisher(MarkerArray, "/radar/skeleton/markers", RELIABLE_QOS)
         self.create_subscription(PointCloud2, "/radar/points", self._on_cloud, SENSOR_QOS)
@@ -61,7 +69,8 @@ class PoseInferenceNode(Node):
         self._diagnostics = diagnostics.DiagnosticsPublisher(self, "pose inference", self._status)
         self.get_logger().info(f"model {model_path} on {self._model.providers}, input {self._model.spec.shape}, "
                                f"window {self._model.metadata.window} cloud(s), smoothing weight "
-                               f"{self._smoother.weight:g}")
+                               f"{self._smoother.weight:g}, height adaptation "
+                               f"{'on' if self._height else 'off'}")
 
     def _on_cloud(self, msg: PointCloud2) -> None:
         start = time.perf_counter()
@@ -76,7 +85,11 @@ class PoseInferenceNode(Node):
         if len(cloud) < self._min_points:
             self.skipped += 1
             return
-        joints = self._smoother.push(stamp_ns(msg.header), self._model.predict(cloud))
+        stamp = stamp_ns(msg.header)
+        joints = self._model.predict(cloud)
+        if self._height is not None:
+            joints = self._height.push(stamp, joints)
+        joints = self._smoother.push(stamp, joints)
         score = min(1.0, len(cloud) / self._model.spec.full_cloud)
         confidence = np.full(len(joints), score, dtype=np.float32)
         self._skeleton_pub.publish(skeleton_from_array(joints, msg.header, confidence, score=score))
@@ -90,6 +103,8 @@ class PoseInferenceNode(Node):
                   "rejected_clouds": self.rejected,
                   "mean_inference_ms": 1e3 * self._busy_s / max(self.skeletons, 1),
                   "providers": ",".join(self._model.providers)}
+        if self._height is not None:
+            values["height_factor"] = round(self._height.factor, 4)
         if not self.skeletons:
             return diagnostics.WARN, "no skeleton yet", values
         return diagnostics.OK, "estimating", values

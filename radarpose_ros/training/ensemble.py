@@ -209,3 +209,18 @@ def combine(models: list, mirror: bool | list[int] = False, description: str = "
     combined = _with_metadata(combined, metas[widest], description, smoothing, ensemble)
     onnx.checker.check_model(combined)
     return combined
+
+
+def with_metadata_changes(model, **changes):
+    """``model`` (a ModelProto with radarpose metadata) with those ModelMetadata fields replaced, graph
+    untouched (e.g. ``height_adaptation`` from tools/height_fit.py)."""
+    entries = [entry for entry in model.metadata_props if entry.key == METADATA_KEY]
+    if not entries:
+        raise ValueError("the model has no radarpose metadata")
+    meta = dataclasses.replace(ModelMetadata.from_json(entries[0].value), **changes)
+    kept = [entry for entry in model.metadata_props if entry.key != METADATA_KEY]
+    del model.metadata_props[:]
+    model.metadata_props.extend(kept)
+    entry = model.metadata_props.add()
+    entry.key, entry.value = METADATA_KEY, meta.to_json()
+    return model
