@@ -111,7 +111,7 @@ def test_evaluate_applies_the_models_adaptation_unless_told_not_to(tmp_path):
     skeletons change, and switching it off gives the plain model's figures exactly."""
     bag = REPO / "bags" / "sim_study_poses"
     path = adapted_model(tmp_path, {"intercept": 0.0, "slope": 1.1, "alpha": 0.05})
-    plain = evaluate(bag, SHIPPED, progress=False, workers=1)
+    plain = evaluate(bag, SHIPPED, progress=False, workers=1, height_adaptation=False)
     off = evaluate(bag, path, progress=False, workers=1, height_adaptation=False)
     on = evaluate(bag, path, progress=False, workers=1)
     assert off["mpjpe_m"] == plain["mpjpe_m"] and off["height_adaptation"] is None

@@ -23,21 +23,12 @@ import numpy as np
 
 sys.path.insert(0, str(Path(__file__).resolve().parent.parent))
 
-from radarpose_ros.core.height import HeightAdaptation, adapt_heights, body_height  # noqa: E402
+from radarpose_ros.core.height import HeightAdaptation, body_height  # noqa: E402
 from radarpose_ros.core.metrics import mpjpe  # noqa: E402
 from radarpose_ros.dataset import Dataset  # noqa: E402
 from radarpose_ros.pose_model import PoseModel  # noqa: E402
 from radarpose_ros.training.train import split  # noqa: E402
-
-
-def adapted(data: Dataset, index: np.ndarray, joints: np.ndarray, adaptation: HeightAdaptation) -> np.ndarray:
-    """``joints`` of samples ``index`` after the adaptation, run over each group in time order."""
-    out = joints.copy()
-    for group in np.unique(data.groups[index]):
-        members = np.flatnonzero(data.groups[index] == group)
-        members = members[np.argsort(data.stamps_ns[index][members], kind="stable")]
-        out[members] = adapt_heights(data.stamps_ns[index][members], joints[members], adaptation)
-    return out
+from heldout import height_adapted  # noqa: E402  (tools/heldout.py)
 
 
 def main() -> int:
@@ -66,7 +57,7 @@ def main() -> int:
           f"predicted alone {np.std(predicted_height - true_height):.3f} m)")
     print(f"validation MPJPE without adaptation: {100 * mpjpe(joints, truth, valid):.2f} cm")
     for alpha in sorted({0.1, 0.03, 0.01, 0.003, args.alpha}, reverse=True):
-        result = adapted(data, validation, joints, HeightAdaptation(intercept, slope, alpha))
+        result = height_adapted(data, validation, joints, HeightAdaptation(intercept, slope, alpha))
         print(f"  alpha {alpha:g}: {100 * mpjpe(result, truth, valid):.2f} cm")
     adaptation = HeightAdaptation(float(intercept), float(slope), args.alpha)
     proto = with_metadata_changes(onnx.load(args.model), height_adaptation={

@@ -5,7 +5,8 @@
 
 For each model, and for the mean of their predictions when there are several
 (what `radarpose ensemble` builds), prints MPJPE and MAE over the test part and
-per group (subject), and the same for the validation part; with ``--smoothing``
+per group (subject), and the same for the validation part; after the first
+model's height adaptation when it has one (core.height); with ``--smoothing``
 also after the product's smoothing over each recording in time order
 (core.smoothing, as pose_inference and evaluate apply it). The split's options
 are those of `radarpose train` (the guard is ``window - 1`` samples, as there),
@@ -24,19 +25,30 @@ import numpy as np
 sys.path.insert(0, str(Path(__file__).resolve().parent.parent))
 
 from radarpose_ros.core.metrics import mae, mpjpe  # noqa: E402
+from radarpose_ros.core.height import adapt_heights  # noqa: E402
 from radarpose_ros.core.smoothing import smooth_skeletons  # noqa: E402
 from radarpose_ros.dataset import Dataset  # noqa: E402
 from radarpose_ros.pose_model import PoseModel  # noqa: E402
 from radarpose_ros.training.train import split  # noqa: E402
 
 
-def smoothed(data: Dataset, index: np.ndarray, joints: np.ndarray, weight: float) -> np.ndarray:
+def over_streams(data: Dataset, index: np.ndarray, joints: np.ndarray, process) -> np.ndarray:
+    """``joints`` of samples ``index`` after ``process(stamps_ns, joints)`` (a stream's post-processing: smoothing,
+    height adaptation) run over each group in time order."""
     out = joints.copy()
     for group in np.unique(data.groups[index]):
         members = np.flatnonzero(data.groups[index] == group)
         members = members[np.argsort(data.stamps_ns[index][members], kind="stable")]
-        out[members] = smooth_skeletons(data.stamps_ns[index][members], joints[members], weight)
+        out[members] = process(data.stamps_ns[index][members], joints[members])
     return out
+
+
+def smoothed(data: Dataset, index: np.ndarray, joints: np.ndarray, weight: float) -> np.ndarray:
+    return over_streams(data, index, joints, lambda stamps, x: smooth_skeletons(stamps, x, weight))
+
+
+def height_adapted(data: Dataset, index: np.ndarray, joints: np.ndarray, adaptation) -> np.ndarray:
+    return over_streams(data, index, joints, lambda stamps, x: adapt_heights(stamps, x, adaptation))
 
 
 def scores(data: Dataset, index: np.ndarray, joints: np.ndarray) -> dict:
@@ -94,6 +106,10 @@ def main() -> int:
         if len(models) > 1:
             print("  " + line(f"mean of {len(models)}", data, index, mean))
             figures["mean"] = scores(data, index, mean)
+        if models[0].height_adaptation is not None:  # the first model's, as pose_inference would apply it
+            mean = height_adapted(data, index, mean, models[0].height_adaptation)
+            print("  " + line("height-adapted", data, index, mean))
+            figures["mean, height-adapted"] = scores(data, index, mean)
         for weight in args.smoothing:
             print("  " + line(f"smoothed {weight:g}", data, index, smoothed(data, index, mean, weight)))
             figures[f"mean, smoothed {weight:g}"] = scores(data, index, smoothed(data, index, mean, weight))
