@@ -104,16 +104,20 @@ class Cfar2D:
         feeds the noise estimate.
         """
         noise = self.noise_level(power)
-        hits = power > self.factor * noise
-        allowed = np.zeros(power.shape[1], dtype=bool)
-        allowed[range_slice] = True
-        hits &= allowed[None, :]
+        columns = range(power.shape[1])[range_slice]
+        if columns.step != 1:
+            raise ValueError(f"the range slice must be contiguous, got {range_slice}")
+        tested = slice(columns.start, columns.stop)
+        hits = power[:, tested] > self.factor * noise[:, tested]
         if self.params.peak_grouping:
             neighbourhood = scipy.ndimage.maximum_filter(power, size=3, mode=("wrap", "nearest"))
-            hits &= power >= neighbourhood
-        rows, cols = np.nonzero(hits)
+            hits &= power[:, tested] >= neighbourhood[:, tested]
+        # Row-major like np.nonzero, and faster on a small map.
+        rows, cols = np.divmod(np.flatnonzero(hits), max(hits.shape[1], 1))
+        cols += columns.start
         cut = power[rows, cols]
         per_cell_noise = noise[rows, cols] / (self.training_cells if self.params.method == "ca" else 1.0)
         snr_db = 10.0 * np.log10(np.maximum(cut, 1e-30) / np.maximum(per_cell_noise, 1e-30))
         order = np.argsort(-cut, kind="stable")[: self.params.max_detections]
         return rows[order], cols[order], snr_db[order].astype(np.float32)
+
