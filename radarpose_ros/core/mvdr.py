@@ -88,6 +88,20 @@ def inverse_batch_last(r: np.ndarray) -> np.ndarray:
     return a
 
 
+def solve_batch_last(a: np.ndarray, b: np.ndarray) -> np.ndarray:
+    """``A^-1 B`` for a batch of Hermitian positive-definite ``a`` [n, n, N] and right-hand sides ``b``
+    [n, r, N], the batch on the last axis: Gauss-Jordan elimination of the augmented [A | B], without
+    pivoting, only the columns right of each pivot updated. Cheaper than ``inverse_batch_last`` followed
+    by the product when r is small."""
+    n = a.shape[0]
+    augmented = np.concatenate([a, b], axis=1)
+    for k in range(n):
+        row = augmented[k, k + 1:] * (1.0 / augmented[k, k])
+        augmented[:, k + 1:] -= augmented[:, k:k + 1] * row
+        augmented[k, k + 1:] = row
+    return augmented[:, n:]
+
+
 def batched_inverse(r: np.ndarray) -> np.ndarray:
     """Inverses of a batch [N, C, C] of Hermitian positive-definite matrices (``inverse_batch_last``)."""
     return np.moveaxis(inverse_batch_last(np.moveaxis(np.asarray(r), 0, -1)), -1, 0)
@@ -152,6 +166,9 @@ class MvdrEstimator:
         self.has_elevation = bool((self.elevation_index == 1).any())
         self.lower = np.flatnonzero(self.elevation_index == 0)
         self.upper = np.flatnonzero(self.elevation_index == 1)
+        limit = min(np.sin(np.radians(params.elevation_limit_deg)), 1.0)
+        # |w| at most the limit, and (u, w) a real direction: u^2 + w^2 <= 1.
+        self._elevation_bound = np.minimum(limit, np.sqrt(np.maximum(1.0 - self.u_grid ** 2, 0.0)))
         b = steering(self.azimuth_index, self.u_grid).astype(np.complex64)  # [C, grid]
         self._quadratic_elevation = (b[self.lower].conj()[:, None, :] * b[self.upper][None, :, :]).reshape(
             -1, len(self.u_grid))  # [L*U, grid]
@@ -209,7 +226,7 @@ class MvdrEstimator:
         g = np.ascontiguousarray(np.matmul(per_detection.conj(), per_detection.transpose(0, 2, 1)).transpose(1, 2, 0))
         diagonal = np.arange(m)
         g[diagonal, diagonal, :] += (m * eps).astype(g.real.dtype)  # [M, M, N]
-        right = (inverse_batch_last(g)[:, :, None, :] * upper[None, :, :, :]).sum(axis=1)  # [M, U, N]
+        right = solve_batch_last(g, upper)  # G^-1 conj(X_U): [M, U, N]
         block = (lower[:, :, None, :] * right[:, None, :, :]).sum(axis=0)  # [L, U, N]
         block *= -1.0 / eps
         return block
@@ -248,15 +265,14 @@ class MvdrEstimator:
         u = self.u_grid[grid]
         w = np.zeros_like(u)
         if self.has_elevation and len(det):
-            w = self._elevation(self._lower_upper_inverse(x, eps), det, grid, u)
+            w = self._elevation(self._lower_upper_inverse(x, eps), det, grid)
         return AngleEstimates(det, u, w, spectrum[det, grid])
 
-    def _elevation(self, q_lu: np.ndarray, det: np.ndarray, grid: np.ndarray, u: np.ndarray) -> np.ndarray:
+    def _elevation(self, q_lu: np.ndarray, det: np.ndarray, grid: np.ndarray) -> np.ndarray:
         """Closed-form MVDR elevation (module docstring, step 4) for each (detection, u); q_lu [L, U, N]."""
         q_lu = q_lu.reshape(-1, q_lu.shape[-1])  # [L*U, N]
         gamma = (self._quadratic_elevation.T @ q_lu)[grid, det]  # sum_lu conj(b_l) Q_lu b_u at each grid u
-        w = (np.pi - np.angle(gamma)) / np.pi
-        w = (w + 1.0) % 2.0 - 1.0
-        limit = min(np.sin(np.radians(self.params.elevation_limit_deg)), 1.0)
-        bound = np.minimum(limit, np.sqrt(np.maximum(1.0 - u ** 2, 0.0)))  # (u, w) stays a real direction
+        # w = (pi - arg gamma) / pi wrapped into [-1, 1] is arg(-conj(gamma)) / pi.
+        w = np.arctan2(gamma.imag, -gamma.real) / np.pi
+        bound = self._elevation_bound[grid]
         return np.clip(w, -bound, bound)
