@@ -7,12 +7,7 @@ import subprocess
 import numpy as np
 import onnx
 import pytest
-import rclpy
-from rclpy.executors import SingleThreadedExecutor
-from sensor_msgs.msg import PointCloud2
 from std_msgs.msg import Header
-
-from radarpose_msgs.msg import Skeleton
 
 from radarpose_ros.core.height import (ANKLES, HEAD, MAX_FACTOR, HeightAdaptation, HeightAdapter, adapt_heights,
                                        body_height, scale_about_ankles)
@@ -20,11 +15,10 @@ from radarpose_ros.evaluate import evaluate
 from radarpose_ros.mars import read_pair
 from radarpose_ros.pose_model import ModelError, PoseModel
 from radarpose_ros.ros.conversions import array_from_skeleton, pointcloud2_from_array
-from radarpose_ros.ros.qos import RELIABLE_QOS, SENSOR_QOS
 from radarpose_ros.training.ensemble import with_metadata_changes
 
 from conftest import REPO, node_command
-from ros_helpers import spin_until
+from ros_helpers import skeleton_listener, spin_until, stop_node_process
 
 MS = 1_000_000
 SHIPPED = REPO / "config" / "models" / "pose_sim.onnx"
@@ -132,12 +126,7 @@ def test_the_node_scales_skeletons_with_the_models_fit(ros_context, shared_data,
     factor = 1.1  # (0 + 1.1 h) / h
     expected = {"true": scale_about_ankles(predicted, factor), "false": predicted}
     for setting, want in expected.items():
-        node = rclpy.create_node("height_listener", context=ros_context)
-        executor = SingleThreadedExecutor(context=ros_context)
-        executor.add_node(node)
-        skeletons: list[Skeleton] = []
-        node.create_subscription(Skeleton, "/radar/skeleton", skeletons.append, RELIABLE_QOS)
-        publisher = node.create_publisher(PointCloud2, "/radar/points", SENSOR_QOS)
+        node, executor, skeletons, publisher = skeleton_listener(ros_context, "height_listener")
         process = subprocess.Popen(node_command("radarpose_ros.nodes.pose_inference", "-p", f"model:={path}",
                                                 "-p", f"height_adaptation:={setting}"))
         stamp = [0]
@@ -153,9 +142,7 @@ def test_the_node_scales_skeletons_with_the_models_fit(ros_context, shared_data,
             assert spin_until(executor, lambda: node.count_subscribers("/radar/points") > 0, 30.0)
             assert spin_until(executor, send, 30.0)
         finally:
-            process.send_signal(2)
-            code = process.wait(20)
-            node.destroy_node()
+            code = stop_node_process(process, node)
         assert code == 0
         for skeleton in skeletons:
             np.testing.assert_allclose(array_from_skeleton(skeleton)[0], want, atol=2e-5)

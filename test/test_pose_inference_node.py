@@ -4,32 +4,23 @@ from __future__ import annotations
 import subprocess
 
 import numpy as np
-import rclpy
-from rclpy.executors import SingleThreadedExecutor
 from std_msgs.msg import Header
-from sensor_msgs.msg import PointCloud2
 from visualization_msgs.msg import MarkerArray
-
-from radarpose_msgs.msg import Skeleton
 
 from radarpose_ros.mars import read_pair
 from radarpose_ros.ros.conversions import array_from_skeleton, pointcloud2_from_array
-from radarpose_ros.ros.qos import RELIABLE_QOS, SENSOR_QOS
+from radarpose_ros.ros.qos import RELIABLE_QOS
 
 from conftest import REPO, node_command
-from ros_helpers import spin_until
+from ros_helpers import skeleton_listener, spin_until, stop_node_process
 
 
 def test_skeletons_from_real_mars_clouds(ros_context, shared_data):
     _, clouds, joints = read_pair(shared_data / "mars" / "subject4_radar_validate.csv",
                                   shared_data / "mars" / "subject4_kinect_validate.csv")
-    node = rclpy.create_node("pose_listener", context=ros_context)
-    executor = SingleThreadedExecutor(context=ros_context)
-    executor.add_node(node)
-    skeletons, markers = [], []
-    node.create_subscription(Skeleton, "/radar/skeleton", skeletons.append, RELIABLE_QOS)
+    node, executor, skeletons, publisher = skeleton_listener(ros_context, "pose_listener")
+    markers = []
     node.create_subscription(MarkerArray, "/radar/skeleton/markers", markers.append, RELIABLE_QOS)
-    publisher = node.create_publisher(PointCloud2, "/radar/points", SENSOR_QOS)
     model = REPO / "config" / "models" / "pose_mars.onnx"  # MARS clouds: the MARS model
     process = subprocess.Popen(node_command("radarpose_ros.nodes.pose_inference", "-p", f"model:={model}"))
     try:
@@ -45,9 +36,7 @@ def test_skeletons_from_real_mars_clouds(ros_context, shared_data):
 
         assert spin_until(executor, publish_and_wait, 30.0)
     finally:
-        process.send_signal(2)
-        code = process.wait(20)
-        node.destroy_node()
+        code = stop_node_process(process, node)
     assert code == 0
     predicted, confidence = array_from_skeleton(skeletons[-1])
     assert len(clouds[frame]) >= 10 and np.all(confidence > 0)

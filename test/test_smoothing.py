@@ -5,21 +5,15 @@ import subprocess
 
 import numpy as np
 import pytest
-import rclpy
-from rclpy.executors import SingleThreadedExecutor
-from sensor_msgs.msg import PointCloud2
 from std_msgs.msg import Header
-
-from radarpose_msgs.msg import Skeleton
 
 from radarpose_ros.core.smoothing import SkeletonSmoother, resolve_weight, smooth_skeletons
 from radarpose_ros.mars import read_pair
 from radarpose_ros.pose_model import PoseModel
 from radarpose_ros.ros.conversions import array_from_skeleton, pointcloud2_from_array
-from radarpose_ros.ros.qos import RELIABLE_QOS, SENSOR_QOS
 
 from conftest import REPO, node_command
-from ros_helpers import spin_until
+from ros_helpers import skeleton_listener, spin_until, stop_node_process
 
 MS = 1_000_000
 
@@ -66,12 +60,7 @@ def test_the_node_smooths_with_its_parameter(ros_context, shared_data):
     cloud_a, cloud_b = clouds[200], clouds[900]
     pred_a, pred_b = model.predict(cloud_a), model.predict(cloud_b)
     assert np.linalg.norm(pred_a - pred_b, axis=1).mean() > 0.01
-    node = rclpy.create_node("smoothing_listener", context=ros_context)
-    executor = SingleThreadedExecutor(context=ros_context)
-    executor.add_node(node)
-    skeletons: list[Skeleton] = []
-    node.create_subscription(Skeleton, "/radar/skeleton", skeletons.append, RELIABLE_QOS)
-    publisher = node.create_publisher(PointCloud2, "/radar/points", SENSOR_QOS)
+    node, executor, skeletons, publisher = skeleton_listener(ros_context, "smoothing_listener")
     process = subprocess.Popen(node_command("radarpose_ros.nodes.pose_inference", "-p", f"model:={model_path}",
                                             "-p", "smoothing:=0.5", "-p", "height_adaptation:=false"))
     stamp = [0]
@@ -101,9 +90,7 @@ def test_the_node_smooths_with_its_parameter(ros_context, shared_data):
         assert spin_until(executor, sent_until(cloud_a, count + 1), 30.0)
         after_pause = array_from_skeleton(skeletons[count])[0]
     finally:
-        process.send_signal(2)
-        code = process.wait(20)
-        node.destroy_node()
+        code = stop_node_process(process, node)
     assert code == 0
     difference = pred_a - pred_b
     for joints in after_b:
