@@ -247,7 +247,10 @@ def write_report(report: dict, json_path: str | Path) -> list[Path]:
     skeletons over their point clouds, and a range-Doppler map (raw frames). Returns the files written."""
     json_path = Path(json_path)
     json_path.write_text(json.dumps({k: v for k, v in report.items() if not k.startswith("_")}, indent=2))
-    lines = [f"# Evaluation of {report['bag']}", "", f"- model: {report['model']}",
+    adaptation = report.get("height_adaptation")
+    post = (f"- over the stream: height adaptation "
+            f"{'alpha %g' % adaptation['alpha'] if adaptation else 'off'}, smoothing weight {report['smoothing']:g}")
+    lines = [f"# Evaluation of {report['bag']}", "", f"- model: {report['model']}", post,
              f"- input: {report['source_topic']}, {report['frames_processed']} frames at "
              f"{report['frames_per_s']:.0f} frames/s ({report.get('workers', 1)} processes), "
              f"{report['frames']} with ground truth",
