@@ -15,7 +15,7 @@ from radarpose_ros.evaluate import evaluate
 from radarpose_ros.mars import read_pair
 from radarpose_ros.pose_model import ModelError, PoseModel
 from radarpose_ros.ros.conversions import array_from_skeleton, pointcloud2_from_array
-from radarpose_ros.training.ensemble import with_metadata_changes
+from radarpose_ros.training.ensemble import combine, with_metadata_changes
 
 from conftest import REPO, node_command
 from ros_helpers import skeleton_listener, spin_until, stop_node_process
@@ -33,10 +33,10 @@ def standing(height: float, rng) -> np.ndarray:
     return joints
 
 
-def adapted_model(tmp_path, adaptation: dict):
-    """The shipped model with ``adaptation`` as its height adaptation (graph unchanged)."""
+def adapted_model(tmp_path, adaptation: dict, source=SHIPPED):
+    """``source`` (the shipped pose_sim.onnx) with ``adaptation`` as its height adaptation (graph unchanged)."""
     path = tmp_path / "adapted.onnx"
-    onnx.save(with_metadata_changes(onnx.load(SHIPPED), height_adaptation=adaptation), path)
+    onnx.save(with_metadata_changes(onnx.load(source), height_adaptation=adaptation), path)
     return path
 
 
@@ -146,3 +146,15 @@ def test_the_node_scales_skeletons_with_the_models_fit(ros_context, shared_data,
         assert code == 0
         for skeleton in skeletons:
             np.testing.assert_allclose(array_from_skeleton(skeleton)[0], want, atol=2e-5)
+
+
+def test_a_new_ensemble_does_not_inherit_a_fit(tmp_path):
+    """The fit belongs to one model's predictions: averaging models (or adding a mirror image) drops it,
+    while rewriting one model's metadata keeps it."""
+    single_network = REPO / "config" / "models" / "pose_mars.onnx"  # (pose_sim.onnx is an ensemble already)
+    path = adapted_model(tmp_path, {"intercept": -1.0, "slope": 1.7, "alpha": 0.005}, source=single_network)
+    members = [onnx.load(path), onnx.load(path)]
+    combined = tmp_path / "combined.onnx"
+    onnx.save(combine(members), combined)
+    assert PoseModel(combined).height_adaptation is None
+    assert PoseModel(path).height_adaptation == HeightAdaptation(-1.0, 1.7, 0.005)

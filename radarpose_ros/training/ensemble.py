@@ -109,10 +109,13 @@ def _with_metadata(model, meta: ModelMetadata, description: str, smoothing: floa
     """``model`` with ``meta`` as its radarpose metadata, updated: the description when one is given, the
     recommended smoothing when one is given (0: keep), the ensemble summary when there is one."""
     summary = {**meta.data_summary, "description": description or meta.data_summary.get("description", "")}
+    changes = {}
     if ensemble is not None:
         summary["ensemble"] = ensemble
+        # A height adaptation is fitted to one model's predictions (tools/height_fit.py): a new mean has others.
+        changes["height_adaptation"] = {}
     meta = dataclasses.replace(meta, data_summary=summary,
-                               smoothing=check_weight(smoothing) if smoothing else meta.smoothing)
+                               smoothing=check_weight(smoothing) if smoothing else meta.smoothing, **changes)
     entry = model.metadata_props.add()
     entry.key, entry.value = METADATA_KEY, meta.to_json()
     return model
