@@ -27,7 +27,8 @@ along +y (left) and ``w = sin(el)`` along +z (up). A virtual channel at
    elevation field of view. No elevation grid is searched. Only the
    lower-upper block of ``Q`` is needed; with fewer snapshots than channels
    (M = 9 < C = 12) it comes from the Woodbury identity, ``R^-1 = (I - Y (M eps
-   I + Y^H Y)^-1 Y^H) / eps`` with ``Y = X^T``: an M x M inverse instead of C x C.
+   I + Y^H Y)^-1 Y^H) / eps`` with ``Y = X^T``: an M x M system solved for the
+   upper channels' columns only, instead of a C x C inverse.
 """
 from __future__ import annotations
 
