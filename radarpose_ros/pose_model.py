@@ -17,8 +17,8 @@ import numpy as np
 
 from radarpose_ros.core.features import (FeatureSpec, centre_offsets, centred, encode, normalise,
                                          origin_channels)
-from radarpose_ros.core.skeleton import JOINT_NAMES, NUM_JOINTS
 from radarpose_ros.core.height import HeightAdaptation
+from radarpose_ros.core.skeleton import JOINT_NAMES, NUM_JOINTS
 from radarpose_ros.core.smoothing import check_weight
 
 METADATA_KEY = "radarpose"
