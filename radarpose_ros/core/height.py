@@ -31,7 +31,7 @@ import dataclasses
 import numpy as np
 
 from radarpose_ros.core.skeleton import JOINT_NAMES
-from radarpose_ros.core.smoothing import DEFAULT_RESET_GAP_S
+from radarpose_ros.core.smoothing import DEFAULT_RESET_GAP_S, StreamStage
 
 HEAD = JOINT_NAMES.index("head")
 ANKLES = [JOINT_NAMES.index("right_ankle"), JOINT_NAMES.index("left_ankle")]
@@ -76,15 +76,14 @@ def scale_about_ankles(joints: np.ndarray, factor: float) -> np.ndarray:
     return (centre + (joints - centre) * factor).astype(np.float32)
 
 
-class HeightAdapter:
+class HeightAdapter(StreamStage):
     """Height adaptation of one stream, skeleton by skeleton (the node's)."""
 
     def __init__(self, adaptation: HeightAdaptation, reset_gap_s: float = DEFAULT_RESET_GAP_S):
+        super().__init__(reset_gap_s)
         self.adaptation = adaptation
-        self.reset_gap_ns = int(reset_gap_s * 1e9)
         self._mean = 0.0
         self._count = 0
-        self._stamp_ns = 0
 
     @property
     def factor(self) -> float:
@@ -97,13 +96,11 @@ class HeightAdapter:
     def push(self, stamp_ns: int, joints: np.ndarray) -> np.ndarray:
         """The adapted [13, 3] joints at ``stamp_ns`` given this estimate."""
         joints = np.asarray(joints, dtype=np.float32)
-        gap = stamp_ns - self._stamp_ns
-        if self._count and not 0 <= gap <= self.reset_gap_ns:
+        if self._starts_again(stamp_ns):
             self._count = 0
         self._count += 1
         weight = max(self.adaptation.alpha, 1.0 / self._count)
         self._mean += weight * (float(body_height(joints)) - self._mean)
-        self._stamp_ns = stamp_ns
         return scale_about_ankles(joints, self.factor)
 
 
@@ -114,5 +111,4 @@ def adapt_heights(stamps_ns, joints: np.ndarray, adaptation: HeightAdaptation | 
     joints = np.asarray(joints, dtype=np.float32)
     if adaptation is None or len(joints) == 0:
         return joints.copy()
-    adapter = HeightAdapter(adaptation, reset_gap_s)
-    return np.stack([adapter.push(int(stamp), frame) for stamp, frame in zip(stamps_ns, joints)])
+    return HeightAdapter(adaptation, reset_gap_s).over_stream(stamps_ns, joints)

@@ -34,24 +34,44 @@ def resolve_weight(override: float, recommended: float) -> float:
     return check_weight(override if override else recommended)
 
 
-class SkeletonSmoother:
+class StreamStage:
+    """What the post-processing stages over a stream of skeletons share (this smoother, core.height's
+    adaptation): the rule for starting again, after more than ``reset_gap_s`` without a skeleton or when
+    time goes backwards."""
+
+    def __init__(self, reset_gap_s: float = DEFAULT_RESET_GAP_S):
+        self.reset_gap_ns = int(reset_gap_s * 1e9)
+        self._stamp_ns: int | None = None
+
+    def _starts_again(self, stamp_ns: int) -> bool:
+        """Whether the skeleton at ``stamp_ns`` begins a new stretch of the stream (the first one does)."""
+        previous, self._stamp_ns = self._stamp_ns, stamp_ns
+        return previous is None or not 0 <= stamp_ns - previous <= self.reset_gap_ns
+
+    def push(self, stamp_ns: int, joints: np.ndarray) -> np.ndarray:
+        raise NotImplementedError
+
+    def over_stream(self, stamps_ns, joints: np.ndarray) -> np.ndarray:
+        """[N, 13, 3]: ``joints`` of a stream in the order given (stamps ``stamps_ns``), pushed one by one:
+        what the node would publish (offline evaluation: the same numbers)."""
+        return np.stack([self.push(int(stamp), frame) for stamp, frame in zip(stamps_ns, joints)])
+
+
+class SkeletonSmoother(StreamStage):
     """The exponential average of one stream, estimate by estimate (the node's)."""
 
     def __init__(self, weight: float = 1.0, reset_gap_s: float = DEFAULT_RESET_GAP_S):
+        super().__init__(reset_gap_s)
         self.weight = check_weight(weight)
-        self.reset_gap_ns = int(reset_gap_s * 1e9)
         self._state: np.ndarray | None = None
-        self._stamp_ns = 0
 
     def push(self, stamp_ns: int, joints: np.ndarray) -> np.ndarray:
         """The smoothed [13, 3] joints at ``stamp_ns`` given this estimate."""
         joints = np.asarray(joints, dtype=np.float32)
-        gap = stamp_ns - self._stamp_ns
-        if self._state is None or self.weight == 1.0 or not 0 <= gap <= self.reset_gap_ns:
+        if self._starts_again(stamp_ns) or self.weight == 1.0:
             self._state = joints.copy()
         else:
             self._state = self.weight * joints + (1.0 - self.weight) * self._state
-        self._stamp_ns = stamp_ns
         return self._state.copy()
 
 
@@ -62,5 +82,4 @@ def smooth_skeletons(stamps_ns, joints: np.ndarray, weight: float,
     joints = np.asarray(joints, dtype=np.float32)
     if check_weight(weight) == 1.0 or len(joints) == 0:
         return joints.copy()
-    smoother = SkeletonSmoother(weight, reset_gap_s)
-    return np.stack([smoother.push(int(stamp), frame) for stamp, frame in zip(stamps_ns, joints)])
+    return SkeletonSmoother(weight, reset_gap_s).over_stream(stamps_ns, joints)

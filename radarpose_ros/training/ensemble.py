@@ -29,7 +29,7 @@ from radarpose_ros.pose_model import METADATA_KEY, ModelMetadata
 from radarpose_ros.training.compact import compact
 
 # Metadata fields that define the input and the output frame: members must agree on all of them. Their
-# channels may be a subset of the widest member's, with the same normalisation on the channels they share.
+# channels may be a subset of the widest member's, normalised with statistics of their own.
 _INPUT_FIELDS = ("kind", "points", "side", "bins", "window", "centre_axes", "joint_names", "frame_id")
 
 
@@ -116,6 +116,14 @@ def _with_metadata(model, meta: ModelMetadata, description: str, smoothing: floa
         changes["height_adaptation"] = {}
     meta = dataclasses.replace(meta, data_summary=summary,
                                smoothing=check_weight(smoothing) if smoothing else meta.smoothing, **changes)
+    return _set_metadata(model, meta)
+
+
+def _set_metadata(model, meta: ModelMetadata):
+    """``model`` with ``meta`` as its one radarpose metadata entry (any previous one replaced)."""
+    kept = [entry for entry in model.metadata_props if entry.key != METADATA_KEY]
+    del model.metadata_props[:]
+    model.metadata_props.extend(kept)
     entry = model.metadata_props.add()
     entry.key, entry.value = METADATA_KEY, meta.to_json()
     return model
@@ -152,9 +160,6 @@ def combine(models: list, mirror: bool | list[int] = False, description: str = "
             raise ValueError(f"member {i}: {error} (combine the original members instead of an ensemble)") from None
     if len(members) == 1 and not mirrored:  # a mean of one is the model itself: only its metadata may change
         single = members[0]
-        kept = [entry for entry in single.metadata_props if entry.key != METADATA_KEY]
-        del single.metadata_props[:]
-        single.metadata_props.extend(kept)
         single.doc_string = "radarpose_ros skeleton CNN: the model itself with new metadata (a mean of one)"
         return _with_metadata(single, metas[0], description, smoothing)
     graph_input = members[widest].graph.input[0]
@@ -217,13 +222,4 @@ def combine(models: list, mirror: bool | list[int] = False, description: str = "
 def with_metadata_changes(model, **changes):
     """``model`` (a ModelProto with radarpose metadata) with those ModelMetadata fields replaced, graph
     untouched (e.g. ``height_adaptation`` from tools/height_fit.py)."""
-    entries = [entry for entry in model.metadata_props if entry.key == METADATA_KEY]
-    if not entries:
-        raise ValueError("the model has no radarpose metadata")
-    meta = dataclasses.replace(ModelMetadata.from_json(entries[0].value), **changes)
-    kept = [entry for entry in model.metadata_props if entry.key != METADATA_KEY]
-    del model.metadata_props[:]
-    model.metadata_props.extend(kept)
-    entry = model.metadata_props.add()
-    entry.key, entry.value = METADATA_KEY, meta.to_json()
-    return model
+    return _set_metadata(model, dataclasses.replace(_metadata(model), **changes))
