@@ -6,7 +6,7 @@ import pytest
 from sensor_msgs.msg import PointCloud2, PointField
 from std_msgs.msg import Header
 
-from radarpose_msgs.msg import Skeleton
+from radarpose_msgs.msg import RadarFrame, Skeleton
 
 from radarpose_ros.core.adc import raw_to_cube
 from radarpose_ros.core.pointcloud import CLOUD_DTYPE
@@ -173,3 +173,26 @@ def test_skeleton_errors():
     msg.layout = 7
     with pytest.raises(ConversionError, match="layout 7"):
         array_from_skeleton(msg)
+
+
+def test_radar_frame_builder_serialises_as_rclpy_does(study_cfg_path):
+    """The ingest node publishes frames serialised by the builder: what rclpy makes of the same message
+    (the same length, the same message back; padding bytes are the middleware's to leave unset), for
+    complete and incomplete frames, and any frame_id."""
+    from rclpy.serialization import deserialize_message, serialize_message
+
+    config = load_cfg(study_cfg_path)
+    for frame_id in ("radar_link", "r", "front_radar_link_2"):
+        builder = RadarFrameBuilder(config, frame_id)
+        for number, lost in ((0, 0), (2**40 + 3, 1456), (17, 0)):
+            words = point_target_frame(config, 1.0 + number % 5)
+            stamp_ns, last_ns = 1_700_000_000_000_000_001 + number, 1_800_000_000_999_999_999 - number
+            raw = builder.serialize(words.view(np.uint8), number, lost, stamp_ns, last_ns)
+            reference = serialize_message(builder.build(words, number, lost, stamp_ns, last_ns))
+            msg = deserialize_message(raw, RadarFrame)
+            assert len(raw) == len(reference) and msg == deserialize_message(reference, RadarFrame)
+            assert (msg.frame_number, msg.lost_bytes, msg.complete) == (number, lost, lost == 0)
+            assert (msg.header.stamp.sec, msg.header.stamp.nanosec) == divmod(stamp_ns, 1_000_000_000)
+            np.testing.assert_array_equal(array_from_radar_frame(msg), words)
+    with pytest.raises(ConversionError, match="bytes"):
+        builder.serialize(np.zeros(10, dtype=np.uint8), 9, 0, 0, 0)

@@ -143,13 +143,16 @@ def test_impaired_stream_with_strangers_matches_packet_by_packet_assembly(link, 
     stranger.bind(("127.0.0.3", 0))
     rng = np.random.default_rng(4)
     receiver = StreamReceiver(receiving, ipv4_word(CARD), FrameAssembler(STUDY_FRAME_BYTES), use_recvmmsg=use_recvmmsg)
-    garbage = 0
+    garbage = oversized = 0
     for i, (sequence, byte_count, payload) in enumerate(packets):
         sending.sendto(encode_data_packet(sequence, byte_count, payload), receiving.getsockname())
         if i % 50 == 7:
             stranger.sendto(encode_data_packet(sequence, byte_count, payload), receiving.getsockname())
             sending.sendto(rng.bytes(int(rng.integers(0, 11))), receiving.getsockname())  # no payload: invalid
             garbage += 1
+        if i % 50 == 23:  # longer than any data packet (the receiver keeps only a packet's worth): invalid
+            sending.sendto(rng.bytes(int(rng.integers(1467, 5000))), receiving.getsockname())
+            oversized += 1
     stranger.close()
     frames = receive_frames(receiver, None)
     frames += receiver.assembler.flush()  # what the stream's end left open, as the node does
@@ -157,7 +160,7 @@ def test_impaired_stream_with_strangers_matches_packet_by_packet_assembly(link, 
     for got, want in zip(frames, expected):
         assert got.lost_bytes == want.lost_bytes
         np.testing.assert_array_equal(got.data, want.data)
-    assert receiver.foreign_packets == garbage and receiver.invalid_packets == garbage
+    assert receiver.foreign_packets == garbage and receiver.invalid_packets == garbage + oversized
     for name in ("packets", "duplicate_packets", "out_of_order_packets", "lost_bytes", "missing_frames"):
         assert getattr(receiver.assembler.stats, name) == getattr(reference.stats, name), name
 

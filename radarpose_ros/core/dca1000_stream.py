@@ -65,6 +65,9 @@ def next_wake_s(now_s: float, newest: tuple[int, float] | None, last_frame_start
     return None
 
 
+_STEP = np.uint64(1 + (MAX_PAYLOAD_BYTES << 32))  # from one full packet's key to the next's
+
+
 class StreamReceiver:
     """Receives a DCA1000 data stream from ``source`` (``udp_batch.ipv4_word``) into ``assembler``.
 
@@ -79,7 +82,8 @@ class StreamReceiver:
                  use_recvmmsg: bool = True, stale_timeout_s: float = 0.5):
         if not 0.0 <= lead < 1.0:
             raise ValueError("lead must be in [0, 1)")
-        self.batch = BatchReceiver(sock, batch=batch, use_recvmmsg=use_recvmmsg)
+        self.batch = BatchReceiver(sock, batch=batch, header_bytes=DATA_HEADER_BYTES, payload_bytes=MAX_PAYLOAD_BYTES,
+                                   use_recvmmsg=use_recvmmsg)
         self.source = source
         self.assembler = assembler
         self.gather = gather
@@ -95,8 +99,8 @@ class StreamReceiver:
         self.wakeups = 0  # receive calls that brought data
         self.clean_batches = 0  # of those, batches that took the fast path
         self.gathered_s = 0.0  # total time slept to gather
-        self._sequences, self._counts_low, self._counts_high = data_header_columns(self.batch.data)
-        self._byte_ramp = np.arange(batch, dtype=np.uint32) * np.uint32(MAX_PAYLOAD_BYTES)
+        self._sequences, self._counts_low, self._counts_high = data_header_columns(self.batch.headers)
+        self._keys = self.batch.headers[:, 0:8].view("<u8")[:, 0]  # sequence | byte count's low word << 32
 
     def receive(self, timeout_s: float) -> list[AssembledFrame]:
         """Wait up to ``timeout_s`` for data; without data, what ``FrameAssembler.expire`` releases.
@@ -138,37 +142,37 @@ class StreamReceiver:
         """The fast path, for a batch of back-to-back packets from the card: None if the batch is not one.
 
         Back to back: consecutive sequence numbers and byte counts, every
-        payload full but the last of a run (the card sends a short packet when
-        a frame's data ends): a batch is one or a few such runs.
+        payload full but the last of a run (the card's last packet before a
+        pause may be short): a batch is one or a few such runs. The test is a
+        handful of whole-batch operations on one 64-bit word per packet, its
+        sequence number and the low word of its byte count, which step by
+        ``_STEP`` from a full packet to the next (modulo 2**64, so a byte count
+        passing 4 GiB, which carries into its high word, still steps evenly).
         """
         batch = self.batch
-        if not (batch.sources[:n] == self.source).all():
+        if (batch.sources[:n] != self.source).any():
             return None
         lengths = batch.lengths[:n]
-        short = np.flatnonzero(lengths != DATA_HEADER_BYTES + MAX_PAYLOAD_BYTES).tolist()
-        if len(short) > 4:
+        keys = self._keys[:n]
+        breaks = np.flatnonzero(keys[1:] - keys[:-1] != _STEP).tolist()
+        # Every packet full but those just before a break and the last; a break only a short packet explains.
+        if np.count_nonzero(lengths[:-1] != DATA_HEADER_BYTES + MAX_PAYLOAD_BYTES) != len(breaks):
             return None
-        ends = short + [n] if not short or short[-1] != n - 1 else short
-        sequences, counts_low, counts_high = self._sequences, self._counts_low, self._counts_high
-        runs, first = [], 0
-        for last in (end if end == n else end + 1 for end in ends):
-            size = int(lengths[last - 1])
-            count = last - first
-            # Byte counts one full payload apart are what places data; the sequence numbers and the
-            # high words need only agree at the ends (a duplicate or a swap breaks the byte counts).
-            if not (DATA_HEADER_BYTES < size <= DATA_HEADER_BYTES + MAX_PAYLOAD_BYTES and
-                    int(sequences[last - 1]) - int(sequences[first]) == count - 1 and
-                    counts_high[last - 1] == counts_high[first] and
-                    ((counts_low[first:last] - counts_low[first]) == self._byte_ramp[:count]).all()):
-                return None
-            runs.append((first, last, size - DATA_HEADER_BYTES))
-            first = last
+        last_size = int(lengths[-1])
+        if not DATA_HEADER_BYTES < last_size <= DATA_HEADER_BYTES + MAX_PAYLOAD_BYTES:
+            return None
+        for b in breaks:
+            short = int(lengths[b]) - DATA_HEADER_BYTES
+            if short <= 0 or int(keys[b + 1] - keys[b]) != 1 + (short << 32):
+                return None  # a gap, a duplicate, a swap: the careful path
         frames = []
-        for first, last, last_payload in runs:
+        first = 0
+        for last in [b + 1 for b in breaks] + [n]:
             byte_count = int(self._counts_low[first]) | int(self._counts_high[first]) << 32
-            payloads = batch.data[first:last, DATA_HEADER_BYTES:DATA_HEADER_BYTES + MAX_PAYLOAD_BYTES]
-            frames += self.assembler.add_run(payloads, byte_count, int(self._sequences[first]),
-                                             lambda i, first=first: batch.arrival_s(first + i), last_payload)
+            frames += self.assembler.add_run(batch.payloads[first:last], byte_count, int(self._sequences[first]),
+                                             lambda i, first=first: batch.arrival_s(first + i),
+                                             int(lengths[last - 1]) - DATA_HEADER_BYTES)
+            first = last
         return frames
 
     def _assemble(self, n: int) -> list[AssembledFrame]:
@@ -183,7 +187,7 @@ class StreamReceiver:
         if n_valid == 0:
             return []
         index = np.flatnonzero(valid)
-        data = batch.data[index]
+        data = batch.rows(index)
         sequences, byte_counts = data_packet_headers(data)
         arrivals = batch.arrivals_s(n)[index]
         return self.assembler.add_batch(data, sizes[index] - DATA_HEADER_BYTES, byte_counts, sequences,

@@ -120,11 +120,17 @@ def _cover(spans: list[tuple[int, int]], lo: int, hi: int) -> None:
 def _copy_payloads(dest: np.ndarray, rows: np.ndarray, offset: int) -> None:
     """Copy ``len(dest)`` bytes of back-to-back payloads ``rows`` (one per row), from byte ``offset`` on.
 
-    Whole payloads go in one strided copy; a payload cut by the start or end of
-    ``dest`` is copied in part.
+    Rows that lie back to back in memory (the receiver's payload array) are
+    one contiguous run of bytes: one plain copy. Otherwise whole payloads go in
+    one strided copy, and a payload cut by the start or end of ``dest`` is
+    copied in part.
     """
+    wanted = len(dest)
+    if rows.flags.c_contiguous:
+        dest[:] = rows.reshape(-1)[offset:offset + wanted]
+        return
     size = rows.shape[1]
-    wanted, done = len(dest), 0
+    done = 0
     row, skip = divmod(offset, size)
     if skip:
         done = min(size - skip, wanted)

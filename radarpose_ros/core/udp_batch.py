@@ -3,10 +3,17 @@
 At the study's configuration the DCA1000 sends 173 datagrams per frame, 5,200
 per second. One ``recvfrom_into`` per datagram costs a system call and a
 round of Python bytecode each; ``recvmmsg`` fills up to ``batch`` datagram
-slots of one NumPy buffer per call, and the caller then works on whole
-columns at once. The columns (lengths, source addresses, arrival times) are
-NumPy views of the very structures the kernel writes, so a call costs no
-Python work per datagram.
+slots per call, and the caller then works on whole columns at once. The
+columns (lengths, source addresses, arrival times) are NumPy views of the
+very structures the kernel writes, so a call costs no Python work per
+datagram.
+
+Each datagram is scattered (one iovec each) into a row of ``headers`` (its
+first ``header_bytes``) and a row of ``payloads`` (the next
+``payload_bytes``); anything longer goes to a scratch buffer, so ``lengths``
+still tells an oversized datagram. ``payloads`` is one contiguous array: the
+payloads of back-to-back packets of a stream lie in it just as their bytes
+lie in the stream, and the headers a caller tests lie close together.
 
 Arrival times are the kernel's (``SO_TIMESTAMPNS``: when the datagram reached
 the socket, on the CLOCK_REALTIME that ``time.time()`` reads), so a datagram
@@ -34,6 +41,7 @@ import numpy as np
 MSG_DONTWAIT = 0x40
 SO_TIMESTAMPNS = 35  # = SCM_TIMESTAMPNS; the same on every Linux architecture (asm-generic/socket.h)
 SOCKADDR_IN_BYTES = 16
+OVERFLOW_BYTES = 2048  # room past header and payload, so that an oversized datagram shows its length
 CONTROL_BYTES = 32  # CMSG_SPACE(sizeof(struct timespec)) on 64-bit Linux: a 16-byte header, then the timespec
 
 
@@ -92,18 +100,23 @@ def _column(raw: np.ndarray, offset: int, dtype) -> np.ndarray:
 
 
 class BatchReceiver:
-    """Receives up to ``batch`` datagrams of at most ``slot_bytes`` each per call.
+    """Receives up to ``batch`` datagrams per call, each split into a header and a payload.
 
     ``receive(timeout_s)`` returns the number ``n`` of datagrams. Datagram ``i``
-    is ``data[i, :lengths[i]]``, from the address ``sources[i]`` (see
-    ``ipv4_word``), arrived at ``arrival_s(i)``. The arrays are views reused by
-    the next call.
+    has ``lengths[i]`` bytes: the first ``header_bytes`` of them in
+    ``headers[i]``, the next ``payload_bytes`` in ``payloads[i]`` (``rows``
+    joins the two), from the address ``sources[i]`` (see ``ipv4_word``),
+    arrived at ``arrival_s(i)``. The arrays are reused by the next call.
     """
 
-    def __init__(self, sock: socket.socket, batch: int = 256, slot_bytes: int = 2048, use_recvmmsg: bool = True):
+    def __init__(self, sock: socket.socket, batch: int = 256, header_bytes: int = 10, payload_bytes: int = 1456,
+                 use_recvmmsg: bool = True):
         self.sock = sock
         self.batch = batch
-        self.data = np.zeros((batch, slot_bytes), dtype=np.uint8)
+        self.header_bytes = header_bytes
+        self.headers = np.zeros((batch, -(-header_bytes // 8) * 8), dtype=np.uint8)  # rows 8-byte aligned
+        self.payloads = np.zeros((batch, payload_bytes), dtype=np.uint8)
+        self._overflow = np.zeros(OVERFLOW_BYTES, dtype=np.uint8)  # the rest of oversized datagrams, not kept
         self._names = np.zeros((batch, SOCKADDR_IN_BYTES), dtype=np.uint8)
         self._control = np.zeros((batch, CONTROL_BYTES), dtype=np.uint8)
         # sockaddr_in: family (2), port (2), address (4, network order): compared as raw words
@@ -121,16 +134,18 @@ class BatchReceiver:
                 self.timestamped = True
             except OSError:
                 pass
-            self._iov = (_IoVec * batch)()
+            self._iov = (_IoVec * (3 * batch))()
             self._msgs = (_MMsgHdr * batch)()
-            base, name_base, control_base = self.data.ctypes.data, self._names.ctypes.data, self._control.ctypes.data
+            name_base, control_base = self._names.ctypes.data, self._control.ctypes.data
             for i in range(batch):
-                self._iov[i].iov_base = base + i * slot_bytes
-                self._iov[i].iov_len = slot_bytes
+                parts = ((self.headers[i].ctypes.data, header_bytes), (self.payloads[i].ctypes.data, payload_bytes),
+                         (self._overflow.ctypes.data, OVERFLOW_BYTES))
+                for j, (address, size) in enumerate(parts):
+                    self._iov[3 * i + j].iov_base, self._iov[3 * i + j].iov_len = address, size
                 header = self._msgs[i].msg_hdr
                 header.msg_name = name_base + i * SOCKADDR_IN_BYTES
-                header.msg_iov = ctypes.pointer(self._iov[i])
-                header.msg_iovlen = 1
+                header.msg_iov = ctypes.pointer(self._iov[3 * i])
+                header.msg_iovlen = 3
                 if self.timestamped:
                     header.msg_control = control_base + i * CONTROL_BYTES
             # NumPy views of the headers' fields that the kernel writes (or reads) per datagram:
@@ -143,7 +158,12 @@ class BatchReceiver:
             self._controllen = _column(raw, _MMsgHdr.msg_hdr.offset + _MsgHdr.msg_controllen.offset, np.uint64)
         else:
             self.lengths = np.zeros(batch, dtype=np.uint32)
-        self._fallback_view = memoryview(self.data.reshape(-1))
+            self._fallback = bytearray(header_bytes + payload_bytes + OVERFLOW_BYTES)
+
+    def rows(self, index: np.ndarray) -> np.ndarray:
+        """Datagrams ``index`` whole again, header then payload: uint8 [len(index), header + payload bytes]
+        (a copy; bytes past a datagram's length are left over from earlier ones)."""
+        return np.concatenate((self.headers[index, :self.header_bytes], self.payloads[index]), axis=1)
 
     def receive(self, timeout_s: float) -> int:
         """Wait up to ``timeout_s`` for data, then take what is queued (at most ``batch``)."""
@@ -180,14 +200,16 @@ class BatchReceiver:
         return count
 
     def _receive_one_by_one(self) -> int:
-        slot = self.data.shape[1]
+        header, payload = self.header_bytes, self.payloads.shape[1]
+        received = np.frombuffer(self._fallback, dtype=np.uint8)
         count = 0
         while count < self.batch:
             try:
-                size, sender = self.sock.recvfrom_into(self._fallback_view[count * slot:(count + 1) * slot],
-                                                       flags=MSG_DONTWAIT)
+                size, sender = self.sock.recvfrom_into(self._fallback, flags=MSG_DONTWAIT)
             except (BlockingIOError, InterruptedError):
                 break
+            self.headers[count, :header] = received[:header]
+            self.payloads[count] = received[header:header + payload]
             self.lengths[count] = size
             self.sources[count] = ipv4_word(sender[0])
             count += 1

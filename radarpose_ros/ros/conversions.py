@@ -7,6 +7,7 @@ messages through ``array.array`` buffers and come out through
 from __future__ import annotations
 
 import array
+import struct
 import typing
 
 import numpy as np
@@ -86,17 +87,28 @@ class RadarFrameBuilder:
     ``build`` sets only what changes from frame to frame and returns the same
     message object every call (it is for publishing right away: rclpy copies a
     message when it is published).
+
+    ``serialize`` returns the same message already serialised (CDR, as the
+    middleware would write it), for ``Publisher.publish(bytes)``: the frame's
+    bytes are copied once, into the serialised message, instead of into an
+    ``array.array``, then into the C message, then into the serialised one.
+    Its layout is taken from rclpy's own serialisation of the template
+    message, and checked against it once (``serialize_message``).
     """
 
     def __init__(self, config: RadarConfig, frame_id: str):
         self._words = config.samples_per_frame * 2
         self._msg = radar_frame_from_array(np.zeros(self._words, dtype=np.int16), config, Header(frame_id=frame_id), 0)
+        self._layout: _SerialisedRadarFrame | None = None
+
+    def _check_size(self, samples: np.ndarray) -> None:
+        if samples.nbytes != self._words * 2:
+            raise ConversionError(f"a frame of this configuration has {self._words * 2} bytes, got {samples.nbytes}")
 
     def build(self, samples: np.ndarray, frame_number: int, lost_bytes: int, stamp_ns: int,
               last_packet_stamp_ns: int) -> RadarFrame:
         """``samples``: the frame's raw LVDS words (int16, or their bytes as uint8)."""
-        if samples.nbytes != self._words * 2:
-            raise ConversionError(f"a frame of this configuration has {self._words * 2} bytes, got {samples.nbytes}")
+        self._check_size(samples)
         msg = self._msg
         sec, nanosec = sec_nanosec(stamp_ns)
         msg.header.stamp = Time(sec=sec, nanosec=nanosec)
@@ -107,6 +119,59 @@ class RadarFrameBuilder:
         msg.complete = lost_bytes == 0
         msg.samples = _buffer("h", samples)
         return msg
+
+    def serialize(self, samples: np.ndarray, frame_number: int, lost_bytes: int, stamp_ns: int,
+                  last_packet_stamp_ns: int) -> bytes:
+        """``build``'s message, serialised; ``samples`` C-contiguous."""
+        self._check_size(samples)
+        if self._layout is None:
+            self._layout = _SerialisedRadarFrame(self._msg, self._words * 2)
+        return self._layout.pack(samples, frame_number, lost_bytes, stamp_ns, last_packet_stamp_ns)
+
+
+class _SerialisedRadarFrame:
+    """Where a RadarFrame's per-frame fields lie in its CDR serialisation, for one fixed layout.
+
+    Everything before ``samples`` has a fixed size for a given frame_id and
+    tx_order, so it is one template; the stamps and frame number are patched
+    into it, and ``lost_bytes`` and ``complete`` follow the samples. Offsets
+    come from the CDR rules (4-byte encapsulation header, then each field
+    aligned to its own size from there), and the result is checked against
+    rclpy's serialisation of the same message.
+    """
+
+    def __init__(self, template: RadarFrame, sample_bytes: int):
+        from rclpy.serialization import deserialize_message, serialize_message
+
+        raw = serialize_message(template)
+        tail = 5  # uint32 lost_bytes (already 4-aligned after int16 samples of a whole number of groups), bool
+        if len(raw) < sample_bytes + tail + 4 or raw[:2] != b"\x00\x01":
+            raise ConversionError("unexpected RadarFrame serialisation (not little-endian CDR)")
+        self._prefix = raw[:len(raw) - sample_bytes - tail]
+        align = lambda offset, size: -(-offset // size) * size  # noqa: E731 (offsets count from after the 4-byte header)
+        frame_id_end = 12 + len(template.header.frame_id.encode()) + 1  # stamp 8, length 4, characters, NUL
+        self._last_stamp_at = 4 + align(frame_id_end, 4)
+        self._frame_number_at = 4 + align(self._last_stamp_at - 4 + 8, 8)
+        check = RadarFrame()
+        for name in check.get_fields_and_field_types():
+            setattr(check, name, getattr(template, name))
+        check.header = Header(frame_id=template.header.frame_id)
+        check.header.stamp.sec, check.header.stamp.nanosec = 1_700_000_001, 123_456_789
+        check.last_packet_stamp = Time(sec=1_700_000_002, nanosec=987_654_321)
+        check.frame_number, check.lost_bytes, check.complete = 0x0102030405060708, 1456, False
+        packed = self.pack(np.frombuffer(memoryview(template.samples).cast("B"), dtype=np.uint8), check.frame_number,
+                           check.lost_bytes, 1_700_000_001_123_456_789, 1_700_000_002_987_654_321)
+        # Compared as messages: the middleware leaves alignment padding uninitialised, so bytes may differ.
+        if len(packed) != len(raw) or deserialize_message(packed, RadarFrame) != check:
+            raise ConversionError("the RadarFrame serialisation layout is not the one expected")
+
+    def pack(self, samples: np.ndarray, frame_number: int, lost_bytes: int, stamp_ns: int,
+             last_packet_stamp_ns: int) -> bytes:
+        head = bytearray(self._prefix)
+        struct.pack_into("<iI", head, 4, *sec_nanosec(stamp_ns))
+        struct.pack_into("<iI", head, self._last_stamp_at, *sec_nanosec(last_packet_stamp_ns))
+        struct.pack_into("<Q", head, self._frame_number_at, frame_number)
+        return b"".join((head, samples, struct.pack("<I?", lost_bytes, lost_bytes == 0)))
 
 
 def radar_frame_from_array(samples: np.ndarray, config: RadarConfig, header: Header, frame_number: int,
