@@ -110,6 +110,7 @@ class StreamReceiver:
         previous call (never longer than ``timeout_s``); frames go back to the
         caller as soon as they are complete, never after a sleep.
         """
+        slept = False
         if self._wake_at_s is not None:
             pause = min(self._wake_at_s - time.time(), timeout_s)
             self._wake_at_s = None
@@ -117,7 +118,8 @@ class StreamReceiver:
                 time.sleep(pause)
                 self.gathered_s += pause
                 timeout_s -= pause
-        n = self.batch.receive(max(timeout_s, 0.0))
+                slept = True
+        n = self.batch.receive(max(timeout_s, 0.0), expect_data=slept)
         if n == 0:
             self._last_frame_start_s = None  # the stream paused: wake on its next packet
             return self.assembler.expire(time.time(), self.stale_timeout_s)

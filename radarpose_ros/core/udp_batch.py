@@ -165,8 +165,17 @@ class BatchReceiver:
         (a copy; bytes past a datagram's length are left over from earlier ones)."""
         return np.concatenate((self.headers[index, :self.header_bytes], self.payloads[index]), axis=1)
 
-    def receive(self, timeout_s: float) -> int:
-        """Wait up to ``timeout_s`` for data, then take what is queued (at most ``batch``)."""
+    def receive(self, timeout_s: float, expect_data: bool = False) -> int:
+        """Wait up to ``timeout_s`` for data, then take what is queued (at most ``batch``).
+
+        ``expect_data``: data is probably queued already (the caller slept while
+        it came), so take it first and wait only if there was none: one system
+        call instead of two."""
+        if expect_data and self.vectorised:
+            self._call_time_s = time.time()
+            count = self._receive_many()
+            if count:
+                return count
         if not self._poll.poll(int(timeout_s * 1000)):
             return 0
         self._call_time_s = time.time()

@@ -182,10 +182,6 @@ class Dca1000IngestNode(Node):
         if not frame.complete and self._policy == "drop":
             self.dropped_frames += 1
             return
-        if os.environ.get("XXX_MSG"):
-            self._publisher.publish(self._builder.build(frame.data, frame.frame_number, frame.lost_bytes, int(frame.first_arrival_s * 1e9), int(frame.last_arrival_s * 1e9)))
-            self.published_frames += 1
-            return
         # Published serialised: the frame's bytes are copied once on the way (RadarFrameBuilder.serialize).
         self._publisher.publish(self._builder.serialize(frame.data, frame.frame_number, frame.lost_bytes,
                                                         int(frame.first_arrival_s * 1e9),
