@@ -34,10 +34,11 @@ def free_port() -> int:
         return s.getsockname()[1]
 
 
-def run(python: str, impl: str, rate: float, frames: int, frame_bytes: int, source, spread_s: float = 0.0) -> dict:
+def run(python: str, impl: str, rate: float, frames: int, frame_bytes: int, source, spread_s: float = 0.0,
+        extra: tuple[str, ...] = ()) -> dict:
     port = free_port()
     receiver = subprocess.Popen([python, str(REPO / "benchmarks" / "ingest_receiver.py"), "--impl", impl, "--port",
-                                 str(port), "--frames", str(frames), "--frame-bytes", str(frame_bytes)],
+                                 str(port), "--frames", str(frames), "--frame-bytes", str(frame_bytes), *extra],
                                 stdout=subprocess.PIPE, text=True, cwd=REPO)
     assert receiver.stdout.readline().strip() == "ready"
     time.sleep(0.3)
@@ -62,6 +63,10 @@ def main() -> None:
     parser.add_argument("--spread", choices=("burst", "active"), default="burst",
                         help="a frame's packets in one burst, or spread over the active frame time as the real "
                              "card sends them (at most 80 %% of the frame period)")
+    parser.add_argument("--floor", action="store_true",
+                        help="also a receiver that only wakes and takes the datagrams (ingest_receiver.py --impl "
+                             "floor): what any receiver pays here; it sleeps 4 ms per wake-up on a burst, 2 ms on "
+                             "the spread stream (about 1 and 3 wake-ups per frame, as the core path)")
     parser.add_argument("--out", default=str(REPO / "bench_out" / "ingest.json"))
     args = parser.parse_args()
     config = load_cfg(REPO / "config" / "awr1843_pose.cfg")
@@ -69,16 +74,20 @@ def main() -> None:
     impls = [(sys.executable, "core"), (sys.executable, "node")]
     if args.xwr_python:
         impls.append((args.xwr_python, "xwr"))
+    if args.floor:
+        impls.append((sys.executable, "floor"))
     results = []
     for rate in (float(r) for r in args.rates.split(",")):
         frames = max(60, int(rate * args.seconds))
         for python, impl in impls:
+            extra = ("--floor-gather-ms", "2" if args.spread == "active" else "4") if impl == "floor" else ()
             result = run(python, impl, rate, frames, config.bytes_per_frame, source,
-                         config.active_frame_time_s if args.spread == "active" else 0.0)
+                         config.active_frame_time_s if args.spread == "active" else 0.0, extra)
             results.append(result)
             cpu_per_frame = result["cpu_s"] / max(result["frames"], 1) * 1e3
-            print(f"{impl:5s} {rate:6.0f} fps (sent at {result['sender_rate']:6.1f}): {result['complete']:5d}/"
-                  f"{frames} complete, CPU {cpu_per_frame:.3f} ms/frame, "
+            complete = "  (not assembled)" if result["complete"] is None else f"{result['complete']:5d}/{frames} complete"
+            print(f"{impl:5s} {rate:6.0f} fps (sent at {result['sender_rate']:6.1f}): {complete}, "
+                  f"CPU {cpu_per_frame:.3f} ms/frame, "
                   f"{result['cpu_s'] / max(result['wall_s'], 1e-9) * 100:5.1f}% of a core", flush=True)
     out = Path(args.out)
     out.parent.mkdir(exist_ok=True)

@@ -1,10 +1,12 @@
 """One receiver of a DCA1000 stream, for bench_ingest.py: prints its figures as one JSON line.
 
-    python ingest_receiver.py --impl core|node|xwr --port P --frames N --frame-bytes B
+    python ingest_receiver.py --impl core|node|xwr|floor --port P --frames N --frame-bytes B
 
-core: our receive path without ROS (core.dca1000_stream.StreamReceiver);
-node: the real dca1000_ingest node (receive thread, assembly, RadarFrame publish over DDS);
-xwr:  the xwr package's DCA1000EVM.stream (its C recvmmsg path), run with xwr's own venv.
+core:  our receive path without ROS (core.dca1000_stream.StreamReceiver);
+node:  the real dca1000_ingest node (receive thread, assembly, RadarFrame publish over DDS);
+xwr:   the xwr package's DCA1000EVM.stream (its C recvmmsg path), run with xwr's own venv;
+floor: only waking and taking the datagrams (poll, a sleep of --floor-gather-ms while they come,
+       recvmmsg batches), nothing assembled: what any receiver of this stream pays on this machine.
 """
 from __future__ import annotations
 
@@ -78,6 +80,39 @@ def run_core(args) -> dict:
             "gathered_s": receiver.gathered_s}
 
 
+def run_floor(args) -> dict:
+    """Wake when data comes, sleep --floor-gather-ms while more comes, take all that is queued; repeat.
+    Frames are counted by datagrams (the fake card sends ceil(frame / 1456) per frame)."""
+    from radarpose_ros.core.dca1000 import MAX_PAYLOAD_BYTES
+    from radarpose_ros.core.udp_batch import BatchReceiver
+
+    sock = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
+    sock.setsockopt(socket.SOL_SOCKET, socket.SO_RCVBUF, 8 << 20)
+    sock.bind((args.host, args.port))
+    sock.setblocking(False)
+    receiver = BatchReceiver(sock)
+    per_frame = -(-args.frame_bytes // MAX_PAYLOAD_BYTES)
+    datagrams = wakeups = 0
+    print("ready", flush=True)
+    start = cpu = None
+    while datagrams < args.frames * per_frame:
+        n = receiver.receive(args.timeout if start is not None else 60.0)  # the first datagrams of a frame
+        if n == 0:
+            break  # the stream has ended
+        if start is None:
+            start, cpu = time.monotonic(), cpu_s()
+        wakeups += 1
+        datagrams += n
+        time.sleep(args.floor_gather_ms / 1e3)
+        while n:
+            n = receiver.receive(0.0, expect_data=True)
+            datagrams += n
+    end, cpu_end = time.monotonic(), cpu_s()
+    frames = datagrams / per_frame
+    return {"frames": frames, "complete": None, "lost_bytes": None, "missing_frames": None,
+            "wall_s": end - (start or end), "cpu_s": cpu_end - (cpu or cpu_end), "wakeups": wakeups}
+
+
 def run_node(args) -> dict:
     import threading
 
@@ -138,7 +173,7 @@ def run_xwr(args) -> dict:
 
 def main() -> None:
     parser = argparse.ArgumentParser()
-    parser.add_argument("--impl", choices=("core", "node", "xwr"), required=True)
+    parser.add_argument("--impl", choices=("core", "node", "xwr", "floor"), required=True)
     parser.add_argument("--host", default="127.0.0.1")
     parser.add_argument("--port", type=int, required=True)
     parser.add_argument("--frames", type=int, required=True)
@@ -146,8 +181,9 @@ def main() -> None:
     parser.add_argument("--timeout", type=float, default=1.0)
     parser.add_argument("--no-gather", action="store_true", help="core: wake whenever data is ready")
     parser.add_argument("--no-recvmmsg", action="store_true", help="core: one recvfrom_into per datagram")
+    parser.add_argument("--floor-gather-ms", type=float, default=4.0, help="floor: sleep after each wake-up")
     args = parser.parse_args()
-    result = {"core": run_core, "node": run_node, "xwr": run_xwr}[args.impl](args)
+    result = {"core": run_core, "node": run_node, "xwr": run_xwr, "floor": run_floor}[args.impl](args)
     print(json.dumps(result), flush=True)
 
 
