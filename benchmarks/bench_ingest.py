@@ -85,7 +85,8 @@ def main() -> None:
                          config.active_frame_time_s if args.spread == "active" else 0.0, extra)
             results.append(result)
             cpu_per_frame = result["cpu_s"] / max(result["frames"], 1) * 1e3
-            complete = "  (not assembled)" if result["complete"] is None else f"{result['complete']:5d}/{frames} complete"
+            complete = ("  (not assembled)" if result["complete"] is None
+                        else f"{result['complete']:5d}/{frames} complete")
             print(f"{impl:5s} {rate:6.0f} fps (sent at {result['sender_rate']:6.1f}): {complete}, "
                   f"CPU {cpu_per_frame:.3f} ms/frame, "
                   f"{result['cpu_s'] / max(result['wall_s'], 1e-9) * 100:5.1f}% of a core", flush=True)

@@ -92,14 +92,22 @@ class RadarFrameBuilder:
     middleware would write it), for ``Publisher.publish(bytes)``: the frame's
     bytes are copied once, into the serialised message, instead of into an
     ``array.array``, then into the C message, then into the serialised one.
-    Its layout is taken from rclpy's own serialisation of the template
-    message, and checked against it once (``serialize_message``).
+    Its layout is taken from rclpy's serialisation of the template message
+    and checked, when the builder is made, by deserialising a test message
+    with rclpy; should a middleware serialise differently,
+    ``serialisation_problem`` says why and ``serialize`` raises
+    ConversionError (use ``build``).
     """
 
     def __init__(self, config: RadarConfig, frame_id: str):
         self._words = config.samples_per_frame * 2
         self._msg = radar_frame_from_array(np.zeros(self._words, dtype=np.int16), config, Header(frame_id=frame_id), 0)
         self._layout: _SerialisedRadarFrame | None = None
+        self.serialisation_problem: str | None = None
+        try:
+            self._layout = _SerialisedRadarFrame(self._msg, self._words * 2)
+        except ConversionError as error:
+            self.serialisation_problem = str(error)
 
     def _check_size(self, samples: np.ndarray) -> None:
         if samples.nbytes != self._words * 2:
@@ -125,7 +133,7 @@ class RadarFrameBuilder:
         """``build``'s message, serialised; ``samples`` C-contiguous."""
         self._check_size(samples)
         if self._layout is None:
-            self._layout = _SerialisedRadarFrame(self._msg, self._words * 2)
+            raise ConversionError(f"RadarFrames cannot be serialised here: {self.serialisation_problem}")
         return self._layout.pack(samples, frame_number, lost_bytes, stamp_ns, last_packet_stamp_ns)
 
 
@@ -148,7 +156,8 @@ class _SerialisedRadarFrame:
         if len(raw) < sample_bytes + tail + 4 or raw[:2] != b"\x00\x01":
             raise ConversionError("unexpected RadarFrame serialisation (not little-endian CDR)")
         self._prefix = raw[:len(raw) - sample_bytes - tail]
-        align = lambda offset, size: -(-offset // size) * size  # noqa: E731 (offsets count from after the 4-byte header)
+        # Offsets count from after the 4-byte encapsulation header.
+        align = lambda offset, size: -(-offset // size) * size  # noqa: E731
         frame_id_end = 12 + len(template.header.frame_id.encode()) + 1  # stamp 8, length 4, characters, NUL
         self._last_stamp_at = 4 + align(frame_id_end, 4)
         self._frame_number_at = 4 + align(self._last_stamp_at - 4 + 8, 8)
