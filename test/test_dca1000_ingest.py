@@ -286,3 +286,33 @@ def test_the_downstream_chain_keeps_producing_under_loss(graph, tmp_path):
     damaged = {(m.header.stamp.sec, m.header.stamp.nanosec) for m in graph.frames if not m.complete}
     assert sum((c.header.stamp.sec, c.header.stamp.nanosec) in damaged for c in clouds) >= 0.8 * len(damaged)
     assert all(p.poll() is None for p in graph.processes[:3]), "a node died"
+
+
+def test_a_failing_receive_thread_is_one_clear_error(ros_context):
+    """Should the receive path ever raise (a bug, not bad input: bad datagrams are counted), the node
+    says so in its log and in /diagnostics as an ERROR naming the cause, instead of falling silent."""
+    from rclpy.parameter import Parameter
+
+    from radarpose_ros.nodes.dca1000_ingest import Dca1000IngestNode
+    from radarpose_ros.ros import diagnostics
+
+    node = Dca1000IngestNode(context=ros_context, parameter_overrides=[
+        Parameter("host_ip", value=HOST_IP), Parameter("dca_ip", value=FAKE_IP),
+        Parameter("data_port", value=free_port(HOST_IP)), Parameter("configure_dca", value=False)])
+    try:
+        level, message, _ = node._status()
+        assert level == diagnostics.WARN and "no data" in message
+
+        def broken(timeout_s):
+            raise RuntimeError("frame assembly went wrong")
+
+        node._receiver.receive = broken
+        deadline = time.monotonic() + 5.0
+        while node.receive_failure is None and time.monotonic() < deadline:
+            time.sleep(0.02)
+        assert node.receive_failure == "RuntimeError: frame assembly went wrong"
+        level, message, _ = node._status()
+        assert level == diagnostics.ERROR and message == "receive thread stopped: " + node.receive_failure
+    finally:
+        node.close()
+        node.destroy_node()

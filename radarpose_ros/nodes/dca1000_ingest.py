@@ -13,6 +13,7 @@ import os
 import socket
 import threading
 import time
+import traceback
 
 from rclpy.node import Node
 
@@ -91,6 +92,7 @@ class Dca1000IngestNode(Node):
             self.get_logger().warning(f"publishing RadarFrames as messages: {self._builder.serialisation_problem}")
 
         self.kernel_drops: int | None = None  # read on the receive thread: no file I/O on the executor
+        self.receive_failure: str | None = None  # why the receive thread stopped, if it did
         self.published_frames = 0
         self.dropped_frames = 0
         self._rate_window: list[tuple[float, int, int]] = [(time.monotonic(), 0, 0)]
@@ -167,17 +169,23 @@ class Dca1000IngestNode(Node):
 
     def _receive(self) -> None:
         name_this_thread("dca1000-recv")
+        try:
+            self._receive_until_stopped()
+        except Exception as error:  # noqa: BLE001 (said once, loudly, instead of falling silent)
+            if self._stop.is_set():
+                return  # the socket was closed under the receive call at shutdown
+            self.receive_failure = f"{type(error).__name__}: {error}"
+            self.get_logger().error(f"the receive thread stopped, nothing more will be published: "
+                                    f"{self.receive_failure}\n{traceback.format_exc()}")
+
+    def _receive_until_stopped(self) -> None:
         receiver = self._receiver
         next_drops_read = 0.0
         while not self._stop.is_set():
             if time.monotonic() >= next_drops_read:
                 self.kernel_drops = kernel_udp_drops(self._socket)
                 next_drops_read = time.monotonic() + 1.0
-            try:
-                frames = receiver.receive(timeout_s=0.1)
-            except OSError:
-                return
-            for frame in frames:
+            for frame in receiver.receive(timeout_s=0.1):
                 self._publish(frame)
 
     def _publish(self, frame: AssembledFrame) -> None:
@@ -219,6 +227,8 @@ class Dca1000IngestNode(Node):
             "kernel_drops": self.kernel_drops,
             "receive_buffer_bytes": self.receive_buffer_bytes,
         }
+        if self.receive_failure:
+            return diagnostics.ERROR, f"receive thread stopped: {self.receive_failure}", values
         if s.packets == 0:
             return diagnostics.WARN, f"no data from {self._dca_ip} yet", values
         if now - t0 > 0 and values["packets_per_s"] == 0:
