@@ -437,6 +437,10 @@ def _record(args: argparse.Namespace) -> int:
         bags = holder[0].bags
         print(f"recorded to {args.out}: {counts}" + (f" ({len(bags)} bags: {', '.join(map(str, bags))})"
                                                        if len(bags) > 1 else ""))
+        if holder[0].failure:
+            print(f"radarpose record: {holder[0].failure}; {holder[0].dropped} messages were not "
+                  "recorded", file=sys.stderr)
+            return 1
     if code == 0 and args.dataset:
         from radarpose_ros.dataset import Dataset, dataset_from_bag
 

@@ -99,3 +99,27 @@ def test_record_splits_by_size(tmp_path):
         assert sizes and sum(sizes) <= 300_000
         total += len(sizes)
     assert total > 1000
+
+
+def test_record_that_cannot_write_is_one_clear_error(tmp_path):
+    """A full disk, stood in for by a file size limit on the recorder's process (writes past it fail with
+    EFBIG, which Python raises as OSError): one error naming the bag and the cause, exit status 1, and the
+    recorder still drains DDS and stops cleanly."""
+    import resource
+
+    def limit_file_size():
+        resource.setrlimit(resource.RLIMIT_FSIZE, (500_000, 500_000))  # the bag's first 1 MB chunk fails
+
+    out = tmp_path / "full"
+    recorder = subprocess.Popen(cli("record", "/radar/points", "--out", str(out)), stdout=subprocess.PIPE,
+                                stderr=subprocess.PIPE, text=True, preexec_fn=limit_file_size)
+    time.sleep(3.0)
+    replay = subprocess.run(cli("replay", str(SAMPLE), "--rate", "300", "--topics", "/radar/points"),
+                            capture_output=True, text=True, timeout=120)
+    assert replay.returncode == 0, replay.stderr
+    time.sleep(1.0)
+    recorder.send_signal(2)
+    stdout, stderr = recorder.communicate(timeout=30)
+    assert recorder.returncode == 1, stderr
+    assert f"radarpose record: writing {out} failed: [Errno 27] File too large" in stderr
+    assert "messages were not recorded" in stderr and "Traceback" not in stderr

@@ -61,6 +61,7 @@ class Recorder(Node):
         self._queue: queue.Queue = queue.Queue(maxsize=10_000)
         self.counts: dict[str, int] = {}
         self.dropped = 0
+        self.failure: str | None = None  # why writing stopped (a full disk, say), if it did
         self._thread = threading.Thread(target=self._write_loop, name="bag-writer", daemon=True)
         self._thread.start()
         self._discover()
@@ -95,15 +96,25 @@ class Recorder(Node):
             item = self._queue.get()
             if item is None:
                 return
-            topic, stamp, data = item
-            if self._bag_start_ns is None:
-                self._bag_start_ns = stamp
-            if self._bag_bytes and ((self._split_bytes and self._bag_bytes + len(data) > self._split_bytes)
-                                    or (self._split_ns and stamp - self._bag_start_ns >= self._split_ns)):
-                self._next_bag(stamp)
-            self._writer.write(topic, stamp, data)
-            self._bag_bytes += len(data)
-            self.counts[topic] += 1
+            if self.failure is not None:
+                self.dropped += 1  # writing has failed: the queue is still drained, so nothing blocks
+                continue
+            try:
+                self._write(*item)
+            except (OSError, ValueError) as error:  # a full disk, a file size limit, a vanished directory
+                self.failure = f"writing {self._writer.path} failed: {error}"
+                self.dropped += 1
+                self.get_logger().error(f"recording stopped: {self.failure}")
+
+    def _write(self, topic: str, stamp: int, data: bytes) -> None:
+        if self._bag_start_ns is None:
+            self._bag_start_ns = stamp
+        if self._bag_bytes and ((self._split_bytes and self._bag_bytes + len(data) > self._split_bytes)
+                                or (self._split_ns and stamp - self._bag_start_ns >= self._split_ns)):
+            self._next_bag(stamp)
+        self._writer.write(topic, stamp, data)
+        self._bag_bytes += len(data)
+        self.counts[topic] += 1
 
     def _next_bag(self, stamp: int) -> None:
         self._writer.close()
@@ -117,7 +128,11 @@ class Recorder(Node):
     def close(self) -> None:
         self._queue.put(None)
         self._thread.join(10.0)
-        self._writer.close()
+        try:
+            self._writer.close()
+        except (OSError, ValueError) as error:
+            if self.failure is None:
+                self.failure = f"closing {self._writer.path} failed: {error}"
 
 
 class Replayer(Node):
