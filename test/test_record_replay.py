@@ -26,6 +26,21 @@ def cli(*args: str) -> list[str]:
     return [sys.executable, "-m", "radarpose_ros.cli", *args]
 
 
+def record_while_replaying(record_args: list[str], replay_args: tuple[str, ...] = (), **popen) -> tuple[int, str, str]:
+    """`radarpose record ARGS` running while the sample bag replays at 300 times its rate; once stopped
+    with SIGINT: (exit status, stdout, stderr)."""
+    recorder = subprocess.Popen(cli("record", *record_args), stdout=subprocess.PIPE, stderr=subprocess.PIPE,
+                                text=True, **popen)
+    time.sleep(3.0)  # let the recorder come up before the data flows
+    replay = subprocess.run(cli("replay", str(SAMPLE), "--rate", "300", *replay_args), capture_output=True,
+                            text=True, timeout=120)
+    assert replay.returncode == 0, replay.stderr
+    time.sleep(1.0)
+    recorder.send_signal(2)
+    stdout, stderr = recorder.communicate(timeout=30)
+    return recorder.returncode, stdout, stderr
+
+
 def test_replay_publishes_the_bag(ros_context):
     node = rclpy.create_node("replay_listener", context=ros_context)
     executor = SingleThreadedExecutor(context=ros_context)
@@ -49,16 +64,9 @@ def test_replay_publishes_the_bag(ros_context):
 
 def test_record_writes_what_was_published(tmp_path):
     out = tmp_path / "recorded"
-    recorder = subprocess.Popen(cli("record", "/radar/points", "/ground_truth/skeleton", "--out", str(out),
-                                    "--dataset", str(tmp_path / "paired.npz")),
-                                stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
-    time.sleep(3.0)  # let the recorder come up before the data flows
-    replay = subprocess.run(cli("replay", str(SAMPLE), "--rate", "300"), capture_output=True, text=True, timeout=120)
-    assert replay.returncode == 0, replay.stderr
-    time.sleep(1.0)
-    recorder.send_signal(2)
-    stdout, stderr = recorder.communicate(timeout=30)
-    assert recorder.returncode == 0, stderr
+    code, stdout, stderr = record_while_replaying(["/radar/points", "/ground_truth/skeleton", "--out", str(out),
+                                                   "--dataset", str(tmp_path / "paired.npz")])
+    assert code == 0, stderr
     assert "recorded to" in stdout
     recorded = list(read_raw(out))
     topics = {topic for topic, *_ in recorded}
@@ -81,16 +89,9 @@ def test_record_writes_what_was_published(tmp_path):
 
 def test_record_splits_by_size(tmp_path):
     out = tmp_path / "split"
-    recorder = subprocess.Popen(cli("record", "/radar/points", "--out", str(out), "--split-size", "0.3"),
-                                stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
-    time.sleep(3.0)
-    replay = subprocess.run(cli("replay", str(SAMPLE), "--rate", "300", "--topics", "/radar/points"),
-                            capture_output=True, text=True, timeout=120)
-    assert replay.returncode == 0, replay.stderr
-    time.sleep(1.0)
-    recorder.send_signal(2)
-    stdout, stderr = recorder.communicate(timeout=30)
-    assert recorder.returncode == 0, stderr
+    code, stdout, stderr = record_while_replaying(["/radar/points", "--out", str(out), "--split-size", "0.3"],
+                                                  ("--topics", "/radar/points"))
+    assert code == 0, stderr
     bags = [out] + sorted(tmp_path.glob("split_*"), key=lambda p: int(p.name.split("_")[1]))
     assert len(bags) >= 3 and f"{len(bags)} bags" in stdout
     total = 0
@@ -111,15 +112,8 @@ def test_record_that_cannot_write_is_one_clear_error(tmp_path):
         resource.setrlimit(resource.RLIMIT_FSIZE, (500_000, 500_000))  # the bag's first 1 MB chunk fails
 
     out = tmp_path / "full"
-    recorder = subprocess.Popen(cli("record", "/radar/points", "--out", str(out)), stdout=subprocess.PIPE,
-                                stderr=subprocess.PIPE, text=True, preexec_fn=limit_file_size)
-    time.sleep(3.0)
-    replay = subprocess.run(cli("replay", str(SAMPLE), "--rate", "300", "--topics", "/radar/points"),
-                            capture_output=True, text=True, timeout=120)
-    assert replay.returncode == 0, replay.stderr
-    time.sleep(1.0)
-    recorder.send_signal(2)
-    stdout, stderr = recorder.communicate(timeout=30)
-    assert recorder.returncode == 1, stderr
+    code, _, stderr = record_while_replaying(["/radar/points", "--out", str(out)], ("--topics", "/radar/points"),
+                                             preexec_fn=limit_file_size)
+    assert code == 1, stderr
     assert f"radarpose record: writing {out} failed: [Errno 27] File too large" in stderr
     assert "messages were not recorded" in stderr and "Traceback" not in stderr
