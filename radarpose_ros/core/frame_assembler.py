@@ -275,17 +275,14 @@ class FrameAssembler:
         end = start + size
         if start < self._base * self.frame_bytes:
             return None  # late, a restart, or straddling a released frame
-        # Nothing at or past the highest byte seen has arrived yet: a run that starts there (the stream
-        # going on) cannot hold duplicates.
-        fresh = start >= self._highest_end
-        if (end - 1) // self.frame_bytes >= self._base + self.capacity or (not fresh and self._overlaps(start, end)):
+        if (end - 1) // self.frame_bytes >= self._base + self.capacity or self._overlaps(start, end):
             return None  # frames to evict, or duplicates: the careful path counts them
         stats = self.stats
         stats.packets += count
         stats.payload_bytes += size
         stats.out_of_order_packets += max(0, min(count, self._highest_sequence - first_sequence))
         self._highest_sequence = max(self._highest_sequence, last_sequence)
-        self._place(start, end, payloads, arrival_of, fresh)
+        self._place(start, end, payloads, arrival_of)
         self._highest_end = max(self._highest_end, end)
         return self._release_ready()
 
@@ -301,14 +298,11 @@ class FrameAssembler:
                     return True
         return False
 
-    def _place(self, start: int, end: int, rows: np.ndarray, arrival_of: Callable[[int], float],
-               fresh: bool = False) -> int:
+    def _place(self, start: int, end: int, rows: np.ndarray, arrival_of: Callable[[int], float]) -> int:
         """Copy stream bytes [start, end), the back-to-back payloads ``rows``, into their frames.
 
         Only bytes not received before are written; returns how many those were.
-        ``arrival_of(i)``: when row ``i`` arrived. ``fresh``: none of them has
-        arrived before (they start at or past the highest byte seen), so each
-        frame's new span simply goes after its last.
+        ``arrival_of(i)``: when row ``i`` arrived.
         """
         size = rows.shape[1]
         fb = self.frame_bytes
@@ -327,18 +321,10 @@ class FrameAssembler:
                 state.first_arrival_s = min(state.first_arrival_s, first_arrival)
                 state.last_arrival_s = max(state.last_arrival_s, last_arrival)
             lo, hi = position - base, stop - base
-            if fresh:
-                _copy_payloads(state.buffer[lo:hi], rows, position - start)
-                new_total += hi - lo
-                if state.spans and state.spans[-1][1] == lo:
-                    state.spans[-1] = (state.spans[-1][0], hi)
-                else:
-                    state.spans.append((lo, hi))
-            else:
-                for a, b in _uncovered(state.spans, lo, hi):
-                    _copy_payloads(state.buffer[a:b], rows, base + a - start)
-                    new_total += b - a
-                _cover(state.spans, lo, hi)
+            for a, b in _uncovered(state.spans, lo, hi):
+                _copy_payloads(state.buffer[a:b], rows, base + a - start)
+                new_total += b - a
+            _cover(state.spans, lo, hi)
             position = stop
             frame += 1
         return new_total

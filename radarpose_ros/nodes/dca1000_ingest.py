@@ -88,7 +88,11 @@ class Dca1000IngestNode(Node):
                                          reorder_window_bytes=reorder_packets * MAX_PAYLOAD_BYTES)
         self._publisher = self.create_publisher(RadarFrame, "/radar/adc", SENSOR_QOS)
         self._builder = RadarFrameBuilder(self._config, self._frame_id)
-        if self._builder.serialisation_problem:  # not expected of a CDR middleware; frames then go out as messages
+        # Frames go out serialised, their bytes copied once on the way; as messages only should the
+        # middleware serialise differently (not expected of a CDR one).
+        self._make_frame = self._builder.serialize
+        if self._builder.serialisation_problem:
+            self._make_frame = self._builder.build
             self.get_logger().warning(f"publishing RadarFrames as messages: {self._builder.serialisation_problem}")
 
         self.kernel_drops: int | None = None  # read on the receive thread: no file I/O on the executor
@@ -192,10 +196,8 @@ class Dca1000IngestNode(Node):
         if not frame.complete and self._policy == "drop":
             self.dropped_frames += 1
             return
-        # Published serialised where it can be: the frame's bytes are copied once on the way.
-        make = self._builder.build if self._builder.serialisation_problem else self._builder.serialize
-        self._publisher.publish(make(frame.data, frame.frame_number, frame.lost_bytes, int(frame.first_arrival_s * 1e9),
-                                     int(frame.last_arrival_s * 1e9)))
+        self._publisher.publish(self._make_frame(frame.data, frame.frame_number, frame.lost_bytes,
+                                                 int(frame.first_arrival_s * 1e9), int(frame.last_arrival_s * 1e9)))
         self.published_frames += 1
 
     # -- diagnostics ----------------------------------------------------

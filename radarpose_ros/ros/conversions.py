@@ -144,8 +144,8 @@ class _SerialisedRadarFrame:
     tx_order, so it is one template; the stamps and frame number are patched
     into it, and ``lost_bytes`` and ``complete`` follow the samples. Offsets
     come from the CDR rules (4-byte encapsulation header, then each field
-    aligned to its own size from there), and the result is checked against
-    rclpy's serialisation of the same message.
+    aligned to its own size from there); a test message packed this way must
+    deserialise, with rclpy, to the message it stands for.
     """
 
     def __init__(self, template: RadarFrame, sample_bytes: int):
