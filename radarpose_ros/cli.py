@@ -199,12 +199,12 @@ def _import_hdf5(args: argparse.Namespace) -> int:
 
 
 def _poses(text: str) -> tuple[str, ...]:
-    from radarpose_ros.core.body import POSES
+    from radarpose_ros.core.body import POSE_NAMES
 
     poses = tuple(p.strip() for p in text.split(",") if p.strip())
-    unknown = [p for p in poses if p not in POSES]
+    unknown = [p for p in poses if p not in POSE_NAMES]
     if unknown or not poses:
-        raise argparse.ArgumentTypeError(f"unknown pose(s) {unknown or text!r}; known: {','.join(sorted(POSES))}")
+        raise argparse.ArgumentTypeError(f"unknown pose(s) {unknown or text!r}; known: {','.join(sorted(POSE_NAMES))}")
     return poses
 
 

@@ -1,6 +1,8 @@
 """The signal chain against physics: range, Doppler, angles, resolution, false alarms, a real frame."""
 from __future__ import annotations
 
+import dataclasses
+
 
 import numpy as np
 import pytest
@@ -125,8 +127,9 @@ def test_os_cfar_false_alarms_on_pure_noise(config):
 @pytest.mark.parametrize("window", ["hann", "hamming", "blackman"])
 @pytest.mark.parametrize("doppler_fft", [37, 40, 45])
 def test_windows_and_doppler_shift_match_scipy_and_fftshift(config, window, doppler_fft):
-    """NumPy's symmetric windows are scipy.signal's; the Doppler shift folded into the window
-    (even lengths) or done by fftshift (odd) gives the same map as an explicit fftshift."""
+    """The windows are scipy.signal's symmetric windows of n + 2 without their end zeros; the Doppler
+    shift folded into the window (even lengths) or done by fftshift (odd) gives the same map as an
+    explicit fftshift."""
     import scipy.signal
 
     rng = np.random.default_rng(3)
@@ -134,11 +137,32 @@ def test_windows_and_doppler_shift_match_scipy_and_fftshift(config, window, dopp
     cube = (rng.standard_normal(shape) + 1j * rng.standard_normal(shape)).astype(np.complex64)
     params = RangeDopplerParams(doppler_fft=doppler_fft, range_window=window, doppler_window=window)
     rd, _ = RangeDopplerProcessor(config, params).process(cube)
-    w_range = scipy.signal.get_window(window, shape[2], fftbins=False)
-    w_doppler = scipy.signal.get_window(window, shape[0], fftbins=False)
+    w_range = scipy.signal.get_window(window, shape[2] + 2, fftbins=False)[1:-1]
+    w_doppler = scipy.signal.get_window(window, shape[0] + 2, fftbins=False)[1:-1]
     reference = np.fft.fft(cube.astype(np.complex128) * w_range, n=fast_fft_length(shape[2]), axis=-1)
     reference = np.fft.fftshift(np.fft.fft(reference * w_doppler[:, None, None], n=doppler_fft, axis=0), axes=0)
     np.testing.assert_allclose(rd, reference, atol=1e-5 * np.abs(reference).max())
+
+
+@pytest.mark.parametrize("loops", [1, 2, 3])
+@pytest.mark.parametrize("window", ["hann", "hamming", "blackman", "none"])
+def test_no_window_blanks_a_frame_of_few_chirp_loops(config, window, loops):
+    """A .cfg with 1-3 chirp loops (as some real captures have): a target still shows in the map."""
+    config = dataclasses.replace(config, chirp_loops=loops)
+    cube = point_target_cube(config, 2.0, 0.0)
+    _, power = RangeDopplerProcessor(config, RangeDopplerParams(range_window=window,
+                                                                doppler_window=window)).process(cube)
+    assert power.max() > 1e3 * np.median(power)
+
+
+def test_clutter_removal_with_one_chirp_loop_is_refused_with_a_reason(config):
+    study = config
+    config = dataclasses.replace(study, chirp_loops=1)
+    processor = RangeDopplerProcessor(config, RangeDopplerParams(clutter_removal=True))
+    assert any("clutter_removal" in w and "1 chirp loop" in w for w in processor.warnings)
+    _, power = processor.process(point_target_cube(config, 2.0, 0.0))
+    assert power.max() > 0
+    assert not RangeDopplerProcessor(study, RangeDopplerParams(clutter_removal=True)).warnings
 
 
 def test_real_frame_matches_a_direct_numpy_fft(shared_data):
@@ -152,8 +176,8 @@ def test_real_frame_matches_a_direct_numpy_fft(shared_data):
     for params in (RangeDopplerParams(range_window="none", doppler_window="none"), RangeDopplerParams()):
         processor = RangeDopplerProcessor(config, params)
         rd, power = processor.process(cube)
-        w_range = np.hanning(128) if params.range_window == "hann" else np.ones(128)
-        w_doppler = np.hanning(128) if params.doppler_window == "hann" else np.ones(128)
+        w_range = np.hanning(130)[1:-1] if params.range_window == "hann" else np.ones(128)
+        w_doppler = np.hanning(130)[1:-1] if params.doppler_window == "hann" else np.ones(128)
         reference = np.fft.fft(cube.astype(np.complex128) * w_range, axis=-1)
         reference = np.fft.fftshift(np.fft.fft(reference * w_doppler[:, None, None], axis=0), axes=0)
         scale = np.abs(reference).max()

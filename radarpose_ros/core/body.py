@@ -105,9 +105,48 @@ POSES: dict[str, Pose] = {
     "star_leg_raised": Pose.of(arm_r=(130, 0), arm_l=(130, 0), leg_r=(40, 0), leg_l=(10, 0)),
     "squat": Pose.of(arm_r=(5, 90), arm_l=(5, 90), leg_r=(10, 75), leg_l=(10, 75), shin_r=(5, -15),
                      shin_l=(5, -15)),
+    # Seated: thighs level, shins down, hands on the lap (a chair is put under the person: core.scene).
+    "sit": Pose.of(arm_r=(8, 25), forearm_r=(5, 70), arm_l=(8, 25), forearm_l=(5, 70), leg_r=(6, 90),
+                   leg_l=(6, 90), shin_r=(3, 0), shin_l=(3, 0)),
 }
 STUDY_POSES = ("star", "arms_raised", "left_arm_extension", "right_arm_extension", "freeze")
 TRANSITION_LABEL = "transition"
+# Not a preset: a new pose drawn within the joints' ranges (random_pose) every time it comes up.
+RANDOM_POSE = "random"
+POSE_NAMES = tuple(POSES) + (RANDOM_POSE,)
+
+# Anatomical ranges, degrees (abduction, flexion as in Pose): shoulder, elbow bend, hip, knee bend.
+SHOULDER_ABDUCTION = (0.0, 175.0)
+SHOULDER_FLEXION = (-40.0, 150.0)
+ELBOW_BEND = (0.0, 140.0)
+HIP_ABDUCTION = (0.0, 35.0)
+HIP_FLEXION = (-15.0, 80.0)
+KNEE_BEND = (0.0, 90.0)
+
+
+def random_pose(rng: np.random.Generator) -> np.ndarray:
+    """Angles [8, 2] (Pose's convention) of a standing pose drawn within the joints' ranges.
+
+    Arms anywhere in their ranges, half of the time hanging near the body (the
+    commonest posture, which the study's poses never show); legs mostly near
+    straight, sometimes a knee lifted or a step out.
+    """
+    angles = np.zeros((8, 2))
+    for upper, fore in ((0, 1), (2, 3)):
+        if rng.random() < 0.5:
+            angles[upper] = (rng.uniform(2, 25), rng.uniform(-15, 30))
+        else:
+            angles[upper] = (rng.uniform(*SHOULDER_ABDUCTION), rng.uniform(*SHOULDER_FLEXION))
+        bend = rng.uniform(*ELBOW_BEND) if rng.random() < 0.6 else rng.uniform(0, 15)
+        # The forearm bends forward of the upper arm, towards the body's front.
+        angles[fore] = (angles[upper, 0] * (1 - bend / 180) + rng.uniform(-10, 10), angles[upper, 1] + bend)
+    for thigh, shin in ((4, 5), (6, 7)):
+        lifted = rng.random() < 0.2
+        angles[thigh] = (rng.uniform(*HIP_ABDUCTION) * (0.5 if not lifted else 1.0),
+                         rng.uniform(*HIP_FLEXION) if lifted else rng.uniform(-8, 10))
+        bend = rng.uniform(*KNEE_BEND) if lifted else rng.uniform(0, 8)
+        angles[shin] = (angles[thigh, 0] * 0.5, angles[thigh, 1] - bend)
+    return angles
 MAX_LIMB_SPEED_DEG_S = 180.0
 
 
@@ -139,12 +178,52 @@ class Placement:
 
 @dataclasses.dataclass(frozen=True)
 class Kinematics:
-    """Joint positions and segment frames of one body state, in the body frame."""
+    """Joint positions and segment frames of one body state, in the body frame.
+
+    ``lengths`` [8] (the segments' lengths, m) and ``torso_frame`` [3, 3]
+    (columns: the torso's forward, left and up axes) are None for a body built
+    from angles, whose limbs have the shape's lengths and whose torso stands
+    upright facing +x; a body that follows motion capture (core.motion) gives both.
+    """
 
     joints: np.ndarray          # [13, 3]
     pelvis: np.ndarray          # [3] middle of the hip joints
     neck: np.ndarray            # [3] middle of the shoulder joints
     directions: np.ndarray      # [8, 3] of SEGMENTS
+    lengths: np.ndarray | None = None
+    torso_frame: np.ndarray | None = None
+
+
+SEGMENT_JOINTS = (("right_shoulder", "right_elbow"), ("right_elbow", "right_wrist"), ("left_shoulder", "left_elbow"),
+                  ("left_elbow", "left_wrist"), ("right_hip", "right_knee"), ("right_knee", "right_ankle"),
+                  ("left_hip", "left_knee"), ("left_knee", "left_ankle"))
+_SEGMENT_START = np.array([JOINT_INDEX[a] for a, _ in SEGMENT_JOINTS])
+_SEGMENT_END = np.array([JOINT_INDEX[b] for _, b in SEGMENT_JOINTS])
+
+
+def kinematics_from_joints(joints: np.ndarray) -> Kinematics:
+    """The segment frames of a body given by its 13 joints [13, 3] (any posture: bent, turned, lying).
+
+    Limbs run between their joints; the torso runs from the middle of the hips
+    to the middle of the shoulders, its left axis along the hip and shoulder
+    lines, its forward axis perpendicular to both.
+    """
+    joints = np.asarray(joints, dtype=np.float64)
+    j = JOINT_INDEX
+    vectors = joints[_SEGMENT_END] - joints[_SEGMENT_START]
+    lengths = np.linalg.norm(vectors, axis=1)
+    directions = vectors / np.maximum(lengths, 1e-6)[:, None]
+    pelvis = 0.5 * (joints[j["right_hip"]] + joints[j["left_hip"]])
+    neck = 0.5 * (joints[j["right_shoulder"]] + joints[j["left_shoulder"]])
+    up = neck - pelvis
+    up /= max(float(np.linalg.norm(up)), 1e-6)
+    left = (joints[j["left_hip"]] - joints[j["right_hip"]]) + (joints[j["left_shoulder"]] - joints[j["right_shoulder"]])
+    left = left - np.dot(left, up) * up
+    if np.linalg.norm(left) < 1e-6:  # hips and shoulders on the torso's axis: any left axis will do
+        left = np.cross(up, [1.0, 0.0, 0.0]) if abs(up[0]) < 0.9 else np.cross(up, [0.0, 1.0, 0.0])
+    left /= np.linalg.norm(left)
+    forward = np.cross(left, up)
+    return Kinematics(joints, pelvis, neck, directions, lengths, np.stack([forward, left, up], axis=1))
 
 
 def kinematics(shape: BodyShape, angles_deg: np.ndarray, sway: np.ndarray = np.zeros(3)) -> Kinematics:
@@ -263,7 +342,11 @@ def surface_points(shape: BodyShape, template: SurfaceTemplate, kin: Kinematics,
                         shape.thigh, shape.shin])
     radii = np.array([shape.upper_arm_radius, shape.forearm_radius, shape.upper_arm_radius, shape.forearm_radius,
                       shape.thigh_radius, shape.shin_radius, shape.thigh_radius, shape.shin_radius])
-    e1, e2 = _perpendicular_frames(kin.directions, np.array([1.0, 0.0, 0.0]))
+    if kin.lengths is not None:
+        lengths = kin.lengths
+    torso_frame = np.eye(3) if kin.torso_frame is None else kin.torso_frame
+    forward = torso_frame[:, 0]
+    e1, e2 = _perpendicular_frames(kin.directions, forward)
     points = np.zeros((len(template.part), 3))
     normals = np.zeros_like(points)
     part, u, phi = template.part, template.u, template.phi
@@ -278,9 +361,16 @@ def surface_points(shape: BodyShape, template: SurfaceTemplate, kin: Kinematics,
     torso = part == 0
     a, b = shape.torso_half_width, shape.torso_half_depth * (1.0 + breathing)
     c, s = np.cos(phi[torso]), np.sin(phi[torso])
-    points[torso] = kin.pelvis + np.stack([b * c, a * s, u[torso] * shape.torso], axis=1)
+    torso_length = shape.torso if kin.torso_frame is None else float(np.linalg.norm(kin.neck - kin.pelvis))
+    local = np.stack([b * c, a * s, u[torso] * torso_length], axis=1)
     n = np.stack([c / b, s / a, np.zeros_like(c)], axis=1)
-    normals[torso] = n / np.linalg.norm(n, axis=1, keepdims=True)
+    n /= np.linalg.norm(n, axis=1, keepdims=True)
+    if kin.torso_frame is None:
+        points[torso] = kin.pelvis + local
+        normals[torso] = n
+    else:
+        points[torso] = kin.pelvis + local @ torso_frame.T
+        normals[torso] = n @ torso_frame.T
     # Head and hands: spheres.
     wrists = {len(PARTS) - 2: (JOINT_INDEX["right_wrist"], 1), len(PARTS) - 1: (JOINT_INDEX["left_wrist"], 3)}
     centres = {1: (j[JOINT_INDEX["head"]], shape.head_radius)}
@@ -309,10 +399,14 @@ def _smoothstep(x: np.ndarray | float) -> np.ndarray | float:
 
 @dataclasses.dataclass(frozen=True)
 class Segment:
+    """A held pose (``pose_from == pose_to``) or a transition; the angles [8, 2] of both ends."""
+
     start_s: float
     end_s: float
     pose_from: str
     pose_to: str
+    angles_from: np.ndarray
+    angles_to: np.ndarray
 
 
 class MotionSequence:
@@ -325,26 +419,32 @@ class MotionSequence:
 
     def __init__(self, poses: tuple[str, ...], duration_s: float, rng: np.random.Generator,
                  hold_s: tuple[float, float] = (2.5, 4.5), transition_s: tuple[float, float] = (0.8, 1.4)):
-        unknown = [p for p in poses if p not in POSES]
+        unknown = [p for p in poses if p not in POSE_NAMES]
         if unknown:
-            raise ValueError(f"unknown pose(s) {unknown}; known: {sorted(POSES)}")
+            raise ValueError(f"unknown pose(s) {unknown}; known: {sorted(POSE_NAMES)}")
         if not poses:
             raise ValueError("a motion sequence needs at least one pose")
+
+        def angles_of(name: str) -> np.ndarray:
+            return random_pose(rng) if name == RANDOM_POSE else POSES[name].array()
+
         self.segments: list[Segment] = []
         t = 0.0
         current = poses[int(rng.integers(len(poses)))]
+        current_angles = angles_of(current)
         while t < duration_s:
             hold = float(rng.uniform(*hold_s))
-            self.segments.append(Segment(t, t + hold, current, current))
+            self.segments.append(Segment(t, t + hold, current, current, current_angles, current_angles))
             t += hold
-            choices = [p for p in poses if p != current] or [current]
+            choices = [p for p in poses if p != current or p == RANDOM_POSE] or [current]
             following = choices[int(rng.integers(len(choices)))]
+            following_angles = angles_of(following)
             # Limbs swing at most about 180 deg/s (the peak of a smoothstep is 1.5 times its mean rate).
-            sweep = float(np.abs(POSES[following].array() - POSES[current].array()).max())
+            sweep = float(np.abs(following_angles - current_angles).max())
             move = max(float(rng.uniform(*transition_s)), 1.5 * sweep / MAX_LIMB_SPEED_DEG_S)
-            self.segments.append(Segment(t, t + move, current, following))
+            self.segments.append(Segment(t, t + move, current, following, current_angles, following_angles))
             t += move
-            current = following
+            current, current_angles = following, following_angles
         self._starts = np.array([s.start_s for s in self.segments])
 
     def segment_index(self, t_s: float) -> int:
@@ -353,11 +453,12 @@ class MotionSequence:
 
     def at(self, t_s: float) -> tuple[np.ndarray, str]:
         """(angles [8, 2] in degrees, pose label) at time t; the label is TRANSITION_LABEL between poses."""
-        seg = self.segments[self.segment_index(t_s)]
-        if seg.pose_from == seg.pose_to:
-            return POSES[seg.pose_from].array(), seg.pose_from
+        index = self.segment_index(t_s)
+        seg = self.segments[index]
+        if index % 2 == 0 or (seg.pose_from == seg.pose_to and seg.pose_from != RANDOM_POSE):
+            return seg.angles_from.copy(), seg.pose_from
         w = _smoothstep((t_s - seg.start_s) / (seg.end_s - seg.start_s))
-        angles = (1 - w) * POSES[seg.pose_from].array() + w * POSES[seg.pose_to].array()
+        angles = (1 - w) * seg.angles_from + w * seg.angles_to
         return angles, TRANSITION_LABEL
 
 
@@ -420,6 +521,12 @@ class SimulatedPerson:
                 y=float(np.clip(last.y + step[1], placement.y - 0.6, placement.y + 0.6)),
                 yaw=float(np.pi + np.radians(rng.uniform(-25, 25))) if wander_m > 0 else last.yaw,
                 floor_z=placement.floor_z))
+
+    def scale_reflectivity(self, factor: float) -> None:
+        """Scale the body's backscatter (clothing: wet or metallic fabric reflects more, wool less)."""
+        if not (np.isfinite(factor) and factor > 0):
+            raise ValueError(f"a reflectivity scale must be positive, got {factor}")
+        self._reflectivity = self._reflectivity * float(factor)
 
     def placement_at(self, t_s: float) -> Placement:
         """The placement at time t: fixed while a pose is held, moving smoothly during a transition."""

@@ -173,18 +173,25 @@ def direct_paths(scatterers: Scatterers, config: RadarConfig, front_end: FrontEn
 
 
 def floor_bounce_paths(scatterers: Scatterers, config: RadarConfig, front_end: FrontEnd, floor_z_m: float,
-                       reflection: float = 0.3) -> Paths:
-    """First-order multipath over a flat floor at ``z = floor_z_m`` (a mirror with amplitude ``reflection``).
+                       reflection: float = 0.3, normal: np.ndarray | None = None) -> Paths:
+    """First-order multipath over a flat floor (a mirror with amplitude ``reflection``): the plane
+    ``n . p = floor_z_m`` for the unit upward normal ``n`` (``normal``; default +z, the plane ``z = floor_z_m``;
+    a pitched radar sees the floor tilted).
 
     Three paths per scatterer besides the direct one: out direct and back over
     the floor, out over the floor and back direct (both of length ``R_d + R_i``
     with ``R_i`` the range of the scatterer's mirror image), and over the floor
     both ways (``2 R_i``, amplitude ``reflection^2``).
     """
-    mirror = np.array([1.0, 1.0, -1.0])
-    image_positions = scatterers.positions * mirror
-    image_positions[:, 2] += 2 * floor_z_m
-    image_velocities = scatterers.velocities * mirror
+    if normal is None:
+        mirror = np.array([1.0, 1.0, -1.0])
+        image_positions = scatterers.positions * mirror
+        image_positions[:, 2] += 2 * floor_z_m
+        image_velocities = scatterers.velocities * mirror
+    else:
+        n = np.asarray(normal, dtype=np.float64) / np.linalg.norm(normal)
+        image_positions = scatterers.positions - 2 * (scatterers.positions @ n - floor_z_m)[:, None] * n
+        image_velocities = scatterers.velocities - 2 * (scatterers.velocities @ n)[:, None] * n
     u_d, r_d = _unit_and_norm(scatterers.positions)
     u_i, r_i = _unit_and_norm(image_positions)
     rate_d = np.einsum("ij,ij->i", u_d, scatterers.velocities)
@@ -214,14 +221,15 @@ def _exp_j(phase: np.ndarray) -> np.ndarray:
 class FmcwSimulator:
     """Raw frames of one radar configuration for given paths, noise and leakage included.
 
-    ``frame_cube(paths, frame_index)`` gives the complex cube [loops, channels,
+    ``channel_gains`` [channels] multiplies each virtual channel (a board's
+    gain and phase mismatch). ``frame_cube(paths, frame_index)`` gives the complex cube [loops, channels,
     samples] in ADC counts (before quantisation); ``frame_words`` the int16 LVDS
     words of the DCA1000. Noise is drawn from a generator seeded by
     ``(seed, frame_index)``, so any frame can be made again on its own.
     """
 
     def __init__(self, config: RadarConfig, front_end: FrontEnd = FrontEnd(), seed: int = 0,
-                 noise: bool = True, leakage: bool = True):
+                 noise: bool = True, leakage: bool = True, channel_gains: np.ndarray | None = None):
         if not config.complex_output:
             raise ValueError("the simulator models complex ADC output (adcCfg ... 1 or 2); this .cfg samples real")
         self.config = config
@@ -244,6 +252,8 @@ class FmcwSimulator:
         self._tx_el = AWR1843BOOST_TX_ELEVATION[tx].astype(np.float64)
         self._rx_az = AWR1843BOOST_RX_AZIMUTH[rx].astype(np.float64)
         self._shape = (config.chirp_loops, config.num_virtual_channels, config.samples_per_chirp)
+        # A board's per-channel gain and phase errors (None: an ideal, calibrated board); leakage is not affected.
+        self._channel_gains = None if channel_gains is None else np.asarray(channel_gains, np.complex64)
         self._static = np.zeros(self._shape, dtype=np.complex64)
         if leakage and front_end.leakage_counts > 0:
             self._static += self._leakage_cube()
@@ -282,6 +292,8 @@ class FmcwSimulator:
         slot = _exp_j(2 * np.pi * np.outer(self._slot_t, doppler_hz) + tx_phase)               # [slots, P]
         receive = _exp_j(np.pi * np.outer(self._rx_az, paths.u_rx[:, 1]))                      # [rx, P]
         channel = (slot[:, None, :] * receive[None, :, :]).reshape(channels, -1) * common      # [channels, P]
+        if self._channel_gains is not None:
+            channel *= self._channel_gains[:, None]
         slow = (loop[:, None, :] * channel[None, :, :]).reshape(loops * channels, -1)          # [loops*ch, P]
         beat_cycles_per_sample = (slope * tau + paths.rate_m_s / self._lambda0_m) / config.sample_rate_hz
         fast = self._tone_rows(beat_cycles_per_sample)                                        # [P, samples]

@@ -37,9 +37,13 @@ _WINDOW_FUNCTIONS = {"hann": np.hanning, "hamming": np.hamming, "blackman": np.b
 
 
 def _window(name: str, n: int) -> np.ndarray:
+    """A window of ``n`` weights, none of them zero: the symmetric window of n + 2 without its two end
+    zeros (the symmetric hann of 2 is all zeros, which would blank every map of a 2-loop frame)."""
     if name not in WINDOWS:
         raise ValueError(f"unknown window '{name}'; one of {WINDOWS}")
-    return _WINDOW_FUNCTIONS[name](n).astype(np.float32)
+    if name == "none":
+        return np.ones(n, dtype=np.float32)
+    return _WINDOW_FUNCTIONS[name](n + 2)[1:-1].astype(np.float32)
 
 
 @dataclasses.dataclass(frozen=True)
@@ -66,6 +70,13 @@ class RangeDopplerProcessor:
         # One window for both axes, applied once to the input. With an even Doppler length,
         # (-1)^loop in it is the fftshift: it moves the Doppler spectrum by half its length.
         doppler_window = _window(params.doppler_window, config.chirp_loops)
+        # Settings that cannot work with this configuration, and what is done instead (for the log).
+        self.warnings: list[str] = []
+        self._clutter_removal = params.clutter_removal
+        if params.clutter_removal and config.chirp_loops < 2:
+            self._clutter_removal = False
+            self.warnings.append("clutter_removal is off: with 1 chirp loop a frame has no mean over loops to "
+                                 "subtract (it would blank every map)")
         self._shift_in_window = self.doppler_bins % 2 == 0
         if self._shift_in_window:
             doppler_window = doppler_window * (1 - 2 * (np.arange(config.chirp_loops) % 2))
@@ -103,7 +114,7 @@ class RangeDopplerProcessor:
         else:
             out[:loops, :, samples:] = 0
             out[loops:] = 0
-        if self.params.clutter_removal:
+        if self._clutter_removal:
             cube = cube - cube.mean(axis=0, keepdims=True)
         np.multiply(cube, self._window, out=out[:loops, :, :samples])
         _fft_in_place(out[:loops], axis=-1)

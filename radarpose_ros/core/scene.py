@@ -1,11 +1,21 @@
 """A simulated session: a room, people in it, the radar beside them -> raw frames + ground truth. No ROS import.
 
 ``SimulatedScene(config, SceneSpec(...))`` places ``subjects`` people in a
-furnished room in front of the radar (the study's set-up: the radar 1 m above
-the floor, people 1.5-3.5 m away, facing it) and makes frame ``k`` on demand:
-the int16 LVDS words of the DCA1000 and, per person, the 13 joints in
-``radar_link`` with the pose label. Everything is deterministic for the seed,
-frame by frame (any frame can be made on its own, in any order).
+furnished room in front of the radar (by default the study's set-up: the radar
+1 m above the floor, level, people 1.5-3.5 m away, facing it) and makes frame
+``k`` on demand: the int16 LVDS words of the DCA1000 and, per person, the 13
+joints in ``radar_link`` with the pose label. Everything is deterministic for
+the seed, frame by frame (any frame can be made on its own, in any order).
+
+People either cycle through poses (core.body) or follow motion-capture clips
+(``motions``, core.motion). The radar can be mounted at any height and pitch
+(``mount_height_m``, ``mount_pitch_deg``): the room, the people and the floor's
+mirror images are made in the level frame (the radar at the origin, z up, the
+floor at ``-mount_height_m``) and turned into radar_link, which pitches with
+the board. Each virtual channel can carry a gain and phase error
+(``channel_gains``, or random ones of ``channel_phase_deg`` / ``channel_gain_db``
+spread), as an uncalibrated board does. ``randomised_spec`` draws all of this
+(and the room, its materials and the receiver's noise) for training data.
 """
 from __future__ import annotations
 
@@ -15,12 +25,15 @@ import numpy as np
 
 from radarpose_ros.core.body import STUDY_POSES, Placement, SimulatedPerson
 from radarpose_ros.core.fmcw_sim import FmcwSimulator, FrontEnd, Paths, Scatterers, direct_paths, floor_bounce_paths
+from radarpose_ros.core.motion import FLOOR_AREA_X, FLOOR_AREA_Y, ClipPerson, load_clips
 from radarpose_ros.core.radar_config import RadarConfig
+from radarpose_ros.core.mounting import Mounting
 
 
 @dataclasses.dataclass(frozen=True)
 class Box:
-    """An axis-aligned box of furniture: centre (x, y, z) and size (dx, dy, dz) in radar_link, m."""
+    """An axis-aligned box of furniture, m: centre (x, y) in the level frame's floor plan and z above the
+    floor; size (dx, dy, dz)."""
 
     centre: tuple[float, float, float]
     size: tuple[float, float, float]
@@ -38,19 +51,24 @@ class Room:
     radar_height_m: float = 1.0
     back_wall_x_m: float = 5.5
     side_wall_y_m: float = 3.0
-    ceiling_z_m: float = 1.6          # above the radar
+    ceiling_height_m: float = 2.6     # above the floor
     wall_reflectivity: float = 0.03
     floor_reflectivity: float = 0.01
     spacing_m: float = 0.12
     furniture: tuple[Box, ...] = (
-        Box((4.2, 1.8, -0.62), (0.8, 1.2, 0.76)),    # a table against the left wall
-        Box((3.6, -2.3, -0.55), (0.5, 0.5, 0.9)),    # a chair on the right
-        Box((5.2, -0.6, -0.1), (0.5, 1.6, 1.8)),     # a cabinet by the back wall
+        Box((4.2, 1.8, 0.38), (0.8, 1.2, 0.76)),     # a table against the left wall
+        Box((3.6, -2.3, 0.45), (0.5, 0.5, 0.9)),     # a chair on the right
+        Box((5.2, -0.6, 0.9), (0.5, 1.6, 1.8)),      # a cabinet by the back wall
     )
 
     @property
     def floor_z_m(self) -> float:
         return -self.radar_height_m
+
+    @property
+    def ceiling_z_m(self) -> float:
+        """The ceiling's height above the radar."""
+        return self.ceiling_height_m - self.radar_height_m
 
 
 def _plane_samples(rng: np.random.Generator, origin: np.ndarray, edge_a: np.ndarray, edge_b: np.ndarray,
@@ -87,7 +105,7 @@ def room_scatterers(room: Room, rng: np.random.Generator) -> Scatterers:
                        room.floor_reflectivity, room.spacing_m),
     ]
     for box in room.furniture:
-        c, half = np.asarray(box.centre, float), np.asarray(box.size, float) / 2
+        c, half = np.asarray(box.centre, float) + np.array([0.0, 0.0, fz]), np.asarray(box.size, float) / 2
         for axis in range(3):
             for sign in (-1.0, 1.0):
                 normal = sign * e[axis]
@@ -114,6 +132,19 @@ class SceneSpec:
     leakage: bool = True
     spacing_m: float = 0.03
     wander_m: float = 0.3  # a step of up to this (x and y) between two held poses; 0 = stand still
+    motions: tuple[str, ...] = ()  # motion-capture clips (files or folders): person k follows clip k mod len
+    mount_height_m: float | None = None  # None: the room's radar_height_m (1 m without a room)
+    mount_pitch_deg: float = 0.0
+    channel_gains: tuple[complex, ...] | None = None  # per virtual channel; None: drawn (below) or none
+    channel_phase_deg: float = 0.0  # rms of a random phase error per virtual channel
+    channel_gain_db: float = 0.0  # rms of a random gain error per virtual channel
+    reflectivity_scale: tuple[float, ...] = ()  # per person (clothing); missing entries 1
+
+    @property
+    def mounting(self) -> Mounting:
+        height = self.mount_height_m if self.mount_height_m is not None else (
+            self.room.radar_height_m if self.room is not None else 1.0)
+        return Mounting(height, self.mount_pitch_deg)
 
 
 @dataclasses.dataclass
@@ -132,28 +163,83 @@ def _placements(subjects: int, rng: np.random.Generator, floor_z: float) -> list
                       yaw=float(np.pi + np.radians(rng.uniform(-20, 20))), floor_z=floor_z) for y in lateral]
 
 
+MAX_SUBJECTS = 8
+
+
+def _chair(placement: Placement, person: SimulatedPerson) -> tuple[Box, Box]:
+    """A chair under a seated person (core.body's ``sit``): the seat under the thighs and a backrest."""
+    shape = person.shape
+    seat_top = shape.ankle_height + shape.shin - shape.thigh_radius
+    depth = 0.85 * shape.thigh + 0.12
+    seat = placement.to_radar(np.array([[0.85 * shape.thigh / 2 - 0.06, 0.0, 0.0]]))[0]
+    back = placement.to_radar(np.array([[-0.15, 0.0, 0.0]]))[0]
+    return (Box((float(seat[0]), float(seat[1]), seat_top / 2), (depth, 0.45, seat_top), 0.05),
+            Box((float(back[0]), float(back[1]), seat_top + 0.25), (0.05, 0.45, 0.5), 0.05))
+
+
+def channel_gains(spec: SceneSpec, channels: int) -> np.ndarray | None:
+    """The complex gain of every virtual channel of the simulated board (None: ideal)."""
+    if spec.channel_gains is not None:
+        gains = np.asarray(spec.channel_gains, dtype=np.complex128)
+        if gains.shape != (channels,):
+            raise ValueError(f"channel_gains needs {channels} values (one per virtual channel), got {gains.size}")
+        return gains
+    if spec.channel_phase_deg <= 0 and spec.channel_gain_db <= 0:
+        return None
+    rng = np.random.default_rng([spec.seed, 0xCA1])
+    phase = np.radians(rng.normal(0.0, spec.channel_phase_deg, channels))
+    gain = 10 ** (rng.normal(0.0, spec.channel_gain_db, channels) / 20)
+    return gain * np.exp(1j * phase)
+
+
 class SimulatedScene:
     """Frames and ground truth of a simulated session (see the module docstring)."""
 
     def __init__(self, config: RadarConfig, spec: SceneSpec = SceneSpec()):
-        if spec.subjects < 0:
-            raise ValueError("subjects must be 0 or more")
+        if not 0 <= spec.subjects <= MAX_SUBJECTS:
+            raise ValueError(f"subjects must be 0 to {MAX_SUBJECTS} (people stand at least 0.8 m apart)")
         self.config = config
         self.spec = spec
+        self.mounting = spec.mounting
         rng = np.random.default_rng(spec.seed)
-        floor_z = spec.room.floor_z_m if spec.room is not None else -1.0
-        self.people = [SimulatedPerson(rng, spec.poses, spec.duration_s, placement, spacing_m=spec.spacing_m,
-                                       wander_m=spec.wander_m if spec.subjects <= 1 else 0.0)
-                       for placement in _placements(spec.subjects, rng, floor_z)]
+        room = spec.room
+        if room is not None and room.radar_height_m != self.mounting.height_m:
+            room = dataclasses.replace(room, radar_height_m=self.mounting.height_m)
+        floor_z = -self.mounting.height_m
+        clips = load_clips(spec.motions) if spec.motions else []
+        if clips:
+            clip_rng = np.random.default_rng([spec.seed, 0x3C4])
+            lanes = np.linspace(FLOOR_AREA_Y[0], FLOOR_AREA_Y[1], spec.subjects + 1)
+            self.people = [ClipPerson(clips[k % len(clips)], clip_rng, floor_z, spacing_m=spec.spacing_m,
+                                      area_x=FLOOR_AREA_X, area_y=(float(lanes[k]), float(lanes[k + 1])))
+                           for k in range(spec.subjects)]
+        else:
+            seated = "sit" in spec.poses
+            self.people = [SimulatedPerson(rng, spec.poses, spec.duration_s, placement, spacing_m=spec.spacing_m,
+                                           wander_m=spec.wander_m if spec.subjects <= 1 and not seated else 0.0)
+                           for placement in _placements(spec.subjects, rng, floor_z)]
+        for person, scale in zip(self.people, spec.reflectivity_scale):
+            person.scale_reflectivity(scale)
         self.simulator = FmcwSimulator(config, spec.front_end, seed=spec.seed, noise=spec.noise,
-                                       leakage=spec.leakage)
+                                       leakage=spec.leakage,
+                                       channel_gains=channel_gains(spec, config.num_virtual_channels))
         self._floor_z = floor_z
-        if spec.room is not None:
-            clutter = room_scatterers(spec.room, rng)
+        if room is not None:
+            if "sit" in spec.poses and not clips:
+                chairs = tuple(box for person in self.people for box in _chair(person.placement, person))
+                room = dataclasses.replace(room, furniture=room.furniture + chairs)
+            clutter = self._to_radar(room_scatterers(room, rng))
             self.simulator.add_static(direct_paths(clutter, config, spec.front_end))
             self.clutter_count = len(clutter)
         else:
             self.clutter_count = 0
+
+    def _to_radar(self, scatterers: Scatterers) -> Scatterers:
+        """Scatterers of the level frame -> radar_link (the board's pitch)."""
+        if self.mounting.pitch_deg == 0.0:
+            return scatterers
+        return Scatterers(self.mounting.level_to_radar(scatterers.positions),
+                          self.mounting.level_to_radar(scatterers.velocities), scatterers.rcs_m2)
 
     @property
     def frames(self) -> int:
@@ -168,11 +254,13 @@ class SimulatedScene:
         paths, truths = [], []
         for track, person in enumerate(self.people):
             scatterers, joints, label = person.state(t)
+            scatterers = self._to_radar(scatterers)
             paths.append(direct_paths(scatterers, self.config, self.spec.front_end))
             if self.spec.multipath:
                 paths.append(floor_bounce_paths(scatterers, self.config, self.spec.front_end, self._floor_z,
-                                                self.spec.floor_reflection))
-            truths.append(FrameTruth(joints, label, track))
+                                                self.spec.floor_reflection, self.mounting.floor_normal_radar))
+            truths.append(FrameTruth(self.mounting.level_to_radar(joints) if self.mounting.pitch_deg else joints,
+                                     label, track))
         return Paths.concatenate(paths), truths
 
     def frame(self, index: int) -> tuple[np.ndarray, list[FrameTruth]]:

@@ -16,7 +16,7 @@ from visualization_msgs.msg import MarkerArray
 
 from radarpose_msgs.msg import RadarFrame, Skeleton
 
-from radarpose_ros.core.body import POSES, STUDY_POSES
+from radarpose_ros.core.body import POSE_NAMES, STUDY_POSES
 from radarpose_ros.core.scene import SceneSpec, SimulatedScene
 from radarpose_ros.ros import diagnostics
 from radarpose_ros.ros.conversions import ConversionError, radar_config_from_frame, skeleton_from_array
@@ -36,11 +36,11 @@ class SimGroundTruthNode(Node):
                                         "(the fake DCA1000's --scene-duration), s", range=(0.1, 3600.0))
         self._subjects = params.declare("subjects", 1, "people in the simulated scene", range=(0, 8))
         poses = params.declare("poses", ",".join(STUDY_POSES), "comma-separated poses the people cycle through, "
-                               f"of: {', '.join(sorted(POSES))}")
+                               f"of: {', '.join(sorted(POSE_NAMES))}")
         self._poses = tuple(p.strip() for p in poses.split(",") if p.strip())
-        unknown = [p for p in self._poses if p not in POSES]
+        unknown = [p for p in self._poses if p not in POSE_NAMES]
         if unknown or not self._poses:
-            raise ParameterError(f"parameter 'poses': unknown pose(s) {unknown or poses!r}; known: {sorted(POSES)}")
+            raise ParameterError(f"parameter 'poses': unknown pose(s) {unknown or poses!r}; known: {sorted(POSE_NAMES)}")
         self._scene: SimulatedScene | None = None
         self._cycle = 1
         self.published = 0
