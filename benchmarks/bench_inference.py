@@ -30,20 +30,19 @@ from radarpose_ros.pose_model import PoseModel  # noqa: E402
 
 def simulated_clouds(seconds: float = 10.0, seed: int = 228) -> list[np.ndarray]:
     from radarpose_ros.core.adc import raw_to_cube
-    from radarpose_ros.core.detections import RangeDopplerFrontEnd
-    from radarpose_ros.core.pointcloud import PointCloudBuilder
+    from radarpose_ros.core.pipeline import PipelineParams, RawChain
     from radarpose_ros.core.radar_config import load_cfg
     from radarpose_ros.core.scene import SceneSpec, SimulatedScene
     from radarpose_ros.paths import DEFAULT_RADAR_CFG, config_path
 
     config = load_cfg(config_path(DEFAULT_RADAR_CFG))
     scene = SimulatedScene(config, SceneSpec(duration_s=seconds, seed=seed))
-    front, builder = RangeDopplerFrontEnd(config), PointCloudBuilder()
+    chain = RawChain(PipelineParams.from_file(config_path("awr1843_live.yaml")))
     clouds = []
     for index in range(scene.frames):
         words, _ = scene.frame(index)
-        clouds.append(builder.push(front.process(raw_to_cube(words, config), index)))
-    return clouds[builder.window.frames:]
+        clouds.append(chain.cloud(raw_to_cube(words, config), config, index))
+    return clouds[chain.clouds.window.frames:]
 
 
 def mars_clouds(data: Path, window: int) -> list[np.ndarray]:

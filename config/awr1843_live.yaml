@@ -52,18 +52,22 @@ mvdr_pointcloud:
     angle_selection: top_k      # top_k (the study's K strongest) | peaks
     angles_per_detection: 10    # [1, 64], the study's K = 10
     peak_threshold_db: 6.0      # [0, 60]
-    roi_x_min: 0.5              # region of interest in radar_link, m: the study's subspace
+    roi_x_min: 0.5              # region of interest, m (level, the floor at z = -1 whatever the mounting): the study's subspace
     roi_x_max: 4.0
     roi_y_min: -1.0
     roi_y_max: 2.0
     roi_z_min: -1.0
     roi_z_max: 2.0
     window_frames: 9            # [1, 100] frames superimposed (the study's 9)
+    mounting_height_m: 1.0      # [0.1, 5] the radar's height above the floor, m: measure it
+    mounting_pitch_deg: 0.0     # [-60, 60] boresight pitch, deg: positive up, negative down
 pose_inference:
   ros__parameters:
     model: ""            # empty: the package's config/models/pose_sim.onnx
     providers: [cpu]     # in order of preference: cpu, cuda, tensorrt; unavailable ones fall back to cpu
     min_points: 10       # [1, 10000] clouds with fewer points give no skeleton
+    mounting_height_m: 1.0   # the same as mvdr_pointcloud's
+    mounting_pitch_deg: 0.0
 adc_monitor:
   ros__parameters:
     report_period_s: 1.0

@@ -55,10 +55,16 @@ def _evaluate(args: argparse.Namespace) -> int:
         print(f"radarpose evaluate: --smoothing must be in [0, 1] (0: the model's own), got {args.smoothing}",
               file=sys.stderr)
         return 2
-    report = _run_reporting("evaluate", lambda: evaluate(args.bag, model, progress=not args.no_progress,
-                                                         workers=args.workers, smoothing=args.smoothing,
-                                                         height_adaptation=not args.no_height_adaptation),
-                            (EvaluationError, BagError, ModelError))
+    from radarpose_ros.core.mounting import MountingError
+    from radarpose_ros.core.pipeline import PipelineParamError
+
+    def run():
+        params = _pipeline_params(args)
+        return evaluate(args.bag, model, progress=not args.no_progress, workers=args.workers,
+                        smoothing=args.smoothing, height_adaptation=not args.no_height_adaptation, params=params)
+
+    report = _run_reporting("evaluate", run, (EvaluationError, BagError, ModelError, PipelineParamError,
+                                              MountingError))
     if report is None:
         return 2
     if args.json:
@@ -66,6 +72,29 @@ def _evaluate(args: argparse.Namespace) -> int:
     print(f"{report['bag']}: MPJPE {report['mpjpe_m'] * 100:.1f} cm, MAE {report['mae_m'] * 100:.1f} cm over "
           f"{report['frames']} frames ({report['source_topic']}, {report['frames_per_s']:.0f} frames/s)")
     return 0
+
+
+def _add_pipeline_arguments(parser: argparse.ArgumentParser) -> None:
+    parser.add_argument("--params", help="ROS parameter file with a section per node (as `radarpose run --params`; "
+                                         "default: the nodes' defaults, config/*.yaml): the pipeline's parameters")
+    parser.add_argument("--mount-height", type=float, default=None,
+                        help="the radar's height above the floor, m (default: the parameter file's, else 1.0)")
+    parser.add_argument("--mount-pitch", type=float, default=None,
+                        help="the radar's pitch, deg, positive up (default: the parameter file's, else 0)")
+
+
+def _pipeline_params(args: argparse.Namespace):
+    """The PipelineParams of --params, --mount-height and --mount-pitch."""
+    from radarpose_ros.core.mounting import Mounting
+    from radarpose_ros.core.pipeline import PipelineParams
+
+    params = PipelineParams.from_file(args.params) if args.params else PipelineParams()
+    if args.mount_height is not None or args.mount_pitch is not None:
+        current = params.pose_mounting
+        params = params.with_mounting(Mounting(
+            args.mount_height if args.mount_height is not None else current.height_m,
+            args.mount_pitch if args.mount_pitch is not None else current.pitch_deg))
+    return params
 
 
 def _add_cpu_arguments(parser: argparse.ArgumentParser) -> None:
@@ -641,6 +670,7 @@ def build_parser() -> argparse.ArgumentParser:
     ev.add_argument("--no-height-adaptation", action="store_true",
                     help="score the skeletons without the model's height adaptation (core.height), as "
                          "pose_inference with height_adaptation:=false")
+    _add_pipeline_arguments(ev)
     ev.add_argument("--no-progress", action="store_true")
     ev.set_defaults(func=_evaluate)
 

@@ -134,37 +134,38 @@ def dataset_from_bag(path: str | Path, spec: FeatureSpec = FeatureSpec(), group:
 
 
 def dataset_from_simulation(config, scene_spec, spec: FeatureSpec = FeatureSpec(), group: int = 0,
-                            start_ns: int = 0, progress=None) -> Dataset:
+                            start_ns: int = 0, progress=None, params=None) -> Dataset:
     """Simulate a session and pair every frame's cloud with its exact ground truth (one subject).
 
-    The cloud is what /radar/points carries: the nodes' default chain
-    (range-Doppler, CA-CFAR, MVDR, region of interest, 9-frame window) applied
-    to the simulated raw frames. The first frames, whose window is not full yet,
-    are skipped. ``progress(done, total)`` is called now and then.
+    The cloud is what /radar/points carries: the nodes' pipeline (core.pipeline.RawChain with ``params``,
+    default the nodes' defaults, for the scene's mounting: range-Doppler, CA-CFAR, MVDR, region of
+    interest, 9-frame window) applied to the simulated raw frames. Features and joints are stored in the
+    canonical frame of the mounting (core.mounting), as the model sees and predicts them. The first
+    frames, whose window is not full yet, are skipped. ``progress(done, total)`` is called now and then.
     """
     from radarpose_ros.core.adc import raw_to_cube
-    from radarpose_ros.core.detections import RangeDopplerFrontEnd
-    from radarpose_ros.core.pointcloud import PointCloudBuilder
+    from radarpose_ros.core.pipeline import PipelineParams, RawChain
     from radarpose_ros.core.scene import SimulatedScene
 
     if scene_spec.subjects != 1:
         raise ValueError("a training dataset is simulated with exactly one subject")
     scene = SimulatedScene(config, scene_spec)
-    front, clouds = RangeDopplerFrontEnd(config), PointCloudBuilder()
-    warm_up = clouds.window.frames
+    mounting = scene.mounting
+    chain = RawChain((params or PipelineParams()).with_mounting(mounting))
+    warm_up = chain.clouds.window.frames
     period_ns = int(round(config.frame_period_s * 1e9))
     features, origins, joints, stamps, labels = [], [], [], [], []
     for index in range(scene.frames):
         words, truths = scene.frame(index)
-        cloud = clouds.push(front.process(raw_to_cube(words, config), index))
+        cloud = chain.cloud(raw_to_cube(words, config), config, index)
         if progress is not None and (index + 1) % 60 == 0:
             progress(index + 1, scene.frames)
         if index + 1 < warm_up:
             continue
-        feature, origin = encode(cloud, spec)
+        feature, origin = encode(mounting.cloud_to_canonical(cloud), spec)
         features.append(feature)
         origins.append(origin)
-        joints.append(truths[0].joints)
+        joints.append(mounting.radar_to_canonical(truths[0].joints))
         stamps.append(start_ns + index * period_ns)
         labels.append(truths[0].pose_label)
     n = len(features)

@@ -10,8 +10,10 @@ nearest in time within ``max_slop_s``. Writes a JSON report (``mpjpe_m``,
 PNGs: PJE per joint, example skeletons over their point clouds, and (from raw
 frames) a range-Doppler map.
 
-Raw frames are split into ``workers`` consecutive parts processed in parallel.
-Each part first runs the chain over the ``WARM_UP_FRAMES`` frames before it
+The stages are those of the nodes (core.pipeline: RawChain, PoseStage) with the
+same parameters (``--params``, the file ``radarpose run`` takes; else the nodes'
+defaults). Raw frames are split into ``workers`` consecutive parts processed in parallel.
+Each part first runs the chain over the warm-up frames before it
 (discarding them), which fills the snapshot history and the point window
 exactly as a single pass would: the results do not depend on ``workers``.
 The network runs on batches of clouds.
@@ -30,14 +32,11 @@ import numpy as np
 
 from radarpose_ros.bags import bag_topics, read_messages, stamp_ns
 from radarpose_ros.core.adc import raw_to_cube
-from radarpose_ros.core.detections import FrontEndParams, RangeDopplerFrontEnd
 from radarpose_ros.core.frame_fields import config_from_frame
 from radarpose_ros.core.metrics import mae, mae_per_axis, mpjpe, pje, pje_per_label
-from radarpose_ros.core.pointcloud import PointCloudBuilder, SlidingWindow
+from radarpose_ros.core.pipeline import PipelineParams, PoseStage, RawChain
 from radarpose_ros.core.range_doppler import power_db
 from radarpose_ros.core.skeleton import JOINT_NAMES, NUM_JOINTS
-from radarpose_ros.core.height import adapt_heights
-from radarpose_ros.core.smoothing import resolve_weight, smooth_skeletons
 from radarpose_ros.core.timesync import nearest_in_time
 from radarpose_ros.dataset import cloud_from_message
 from radarpose_ros.launcher import BLAS_THREAD_VARIABLES
@@ -46,8 +45,6 @@ from radarpose_ros.pose_model import PoseModel
 ADC, POINTS, TRUTH = "/radar/adc", "/radar/points", "/ground_truth/skeleton"
 EXAMPLES = 4  # example frames drawn in the report
 BATCH = 64  # clouds per network run
-# Frames of state before any frame: the snapshot history (M) and the point window (N) of the defaults.
-WARM_UP_FRAMES = FrontEndParams().snapshots + PointCloudBuilder().window.frames
 PARALLEL_MIN_FRAMES = 300  # shorter bags run in one process (starting workers costs about a second)
 
 
@@ -55,27 +52,12 @@ class EvaluationError(RuntimeError):
     """A bag that cannot be evaluated; says why."""
 
 
-class _RawChain:
-    """RadarFrame -> cloud through the nodes' core stages with their default parameters."""
-
-    def __init__(self):
-        self.front = None
-        self.clouds = PointCloudBuilder()
-
-    def cloud(self, msg) -> np.ndarray:
-        config = config_from_frame(msg)
-        if self.front is None:
-            self.front = RangeDopplerFrontEnd(config)
-        return self.clouds.push(self.front.process(raw_to_cube(np.asarray(msg.samples), config),
-                                                   int(msg.frame_number)))
-
-
 @dataclasses.dataclass
 class _Part:
     """What one worker returns for its frames [start, stop) of the source topic."""
 
     stamps: list[int]
-    joints: np.ndarray  # [n, 13, 3]
+    joints: np.ndarray  # [n, 13, 3] the network's, in the canonical frame (PoseStage.finish completes them)
     processed: int
     examples: dict[int, tuple[int, np.ndarray]]  # frame index -> (stamp, cloud xyz [P, 3])
     range_doppler_db: np.ndarray | None  # [doppler, range] of the part's first frame (raw source)
@@ -83,19 +65,23 @@ class _Part:
     velocity_bin_m_s: float = 0.0
 
 
-def _run_part(bag: str, source: str, model_path: str, start: int, stop: int | None, examples: tuple[int, ...],
-              counter=None) -> _Part:
+def _run_part(bag: str, source: str, model_path: str, params: PipelineParams, start: int, stop: int | None,
+              examples: tuple[int, ...], counter=None) -> _Part:
     """Process frames [start, stop) of ``source``, after the warm-up frames before ``start``."""
-    model = PoseModel(model_path)
-    chain = _RawChain() if source == ADC else None
-    window = SlidingWindow(model.metadata.window)
-    warm_up = WARM_UP_FRAMES if chain else model.metadata.window - 1
+    stage = PoseStage(PoseModel(model_path), params)
+    chain = RawChain(params) if source == ADC else None
+    warm_up = (params.warm_up_frames if chain else 0) + stage.window.frames - 1
     first = max(0, start - warm_up)
     stamps, clouds, joints = [], [], []
     kept: dict[int, tuple[int, np.ndarray]] = {}
     rd_db, processed, rd_bins = None, 0, (0.0, 0.0)
     for index, (_, _, msg) in enumerate(read_messages(bag, (source,), start=first, stop=stop), start=first):
-        cloud = chain.cloud(msg) if chain else window.push(cloud_from_message(msg))
+        if chain is not None:
+            config = config_from_frame(msg)
+            cloud = chain.cloud(raw_to_cube(np.asarray(msg.samples), config), config, int(msg.frame_number))
+        else:
+            cloud = cloud_from_message(msg)
+        cloud = stage.windowed(cloud)
         if index < start:
             continue
         processed += 1
@@ -104,16 +90,16 @@ def _run_part(bag: str, source: str, model_path: str, start: int, stop: int | No
             rd_bins = (chain.front.processor.range_bin_m, chain.front.processor.velocity_bin_m_s)
         if index in examples:
             kept[index] = (stamp_ns(msg.header), np.stack([cloud["x"], cloud["y"], cloud["z"]], axis=1))
-        if len(cloud):
+        if len(cloud) >= stage.min_points:
             stamps.append(stamp_ns(msg.header))
             clouds.append(cloud)
         if len(clouds) == BATCH:
-            joints.append(model.predict_many(clouds, BATCH))
+            joints.append(stage.raw_predictions(clouds, BATCH))
             clouds = []
         if counter is not None and processed % 50 == 0:
             with counter.get_lock():
                 counter.value += 50
-    joints.append(model.predict_many(clouds, BATCH))
+    joints.append(stage.raw_predictions(clouds, BATCH))
     if counter is not None:
         with counter.get_lock():
             counter.value += processed % 50
@@ -161,16 +147,25 @@ def default_workers() -> int:
 
 
 def evaluate(bag: str | Path, model_path: str | Path, max_slop_s: float = 0.05, progress: bool = True,
-             workers: int = 0, smoothing: float = 0.0, height_adaptation: bool = True) -> dict:
-    """Evaluate ``bag``; ``workers`` processes for raw frames (0: one per core, up to 4). The skeletons are
-    post-processed over the stream as pose_inference does: scaled to the estimated height when the model
-    carries a height adaptation and ``height_adaptation`` is on (core.height), then smoothed
-    (core.smoothing) with ``smoothing`` as the weight of the newest, 0: the model's own."""
+             workers: int = 0, smoothing: float = 0.0, height_adaptation: bool = True,
+             params: PipelineParams | None = None) -> dict:
+    """Evaluate ``bag`` through the pipeline of the nodes (core.pipeline) with ``params`` (default: the
+    nodes' defaults; ``PipelineParams.from_file`` reads the file ``radarpose run --params`` takes);
+    ``workers`` processes for raw frames (0: one per core, up to 4). The skeletons are post-processed over
+    the stream as pose_inference does: scaled to the estimated height when the model carries a height
+    adaptation and ``height_adaptation`` is on (core.height), then smoothed (core.smoothing) with
+    ``smoothing`` as the weight of the newest, 0: the parameters' (whose 0 is the model's own)."""
+    params = params or PipelineParams()
+    overrides = {}
+    if smoothing:
+        overrides["smoothing"] = smoothing
+    if not height_adaptation:
+        overrides["height_adaptation"] = False
+    if overrides:
+        params = dataclasses.replace(params, pose_inference={**params.pose_inference, **overrides})
     # A bad model is one clear error before anything runs.
-    model = PoseModel(model_path)
-    weight = resolve_weight(smoothing, model.metadata.smoothing)
-    adaptation = model.height_adaptation if height_adaptation else None
-    del model
+    stage = PoseStage(PoseModel(model_path), params)
+    weight, adaptation = stage.weight, stage.adaptation
     topics = bag_topics(bag)
     # Raw frames win when a bag has both: then the whole chain is evaluated.
     source = ADC if ADC in topics else POINTS if POINTS in topics else None
@@ -184,8 +179,8 @@ def evaluate(bag: str | Path, model_path: str | Path, max_slop_s: float = 0.05, 
     workers = max(1, min(workers, total)) if source == ADC else 1
     bounds = np.linspace(0, total, workers + 1).round().astype(int)
     examples = tuple(int(i) for i in np.linspace(0, total - 1, EXAMPLES + 2)[1:-1].round())
-    jobs = [(str(bag), source, str(model_path), int(bounds[k]), int(bounds[k + 1]) if k + 1 < workers else None,
-             examples) for k in range(workers)]
+    jobs = [(str(bag), source, str(model_path), params, int(bounds[k]),
+             int(bounds[k + 1]) if k + 1 < workers else None, examples) for k in range(workers)]
     started = time.perf_counter()
     if workers == 1:
         parts = [_run_part(*jobs[0], counter=None)]
@@ -207,7 +202,7 @@ def evaluate(bag: str | Path, model_path: str | Path, max_slop_s: float = 0.05, 
     stamps = [stamp for p in parts for stamp in p.stamps]
     estimates = np.concatenate([p.joints for p in parts]) if stamps else np.zeros((0, NUM_JOINTS, 3))
     # Over the whole stream in its order, after the parts are joined: the same for any number of workers.
-    estimates = smooth_skeletons(stamps, adapt_heights(stamps, estimates, adaptation), weight)
+    estimates = stage.finish(stamps, estimates)
     match = np.asarray(nearest_in_time(truth_stamps, stamps, max_slop_s), dtype=int)
     kept = np.flatnonzero(match >= 0)
     if not kept.size:
@@ -226,6 +221,7 @@ def evaluate(bag: str | Path, model_path: str | Path, max_slop_s: float = 0.05, 
     rd = next((p for p in parts if p.range_doppler_db is not None), None)
     return {
         "bag": str(bag), "model": str(model_path), "smoothing": weight,
+        "mounting": {"height_m": stage.mounting.height_m, "pitch_deg": stage.mounting.pitch_deg},
         "height_adaptation": adaptation.to_dict() if adaptation else None, "source_topic": source,
         "frames": int(len(predicted)),
         "frames_processed": processed, "frames_per_s": processed / max(elapsed, 1e-9), "workers": workers,

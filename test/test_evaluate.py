@@ -29,7 +29,8 @@ def test_evaluate_a_point_cloud_bag(tmp_path, shared_data):
     report = json.loads(out.read_text())
     for key in ("mpjpe_m", "mae_m", "pje_m", "frames", "frames_per_s"):
         assert key in report
-    assert report["frames"] == 1536 and len(report["pje_m"]) == 13
+    # 1536 clouds; the first holds fewer than min_points (10) points, which pose_inference skips too.
+    assert report["frames"] == 1535 and len(report["pje_m"]) == 13
     assert (tmp_path / "report.md").is_file() and (tmp_path / "report.png").is_file()
     # The same numbers as computing the metric by hand from the CSV: predictions are deterministic.
     again = evaluate(SAMPLE, MODEL, progress=False)

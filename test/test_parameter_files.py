@@ -21,8 +21,14 @@ NODE_FILES = {
 
 
 def declared(module: str) -> set[str]:
+    """The parameters a node module declares: by name, and every row of a pipeline stage it declares."""
+    from radarpose_ros.core import pipeline
+
     source = (REPO / "radarpose_ros" / "nodes" / module).read_text()
-    return set(re.findall(r'\.declare\(\s*"(\w+)"', source))
+    names = set(re.findall(r'\.declare\(\s*"(\w+)"', source))
+    for table in re.findall(r'\.declare_stage\(\s*(\w+)\)', source):
+        names |= {param.name for param in getattr(pipeline, table)}
+    return names
 
 
 @pytest.mark.parametrize("node", sorted(NODE_FILES))
@@ -30,6 +36,38 @@ def test_yaml_matches_declarations(node):
     yaml_name, module = NODE_FILES[node]
     params = yaml.safe_load((REPO / "config" / yaml_name).read_text())[node]["ros__parameters"]
     assert set(params) == declared(module)
+
+
+@pytest.mark.parametrize("stage", ["range_doppler", "mvdr_pointcloud", "pose_inference"])
+def test_pipeline_defaults_are_the_yaml_files_and_the_core_dataclasses(stage):
+    """One source of defaults: core.pipeline's table reads the core dataclasses; the node's YAML says the same."""
+    from radarpose_ros.core.pipeline import PipelineParams, STAGE_PARAMETERS
+
+    yaml_name, _ = NODE_FILES[stage]
+    params = yaml.safe_load((REPO / "config" / yaml_name).read_text())[stage]["ros__parameters"]
+    for param in STAGE_PARAMETERS[stage]:
+        assert params[param.name] == param.default, (stage, param.name)
+        assert param.description
+        if isinstance(param.default, (int, float)) and not isinstance(param.default, bool):
+            assert param.range is not None, param.name
+    assert PipelineParams.from_file(REPO / "config" / yaml_name) == PipelineParams()
+
+
+def test_a_parameter_file_with_a_mistyped_or_bad_pipeline_parameter_is_one_error(tmp_path):
+    from radarpose_ros.core.pipeline import PipelineParamError, PipelineParams
+
+    bad = tmp_path / "bad.yaml"
+    bad.write_text("range_doppler:\n  ros__parameters:\n    cfar_pfaa: 0.001\n")
+    with pytest.raises(PipelineParamError, match="cfar_pfaa"):
+        PipelineParams.from_file(bad)
+    bad.write_text("mvdr_pointcloud:\n  ros__parameters:\n    window_frames: 0\n")
+    with pytest.raises(PipelineParamError, match="window_frames.*range"):
+        PipelineParams.from_file(bad)
+    bad.write_text("pose_inference: [1, 2\n")
+    with pytest.raises(PipelineParamError, match="not YAML"):
+        PipelineParams.from_file(bad)
+    live = PipelineParams.from_file(REPO / "config" / "awr1843_live.yaml")
+    assert live.range_doppler == PipelineParams().range_doppler
 
 
 def test_every_node_module_is_covered():
@@ -57,7 +95,9 @@ def test_every_numeric_parameter_has_a_range_and_every_one_a_description():
         value = ast.literal_eval(default) if isinstance(default, (ast.Constant, ast.UnaryOp)) else None
         if isinstance(value, (int, float)) and not isinstance(value, bool):
             assert "range" in keywords, f"{module}: numeric parameter '{name}' has no range"
-    assert found >= 60
+    from radarpose_ros.core.pipeline import STAGE_PARAMETERS
+
+    assert found + sum(len(rows) for rows in STAGE_PARAMETERS.values()) >= 60  # the stages' rows: the test above
 
 
 def test_nothing_unpickles_or_executes_data():

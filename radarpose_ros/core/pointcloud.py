@@ -12,6 +12,7 @@ import dataclasses
 
 import numpy as np
 
+from radarpose_ros.core.mounting import Mounting
 from radarpose_ros.core.mvdr import MvdrEstimator, MvdrParams
 
 # Point fields of /radar/points: x, y, z (m, radar_link), radial velocity (m/s,
@@ -145,9 +146,10 @@ class PointCloudBuilder:
     """
 
     def __init__(self, mvdr: MvdrParams | None = None, roi: RegionOfInterest = RegionOfInterest(),
-                 window_frames: int = 9):
+                 window_frames: int = 9, mounting: Mounting = Mounting()):
         self.mvdr_params = mvdr or MvdrParams()
         self.roi = roi
+        self.mounting = mounting  # the region of interest is tested in its canonical frame (core.mounting)
         self.window = SlidingWindow(window_frames)
         self._estimator: MvdrEstimator | None = None
         self._layout: tuple[bytes, bytes] | None = None
@@ -163,4 +165,4 @@ class PointCloudBuilder:
         angles = self._estimator.estimate(detections.snapshots)
         points = points_from_angles(detections.range_m[angles.detection], detections.velocity_m_s[angles.detection],
                                     angles.u, angles.w, angles.power)
-        return self.window.push(points[self.roi.contains(points)])
+        return self.window.push(points[self.roi.contains(self.mounting.cloud_to_canonical(points))])

@@ -1,6 +1,6 @@
 """mvdr_pointcloud: /radar/detections -> /radar/points (PointCloud2), one cloud per frame.
 
-Wiring only; the processing is radarpose_ros.core.mvdr and .pointcloud. Each
+Wiring only; the processing is core.pipeline's point-cloud stage (core.mvdr, .pointcloud). Each
 cloud superimposes the points of the last ``window_frames`` frames (the
 study's 9) inside the region of interest.
 """
@@ -13,8 +13,7 @@ from sensor_msgs.msg import PointCloud2
 
 from radarpose_msgs.msg import RadarDetections
 
-from radarpose_ros.core.mvdr import SELECTIONS, MvdrParams
-from radarpose_ros.core.pointcloud import PointCloudBuilder, RegionOfInterest
+from radarpose_ros.core.pipeline import MVDR_POINTCLOUD_PARAMETERS, PipelineParams
 from radarpose_ros.ros import diagnostics
 from radarpose_ros.ros.conversions import ConversionError, detections_from_msg, pointcloud2_from_array
 from radarpose_ros.ros.params import ParameterSet
@@ -26,33 +25,8 @@ class MvdrPointCloudNode(Node):
     def __init__(self, **kwargs):
         super().__init__("mvdr_pointcloud", **kwargs)
         p = ParameterSet(self)
-        mvdr = MvdrParams(
-            azimuth_min_deg=p.declare("azimuth_min_deg", -70.0, "azimuth grid start, deg", range=(-90.0, 0.0)),
-            azimuth_max_deg=p.declare("azimuth_max_deg", 70.0, "azimuth grid end, deg", range=(0.0, 90.0)),
-            azimuth_step_deg=p.declare("azimuth_step_deg", 1.0, "azimuth grid step, deg", range=(0.05, 10.0)),
-            elevation_limit_deg=p.declare("elevation_limit_deg", 45.0, "largest |elevation|, deg",
-                                          range=(0.0, 90.0)),
-            diagonal_loading=p.declare("diagonal_loading", 0.01, "MVDR diagonal loading, relative to channel power",
-                                       range=(0.0, 10.0)),
-            forward_backward=p.declare("forward_backward", True,
-                                       "forward-backward averaging of the ULA covariance (decorrelates "
-                                       "coherent reflections)"),
-            selection=p.declare("angle_selection", "top_k", "top_k (the study's K strongest angles) or peaks",
-                                choices=SELECTIONS),
-            angles_per_detection=p.declare("angles_per_detection", 10, "K", range=(1, 64)),
-            peak_threshold_db=p.declare("peak_threshold_db", 6.0, "peaks: within this of the strongest, dB",
-                                        range=(0.0, 60.0)),
-        )
-        roi = RegionOfInterest(
-            x=(p.declare("roi_x_min", 0.5, "region of interest, radar_link x min, m", range=(-100.0, 100.0)),
-               p.declare("roi_x_max", 4.0, "region of interest, radar_link x max, m", range=(-100.0, 100.0))),
-            y=(p.declare("roi_y_min", -1.0, "region of interest, radar_link y min, m", range=(-100.0, 100.0)),
-               p.declare("roi_y_max", 2.0, "region of interest, radar_link y max, m", range=(-100.0, 100.0))),
-            z=(p.declare("roi_z_min", -1.0, "region of interest, radar_link z min, m", range=(-100.0, 100.0)),
-               p.declare("roi_z_max", 2.0, "region of interest, radar_link z max, m", range=(-100.0, 100.0))),
-        )
-        self._builder = PointCloudBuilder(mvdr, roi, p.declare("window_frames", 9,
-                                                                "frames superimposed in each cloud", range=(1, 100)))
+        params = PipelineParams.from_values({"mvdr_pointcloud": p.declare_stage(MVDR_POINTCLOUD_PARAMETERS)})
+        self._builder = params.cloud_builder()
         self._publisher = self.create_publisher(PointCloud2, "/radar/points", SENSOR_QOS)
         self.create_subscription(RadarDetections, "/radar/detections", self._on_detections, SENSOR_QOS)
         self.frames = 0

@@ -19,9 +19,7 @@ from visualization_msgs.msg import MarkerArray
 
 from radarpose_msgs.msg import Skeleton
 
-from radarpose_ros.core.height import HeightAdapter
-from radarpose_ros.core.pointcloud import SlidingWindow
-from radarpose_ros.core.smoothing import SkeletonSmoother, resolve_weight
+from radarpose_ros.core.pipeline import POSE_INFERENCE_PARAMETERS, PipelineParams, PoseStage
 from radarpose_ros.core.timesync import stamp_ns
 from radarpose_ros.pose_model import ModelError, PoseModel
 from radarpose_ros.paths import DEFAULT_POSE_MODEL, config_path
@@ -42,22 +40,13 @@ class PoseInferenceNode(Node):
                                                 f"models/{DEFAULT_POSE_MODEL}"))
         providers = p.declare("providers", ["cpu"], "onnxruntime execution providers in order of preference: "
                                                     "cpu, cuda, tensorrt (or full provider names)")
-        self._min_points = p.declare("min_points", 10, "clouds with fewer points give no skeleton", range=(1, 10000))
-        smoothing = p.declare("smoothing", 0.0, "weight of the newest skeleton in an exponential average over "
-                                                "the stream (1: none); 0: the model's own (its metadata)",
-                              range=(0.0, 1.0))
-        adapt_height = p.declare("height_adaptation", True, "scale skeletons to the person's height estimated over "
-                                                           "the stream, when the model carries a fit for it "
-                                                           "(core.height); false: as the network gives them")
+        params = PipelineParams.from_values({"pose_inference": p.declare_stage(POSE_INFERENCE_PARAMETERS)})
         try:
             self._model = PoseModel(model_path, list(providers), log=self.get_logger().warning)
         except ModelError as error:
             raise NodeStartError(f"pose model refused: {error}") from None
         # A model trained on windows of several single-frame clouds (MARS) sees the same here.
-        self._window = SlidingWindow(self._model.metadata.window)
-        self._smoother = SkeletonSmoother(resolve_weight(smoothing, self._model.metadata.smoothing))
-        adaptation = self._model.height_adaptation if adapt_height else None
-        self._height = HeightAdapter(adaptation) if adaptation else None
+        self._stage = PoseStage(self._model, params)
         self._skeleton_pub = self.create_publisher(Skeleton, "/radar/skeleton", RELIABLE_QOS)
         self._marker_pub = self.create_publisher(MarkerArray, "/radar/skeleton/markers", RELIABLE_QOS)
         self.create_subscription(PointCloud2, "/radar/points", self._on_cloud, SENSOR_QOS)
@@ -69,8 +58,9 @@ class PoseInferenceNode(Node):
         self._diagnostics = diagnostics.DiagnosticsPublisher(self, "pose inference", self._status)
         self.get_logger().info(f"model {model_path} on {self._model.providers}, input {self._model.spec.shape}, "
                                f"window {self._model.metadata.window} cloud(s), smoothing weight "
-                               f"{self._smoother.weight:g}, height adaptation "
-                               f"{'on' if self._height else 'off'}")
+                               f"{self._stage.weight:g}, height adaptation "
+                               f"{'on' if self._stage.adaptation else 'off'}, mounting "
+                               f"{self._stage.mounting.height_m:g} m, pitch {self._stage.mounting.pitch_deg:g} deg")
 
     def _on_cloud(self, msg: PointCloud2) -> None:
         start = time.perf_counter()
@@ -81,16 +71,11 @@ class PoseInferenceNode(Node):
             self.rejected += 1
             self.get_logger().warning(f"cloud rejected: {error}", throttle_duration_sec=5.0)
             return
-        cloud = self._window.push(cloud)
-        if len(cloud) < self._min_points:
+        joints, points = self._stage.push(stamp_ns(msg.header), cloud)
+        if joints is None:
             self.skipped += 1
             return
-        stamp = stamp_ns(msg.header)
-        joints = self._model.predict(cloud)
-        if self._height is not None:
-            joints = self._height.push(stamp, joints)
-        joints = self._smoother.push(stamp, joints)
-        score = min(1.0, len(cloud) / self._model.spec.full_cloud)
+        score = min(1.0, points / self._model.spec.full_cloud)
         confidence = np.full(len(joints), score, dtype=np.float32)
         self._skeleton_pub.publish(skeleton_from_array(joints, msg.header, confidence, score=score))
         if self._marker_pub.get_subscription_count():  # built only when listened to
@@ -103,8 +88,8 @@ class PoseInferenceNode(Node):
                   "rejected_clouds": self.rejected,
                   "mean_inference_ms": 1e3 * self._busy_s / max(self.skeletons, 1),
                   "providers": ",".join(self._model.providers)}
-        if self._height is not None:
-            values["height_factor"] = round(self._height.factor, 4)
+        if self._stage.height_factor is not None:
+            values["height_factor"] = round(self._stage.height_factor, 4)
         if not self.skeletons:
             return diagnostics.WARN, "no skeleton yet", values
         return diagnostics.OK, "estimating", values

@@ -49,6 +49,11 @@ class ParameterSet:
         self._check(name, value)
         return value
 
+    def declare_stage(self, params) -> dict[str, Any]:
+        """Declare every parameter of a pipeline stage (core.pipeline.Param rows); their values by name."""
+        return {param.name: self.declare(param.name, param.default, param.description, range=param.range,
+                                         choices=param.choices) for param in params}
+
     def _check(self, name: str, value: Any) -> None:
         if name in self._choices and value not in self._choices[name]:
             raise ParameterError(f"parameter '{name}' is '{value}'; it must be one of {list(self._choices[name])}")
