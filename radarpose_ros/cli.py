@@ -244,19 +244,64 @@ def _add_scene_arguments(parser: argparse.ArgumentParser, duration_help: str, du
     parser.add_argument("--subjects", type=int, default=1, help="people in the scene (0 = an empty room)")
     parser.add_argument("--poses", type=_poses, default=STUDY_POSES,
                         help=f"poses to cycle through (default the study's: {','.join(STUDY_POSES)})")
-    parser.add_argument("--multipath", action="store_true", help="add first-order floor-bounce multipath")
+    parser.add_argument("--multipath", action=argparse.BooleanOptionalAction, default=None,
+                        help="first-order floor-bounce multipath (default: on with --randomise, else off)")
     parser.add_argument("--no-room", action="store_true", help="no walls, floor or furniture (free space)")
+    parser.add_argument("--motion", action="append", default=[], metavar="CLIP",
+                        help="a motion-capture clip (.npz in the format of ../shared/data/mocap) or a folder of "
+                             "them: person k follows clip k (repeatable; replaces --poses)")
+    parser.add_argument("--mount-height", type=float, default=None, help="the radar's height above the floor, m "
+                                                                          "(default 1.0)")
+    parser.add_argument("--mount-pitch", type=float, default=None, help="the radar's pitch, deg, positive up "
+                                                                         "(default 0)")
+    parser.add_argument("--channel-phase-deg", type=float, default=0.0,
+                        help="rms of a random phase error per virtual channel (an uncalibrated board: 30-180)")
+    parser.add_argument("--channel-gain-db", type=float, default=0.0,
+                        help="rms of a random gain error per virtual channel, dB")
+    parser.add_argument("--randomise", action="store_true",
+                        help="draw the room, furniture, materials, multipath, mounting, channel errors, noise and "
+                             "clothing from the seed (core.scene.randomised_spec; one subject): training data")
+
+
+MAX_SCENE_DURATION_S = 3600.0
 
 
 def _scene_spec(args: argparse.Namespace, seed: int):
-    from radarpose_ros.core.scene import Room, SceneSpec
+    import dataclasses
+    import math
 
-    if args.subjects < 0:
-        raise ValueError("--subjects must be 0 or more")
-    if args.scene_duration <= 0:
-        raise ValueError("the session duration must be positive")
-    return SceneSpec(duration_s=args.scene_duration, seed=seed, subjects=args.subjects, poses=args.poses,
-                     room=None if args.no_room else Room(), multipath=args.multipath)
+    from radarpose_ros.core.mounting import Mounting
+    from radarpose_ros.core.motion import load_clips
+    from radarpose_ros.core.scene import MAX_SUBJECTS, Room, SceneSpec, randomised_spec
+
+    if not 0 <= args.subjects <= MAX_SUBJECTS:
+        raise ValueError(f"--subjects must be 0 to {MAX_SUBJECTS}")
+    if not (math.isfinite(args.scene_duration) and 0 < args.scene_duration <= MAX_SCENE_DURATION_S):
+        raise ValueError(f"the session duration must be more than 0 and at most {MAX_SCENE_DURATION_S:g} s")
+    for name in ("channel_phase_deg", "channel_gain_db"):
+        value = getattr(args, name)
+        if not (math.isfinite(value) and value >= 0):
+            raise ValueError(f"--{name.replace('_', '-')} must be 0 or more")
+    motions = tuple(args.motion)
+    load_clips(motions)  # a bad clip is one error before anything is simulated
+    if args.randomise:
+        if args.subjects != 1 or args.no_room:
+            raise ValueError("--randomise simulates one person in a room: no --subjects or --no-room with it")
+        spec = randomised_spec(seed, args.scene_duration, motions, args.poses)
+    else:
+        spec = SceneSpec(duration_s=args.scene_duration, seed=seed, subjects=args.subjects, poses=args.poses,
+                         room=None if args.no_room else Room(), multipath=bool(args.multipath), motions=motions,
+                         channel_phase_deg=args.channel_phase_deg, channel_gain_db=args.channel_gain_db)
+    changes = {}
+    if args.multipath is not None:
+        changes["multipath"] = args.multipath
+    if args.mount_height is not None:
+        changes["mount_height_m"] = args.mount_height
+    if args.mount_pitch is not None:
+        changes["mount_pitch_deg"] = args.mount_pitch
+    spec = dataclasses.replace(spec, **changes)
+    Mounting(spec.mounting.height_m, spec.mounting.pitch_deg)  # out of range: one error here
+    return spec
 
 
 def _add_feature_arguments(parser: argparse.ArgumentParser, what: str) -> None:
@@ -330,7 +375,7 @@ def _simulate(args: argparse.Namespace) -> int:
             done.append(f"wrote a dataset of {len(data)} samples (group {args.group}) to {args.dataset}")
         return done
 
-    lines = _run_reporting("simulate", run, (ConfigError, BagError, ValueError))
+    lines = _run_reporting("simulate", run, (ConfigError, BagError, ValueError, OSError))
     if lines is None:
         return 2
     if args.dataset and not args.no_progress:

@@ -100,9 +100,16 @@ class MotionClip:
 
     @property
     def stature_m(self) -> float:
-        """The clip's body height: its head's 90th-percentile height over the floor / HEAD_HEIGHT_FRACTION."""
+        """The clip's body height: its head's 80th-percentile height over the floor while both feet are on it
+        (not in a jump), / HEAD_HEIGHT_FRACTION."""
         head = self.joints[:, CLIP_JOINTS.index("head"), 2]
-        return float(np.percentile(head, 90) / HEAD_HEIGHT_FRACTION)
+        feet = self.joints[:, [CLIP_JOINTS.index("right_ankle"), CLIP_JOINTS.index("left_ankle")], 2].max(axis=1)
+        grounded = feet < np.percentile(feet, 20) + 0.05
+        return float(np.percentile(head[grounded], 80) / HEAD_HEIGHT_FRACTION)
+
+    def cropped(self, first: int, last: int) -> "MotionClip":
+        """Frames first..last (inclusive) as a clip of their own."""
+        return dataclasses.replace(self, joints=self.joints[first:last + 1])
 
     def clip_time(self, t_s: float | np.ndarray) -> np.ndarray:
         """Clip time of session time t: forwards, then backwards, and so on."""
@@ -157,42 +164,62 @@ FLOOR_AREA_X = (1.4, 3.8)
 FLOOR_AREA_Y = (-1.4, 1.4)
 
 
+def _fits(path: np.ndarray, size: np.ndarray) -> float:
+    """How far the path's bounding box exceeds ``size`` (0: it fits)."""
+    return float(np.clip(path.max(axis=0) - path.min(axis=0) - size, 0, None).sum())
+
+
 def fit_placement(clip: MotionClip, scale: float, floor_z: float, rng: np.random.Generator,
                   area_x: tuple[float, float] = FLOOR_AREA_X, area_y: tuple[float, float] = FLOOR_AREA_Y,
-                  yaw: float | None = None) -> ClipPlacement:
-    """A placement that keeps the clip's pelvis path inside the floor area.
+                  yaw: float | None = None) -> tuple[ClipPlacement, MotionClip]:
+    """(A placement that keeps the clip's pelvis path inside the floor area, the clip it places).
 
     The heading is random (or ``yaw``); of 24 headings tried, the first whose
-    path fits is taken, else the one that overflows least; the path's
-    bounding box is centred in the area, with a random shift where it has room.
+    path fits is taken. When none fits (a walk longer than the room), the
+    heading that overflows least is kept and the clip is cropped to its
+    longest stretch that fits. The path's bounding box is centred in the area,
+    with a random shift where it has room.
     """
-    pelvis = clip.joints[:, CLIP_JOINTS.index("pelvis"), :2]
-    pelvis = scale * (pelvis - pelvis[0])
     size = np.array([area_x[1] - area_x[0], area_y[1] - area_y[0]])
     centre = np.array([sum(area_x) / 2, sum(area_y) / 2])
+    pelvis = scale * clip.joints[:, CLIP_JOINTS.index("pelvis"), :2]
     headings = [yaw] if yaw is not None else list(rng.uniform(-np.pi, np.pi, 24))
-    best = None
-    for heading in headings:
+
+    def turned(heading: float) -> np.ndarray:
         c, s = np.cos(heading), np.sin(heading)
-        path = pelvis @ np.array([[c, -s], [s, c]]).T
-        low, high = path.min(axis=0), path.max(axis=0)
-        overflow = float(np.clip(high - low - size, 0, None).sum())
-        if best is None or overflow < best[0]:
-            best = (overflow, heading, low, high)
-        if overflow == 0:
-            break
-    _, heading, low, high = best
+        return (pelvis - pelvis[0]) @ np.array([[c, -s], [s, c]]).T
+
+    best = min(headings, key=lambda h: _fits(turned(h), size))
+    path = turned(best)
+    if _fits(path, size) > 0:
+        # The longest run of frames [first, last] whose bounding box fits.
+        first, last = 0, 0
+        for i in range(len(path)):
+            rest = path[i:]
+            span = np.maximum.accumulate(rest, axis=0) - np.minimum.accumulate(rest, axis=0)
+            ok = np.flatnonzero(np.all(span <= size, axis=1))
+            end = i + int(ok[-1]) if len(ok) else i
+            if end - i > last - first:
+                first, last = i, end
+            if len(path) - i <= last - first:
+                break
+        clip = clip.cropped(first, max(last, first + 1))
+        pelvis = scale * clip.joints[:, CLIP_JOINTS.index("pelvis"), :2]
+        path = turned(best)
+    low, high = path.min(axis=0), path.max(axis=0)
     room = np.clip(size - (high - low), 0, None)
     target = centre + rng.uniform(-0.5, 0.5, 2) * room  # where the box's centre goes
     start = target - (low + high) / 2  # the first pelvis position (path origin) in the area
-    return ClipPlacement(float(start[0]), float(start[1]), float(heading), floor_z, scale)
+    return ClipPlacement(float(start[0]), float(start[1]), float(best), floor_z, scale), clip
 
 
 class ClipPerson:
     """A simulated person that moves as a clip (module docstring); the interface of core.body.SimulatedPerson.
 
     ``stature_m`` None draws the stature as BodyShape.random does; the clip is
-    scaled to it and the body's segment lengths are the scaled clip's.
+    scaled to it and the body's segment lengths are the scaled clip's. A clip
+    whose path does not fit the floor area is cropped (``fit_placement``): ``clip``
+    is the one played.
     """
 
     VELOCITY_STEP_S = 1e-3
@@ -200,11 +227,13 @@ class ClipPerson:
     def __init__(self, clip: MotionClip, rng: np.random.Generator, floor_z: float, spacing_m: float = 0.03,
                  placement: ClipPlacement | None = None, stature_m: float | None = None,
                  area_x: tuple[float, float] = FLOOR_AREA_X, area_y: tuple[float, float] = FLOOR_AREA_Y):
-        self.clip = clip
         shape = BodyShape.random(rng)
         stature = shape.height if stature_m is None else float(stature_m)
         scale = stature / clip.stature_m
-        self.placement = placement or fit_placement(clip, scale, floor_z, rng, area_x, area_y)
+        if placement is None:
+            placement, clip = fit_placement(clip, scale, floor_z, rng, area_x, area_y)
+        self.clip = clip
+        self.placement = placement
         joints = scale * clip.joints[:, STUDY_FROM_CLIP]
         lengths = np.median(np.linalg.norm(np.diff(joints[:, [1, 3, 5]], axis=1), axis=2), axis=0)  # r arm
         legs = np.median(np.linalg.norm(np.diff(joints[:, [7, 9, 11]], axis=1), axis=2), axis=0)

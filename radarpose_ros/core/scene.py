@@ -209,9 +209,11 @@ class SimulatedScene:
         clips = load_clips(spec.motions) if spec.motions else []
         if clips:
             clip_rng = np.random.default_rng([spec.seed, 0x3C4])
+            # One lane of the floor area per person, 0.5 m between lanes.
             lanes = np.linspace(FLOOR_AREA_Y[0], FLOOR_AREA_Y[1], spec.subjects + 1)
+            gap = 0.25 if spec.subjects > 1 else 0.0
             self.people = [ClipPerson(clips[k % len(clips)], clip_rng, floor_z, spacing_m=spec.spacing_m,
-                                      area_x=FLOOR_AREA_X, area_y=(float(lanes[k]), float(lanes[k + 1])))
+                                      area_x=FLOOR_AREA_X, area_y=(float(lanes[k]) + gap, float(lanes[k + 1]) - gap))
                            for k in range(spec.subjects)]
         else:
             seated = "sit" in spec.poses
@@ -278,3 +280,36 @@ class SimulatedScene:
             frames = [self.frame(k)[0].tobytes() for k in range(cycle)]
             return lambda k: frames[k % cycle]
         return lambda k: self.frame(k % cycle)[0].tobytes()
+
+
+def randomised_spec(seed: int, duration_s: float = 20.0, motions: tuple[str, ...] = (),
+                    poses: tuple[str, ...] = STUDY_POSES) -> SceneSpec:
+    """A session of one person with everything a real room and board vary drawn at random from ``seed``:
+
+    room size (back wall 3.5-7 m, side walls 1.8-4 m, ceiling 2.3-3.2 m), wall and floor materials,
+    furniture (0-4 boxes of wood or metal along the walls), floor multipath (on in 90 % of sessions,
+    reflection 0.15-0.5), radar mounting height 0.5-2.0 m and pitch -20 to +10 deg, the board's residual
+    channel errors after calibration (phase rms 0-8 deg, gain rms 0-1 dB), the receiver's noise figure
+    (12-18 dB) and the clothing's reflectivity (x 0.6-1.5). ``motions`` (clips) or ``poses`` drive the person.
+    """
+    rng = np.random.default_rng([seed, 0x7A2D])
+    height = float(rng.uniform(0.5, 2.0))
+    back, side = float(rng.uniform(3.5, 7.0)), float(rng.uniform(1.8, 4.0))
+    furniture = []
+    for _ in range(int(rng.integers(0, 5))):
+        size = (float(rng.uniform(0.3, 1.2)), float(rng.uniform(0.3, 1.5)), float(rng.uniform(0.4, 2.0)))
+        along_back = rng.random() < 0.4
+        x = back - size[0] / 2 - 0.05 if along_back else float(rng.uniform(1.0, back - 0.5))
+        y = float(rng.uniform(-side + 0.5, side - 0.5)) if along_back else float(
+            rng.choice([-1, 1]) * (side - size[1] / 2 - 0.05))
+        furniture.append(Box((float(x), y, size[2] / 2), size, float(rng.choice([0.05, 0.1, 0.3]))))
+    room = Room(radar_height_m=height, back_wall_x_m=back, side_wall_y_m=side,
+                ceiling_height_m=float(max(rng.uniform(2.3, 3.2), height + 0.3)),
+                wall_reflectivity=float(rng.uniform(0.01, 0.1)), floor_reflectivity=float(rng.uniform(0.005, 0.03)),
+                furniture=tuple(furniture))
+    return SceneSpec(duration_s=duration_s, seed=seed, subjects=1, poses=poses, room=room,
+                     multipath=bool(rng.random() < 0.9), floor_reflection=float(rng.uniform(0.15, 0.5)),
+                     front_end=FrontEnd(noise_figure_db=float(rng.uniform(12, 18))), motions=tuple(motions),
+                     mount_height_m=height, mount_pitch_deg=float(rng.uniform(-20, 10)),
+                     channel_phase_deg=float(rng.uniform(0, 8)), channel_gain_db=float(rng.uniform(0, 1)),
+                     reflectivity_scale=(float(rng.uniform(0.6, 1.5)),))

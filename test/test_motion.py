@@ -1,0 +1,218 @@
+"""Real motion in the simulator (core.motion, on the CMU clips of ../shared/data/mocap), random and seated
+poses, the radar's mounting (core.mounting) and a board's channel errors."""
+from __future__ import annotations
+
+import subprocess
+import sys
+
+import numpy as np
+import pytest
+
+from conftest import REPO
+from radarpose_ros.core.body import POSES, RANDOM_POSE, MotionSequence, kinematics, random_pose
+from radarpose_ros.core.motion import STUDY_FROM_CLIP, ClipPerson, MotionClip, MotionClipError, load_clips
+from radarpose_ros.core.mounting import Mounting, MountingError
+from radarpose_ros.core.radar_config import load_cfg
+from radarpose_ros.core.scene import SceneSpec, SimulatedScene, randomised_spec
+from radarpose_ros.core.skeleton import JOINT_INDEX
+
+
+@pytest.fixture(scope="module")
+def clips_dir(shared_data):
+    return shared_data / "mocap" / "clips"
+
+
+@pytest.fixture(scope="module")
+def config():
+    return load_cfg(REPO / "config" / "awr1843_pose.cfg")
+
+
+def test_every_shipped_clip_loads(clips_dir):
+    clips = load_clips([clips_dir])
+    assert len(clips) == 17
+    for clip in clips:
+        assert clip.joints.shape[1:] == (18, 3) and clip.fps == 30.0 and clip.category
+        assert 1.5 < clip.stature_m < 2.0, (clip.name, clip.stature_m)
+
+
+def _save(path, **arrays):
+    np.savez(path, **arrays)
+    return path
+
+
+@pytest.mark.parametrize("case, match", [
+    ("missing", "no such file"), ("garbage", "not a readable .npz"), ("no_joints", "no joints"),
+    ("shape", r"shape \[T, 18, 3\]"), ("nan", "NaN"), ("fps", "fps"), ("names", "joint_names"),
+    ("units", "m/s between frames"), ("one_frame", "2 to"),
+])
+def test_a_bad_clip_is_one_clear_error(tmp_path, clips_dir, case, match):
+    good = np.load(clips_dir / "cmu_07_01.npz", allow_pickle=False)
+    joints = good["joints"].copy()
+    path = tmp_path / f"{case}.npz"
+    if case == "garbage":
+        path.write_bytes(b"\x00\x01 not a zip" * 50)
+    elif case == "no_joints":
+        _save(path, fps=30.0)
+    elif case == "shape":
+        _save(path, joints=joints[:, :13], fps=30.0)
+    elif case == "nan":
+        joints[5, 3, 2] = np.nan
+        _save(path, joints=joints, fps=30.0)
+    elif case == "fps":
+        _save(path, joints=joints, fps=-1.0)
+    elif case == "names":
+        _save(path, joints=joints, fps=30.0, joint_names=np.array(["x"] * 18))
+    elif case == "units":
+        _save(path, joints=joints * 56.444, fps=30.0)  # CMU units, not metres
+    elif case == "one_frame":
+        _save(path, joints=joints[:1], fps=30.0)
+    with pytest.raises(MotionClipError, match=match) as error:
+        MotionClip.load(path)
+    assert str(path) in str(error.value)
+
+
+def test_simulate_with_a_bad_clip_says_so_in_one_line(tmp_path):
+    bad = tmp_path / "bad.npz"
+    bad.write_bytes(b"nonsense")
+    result = subprocess.run([sys.executable, "-m", "radarpose_ros.cli", "simulate", "--out", str(tmp_path / "b"),
+                             "--motion", str(bad), "--duration", "1"], capture_output=True, text=True, timeout=120)
+    assert result.returncode == 2
+    assert "bad.npz: not a readable .npz" in result.stderr and "Traceback" not in result.stderr
+    assert len(result.stderr.strip().splitlines()) == 1
+
+
+def test_the_ground_truth_is_the_clip_after_placement_and_the_body_follows_it(config, clips_dir):
+    # a 5 m walk, longer than the floor area: cropped to its longest stretch that fits
+    scene = SimulatedScene(config, SceneSpec(duration_s=4.0, seed=3, motions=(str(clips_dir / "cmu_05_01_retarget.npz"),)))
+    person = scene.people[0]
+    assert isinstance(person, ClipPerson)
+    clip, placement = person.clip, person.placement
+    assert 2.0 < clip.duration_s < MotionClip.load(clips_dir / "cmu_05_01_retarget.npz").duration_s
+    for index in (0, 30, 61, 100):
+        t = scene.frame_time_s(index)
+        _, truths = scene.paths(index)
+        expected = placement.apply(clip.at(t)[STUDY_FROM_CLIP], clip)
+        np.testing.assert_allclose(truths[0].joints, expected, atol=1e-9)
+        assert truths[0].pose_label == "walk"
+        # The placement keeps the scale and the body's bones: distances between joints are the clip's, scaled.
+        clip_joints = clip.at(t)[STUDY_FROM_CLIP]
+        np.testing.assert_allclose(np.linalg.norm(expected[1] - expected[5]),
+                                   placement.scale * np.linalg.norm(clip_joints[1] - clip_joints[5]), rtol=1e-9)
+        # The surface is around the skeleton: every scatterer within 0.25 m of a joint or a bone.
+        surface = person.surface(t)
+        nearest = np.min(np.linalg.norm(surface[:, None, :] - expected[None, :, :], axis=2), axis=1)
+        assert np.percentile(nearest, 95) < 0.3
+    # The person walks: the pelvis moves more than 2 m over the clip, and the scatterers carry the walking speed.
+    start, end = person.joints(0.0)[0], person.joints(clip.duration_s)[0]
+    assert np.linalg.norm((start - end)[JOINT_INDEX["left_hip"], :2]) > 1.8
+    scatterers, _, _ = person.state(2.0)
+    assert 0.6 < np.linalg.norm(np.median(scatterers.velocities, axis=0)[:2]) < 2.0
+    # It stays in the radar's view (the floor area of core.motion) and on the floor.
+    for t in np.linspace(0, 4, 9):
+        joints, _ = person.joints(t)
+        assert 1.0 < joints[7, 0] < 4.2 and -1.8 < joints[7, 1] < 1.8
+        assert abs(min(joints[11, 2], joints[12, 2]) + 1.0) < 0.15
+
+
+def test_a_clip_plays_forwards_then_backwards_without_a_jump(clips_dir):
+    clip = MotionClip.load(clips_dir / "cmu_07_01.npz")
+    d = clip.duration_s
+    np.testing.assert_allclose(clip.at(d - 1e-6), clip.at(d + 1e-6), atol=1e-3)
+    np.testing.assert_allclose(clip.at(0.4), clip.at(2 * d - 0.4), atol=1e-9)
+
+
+def test_random_poses_stay_within_joint_ranges_and_arms_are_often_down():
+    rng = np.random.default_rng(0)
+    down = 0
+    for _ in range(300):
+        angles = random_pose(rng)
+        assert np.all(angles[[0, 2], 0] >= 0) and np.all(angles[[0, 2], 0] <= 175)
+        assert np.all(angles[[4, 6], 1] <= 80) and np.all(angles[[5, 7], 1] <= angles[[4, 6], 1] + 1e-9)
+        down += np.all(angles[[0, 2], 0] < 30)
+    assert 0.2 < down / 300 < 0.6
+    sequence = MotionSequence((RANDOM_POSE,), 30.0, np.random.default_rng(1))
+    held = [s.angles_from for s in sequence.segments[::2]]
+    assert len({a.tobytes() for a in held}) == len(held)  # a new pose each time
+    assert sequence.at(0.1)[1] == RANDOM_POSE
+
+
+def test_a_seated_person_sits_on_a_chair_in_the_room(config):
+    scene = SimulatedScene(config, SceneSpec(duration_s=2.0, seed=2, poses=("sit",)))
+    person = scene.people[0]
+    joints, label = person.joints(0.5)
+    assert label == "sit"
+    hips = joints[[7, 8], 2].mean() + 1.0  # above the floor
+    assert 0.35 < hips < 0.65
+    plain = SimulatedScene(config, SceneSpec(duration_s=2.0, seed=2, poses=("neutral",)))
+    assert scene.clutter_count > plain.clutter_count  # the chair's surfaces
+
+
+def test_mounting_round_trip_and_ranges():
+    mounting = Mounting(1.6, -12.0)
+    points = np.random.default_rng(0).normal(size=(50, 3))
+    np.testing.assert_allclose(mounting.canonical_to_radar(mounting.radar_to_canonical(points)), points, atol=1e-12)
+    # The floor is 1 m below the canonical origin for any mounting.
+    floor_point_level = np.array([[2.0, 0.3, -1.6]])
+    radar = mounting.level_to_radar(floor_point_level)
+    assert abs(mounting.radar_to_canonical(radar)[0, 2] + 1.0) < 1e-12
+    # Pitched down: the boresight points at the floor, so a point straight ahead in radar_link is lower in level.
+    assert mounting.radar_to_level(np.array([[1.0, 0, 0]]))[0, 2] < 0
+    for bad in ((0.0, 0.0), (1.0, 80.0), (float("nan"), 0.0)):
+        with pytest.raises(MountingError):
+            Mounting(*bad)
+
+
+def test_a_raised_and_tilted_radar_sees_the_person_where_the_truth_is(config):
+    """Ground truth and cloud agree in radar_link for a radar 1.6 m up, pitched down 15 deg."""
+    from radarpose_ros.core.adc import raw_to_cube
+    from radarpose_ros.core.pipeline import PipelineParams, RawChain
+
+    spec = SceneSpec(duration_s=1.0, seed=5, poses=("neutral",), mount_height_m=1.6, mount_pitch_deg=-15.0,
+                     wander_m=0.0)
+    scene = SimulatedScene(config, spec)
+    chain = RawChain(PipelineParams().with_mounting(scene.mounting))
+    for index in range(20):
+        words, truths = scene.frame(index)
+        cloud = chain.cloud(raw_to_cube(words, config), config, index)
+    joints = truths[0].joints
+    level_truth = scene.mounting.radar_to_level(joints)
+    assert abs(min(level_truth[11:, 2]) - (-1.6 + 0.05)) < 0.1  # ankles on the floor, 1.6 m below
+    xyz = np.stack([cloud["x"], cloud["y"], cloud["z"]], axis=1)
+    assert len(xyz) > 100
+    centre = np.median(xyz, axis=0)
+    body_centre = joints.mean(axis=0)
+    assert np.linalg.norm(centre[:2] - body_centre[:2]) < 0.35
+    # Without the mounting the region of interest (1 m mounting) would cut the legs off.
+    low = scene.mounting.radar_to_level(xyz)[:, 2]
+    assert low.min() < -1.0
+
+
+def test_channel_errors_change_the_frame_and_random_specs_vary(config):
+    base = SceneSpec(duration_s=1.0, seed=4, noise=False)
+    ideal = SimulatedScene(config, base).frame(3)[0]
+    skewed = SimulatedScene(config, SceneSpec(duration_s=1.0, seed=4, noise=False, channel_phase_deg=40.0)).frame(3)[0]
+    assert not np.array_equal(ideal, skewed)
+    specs = [randomised_spec(seed) for seed in range(40)]
+    heights = [s.mounting.height_m for s in specs]
+    assert min(heights) < 0.8 and max(heights) > 1.7
+    assert 0.6 < np.mean([s.multipath for s in specs]) < 1.0
+    assert len({s.room.back_wall_x_m for s in specs}) == 40
+    with pytest.raises(ValueError, match="subjects"):
+        SimulatedScene(config, SceneSpec(subjects=100))
+
+
+def test_several_people_follow_clips_in_their_own_lanes(config, clips_dir):
+    clips = (str(clips_dir / "cmu_07_01.npz"), str(clips_dir / "cmu_55_02_lambada.npz"))
+    scene = SimulatedScene(config, SceneSpec(duration_s=2.0, seed=1, subjects=2, motions=clips))
+    _, truths = scene.paths(10)
+    assert [t.pose_label for t in truths] == ["walk", "dance"]
+    assert [t.track_id for t in truths] == [0, 1]
+    assert abs(truths[0].joints[7, 1] - truths[1].joints[7, 1]) > 0.5
+
+
+def test_presets_are_unchanged_by_the_segment_lengths_option():
+    """A body from angles keeps the shape's lengths (no torso frame): kinematics as before."""
+    from radarpose_ros.core.body import BodyShape
+
+    kin = kinematics(BodyShape.average(1.75), POSES["star"].array())
+    assert kin.lengths is None and kin.torso_frame is None
