@@ -205,8 +205,12 @@ def _import_bin(args: argparse.Namespace) -> int:
     from radarpose_ros.core.adc_bin import AdcBinError
     from radarpose_ros.raw_import import import_bin
 
+    def warn(line: str) -> None:
+        print(f"radarpose import-bin: warning: {line}", file=sys.stderr)
+
     count = _run_reporting("import-bin", lambda: import_bin(args.bin, args.cfg, args.out, frame_id=args.frame_id,
-                                                            storage=args.storage), (ConfigError, AdcBinError, BagError))
+                                                            storage=args.storage, log=warn),
+                           (ConfigError, AdcBinError, BagError))
     if count is None:
         return 2
     print(f"wrote {count} RadarFrame messages on /radar/adc to {args.out}")

@@ -59,12 +59,17 @@ def _write_frames(out: str | Path, frames, config: RadarConfig, start_ns: int, f
 
 
 def import_bin(bin_path: str | Path, cfg_path: str | Path, out: str | Path, start_ns: int | None = None,
-               frame_id: str = "radar_link", storage: str = "mcap") -> int:
-    """adc_data.bin + .cfg -> bag; frames stamped from ``start_ns`` (default: the file's mtime)."""
+               frame_id: str = "radar_link", storage: str = "mcap", log=None) -> int:
+    """adc_data.bin + .cfg -> bag; frames stamped from ``start_ns`` (default: the file's mtime). A trailing
+    partial frame (a capture stopped mid-frame) is left out and said so through ``log`` (one line)."""
     config = load_cfg(cfg_path)
     frames = read_bin_frames(bin_path, config)
     if start_ns is None:
         start_ns = int(os.stat(bin_path).st_mtime * 1e9)
+    rest = getattr(frames, "trailing_bytes", 0)
+    if rest and log is not None:
+        log(f"{bin_path}: the last {rest} bytes are a partial frame ({rest / config.bytes_per_frame:.1%} of "
+            f"{config.bytes_per_frame} bytes): left out")
     return _write_frames(out, frames, config, start_ns, frame_id, storage)
 
 

@@ -33,6 +33,9 @@ def test_bin_round_trip_through_a_bag(tmp_path, config, study_cfg_path):
     result = subprocess.run([sys.executable, "-m", "radarpose_ros.cli", "import-bin", "--bin", str(bin_path),
                              "--cfg", str(study_cfg_path), "--out", str(out)], capture_output=True, text=True)
     assert result.returncode == 0, result.stderr
+    # The partial frame is said, in one line, with its size.
+    assert "the last 200 bytes are a partial frame" in result.stderr and "left out" in result.stderr
+    assert "wrote 4 RadarFrame" in result.stdout
     messages = list(read_messages(out))
     assert [m[0] for m in messages] == ["/radar/adc"] * 4
     period = int(round(config.frame_period_s * 1e9))
