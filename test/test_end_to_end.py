@@ -41,7 +41,7 @@ def test_sixty_seconds_end_to_end(tmp_path):
     assert report["skeletons"] >= 0.9 * report["frames"], result.stdout
     assert report["scored_skeletons"] >= 0.9 * report["skeletons"], result.stdout
     # The shipped pose_sim.onnx on a subject it never saw (the demo's scene seed), through the raw-ADC chain
-    # live, within the CNN issue's target of 6 cm: 5.2 cm in the eighth session's runs of docs/benchmarks.md
+    # live, within the CNN issue's target of 6 cm: 5.2 cm in the graph runs of docs/benchmarks.md
     # (its held-out MPJPE over 20 subjects is 5.87 cm, docs/models.md).
     assert report["mpjpe_m"] < 0.06, result.stdout
     for name in ("dca1000_ingest", "range_doppler", "mvdr_pointcloud", "pose_inference"):
