@@ -166,9 +166,9 @@ def _placements(subjects: int, rng: np.random.Generator, floor_z: float) -> list
 MAX_SUBJECTS = 8
 
 
-def _chair(placement: Placement, person: SimulatedPerson) -> tuple[Box, Box]:
+def _chair(person: SimulatedPerson) -> tuple[Box, Box]:
     """A chair under a seated person (core.body's ``sit``): the seat under the thighs and a backrest."""
-    shape = person.shape
+    shape, placement = person.shape, person.placement
     seat_top = shape.ankle_height + shape.shin - shape.thigh_radius
     depth = 0.85 * shape.thigh + 0.12
     seat = placement.to_radar(np.array([[0.85 * shape.thigh / 2 - 0.06, 0.0, 0.0]]))[0]
@@ -228,7 +228,7 @@ class SimulatedScene:
         self._floor_z = floor_z
         if room is not None:
             if "sit" in spec.poses and not clips:
-                chairs = tuple(box for person in self.people for box in _chair(person.placement, person))
+                chairs = tuple(box for person in self.people for box in _chair(person))
                 room = dataclasses.replace(room, furniture=room.furniture + chairs)
             clutter = self._to_radar(room_scatterers(room, rng))
             self.simulator.add_static(direct_paths(clutter, config, spec.front_end))
