@@ -63,14 +63,48 @@ def _evaluate(args: argparse.Namespace) -> int:
         return evaluate(args.bag, model, progress=not args.no_progress, workers=args.workers,
                         smoothing=args.smoothing, height_adaptation=not args.no_height_adaptation, params=params)
 
+    from radarpose_ros.core.calibration import CalibrationError
+
     report = _run_reporting("evaluate", run, (EvaluationError, BagError, ModelError, PipelineParamError,
-                                              MountingError))
+                                              MountingError, CalibrationError))
     if report is None:
         return 2
     if args.json:
         write_report(report, args.json)
     print(f"{report['bag']}: MPJPE {report['mpjpe_m'] * 100:.1f} cm, MAE {report['mae_m'] * 100:.1f} cm over "
           f"{report['frames']} frames ({report['source_topic']}, {report['frames_per_s']:.0f} frames/s)")
+    return 0
+
+
+def _calibrate(args: argparse.Namespace) -> int:
+    from pathlib import Path
+
+    from radarpose_ros.bags import BagError
+    from radarpose_ros.calibrate import calibrate_bag
+    from radarpose_ros.core.calibration import CalibrationError
+
+    out = Path(args.out)
+    result = _run_reporting("calibrate", lambda: calibrate_bag(args.bag, args.reflector_range, args.search,
+                                                               args.topic, args.frames),
+                            (CalibrationError, BagError))
+    if result is None:
+        return 2
+    measured, skipped = result
+    c = measured.calibration
+    try:
+        c.save(out, note=f"{args.bag}, reflector at {args.reflector_range} m, {measured.frames} frames")
+    except OSError as error:
+        print(f"radarpose calibrate: cannot write {out}: {error.strerror}", file=sys.stderr)
+        return 2
+    print(f"reflector at {measured.peak_range_m:.3f} m ({measured.snr_db:.0f} dB over the floor, "
+          f"{measured.frames} frames{f', {skipped} incomplete skipped' if skipped else ''}): range bias "
+          f"{c.range_bias_m * 100:.1f} cm")
+    print("channel phases corrected (deg, tx1_rx1 .. tx3_rx4): " + " ".join(f"{v:.0f}" for v in c.phases_deg() + 0))
+    if measured.phase_spread_deg > 5:
+        print(f"warning: a channel's phase varies by {measured.phase_spread_deg:.1f} deg rms over the frames: "
+              "is the reflector still, and alone at that range?")
+    print(f"wrote {out}; use it with range_doppler's calibration parameter, or put this line in the radar's .cfg:")
+    print(c.ti_line())
     return 0
 
 
@@ -81,14 +115,21 @@ def _add_pipeline_arguments(parser: argparse.ArgumentParser) -> None:
                         help="the radar's height above the floor, m (default: the parameter file's, else 1.0)")
     parser.add_argument("--mount-pitch", type=float, default=None,
                         help="the radar's pitch, deg, positive up (default: the parameter file's, else 0)")
+    parser.add_argument("--calibration", default=None,
+                        help="the board's channel calibration (a `radarpose calibrate` file or a TI .cfg; default: "
+                             "the parameter file's range_doppler calibration, else none)")
 
 
 def _pipeline_params(args: argparse.Namespace):
-    """The PipelineParams of --params, --mount-height and --mount-pitch."""
+    """The PipelineParams of --params, --mount-height, --mount-pitch and --calibration."""
+    import dataclasses
+
     from radarpose_ros.core.mounting import Mounting
     from radarpose_ros.core.pipeline import PipelineParams
 
     params = PipelineParams.from_file(args.params) if args.params else PipelineParams()
+    if getattr(args, "calibration", None) is not None:
+        params = dataclasses.replace(params, range_doppler={**params.range_doppler, "calibration": args.calibration})
     if args.mount_height is not None or args.mount_pitch is not None:
         current = params.pose_mounting
         params = params.with_mounting(Mounting(
@@ -262,6 +303,9 @@ def _add_scene_arguments(parser: argparse.ArgumentParser, duration_help: str, du
                         help="rms of a random phase error per virtual channel (an uncalibrated board: 30-180)")
     parser.add_argument("--channel-gain-db", type=float, default=0.0,
                         help="rms of a random gain error per virtual channel, dB")
+    parser.add_argument("--reflector-range", type=float, default=0.0,
+                        help="also a corner reflector on boresight this far away, m (a recording for `radarpose "
+                             "calibrate`; default none)")
     parser.add_argument("--randomise", action="store_true",
                         help="draw the room, furniture, materials, multipath, mounting, channel errors, noise and "
                              "clothing from the seed (core.scene.randomised_spec; one subject): training data")
@@ -303,6 +347,10 @@ def _scene_spec(args: argparse.Namespace, seed: int):
         changes["mount_height_m"] = args.mount_height
     if args.mount_pitch is not None:
         changes["mount_pitch_deg"] = args.mount_pitch
+    if args.reflector_range:
+        if not (math.isfinite(args.reflector_range) and 0.3 <= args.reflector_range <= 20.0):
+            raise ValueError("--reflector-range must be 0.3 to 20 m")
+        changes["reflector_range_m"] = args.reflector_range
     spec = dataclasses.replace(spec, **changes)
     Mounting(spec.mounting.height_m, spec.mounting.pitch_deg)  # out of range: one error here
     return spec
@@ -722,6 +770,21 @@ def build_parser() -> argparse.ArgumentParser:
     _add_pipeline_arguments(ev)
     ev.add_argument("--no-progress", action="store_true")
     ev.set_defaults(func=_evaluate)
+
+    cal = commands.add_parser("calibrate", help="a board's channel calibration from a bag of a corner reflector",
+                              description="From raw frames (/radar/adc) of a corner reflector on boresight at a "
+                                          "known range: each virtual channel's complex correction and the range "
+                                          "bias, written as a file for range_doppler's calibration parameter, and "
+                                          "as TI's compRangeBiasAndRxChanPhase line (docs/calibration.md).")
+    cal.add_argument("bag", help="a recording of /radar/adc with the reflector in front of the radar")
+    cal.add_argument("--reflector-range", type=float, required=True,
+                     help="the reflector's true distance from the radar, m (measure it)")
+    cal.add_argument("--search", type=float, default=0.3,
+                     help="look for the reflector within this of --reflector-range, m (default 0.3)")
+    cal.add_argument("--out", default="calibration.yaml", help="the file to write (default ./calibration.yaml)")
+    cal.add_argument("--topic", default="/radar/adc", help="the raw-frame topic (default /radar/adc)")
+    cal.add_argument("--frames", type=int, default=300, help="whole frames to average (default 300)")
+    cal.set_defaults(func=_calibrate)
 
     rec = commands.add_parser("record", help="record topics to rosbag2 (MCAP) as raw CDR",
                               description="Subscribe to topics (best effort, raw CDR, no deserialisation) and "

@@ -16,6 +16,7 @@ import time
 from pathlib import Path
 
 from radarpose_ros.launcher import Launcher, NodeFailure, NodeSpec, ProcessSpec
+from radarpose_ros.paths import DEFAULT_RADAR_CFG, config_path
 
 FAKE_DCA_IP = "127.0.0.2"
 HOST_IP = "127.0.0.1"
@@ -129,11 +130,37 @@ def live_specs(params_file: str | Path, uart_port: str | None = None, restart: b
         if not isinstance(section, dict) or not isinstance(section.get("ros__parameters"), dict):
             raise RunError(f"{path}: section '{name}' has no ros__parameters mapping")
     on_failure = "restart" if restart else "stop"
+    calibration = _cfg_calibration(content, path)
     specs = []
     for name, module in LIVE_NODES:
         overrides = {"uart_port": uart_port} if name == "dca1000_ingest" and uart_port is not None else {}
+        if name == "range_doppler" and calibration:
+            overrides = {"calibration": calibration}
         specs.append(NodeSpec(name, module, overrides, params_file=str(path.resolve()), on_failure=on_failure))
     return specs
+
+
+def _cfg_calibration(content: dict, path: Path) -> str:
+    """The radar .cfg's path when range_doppler has no ``calibration`` and the .cfg carries a
+    compRangeBiasAndRxChanPhase that is not the identity (a board calibrated with TI's tools), else ''."""
+    from radarpose_ros.core.calibration import CalibrationError, calibration_from_cfg_text
+
+    section = (content.get("range_doppler") or {}).get("ros__parameters") or {}
+    if section.get("calibration"):
+        return ""
+    ingest = (content.get("dca1000_ingest") or {}).get("ros__parameters") or {}
+    cfg = Path(ingest.get("radar_cfg") or config_path(DEFAULT_RADAR_CFG))
+    try:
+        found = calibration_from_cfg_text(cfg.read_text(encoding="utf-8", errors="replace"), str(cfg))
+    except OSError:
+        return ""  # dca1000_ingest says what is wrong with the file
+    except CalibrationError as error:
+        raise RunError(f"{path}: radar_cfg {error}") from None
+    if found is None or found.is_identity:
+        return ""
+    print(f"radarpose run: range_doppler applies the channel calibration of {cfg} (compRangeBiasAndRxChanPhase)",
+          flush=True)
+    return str(cfg.resolve())
 
 
 def run_live(params_file: str | Path, uart_port: str | None = None, restart: bool = False,

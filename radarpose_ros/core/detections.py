@@ -17,6 +17,7 @@ import dataclasses
 
 import numpy as np
 
+from radarpose_ros.core.calibration import ChannelCalibration
 from radarpose_ros.core.cfar import Cfar2D, CfarParams
 from radarpose_ros.core.radar_config import RadarConfig
 from radarpose_ros.core.range_doppler import RangeDopplerParams, RangeDopplerProcessor
@@ -52,10 +53,15 @@ class FrontEndParams:
 
 class RangeDopplerFrontEnd:
     def __init__(self, config: RadarConfig, rd: RangeDopplerParams = RangeDopplerParams(),
-                 cfar: CfarParams = CfarParams(), params: FrontEndParams = FrontEndParams()):
+                 cfar: CfarParams = CfarParams(), params: FrontEndParams = FrontEndParams(),
+                 calibration: ChannelCalibration | None = None):
+        """``calibration``: the board's channel coefficients and range bias (core.calibration); None: none."""
         self.config = config
         self.params = params
-        self.processor = RangeDopplerProcessor(config, rd)
+        use = calibration is not None and not calibration.is_identity
+        self.calibration = calibration if use else None
+        self.range_bias_m = calibration.range_bias_m if use else 0.0
+        self.processor = RangeDopplerProcessor(config, rd, calibration.for_config(config) if use else None)
         self.cfar = Cfar2D(cfar, channels=config.num_virtual_channels)
         p = self.processor
         first = int(np.ceil(params.min_range_m / p.range_bin_m))
@@ -88,7 +94,7 @@ class RangeDopplerFrontEnd:
         return Detections(
             frame_number=frame_number,
             range_bin=cols.astype(np.uint16), doppler_bin=doppler,
-            range_m=(cols * p.range_bin_m).astype(np.float32),
+            range_m=(cols * p.range_bin_m - self.range_bias_m).astype(np.float32),
             velocity_m_s=(doppler * p.velocity_bin_m_s).astype(np.float32),
             snr_db=snr_db, power_db=(10 * np.log10(np.maximum(power[rows, cols], 1e-12))).astype(np.float32),
             snapshots=np.ascontiguousarray(snapshots, dtype=np.complex64),

@@ -25,6 +25,7 @@ from typing import Any
 
 import numpy as np
 
+from radarpose_ros.core.calibration import ChannelCalibration
 from radarpose_ros.core.cfar import METHODS, CfarParams
 from radarpose_ros.core.detections import Detections, FrontEndParams, RangeDopplerFrontEnd
 from radarpose_ros.core.mounting import HEIGHT_RANGE_M, NOMINAL_HEIGHT_M, PITCH_RANGE_DEG, Mounting
@@ -106,6 +107,8 @@ RANGE_DOPPLER_PARAMETERS: tuple[Param, ...] = (
     Param("min_range_m", _FRONT.min_range_m, "no detections nearer (TX-RX leakage)", range=(0.0, 100.0)),
     Param("max_range_m", _FRONT.max_range_m, "no detections farther (0 = no limit)", range=(0.0, 100.0)),
     Param("tdm_compensation", _FRONT.tdm_compensation, "TDM-MIMO Doppler phase compensation"),
+    Param("calibration", "", "the board's channel calibration: a file of `radarpose calibrate`, or a TI .cfg "
+                             "with a compRangeBiasAndRxChanPhase line ('' = none; docs/calibration.md)"),
 )
 
 MVDR_POINTCLOUD_PARAMETERS: tuple[Param, ...] = (
@@ -204,7 +207,8 @@ class PipelineParams:
         return cls.from_values(sections, where=f"{path}: ")
 
     # --- the stages ---
-    def front_end(self, config: RadarConfig) -> RangeDopplerFrontEnd:
+    def front_end(self, config: RadarConfig, calibration: ChannelCalibration | None = None) -> RangeDopplerFrontEnd:
+        """The range-Doppler stage for ``config``; ``calibration``: the board's (``channel_calibration()``)."""
         v = self.range_doppler
         return RangeDopplerFrontEnd(
             config,
@@ -215,7 +219,16 @@ class PipelineParams:
                        method=v["cfar_method"], os_rank=v["cfar_os_rank"], peak_grouping=v["peak_grouping"],
                        max_detections=v["max_detections"]),
             FrontEndParams(snapshots=v["snapshots"], min_range_m=v["min_range_m"], max_range_m=v["max_range_m"],
-                           tdm_compensation=v["tdm_compensation"]))
+                           tdm_compensation=v["tdm_compensation"]),
+            calibration)
+
+    def channel_calibration(self) -> ChannelCalibration | None:
+        """The ``calibration`` file's content (read on each call); None without one.
+        CalibrationError (a ValueError) names a file that cannot be used."""
+        path = self.range_doppler["calibration"]
+        if not path:
+            return None
+        return ChannelCalibration.load(Path(path).expanduser())
 
     def cloud_builder(self) -> PointCloudBuilder:
         v = self.mvdr_pointcloud
@@ -265,6 +278,7 @@ class RawChain:
 
     def __init__(self, params: PipelineParams | None = None):
         self.params = params or PipelineParams()
+        self.calibration = self.params.channel_calibration()  # read once: CalibrationError at start-up
         self.front: RangeDopplerFrontEnd | None = None
         self.clouds = self.params.cloud_builder()
         self._layout = None
@@ -273,7 +287,7 @@ class RawChain:
         """(The range-Doppler stage for ``config``, whether it was made anew)."""
         layout = (config.profile, config.tx_order, config.rx_count, config.chirp_loops, config.iq_order)
         if layout != self._layout:
-            self.front = self.params.front_end(config)
+            self.front = self.params.front_end(config, self.calibration)
             self._layout = layout
             return self.front, True
         return self.front, False

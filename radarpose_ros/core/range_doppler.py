@@ -58,7 +58,10 @@ class RangeDopplerParams:
 class RangeDopplerProcessor:
     """Range-Doppler maps for one configuration; preallocates what it can."""
 
-    def __init__(self, config: RadarConfig, params: RangeDopplerParams = RangeDopplerParams()):
+    def __init__(self, config: RadarConfig, params: RangeDopplerParams = RangeDopplerParams(),
+                 channel_coefficients: np.ndarray | None = None):
+        """``channel_coefficients`` [virtual channels] complex: each channel's calibration
+        (core.calibration.ChannelCalibration.for_config), folded into the window; None: none."""
         self.config = config
         self.params = params
         self.range_fft = params.range_fft or fast_fft_length(config.samples_per_chirp)
@@ -82,6 +85,12 @@ class RangeDopplerProcessor:
             doppler_window = doppler_window * (1 - 2 * (np.arange(config.chirp_loops) % 2))
         self._window = (doppler_window[:, None, None]
                         * _window(params.range_window, config.samples_per_chirp)[None, None, :]).astype(np.float32)
+        if channel_coefficients is not None:
+            coefficients = np.asarray(channel_coefficients, dtype=np.complex64)
+            if coefficients.shape != (config.num_virtual_channels,):
+                raise ValueError(f"{coefficients.size} channel coefficients for {config.num_virtual_channels} "
+                                 "virtual channels")
+            self._window = self._window * coefficients[None, :, None]  # [loops, channels, samples] complex64
         # Beat frequency of range bin k is k * fs / n_fft.
         self.range_bin_m = SPEED_OF_LIGHT_M_S * config.sample_rate_hz / (2 * config.slope_hz_per_s * self.range_fft)
         # Doppler bin d turns the phase by 2 pi d / doppler_bins per loop.

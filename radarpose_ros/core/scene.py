@@ -139,6 +139,7 @@ class SceneSpec:
     channel_phase_deg: float = 0.0  # rms of a random phase error per virtual channel
     channel_gain_db: float = 0.0  # rms of a random gain error per virtual channel
     reflectivity_scale: tuple[float, ...] = ()  # per person (clothing); missing entries 1
+    reflector_range_m: float = 0.0  # > 0: a corner reflector on boresight this far away (for `radarpose calibrate`)
 
     @property
     def mounting(self) -> Mounting:
@@ -158,7 +159,7 @@ class FrameTruth:
 
 def _placements(subjects: int, rng: np.random.Generator, floor_z: float) -> list[Placement]:
     """People 1.5-3.5 m in front of the radar, facing it within +-20 deg, at least 0.8 m apart sideways."""
-    lateral = np.linspace(-0.9, 0.9, subjects) if subjects > 1 else np.zeros(1)
+    lateral = np.linspace(-0.9, 0.9, subjects) if subjects > 1 else np.zeros(subjects)
     return [Placement(x=float(rng.uniform(1.6, 3.2)), y=float(y + rng.uniform(-0.15, 0.15)),
                       yaw=float(np.pi + np.radians(rng.uniform(-20, 20))), floor_z=floor_z) for y in lateral]
 
@@ -175,6 +176,14 @@ def _chair(person: SimulatedPerson) -> tuple[Box, Box]:
     back = placement.to_radar(np.array([[-0.15, 0.0, 0.0]]))[0]
     return (Box((float(seat[0]), float(seat[1]), seat_top / 2), (depth, 0.45, seat_top), 0.05),
             Box((float(back[0]), float(back[1]), seat_top + 0.25), (0.05, 0.45, 0.5), 0.05))
+
+
+CORNER_REFLECTOR_RCS_M2 = 10.0  # a trihedral of 7 cm edges at 77 GHz
+
+
+def corner_reflector(range_m: float) -> Scatterers:
+    """A corner reflector on the radar's boresight (radar_link x axis), ``range_m`` away."""
+    return Scatterers(np.array([[range_m, 0.0, 0.0]]), np.zeros((1, 3)), np.array([CORNER_REFLECTOR_RCS_M2]))
 
 
 def channel_gains(spec: SceneSpec, channels: int) -> np.ndarray | None:
@@ -235,6 +244,8 @@ class SimulatedScene:
             self.clutter_count = len(clutter)
         else:
             self.clutter_count = 0
+        if spec.reflector_range_m > 0:
+            self.simulator.add_static(direct_paths(corner_reflector(spec.reflector_range_m), config, spec.front_end))
 
     def _to_radar(self, scatterers: Scatterers) -> Scatterers:
         """Scatterers of the level frame -> radar_link (the board's pitch)."""

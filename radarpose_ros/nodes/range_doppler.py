@@ -14,6 +14,7 @@ from sensor_msgs.msg import Image
 from radarpose_msgs.msg import RadarDetections, RadarFrame
 
 from radarpose_ros.core.adc import raw_to_cube
+from radarpose_ros.core.calibration import CalibrationError
 from radarpose_ros.core.pipeline import RANGE_DOPPLER_PARAMETERS, PipelineParams, RawChain
 from radarpose_ros.core.range_doppler import power_db
 from radarpose_ros.ros import diagnostics
@@ -21,7 +22,7 @@ from radarpose_ros.ros.conversions import (ConversionError, array_from_radar_fra
                                            image_from_map, radar_config_from_frame)
 from radarpose_ros.ros.params import ParameterSet
 from radarpose_ros.ros.qos import SENSOR_QOS
-from radarpose_ros.ros.spin import run_nodes
+from radarpose_ros.ros.spin import NodeStartError, run_nodes
 
 
 class RangeDopplerNode(Node):
@@ -31,7 +32,15 @@ class RangeDopplerNode(Node):
         self._params = PipelineParams.from_values({"range_doppler": p.declare_stage(RANGE_DOPPLER_PARAMETERS)})
         self._publish_image = p.declare("publish_image", True, "publish /radar/range_doppler (dB) while it has "
                                                                "subscribers")
-        self._chain = RawChain(self._params)
+        try:
+            self._chain = RawChain(self._params)
+        except CalibrationError as error:
+            raise NodeStartError(f"parameter calibration: {error}") from None
+        if self._chain.calibration is not None:
+            c = self._chain.calibration
+            self.get_logger().info(
+                f"channel calibration {self._params.range_doppler['calibration']}: range bias "
+                f"{c.range_bias_m * 100:.1f} cm, phases {' '.join(f'{v:.0f}' for v in c.phases_deg() + 0)} deg")
         self._detections_pub = self.create_publisher(RadarDetections, "/radar/detections", SENSOR_QOS)
         self._image_pub = self.create_publisher(Image, "/radar/range_doppler", SENSOR_QOS)
         self.create_subscription(RadarFrame, "/radar/adc", self._on_frame, SENSOR_QOS)

@@ -1,0 +1,27 @@
+#!/usr/bin/env bash
+# Training sessions of config/models/pose_sim.onnx (docs/models.md, "Shipped: pose_sim.onnx").
+#   tools/make_pose_sim_data.sh OUT_DIR FIRST_SEED COUNT
+# Session s (seed s, group s) is randomised (room, furniture, multipath, mounting, channel residue, noise,
+# body, clothing: core.scene.randomised_spec) and drives its person by, in turn:
+#   a training motion-capture clip (never a held-out person's: benchmarks/bench_generalisation.py),
+#   the study's poses with everyday ones, or random poses.
+# 12 s each; one process per call (run two calls side by side on two cores).
+set -euo pipefail
+out=$1; first=$2; count=$3
+here=$(cd "$(dirname "$0")/.." && pwd)
+mocap=${MOCAP:-$here/../shared/data/mocap/clips}
+clips=(cmu_01_01 cmu_11_01 cmu_55_01 cmu_55_02_lambada cmu_05_01_retarget cmu_08_02 cmu_zombie cmu_charleston1)
+poses="star,arms_raised,left_arm_extension,right_arm_extension,freeze,neutral,t_pose,arms_forward,squat,star_leg_raised,sit"
+mkdir -p "$out"
+for ((s = first; s < first + count; s++)); do
+  target=$out/sim_$s.npz
+  [[ -e $target ]] && continue
+  case $((s % 5)) in
+    0|1|2) source=(--motion "$mocap/${clips[$(( (s / 5 * 3 + s % 5) % ${#clips[@]} ))]}.npz") ;;
+    3) source=(--poses "$poses") ;;
+    4) source=(--poses "random,neutral,random,sit,random,arms_forward") ;;
+  esac
+  OPENBLAS_NUM_THREADS=1 OMP_NUM_THREADS=1 "$here/.venv/bin/radarpose" simulate --dataset "$target.part.npz" \
+    --duration 12 --seed "$s" --group "$s" --randomise "${source[@]}" --features views --no-progress >/dev/null
+  mv "$target.part.npz" "$target"
+done
