@@ -13,10 +13,13 @@ import sys
 from pathlib import Path
 from typing import Any, Iterator
 
+import numpy as np
 from rosbags.interfaces import Qos, QosDurability, QosHistory, QosLiveliness, QosReliability, QosTime
 from rosbags.rosbag2 import StoragePlugin, Writer
 from rosbags.typesys import Stores, get_types_from_msg, get_typestore
 
+from radarpose_ros.core.pointcloud import pointfield_layout
+from radarpose_ros.core.skeleton import JOINT_NAMES, LAYOUT_STUDY13
 from radarpose_ros.core.timesync import sec_nanosec, stamp_ns  # noqa: F401  (stamp_ns re-exported)
 
 OUR_PACKAGE = "radarpose_msgs"
@@ -79,6 +82,29 @@ def stamp(ns: int) -> Any:
 def header(ns: int, frame_id: str) -> Any:
     Header = message_class("std_msgs/msg/Header")
     return Header(stamp=stamp(ns), frame_id=frame_id)
+
+
+def pointcloud2_message(points: np.ndarray, stamp_ns: int, frame_id: str):
+    """A rosbags sensor_msgs/PointCloud2 of a structured array."""
+    PointCloud2 = message_class("sensor_msgs/msg/PointCloud2")
+    PointField = message_class("sensor_msgs/msg/PointField")
+    fields = [PointField(name=n, offset=o, datatype=d, count=c) for n, o, d, c in pointfield_layout(points.dtype)]
+    data = np.ascontiguousarray(points).view(np.uint8).ravel()
+    return PointCloud2(header=header(stamp_ns, frame_id), height=1, width=len(points), fields=fields,
+                       is_bigendian=False, point_step=points.dtype.itemsize,
+                       row_step=points.dtype.itemsize * len(points), data=data, is_dense=True)
+
+
+def skeleton_message(joints: np.ndarray, stamp_ns: int, frame_id: str, confidence: np.ndarray | None = None,
+                     score: float = 1.0, track_id: int = -1, pose_label: str = ""):
+    """A rosbags radarpose_msgs/Skeleton of a [13, 3] joint array."""
+    Skeleton = message_class("radarpose_msgs/msg/Skeleton")
+    Point = message_class("geometry_msgs/msg/Point")
+    confidence = np.ones(len(JOINT_NAMES), dtype=np.float32) if confidence is None else confidence
+    return Skeleton(header=header(stamp_ns, frame_id), layout=LAYOUT_STUDY13,
+                    joints=[Point(x=float(x), y=float(y), z=float(z)) for x, y, z in joints],
+                    confidence=np.asarray(confidence, dtype=np.float32), score=float(score), track_id=int(track_id),
+                    pose_label=pose_label)
 
 
 class BagWriter:

@@ -76,6 +76,44 @@ def _evaluate(args: argparse.Namespace) -> int:
     return 0
 
 
+def _process(args: argparse.Namespace) -> int:
+    from radarpose_ros.bags import BagError
+    from radarpose_ros.core.calibration import CalibrationError
+    from radarpose_ros.core.mounting import MountingError
+    from radarpose_ros.core.pipeline import PipelineParamError
+    from radarpose_ros.paths import DEFAULT_POSE_MODEL, config_path
+    from radarpose_ros.pose_model import ModelError, PoseModel
+    from radarpose_ros.process import process_bag
+
+    def progress(done: int) -> None:
+        if not args.no_progress:
+            sys.stderr.write(f"\rprocessed {done} frames")
+            sys.stderr.flush()
+
+    def run():
+        params = _pipeline_params(args)
+        model = PoseModel(args.model or str(config_path(f"models/{DEFAULT_POSE_MODEL}")))
+        return process_bag(args.bag, args.out, model, params, storage=args.storage, detections=args.detections,
+                           progress=progress)
+
+    report = _run_reporting("process", run, (BagError, ModelError, PipelineParamError, MountingError,
+                                             CalibrationError))
+    if not args.no_progress:
+        sys.stderr.write("\n")
+    if report is None:
+        return 2
+    for warning in report.warnings:
+        print(f"warning: {warning}")
+    bad = f", {report.bad_frames} unreadable frames skipped" if report.bad_frames else ""
+    print(f"wrote {report.clouds} clouds (/radar/points) and {report.skeletons} skeletons (/radar/skeleton)"
+          f"{' with their detections' if args.detections else ''} from {report.frames} frames{bad} to {args.out}")
+    if report.stopped:
+        print(f"radarpose process: the input ended early, what came before is written: {report.stopped}",
+              file=sys.stderr)
+        return 1
+    return 0
+
+
 def _calibrate(args: argparse.Namespace) -> int:
     from pathlib import Path
 
@@ -770,6 +808,20 @@ def build_parser() -> argparse.ArgumentParser:
     _add_pipeline_arguments(ev)
     ev.add_argument("--no-progress", action="store_true")
     ev.set_defaults(func=_evaluate)
+
+    proc = commands.add_parser("process", help="run the pipeline over a bag's raw frames into a new bag",
+                               description="Every RadarFrame of /radar/adc through the nodes' stages (the same "
+                                           "parameter file as `radarpose run --params`) without DDS; the new bag "
+                                           "holds /radar/points and /radar/skeleton (and /radar/detections), for "
+                                           "recordings without ground truth.")
+    proc.add_argument("bag", help="a bag with /radar/adc")
+    proc.add_argument("--out", required=True, help="output bag folder (must not exist)")
+    proc.add_argument("--model", help="skeleton model (default: the shipped config/models/pose_sim.onnx)")
+    proc.add_argument("--detections", action="store_true", help="also write /radar/detections (large)")
+    proc.add_argument("--storage", choices=("mcap", "sqlite3"), default="mcap")
+    _add_pipeline_arguments(proc)
+    proc.add_argument("--no-progress", action="store_true")
+    proc.set_defaults(func=_process)
 
     cal = commands.add_parser("calibrate", help="a board's channel calibration from a bag of a corner reflector",
                               description="From raw frames (/radar/adc) of a corner reflector on boresight at a "

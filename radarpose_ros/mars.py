@@ -21,9 +21,8 @@ from pathlib import Path
 
 import numpy as np
 
-from radarpose_ros.bags import RELIABLE_QOS, SENSOR_QOS, BagWriter, header, message_class
-from radarpose_ros.core.pointcloud import CLOUD_DTYPE, pointfield_layout
-from radarpose_ros.core.skeleton import JOINT_NAMES, LAYOUT_STUDY13
+from radarpose_ros.bags import RELIABLE_QOS, SENSOR_QOS, BagWriter, pointcloud2_message, skeleton_message
+from radarpose_ros.core.pointcloud import CLOUD_DTYPE
 
 KINECT_JOINTS = ("SpineBase", "SpineMid", "Neck", "Head", "ShoulderLeft", "ElbowLeft", "WristLeft", "HandLeft",
                  "ShoulderRight", "ElbowRight", "WristRight", "HandRight", "HipLeft", "KneeLeft", "AnkleLeft",
@@ -99,29 +98,6 @@ def read_pair(radar_csv: str | Path, kinect_csv: str | Path):
     if len(clouds) != len(joints):
         raise MarsError(f"{radar_csv} has {len(clouds)} frames but {kinect_csv} has {len(joints)} skeletons")
     return frames, clouds, joints
-
-
-def pointcloud2_message(points: np.ndarray, stamp_ns: int, frame_id: str):
-    """A rosbags sensor_msgs/PointCloud2 of a structured array."""
-    PointCloud2 = message_class("sensor_msgs/msg/PointCloud2")
-    PointField = message_class("sensor_msgs/msg/PointField")
-    fields = [PointField(name=n, offset=o, datatype=d, count=c) for n, o, d, c in pointfield_layout(points.dtype)]
-    data = np.ascontiguousarray(points).view(np.uint8).ravel()
-    return PointCloud2(header=header(stamp_ns, frame_id), height=1, width=len(points), fields=fields,
-                       is_bigendian=False, point_step=points.dtype.itemsize,
-                       row_step=points.dtype.itemsize * len(points), data=data, is_dense=True)
-
-
-def skeleton_message(joints: np.ndarray, stamp_ns: int, frame_id: str, confidence: np.ndarray | None = None,
-                     score: float = 1.0, track_id: int = -1, pose_label: str = ""):
-    """A rosbags radarpose_msgs/Skeleton of a [13, 3] joint array."""
-    Skeleton = message_class("radarpose_msgs/msg/Skeleton")
-    Point = message_class("geometry_msgs/msg/Point")
-    confidence = np.ones(len(JOINT_NAMES), dtype=np.float32) if confidence is None else confidence
-    return Skeleton(header=header(stamp_ns, frame_id), layout=LAYOUT_STUDY13,
-                    joints=[Point(x=float(x), y=float(y), z=float(z)) for x, y, z in joints],
-                    confidence=np.asarray(confidence, dtype=np.float32), score=float(score), track_id=int(track_id),
-                    pose_label=pose_label)
 
 
 def import_mars(pairs: list[tuple[str | Path, str | Path]], out: str | Path, start_ns: int = 1_600_000_000 * 10**9,
