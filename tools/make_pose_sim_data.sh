@@ -21,7 +21,7 @@ for ((s = first; s < first + count; s++)); do
     3) source=(--poses "$poses") ;;
     4) source=(--poses "random,neutral,random,sit,random,arms_forward") ;;
   esac
-  OPENBLAS_NUM_THREADS=1 OMP_NUM_THREADS=1 "$here/.venv/bin/radarpose" simulate --dataset "$target.part.npz" \
+  OPENBLAS_NUM_THREADS=1 OMP_NUM_THREADS=1 "${PYTHON:-$here/.venv/bin/python}" -m radarpose_ros.cli simulate --dataset "$target.part.npz" \
     --duration 12 --seed "$s" --group "$s" --randomise "${source[@]}" --features views --no-progress >/dev/null
   mv "$target.part.npz" "$target"
 done
