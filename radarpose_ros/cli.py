@@ -73,6 +73,10 @@ def _evaluate(args: argparse.Namespace) -> int:
         write_report(report, args.json)
     print(f"{report['bag']}: MPJPE {report['mpjpe_m'] * 100:.1f} cm, MAE {report['mae_m'] * 100:.1f} cm over "
           f"{report['frames']} frames ({report['source_topic']}, {report['frames_per_s']:.0f} frames/s)")
+    dropped = {name: count for name, count in report["dropped"].items() if count}
+    if dropped:
+        print("left out as not finite (NaN or inf): " + ", ".join(f"{count} {name.replace('_', ' ')}"
+                                                                   for name, count in dropped.items()))
     return 0
 
 

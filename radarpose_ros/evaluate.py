@@ -63,6 +63,8 @@ class _Part:
     range_doppler_db: np.ndarray | None  # [doppler, range] of the part's first frame (raw source)
     range_bin_m: float = 0.0
     velocity_bin_m_s: float = 0.0
+    dropped_points: int = 0  # points with a non-finite field (PoseStage)
+    dropped_detections: int = 0  # detections with a non-finite value (raw source)
 
 
 def _run_part(bag: str, source: str, model_path: str, params: PipelineParams, start: int, stop: int | None,
@@ -103,7 +105,8 @@ def _run_part(bag: str, source: str, model_path: str, params: PipelineParams, st
     if counter is not None:
         with counter.get_lock():
             counter.value += processed % 50
-    return _Part(stamps, np.concatenate(joints), processed, kept, rd_db, *rd_bins)
+    return _Part(stamps, np.concatenate(joints), processed, kept, rd_db, *rd_bins, dropped_points=stage.dropped_points,
+                 dropped_detections=chain.clouds.dropped_detections if chain is not None else 0)
 
 
 _COUNTER = None  # frames done, shared by the workers
@@ -191,16 +194,26 @@ def evaluate(bag: str | Path, model_path: str | Path, max_slop_s: float = 0.05, 
     if progress and processed:
         sys.stderr.write(f"\r{processed}/{total} frames\n")
     truth_stamps, truth_joints, truth_valid, truth_labels = [], [], [], []
+    nonfinite_truths = 0
     for _, _, msg in read_messages(bag, (TRUTH,)):
         if len(msg.joints) == NUM_JOINTS:
+            joints = [(p.x, p.y, p.z) for p in msg.joints]
+            if not np.all(np.isfinite(joints)):
+                nonfinite_truths += 1  # a truth that cannot score anything: counted, left out
+                continue
             truth_stamps.append(stamp_ns(msg.header))
-            truth_joints.append([(p.x, p.y, p.z) for p in msg.joints])
+            truth_joints.append(joints)
             truth_valid.append(np.asarray(msg.confidence) > 0)
             truth_labels.append(msg.pose_label)
     if not truth_stamps:
-        raise EvaluationError(f"{bag}: no ground truth on {TRUTH}")
+        raise EvaluationError(f"{bag}: no ground truth on {TRUTH}" +
+                              (f" with finite joints ({nonfinite_truths} have NaN or inf)" if nonfinite_truths else ""))
     stamps = [stamp for p in parts for stamp in p.stamps]
     estimates = np.concatenate([p.joints for p in parts]) if stamps else np.zeros((0, NUM_JOINTS, 3))
+    stamps, estimates = stage.keep_finite(stamps, estimates)
+    if stage.nonfinite_outputs and not len(estimates):
+        raise EvaluationError(f"{model_path}: the model's output is not finite (NaN or inf) for every one of "
+                              f"{stage.nonfinite_outputs} clouds")
     # Over the whole stream in its order, after the parts are joined: the same for any number of workers.
     estimates = stage.finish(stamps, estimates)
     match = np.asarray(nearest_in_time(truth_stamps, stamps, max_slop_s), dtype=int)
@@ -225,6 +238,10 @@ def evaluate(bag: str | Path, model_path: str | Path, max_slop_s: float = 0.05, 
         "height_adaptation": adaptation.to_dict() if adaptation else None, "source_topic": source,
         "frames": int(len(predicted)),
         "frames_processed": processed, "frames_per_s": processed / max(elapsed, 1e-9), "workers": workers,
+        # Non-finite values found and left out (each stage drops and counts them, as the nodes do).
+        "dropped": {"points": sum(p.dropped_points for p in parts),
+                    "detections": sum(p.dropped_detections for p in parts),
+                    "nonfinite_estimates": stage.nonfinite_outputs, "nonfinite_truths": nonfinite_truths},
         "mpjpe_m": mpjpe(predicted, truth, valid), "mae_m": mae(predicted, truth, valid),
         "mae_axis_m": mae_per_axis(predicted, truth, valid).tolist(),
         "pje_m": np.nan_to_num(pje(predicted, truth, valid), nan=-1.0).tolist(),

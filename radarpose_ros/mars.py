@@ -17,6 +17,7 @@ are stamped ``start + frame_number * frame_period`` (MARS records at 10 Hz).
 from __future__ import annotations
 
 import csv
+import warnings
 from pathlib import Path
 
 import numpy as np
@@ -55,9 +56,16 @@ def read_radar_csv(path: str | Path) -> tuple[np.ndarray, list[np.ndarray]]:
     if tuple(h.strip() for h in header_row) != RADAR_COLUMNS:
         raise MarsError(f"{path}: columns {header_row} are not MARS radar columns {list(RADAR_COLUMNS)}")
     try:
-        table = np.loadtxt(path, delimiter=",", skiprows=1, ndmin=2, comments=None)
+        with warnings.catch_warnings():  # an empty table is said below, in one line
+            warnings.simplefilter("ignore", UserWarning)
+            table = np.loadtxt(path, delimiter=",", skiprows=1, ndmin=2, comments=None)
     except ValueError as error:
         raise MarsError(f"{path}: {error}") from None
+    _refuse_nonfinite(path, table)
+    if not len(table):
+        raise MarsError(f"{path}: no rows after the header")
+    if np.any(table[:, 0] != np.round(table[:, 0])) or np.any(np.abs(table[:, 0]) >= 2 ** 31):
+        raise MarsError(f"{path}: frame numbers must be integers below 2^31")
     frame = table[:, 0].astype(np.int64)
     starts = np.flatnonzero(np.concatenate(([True], frame[1:] != frame[:-1])))
     bounds = np.append(starts, len(frame))
@@ -83,12 +91,24 @@ def read_kinect_csv(path: str | Path) -> np.ndarray:
     if header_row != expected:
         raise MarsError(f"{path}: the 75 columns are not <Joint>_X for 25 Kinect joints, then _Y, then _Z")
     try:
-        table = np.loadtxt(path, delimiter=",", skiprows=1, ndmin=2)
+        with warnings.catch_warnings():
+            warnings.simplefilter("ignore", UserWarning)
+            table = np.loadtxt(path, delimiter=",", skiprows=1, ndmin=2)
     except ValueError as error:
         raise MarsError(f"{path}: {error}") from None
+    _refuse_nonfinite(path, table)
+    if not len(table):
+        raise MarsError(f"{path}: no rows after the header")
     joints = table.reshape(len(table), 3, 25).transpose(0, 2, 1)[:, STUDY13_FROM_KINECT]  # [F, 13, (X, Y, Z)]
     x, y, z = _mars_to_radar_link(joints[..., 0], joints[..., 1], joints[..., 2])
     return np.stack([x, y, z], axis=-1)
+
+
+def _refuse_nonfinite(path: Path, table: np.ndarray) -> None:
+    bad = np.flatnonzero(~np.isfinite(table).all(axis=1))
+    if bad.size:
+        raise MarsError(f"{path}: {bad.size} row(s) hold NaN or inf, the first is line {bad[0] + 2}; "
+                        "fix or remove them")
 
 
 def read_pair(radar_csv: str | Path, kinect_csv: str | Path):

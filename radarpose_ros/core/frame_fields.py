@@ -5,11 +5,13 @@ conversion (radarpose_ros.ros.conversions) and by bag writers alike.
 """
 from __future__ import annotations
 
+import math
 from typing import Any
 
 import numpy as np
 
-from radarpose_ros.core.radar_config import IqOrder, Profile, RadarConfig
+from radarpose_ros.core.radar_config import (AWR1843_MAX_FREQUENCY_HZ, AWR1843_MIN_FREQUENCY_HZ, AWR1843_NUM_RX,
+                                             AWR1843_NUM_TX, IqOrder, Profile, RadarConfig)
 
 
 def radar_frame_fields(samples: np.ndarray, config: RadarConfig, frame_number: int,
@@ -42,12 +44,37 @@ def radar_frame_fields(samples: np.ndarray, config: RadarConfig, frame_number: i
     }
 
 
+def _check_layout(msg: Any) -> None:
+    """ValueError naming the first field of a RadarFrame that no radar could have sent."""
+    for name in ("sample_rate_hz", "slope_hz_per_s", "frame_period_s", "start_frequency_hz"):
+        value = float(getattr(msg, name))
+        if not (math.isfinite(value) and value > 0):
+            raise ValueError(f"RadarFrame {name} is {value}; it must be a positive number")
+    for name in ("idle_time_s", "adc_start_time_s", "ramp_end_time_s"):
+        value = float(getattr(msg, name))
+        if not (math.isfinite(value) and value >= 0):
+            raise ValueError(f"RadarFrame {name} is {value}; it must be 0 or more")
+    if float(msg.idle_time_s) + float(msg.ramp_end_time_s) <= 0:
+        raise ValueError("RadarFrame idle_time_s + ramp_end_time_s is 0: a chirp takes no time")
+    if not AWR1843_MIN_FREQUENCY_HZ <= float(msg.start_frequency_hz) < AWR1843_MAX_FREQUENCY_HZ:
+        raise ValueError(f"RadarFrame start_frequency_hz {float(msg.start_frequency_hz) / 1e9:g} GHz is outside "
+                         "the AWR1843's 76-81 GHz band")
+    bad_tx = [int(t) for t in msg.tx_order if int(t) >= AWR1843_NUM_TX]
+    if bad_tx:
+        raise ValueError(f"RadarFrame tx_order names TX index {bad_tx[0]}; the AWR1843 has 0..{AWR1843_NUM_TX - 1}")
+    if int(msg.rx_count) > AWR1843_NUM_RX:
+        raise ValueError(f"RadarFrame rx_count {msg.rx_count}; the AWR1843 has {AWR1843_NUM_RX} receivers")
+    if int(msg.samples_per_chirp) % 2:
+        raise ValueError(f"RadarFrame samples_per_chirp {msg.samples_per_chirp} is odd (LVDS carries pairs)")
+
+
 def config_from_frame(msg: Any) -> RadarConfig:
     """The RadarConfig a RadarFrame (any message class with its fields) describes. ValueError if empty."""
     if msg.rx_count == 0 or msg.samples_per_chirp == 0 or msg.chirp_loops == 0 or len(msg.tx_order) == 0:
         raise ValueError("RadarFrame has an empty layout (rx_count, samples_per_chirp, chirp_loops, tx_order)")
     if msg.iq_order not in (IqOrder.I_FIRST, IqOrder.Q_FIRST):
         raise ValueError(f"RadarFrame iq_order {msg.iq_order} is not one of IQ_ORDER_*")
+    _check_layout(msg)
     profile = Profile(
         profile_id=0, start_frequency_hz=float(msg.start_frequency_hz), idle_time_s=float(msg.idle_time_s),
         adc_start_time_s=float(msg.adc_start_time_s), ramp_end_time_s=float(msg.ramp_end_time_s),

@@ -330,21 +330,41 @@ class PoseStage:
         self.adaptation = model.height_adaptation if v["height_adaptation"] else None
         self._smoother = SkeletonSmoother(self.weight)
         self._height = HeightAdapter(self.adaptation) if self.adaptation else None
+        # Non-finite input never reaches the model, and a non-finite output never leaves: both counted.
+        self.dropped_points = 0
+        self.nonfinite_outputs = 0
 
     @property
     def height_factor(self) -> float | None:
         return self._height.factor if self._height is not None else None
 
     def windowed(self, cloud: np.ndarray) -> np.ndarray:
-        """The cloud the model sees: this one and those before it in the model's window."""
-        return self.window.push(cloud)
+        """The cloud the model sees: this one (without points that have a non-finite field, counted in
+        ``dropped_points``) and those before it in the model's window."""
+        return self.window.push(self._finite(cloud))
+
+    def _finite(self, cloud: np.ndarray) -> np.ndarray:
+        if not len(cloud) or cloud.dtype.names is None:
+            return cloud
+        ok = np.ones(len(cloud), dtype=bool)
+        for name in cloud.dtype.names:
+            if cloud.dtype[name].kind == "f":
+                ok &= np.isfinite(cloud[name])
+        if ok.all():
+            return cloud
+        self.dropped_points += int(len(cloud) - ok.sum())
+        return cloud[ok]
 
     def push(self, stamp_ns: int, cloud: np.ndarray) -> tuple[np.ndarray | None, int]:
-        """(joints [13, 3] in radar_link or None when the window has fewer than min_points, its points)."""
-        cloud = self.window.push(cloud)
+        """(joints [13, 3] in radar_link, or None when the window has fewer than min_points or the model's
+        output is not finite (counted in ``nonfinite_outputs``); the window's points)."""
+        cloud = self.windowed(cloud)
         if len(cloud) < self.min_points:
             return None, len(cloud)
         joints = self.model.predict(self.mounting.cloud_to_canonical(cloud))
+        if not np.all(np.isfinite(joints)):
+            self.nonfinite_outputs += 1
+            return None, len(cloud)
         if self._height is not None:
             joints = self._height.push(stamp_ns, joints)
         joints = self._smoother.push(stamp_ns, joints)
@@ -353,6 +373,15 @@ class PoseStage:
     def raw_predictions(self, clouds: list[np.ndarray], batch: int = 64) -> np.ndarray:
         """The network's joints [N, 13, 3] in the canonical frame for already windowed clouds."""
         return self.model.predict_many([self.mounting.cloud_to_canonical(c) for c in clouds], batch)
+
+    def keep_finite(self, stamps_ns: list[int], raw: np.ndarray) -> tuple[list[int], np.ndarray]:
+        """``raw_predictions`` without the non-finite ones (counted in ``nonfinite_outputs``), before
+        ``finish``: as ``push`` drops them."""
+        ok = np.isfinite(raw.reshape(len(raw), -1)).all(axis=1) if len(raw) else np.ones(0, dtype=bool)
+        if ok.all():
+            return stamps_ns, raw
+        self.nonfinite_outputs += int(len(raw) - ok.sum())
+        return [s for s, keep in zip(stamps_ns, ok) if keep], raw[ok]
 
     def finish(self, stamps_ns: list[int], raw: np.ndarray) -> np.ndarray:
         """The post-processing over the stream of ``raw_predictions`` (in stream order) -> radar_link."""

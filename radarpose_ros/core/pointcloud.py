@@ -153,9 +153,12 @@ class PointCloudBuilder:
         self.window = SlidingWindow(window_frames)
         self._estimator: MvdrEstimator | None = None
         self._layout: tuple[bytes, bytes] | None = None
+        self.dropped_detections = 0  # detections with a non-finite range, velocity or snapshot
 
     def push(self, detections) -> np.ndarray:
-        """The cloud (CLOUD_DTYPE) after adding one frame's Detections (core.detections)."""
+        """The cloud (CLOUD_DTYPE) after adding one frame's Detections (core.detections). Detections
+        with a non-finite value are dropped (counted in ``dropped_detections``): no point is ever NaN."""
+        detections = self._finite(detections)
         layout = (detections.channel_azimuth_index.tobytes(), detections.channel_elevation_index.tobytes())
         if layout != self._layout:
             self._estimator = MvdrEstimator(detections.channel_azimuth_index, detections.channel_elevation_index,
@@ -166,3 +169,16 @@ class PointCloudBuilder:
         points = points_from_angles(detections.range_m[angles.detection], detections.velocity_m_s[angles.detection],
                                     angles.u, angles.w, angles.power)
         return self.window.push(points[self.roi.contains(self.mounting.cloud_to_canonical(points))])
+
+    def _finite(self, detections):
+        n = len(detections.range_m)
+        ok = np.isfinite(detections.range_m) & np.isfinite(detections.velocity_m_s)
+        if detections.snapshots.size:
+            ok &= np.isfinite(detections.snapshots.reshape(n, -1)).all(axis=1)
+        if ok.all():
+            return detections
+        self.dropped_detections += int(n - ok.sum())
+        return dataclasses.replace(
+            detections, range_bin=detections.range_bin[ok], doppler_bin=detections.doppler_bin[ok],
+            range_m=detections.range_m[ok], velocity_m_s=detections.velocity_m_s[ok],
+            snr_db=detections.snr_db[ok], power_db=detections.power_db[ok], snapshots=detections.snapshots[ok])

@@ -37,6 +37,7 @@ from radarpose_ros.ros.conversions import (ConversionError, array_from_pointclou
 from radarpose_ros.ros.params import ParameterSet
 from radarpose_ros.ros.qos import RELIABLE_QOS, SENSOR_QOS
 from radarpose_ros.ros.spin import run_nodes
+from radarpose_ros.ros.guard import every, subscribe
 
 
 class AdcMonitorNode(Node):
@@ -47,10 +48,10 @@ class AdcMonitorNode(Node):
         self._snapshot_png = params.declare("snapshot_png", "", "write the latest cloud with the estimated and true "
                                             "skeletons to this PNG ('' = never)")
         snapshot_period = params.declare("snapshot_period_s", 5.0, "seconds between snapshots", range=(0.5, 3600.0))
-        self._subscription = self.create_subscription(RadarFrame, "/radar/adc", self._on_frame, SENSOR_QOS)
-        self.create_subscription(PointCloud2, "/radar/points", self._on_cloud, SENSOR_QOS)
-        self.create_subscription(Skeleton, "/radar/skeleton", self._on_skeleton, RELIABLE_QOS)
-        self.create_subscription(Skeleton, "/ground_truth/skeleton", self._on_truth, RELIABLE_QOS)
+        self._subscription = subscribe(self, RadarFrame, "/radar/adc", self._on_frame, SENSOR_QOS)
+        subscribe(self, PointCloud2, "/radar/points", self._on_cloud, SENSOR_QOS)
+        subscribe(self, Skeleton, "/radar/skeleton", self._on_skeleton, RELIABLE_QOS)
+        subscribe(self, Skeleton, "/ground_truth/skeleton", self._on_truth, RELIABLE_QOS)
         self._truths: collections.OrderedDict[int, list[np.ndarray]] = collections.OrderedDict()
         self._window_errors: list[float] = []
         self.scored = 0
@@ -70,14 +71,14 @@ class AdcMonitorNode(Node):
         self._window_frames = 0
         self._window_start = time.monotonic()
         self._rate = 0.0
-        self._timer = self.create_timer(period, self._report)
+        self._timer = every(self, period, self._report)
         self._latencies_ms: list[float] = []
         self._last_packet_ns: collections.OrderedDict[int, int] = collections.OrderedDict()  # frame stamp -> ns
         self._last_points = np.zeros((0, 3))
         self._last_estimate: tuple[np.ndarray, np.ndarray | None] | None = None
         self._snapshot_thread: threading.Thread | None = None
         if self._snapshot_png:
-            self.create_timer(snapshot_period, self.write_snapshot)
+            every(self, snapshot_period, self.write_snapshot)
         self._diagnostics = diagnostics.DiagnosticsPublisher(self, "adc stream", self._status)
 
     def _on_frame(self, msg: RadarFrame) -> None:

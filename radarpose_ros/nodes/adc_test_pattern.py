@@ -17,6 +17,7 @@ from radarpose_ros.ros.conversions import radar_frame_from_array
 from radarpose_ros.ros.params import ParameterSet
 from radarpose_ros.ros.qos import SENSOR_QOS
 from radarpose_ros.ros.spin import run_nodes
+from radarpose_ros.ros.guard import every
 
 
 class AdcTestPatternNode(Node):
@@ -38,7 +39,7 @@ class AdcTestPatternNode(Node):
                               "frames per second (default: the .cfg's frame period)", range=(0.1, 1000.0))
         self._publisher = self.create_publisher(RadarFrame, "/radar/adc", SENSOR_QOS)
         self._frame_number = 0
-        self._timer = self.create_timer(1.0 / rate, self._publish_frame)
+        self._timer = every(self, 1.0 / rate, self._publish_frame)
         self._diagnostics = diagnostics.DiagnosticsPublisher(self, "test pattern", self._status)
         self.get_logger().info(
             f"publishing {rate:.2f} frames/s of a target at {self._range_m} m from {cfg_path}")

@@ -34,6 +34,7 @@ from radarpose_ros.ros.markers import skeleton_markers
 from radarpose_ros.ros.params import ParameterError, ParameterSet
 from radarpose_ros.ros.qos import RELIABLE_QOS, SENSOR_QOS
 from radarpose_ros.ros.spin import NodeStartError, run_nodes
+from radarpose_ros.ros.guard import every, subscribe
 
 
 # Reliable, a short queue: a 640 x 480 image is bigger than Fast DDS's shared-memory segment and is
@@ -88,9 +89,9 @@ class GtLabellerNode(Node):
             self._camera = _RealSense(self)  # NodeStartError when pyrealsense2 or the camera is missing
         else:
             qos = CAMERA_QOS if image_qos == "reliable" else SENSOR_QOS
-            self.create_subscription(Image, color, lambda m: self._add(0, m), qos)
-            self.create_subscription(Image, depth, lambda m: self._add(1, m), qos)
-            self.create_subscription(CameraInfo, info, lambda m: self._add(2, m), qos)
+            subscribe(self, Image, color, lambda m: self._add(0, m), qos)
+            subscribe(self, Image, depth, lambda m: self._add(1, m), qos)
+            subscribe(self, CameraInfo, info, lambda m: self._add(2, m), qos)
         self._skeleton_pub = self.create_publisher(Skeleton, "/ground_truth/skeleton", RELIABLE_QOS)
         self._marker_pub = self.create_publisher(MarkerArray, "/ground_truth/skeleton/markers", RELIABLE_QOS)
         self.counts = {"sets": 0, "published": 0, "no_person": 0, "bad_images": 0, "rejected": 0,
@@ -177,7 +178,7 @@ class _RealSense:
             raise NodeStartError(f"gt_labeller: no RealSense camera could be started ({error})") from None
         self._depth_scale = profile.get_device().first_depth_sensor().get_depth_scale()
         self._align = rs.align(rs.stream.color)
-        node.create_timer(1.0 / 60, self._poll)
+        every(node, 1.0 / 60, self._poll)
 
     def _poll(self) -> None:
         frames = self._pipeline.poll_for_frames()

@@ -19,6 +19,7 @@ from radarpose_ros.ros.conversions import ConversionError, detections_from_msg, 
 from radarpose_ros.ros.params import ParameterSet
 from radarpose_ros.ros.qos import SENSOR_QOS
 from radarpose_ros.ros.spin import run_nodes
+from radarpose_ros.ros.guard import subscribe
 
 
 class MvdrPointCloudNode(Node):
@@ -28,7 +29,7 @@ class MvdrPointCloudNode(Node):
         params = PipelineParams.from_values({"mvdr_pointcloud": p.declare_stage(MVDR_POINTCLOUD_PARAMETERS)})
         self._builder = params.cloud_builder()
         self._publisher = self.create_publisher(PointCloud2, "/radar/points", SENSOR_QOS)
-        self.create_subscription(RadarDetections, "/radar/detections", self._on_detections, SENSOR_QOS)
+        subscribe(self, RadarDetections, "/radar/detections", self._on_detections, SENSOR_QOS)
         self.frames = 0
         self.rejected = 0
         self.last_points = 0
@@ -52,9 +53,12 @@ class MvdrPointCloudNode(Node):
 
     def _status(self):
         values = {"frames": self.frames, "rejected": self.rejected, "points": self.last_points,
+                  "dropped_nonfinite_detections": self._builder.dropped_detections,
                   "mean_processing_ms": 1e3 * self._busy_s / max(self.frames, 1)}
         if not self.frames:
             return diagnostics.WARN, "no detections yet", values
+        if self._builder.dropped_detections:
+            return diagnostics.WARN, "publishing; detections with non-finite values were dropped", values
         return diagnostics.OK, "publishing", values
 
 

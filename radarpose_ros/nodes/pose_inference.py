@@ -29,6 +29,7 @@ from radarpose_ros.ros.markers import skeleton_markers
 from radarpose_ros.ros.params import ParameterSet
 from radarpose_ros.ros.qos import RELIABLE_QOS, SENSOR_QOS
 from radarpose_ros.ros.spin import NodeStartError, run_nodes
+from radarpose_ros.ros.guard import subscribe
 
 
 class PoseInferenceNode(Node):
@@ -49,7 +50,7 @@ class PoseInferenceNode(Node):
         self._stage = PoseStage(self._model, params)
         self._skeleton_pub = self.create_publisher(Skeleton, "/radar/skeleton", RELIABLE_QOS)
         self._marker_pub = self.create_publisher(MarkerArray, "/radar/skeleton/markers", RELIABLE_QOS)
-        self.create_subscription(PointCloud2, "/radar/points", self._on_cloud, SENSOR_QOS)
+        subscribe(self, PointCloud2, "/radar/points", self._on_cloud, SENSOR_QOS)
         self.clouds = 0
         self.skeletons = 0
         self.skipped = 0
@@ -85,13 +86,16 @@ class PoseInferenceNode(Node):
 
     def _status(self):
         values = {"clouds": self.clouds, "skeletons": self.skeletons, "skipped_small_clouds": self.skipped,
-                  "rejected_clouds": self.rejected,
+                  "rejected_clouds": self.rejected, "dropped_nonfinite_points": self._stage.dropped_points,
+                  "nonfinite_skeletons_withheld": self._stage.nonfinite_outputs,
                   "mean_inference_ms": 1e3 * self._busy_s / max(self.skeletons, 1),
                   "providers": ",".join(self._model.providers)}
         if self._stage.height_factor is not None:
             values["height_factor"] = round(self._stage.height_factor, 4)
         if not self.skeletons:
             return diagnostics.WARN, "no skeleton yet", values
+        if self._stage.nonfinite_outputs or self._stage.dropped_points:
+            return diagnostics.WARN, "estimating; non-finite input or output was dropped", values
         return diagnostics.OK, "estimating", values
 
 

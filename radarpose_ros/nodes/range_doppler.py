@@ -23,6 +23,7 @@ from radarpose_ros.ros.conversions import (ConversionError, array_from_radar_fra
 from radarpose_ros.ros.params import ParameterSet
 from radarpose_ros.ros.qos import SENSOR_QOS
 from radarpose_ros.ros.spin import NodeStartError, run_nodes
+from radarpose_ros.ros.guard import subscribe
 
 
 class RangeDopplerNode(Node):
@@ -43,7 +44,7 @@ class RangeDopplerNode(Node):
                 f"{c.range_bias_m * 100:.1f} cm, phases {' '.join(f'{v:.0f}' for v in c.phases_deg() + 0)} deg")
         self._detections_pub = self.create_publisher(RadarDetections, "/radar/detections", SENSOR_QOS)
         self._image_pub = self.create_publisher(Image, "/radar/range_doppler", SENSOR_QOS)
-        self.create_subscription(RadarFrame, "/radar/adc", self._on_frame, SENSOR_QOS)
+        subscribe(self, RadarFrame, "/radar/adc", self._on_frame, SENSOR_QOS)
         self.frames = 0
         self.rejected = 0
         self.last_detections = 0

@@ -24,6 +24,7 @@ from radarpose_ros.ros.markers import skeleton_markers
 from radarpose_ros.ros.params import ParameterError, ParameterSet
 from radarpose_ros.ros.qos import RELIABLE_QOS, SENSOR_QOS
 from radarpose_ros.ros.spin import run_nodes
+from radarpose_ros.ros.guard import subscribe
 
 
 class SimGroundTruthNode(Node):
@@ -45,7 +46,7 @@ class SimGroundTruthNode(Node):
         self._cycle = 1
         self.published = 0
         self.bad_frames = 0
-        self.create_subscription(RadarFrame, "/radar/adc", self._on_frame, SENSOR_QOS)
+        subscribe(self, RadarFrame, "/radar/adc", self._on_frame, SENSOR_QOS)
         self._skeleton_pub = self.create_publisher(Skeleton, "/ground_truth/skeleton", RELIABLE_QOS)
         self._marker_pub = self.create_publisher(MarkerArray, "/ground_truth/skeleton/markers", RELIABLE_QOS)
         self._diagnostics = diagnostics.DiagnosticsPublisher(self, "simulated ground truth", self._status)

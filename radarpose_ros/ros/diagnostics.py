@@ -7,6 +7,8 @@ from typing import Callable
 from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus, KeyValue
 from rclpy.node import Node
 
+from radarpose_ros.ros.guard import guard
+
 OK = DiagnosticStatus.OK
 WARN = DiagnosticStatus.WARN
 ERROR = DiagnosticStatus.ERROR
@@ -28,10 +30,22 @@ class DiagnosticsPublisher:
         self._status = status
         self._hardware_id = hardware_id
         self._publisher = node.create_publisher(DiagnosticArray, "/diagnostics", 10)
-        self._timer = node.create_timer(period_s, self.publish)
+        self._guard = guard(node)
+        self._failures_reported = 0
+        self._timer = node.create_timer(period_s, self._guard.wrap(self.publish, "diagnostics"))
 
     def publish(self) -> None:
-        level, message, values = self._status()
+        try:
+            level, message, values = self._status()
+        except Exception as error:  # noqa: BLE001 (a status that cannot be made is itself the status)
+            level, message, values = ERROR, f"status unavailable: {type(error).__name__}: {error}", {}
+        failures = self._guard.failures
+        values = {**values, "failed_callbacks": failures}
+        if failures > self._failures_reported:
+            if level < WARN:
+                level = WARN
+            message = f"{message}; {failures - self._failures_reported} message(s) failed ({self._guard.last_error})"
+        self._failures_reported = failures
         status = DiagnosticStatus(level=level, name=self._name, message=message,
                                   hardware_id=self._hardware_id,
                                   values=[KeyValue(key=str(k), value=_format(v)) for k, v in values.items()])

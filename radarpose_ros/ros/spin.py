@@ -27,7 +27,9 @@ def run_nodes(factories: list[Callable[[], Node]], args: list[str] | None = None
     """Create the nodes, spin them in one executor until Ctrl-C, SIGTERM or shutdown, clean up.
 
     Returns a process exit code: 0 on a clean stop, 1 when a node could not start
-    (its error is printed as one line, no traceback). ``stop_when`` (polled five
+    (its error is printed as one line, no traceback) or the executor failed (said
+    in one line: a supervisor sees the failure). Callbacks made through
+    ros.guard do not end the process: their failures are counted per message. ``stop_when`` (polled five
     times a second) ends the run too, for tools that finish on their own.
 
     The executor spins on a thread of its own while the main thread waits for a
@@ -37,6 +39,7 @@ def run_nodes(factories: list[Callable[[], Node]], args: list[str] | None = None
     rclpy's own signal handler would shut the context down first.
     """
     stop = threading.Event()
+    failure: list[str] = []
 
     def request_stop(signum, frame) -> None:
         stop.set()
@@ -63,7 +66,7 @@ def run_nodes(factories: list[Callable[[], Node]], args: list[str] | None = None
         executor = make_executor(threads)
         for node in nodes:
             executor.add_node(node)
-        spinner = threading.Thread(target=_spin, args=(executor, stop), name="executor", daemon=True)
+        spinner = threading.Thread(target=_spin, args=(executor, stop, failure), name="executor", daemon=True)
         spinner.start()
         while not stop.wait(0.2):
             if stop_when is not None and stop_when():
@@ -72,6 +75,9 @@ def run_nodes(factories: list[Callable[[], Node]], args: list[str] | None = None
         pass
     except (NodeStartError, ParameterError, ConfigError) as error:
         print(f"[FATAL] {error}", file=sys.stderr, flush=True)
+        code = 1
+    except Exception as error:  # noqa: BLE001 (a node that cannot be built: said once, exit 1)
+        print(f"[FATAL] {type(error).__name__}: {error}", file=sys.stderr, flush=True)
         code = 1
     finally:
         for node in nodes:
@@ -91,6 +97,9 @@ def run_nodes(factories: list[Callable[[], Node]], args: list[str] | None = None
         rclpy.try_shutdown()
         for sig, handler in previous.items():
             signal.signal(sig, handler)
+    if failure:
+        print(f"[FATAL] the executor stopped: {failure[0]}", file=sys.stderr, flush=True)
+        code = 1
     return code
 
 
@@ -116,11 +125,13 @@ def make_executor(threads: int = 1):
     return SingleThreadedExecutor()
 
 
-def _spin(executor, stop: threading.Event) -> None:
+def _spin(executor, stop: threading.Event, failure: list[str]) -> None:
     try:
         while not stop.is_set() and executor.context.ok():
             executor.spin_once(timeout_sec=0.1)
     except ExternalShutdownException:
         pass
+    except Exception as error:  # noqa: BLE001 (an unguarded callback or rclpy itself: the process fails)
+        failure.append(f"{type(error).__name__}: {error}")
     finally:
         stop.set()  # the context was shut down from elsewhere: stop the process too
