@@ -893,9 +893,13 @@ def build_parser() -> argparse.ArgumentParser:
 
 
 def main(argv: list[str] | None = None) -> int:
-    parser = build_parser()
-    args = parser.parse_args(argv)
-    return args.func(args)
+    try:
+        parser = build_parser()
+        args = parser.parse_args(argv)
+        return args.func(args)
+    except KeyboardInterrupt:  # Ctrl-C outside a command's own handling (while starting, say): no traceback
+        print("radarpose: interrupted", file=sys.stderr)
+        return 130
 
 
 if __name__ == "__main__":

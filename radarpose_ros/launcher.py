@@ -7,9 +7,16 @@ Shutdown is clean: SIGINT to every node (rclpy's own handler), then SIGTERM,
 then SIGKILL for what is still alive after the grace period. A node that exits
 while the graph runs is reported by name and exit code; the others are then
 stopped (``on_failure='stop'``) or the node is started again (``'restart'``).
+
+SIGTERM and SIGHUP to the launcher stop the graph as Ctrl-C does; signals that
+come while it is stopping are noted, not obeyed twice. Every child asks the
+kernel for SIGTERM when the launcher dies (Linux ``PR_SET_PDEATHSIG``), so a
+launcher killed with SIGKILL leaves no orphaned node holding the ports.
 """
 from __future__ import annotations
 
+import ctypes
+import ctypes.util
 import dataclasses
 import os
 import signal
@@ -71,6 +78,37 @@ class NodeFailure(RuntimeError):
     """A node of the graph exited on its own; names it."""
 
 
+class StopRequested(Exception):
+    """SIGTERM or SIGHUP to the launcher: stop the graph as Ctrl-C does."""
+
+
+_PR_SET_PDEATHSIG = 1
+
+
+def _libc():
+    try:
+        return ctypes.CDLL(ctypes.util.find_library("c") or "libc.so.6", use_errno=True)
+    except OSError:
+        return None
+
+
+_LIBC = _libc() if sys.platform.startswith("linux") else None
+
+
+def _child_setup(cpus: frozenset[int] | None, parent: int) -> Callable[[], None]:
+    """What a child runs between fork and exec: SIGTERM when the launcher dies, its CPUs."""
+
+    def setup() -> None:
+        if _LIBC is not None:
+            _LIBC.prctl(_PR_SET_PDEATHSIG, int(signal.SIGTERM), 0, 0, 0)
+            if os.getppid() != parent:  # the launcher died before the request was in place
+                os._exit(1)
+        if cpus:
+            os.sched_setaffinity(0, cpus)
+
+    return setup
+
+
 def parse_cpus(text: str | None) -> frozenset[int] | None:
     """CPUs from '1', '0,2' or '2-3' (None or '' for no choice: None); ValueError for other text or CPUs
     this process may not use."""
@@ -120,9 +158,8 @@ class Launcher:
             self._start(spec)
 
     def _start(self, spec: NodeSpec | ProcessSpec) -> None:
-        cpus = self.affinity.get(spec.name)
-        pin = (lambda: os.sched_setaffinity(0, cpus)) if cpus else None
-        self.processes[spec.name] = subprocess.Popen(spec.command(), env=self.env, preexec_fn=pin)
+        setup = _child_setup(self.affinity.get(spec.name), os.getpid())
+        self.processes[spec.name] = subprocess.Popen(spec.command(), env=self.env, preexec_fn=setup)
         self.log(f"started {spec.name} (pid {self.processes[spec.name].pid})")
 
     def poll(self) -> None:
@@ -141,19 +178,53 @@ class Launcher:
 
     def run(self, duration_s: float | None = None, poll_s: float = 0.2,
             tick: Callable[[], None] | None = None) -> None:
-        """Start, watch until ``duration_s`` passes (forever when None), stop. Ctrl-C stops too."""
+        """Start, watch until ``duration_s`` passes (forever when None), stop. Ctrl-C, SIGTERM and SIGHUP
+        stop too (from the main thread only: elsewhere the caller's handlers stay)."""
         deadline = None if duration_s is None else time.monotonic() + duration_s
-        self.start()
+        previous = self._install_handlers()
         try:
+            self.start()
             while deadline is None or time.monotonic() < deadline:
                 time.sleep(poll_s)
                 self.poll()
                 if tick is not None:
                     tick()
-        except KeyboardInterrupt:
-            self.log("interrupted")
+        except (KeyboardInterrupt, StopRequested) as reason:
+            self.log("interrupted" if isinstance(reason, KeyboardInterrupt) else f"{reason}: stopping the graph")
         finally:
-            self.stop()
+            self._stopping()
+            try:
+                self.stop()
+            finally:
+                for sig, handler in previous.items():
+                    signal.signal(sig, handler)
+
+    @staticmethod
+    def _install_handlers() -> dict:
+        import threading
+
+        if threading.current_thread() is not threading.main_thread():
+            return {}
+
+        def stop_requested(signum, frame) -> None:
+            raise StopRequested(signal.Signals(signum).name)
+
+        previous = {signal.SIGINT: signal.getsignal(signal.SIGINT)}
+        previous.update({sig: signal.signal(sig, stop_requested) for sig in (signal.SIGTERM, signal.SIGHUP)})
+        return previous
+
+    def _stopping(self) -> None:
+        """While the graph stops: a further Ctrl-C or SIGTERM is said, and the stop goes on."""
+        import threading
+
+        if threading.current_thread() is not threading.main_thread():
+            return
+
+        def noted(signum, frame) -> None:
+            self.log(f"{signal.Signals(signum).name} while stopping: the nodes are being stopped already")
+
+        for sig in (signal.SIGINT, signal.SIGTERM, signal.SIGHUP):
+            signal.signal(sig, noted)
 
     def stop(self) -> dict[str, int | None]:
         """Stop the nodes, then the other processes: a fake DCA1000 still answers the ingest node's

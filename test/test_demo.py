@@ -73,3 +73,80 @@ def test_run_refuses_a_bad_parameter_file(tmp_path):
     result = subprocess.run([sys.executable, "-m", "radarpose_ros.cli", "run", "--params", str(tmp_path / "no.yaml")],
                             capture_output=True, text=True, timeout=60)
     assert result.returncode == 2 and "no.yaml" in result.stderr and "Traceback" not in result.stderr
+
+
+def _start_demo(tmp_path):
+    """`radarpose demo` in its own session (signals to it do not reach pytest); (process, the pids of its
+    children, its output so far: a list that a thread keeps filling) once the whole graph runs."""
+    import threading
+    import time
+
+    process = subprocess.Popen([sys.executable, "-m", "radarpose_ros.cli", "demo", "--duration", "0", "--out-dir",
+                                str(tmp_path / "out")], stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True,
+                               start_new_session=True)
+    lines: list[str] = []
+    threading.Thread(target=lambda: lines.extend(process.stdout), daemon=True).start()
+    deadline = time.monotonic() + 90
+    report = re.compile(r"adc_monitor\]:\s+[\d.]+ frames/s")
+    while time.monotonic() < deadline and not any(report.search(line) for line in lines):
+        time.sleep(0.2)
+    output = "".join(lines)
+    pids = [int(p) for p in re.findall(r"started \w+ \(pid (\d+)\)", output)]
+    assert report.search(output) and len(pids) >= 8, output
+    return process, pids, lines
+
+
+def _gone(pids, timeout_s=15.0) -> list[int]:
+    """The pids still alive after ``timeout_s``."""
+    import os
+    import time
+
+    deadline = time.monotonic() + timeout_s
+    alive = list(pids)
+    while alive and time.monotonic() < deadline:
+        time.sleep(0.2)
+        still = []
+        for pid in alive:
+            try:
+                os.kill(pid, 0)
+                with open(f"/proc/{pid}/stat") as handle:
+                    if handle.read().split(")")[-1].split()[0] == "Z":
+                        continue  # exited, not yet reaped by its (dead) parent's successor
+                still.append(pid)
+            except (ProcessLookupError, FileNotFoundError):
+                pass
+        alive = still
+    return alive
+
+
+def test_sigterm_stops_the_demo_as_ctrl_c_does(tmp_path):
+    """SIGTERM to the launcher: the graph stops cleanly (bag closed and readable, PNG written), exit 0, no
+    process left; a second signal while it stops is noted, not a traceback."""
+    import signal
+    import time
+
+    from radarpose_ros.bags import bag_topics
+
+    process, pids, output = _start_demo(tmp_path)
+    process.send_signal(signal.SIGTERM)
+    time.sleep(0.3)
+    process.send_signal(signal.SIGINT)
+    process.wait(60)
+    output = "".join(output)
+    assert process.returncode == 0, output
+    assert "SIGTERM: stopping the graph" in output and "Traceback" not in output, output
+    assert not _gone(pids)
+    bags = list((tmp_path / "out").glob("demo_*"))
+    assert bags and bag_topics(next(b for b in bags if b.is_dir()))["/radar/points"]["count"] > 0
+    assert list((tmp_path / "out").glob("*.png"))
+
+
+def test_sigkill_of_the_launcher_ends_its_children(tmp_path):
+    """kill -9 of `radarpose demo`: no node outlives it (each asked the kernel for SIGTERM on its death)."""
+    import signal
+
+    process, pids, _ = _start_demo(tmp_path)
+    process.send_signal(signal.SIGKILL)
+    process.wait(10)
+    left = _gone(pids)
+    assert not left, f"orphaned: {left}"
