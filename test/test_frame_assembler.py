@@ -109,14 +109,44 @@ def test_quiet_stream_expires_open_frames():
     assert [f.frame_number for f in tail] == [1] and not tail[0].complete
 
 
-def test_a_jump_forward_counts_missing_frames_and_bounds_memory():
-    assembler = FrameAssembler(STUDY_FRAME_BYTES, max_open_frames=4)
+def test_a_jump_forward_is_confirmed_before_it_counts_missing_frames():
+    """A byte count 1000 frames ahead is held; the stream jumps there only when packets that continue it
+    follow (the card counted on while nothing reached us), and the frames skipped count as missing."""
+    assembler = FrameAssembler(STUDY_FRAME_BYTES, max_open_frames=4, confirm_packets=4)
     assembler.add(0, b"\x01" * 100, 0.0)
-    out = assembler.add(1000 * STUDY_FRAME_BYTES, b"\x02" * 100, 0.1)
+    far = 1000 * STUDY_FRAME_BYTES
+    assert assembler.add(far, b"\x02" * 1456, 0.1) == []  # held, not a frame yet
+    out = []
+    for k in range(1, 4):
+        out += assembler.add(far + k * 1456, b"\x02" * 1456, 0.1 + k * 1e-4)
     assert [f.frame_number for f in out] == [0]
     assert assembler.open_frames <= assembler.capacity
     assert [f.frame_number for f in assembler.flush()] == [1000]
-    assert assembler.stats.missing_frames == 999
+    assert assembler.stats.missing_frames == 999 and assembler.stats.stream_jumps == 1
+    assert assembler.stats.implausible_packets == 0
+
+
+def test_right_sized_garbage_from_the_card_never_becomes_frames():
+    """Full-size packets with random byte counts (48 bits) among a clean stream: every frame of the stream
+    is exact, no garbage frame is made, the garbage is counted, and the counters stay meaningful."""
+    rng = np.random.default_rng(7)
+    frame_bytes = 16 * 1456
+    stream = rng.integers(0, 256, 6 * frame_bytes, dtype=np.uint8)
+    assembler = FrameAssembler(frame_bytes)
+    frames, garbage = [], 0
+    for k in range(6 * 16):
+        frames += assembler.add(k * 1456, stream[k * 1456:(k + 1) * 1456], k * 1e-4, k)
+        for _ in range(3):
+            garbage += 1
+            frames += assembler.add(int(rng.integers(0, 2 ** 48)), rng.integers(0, 256, 1456, dtype=np.uint8),
+                                    k * 1e-4, int(rng.integers(0, 2 ** 32)))
+    frames += assembler.flush()
+    assert [f.frame_number for f in frames] == list(range(6))
+    for f in frames:
+        assert f.complete and np.array_equal(f.data, stream[f.frame_number * frame_bytes:(f.frame_number + 1) * frame_bytes])
+    s = assembler.stats
+    assert s.missing_frames == 0 and s.restarts == 0 and s.stream_jumps == 0
+    assert s.implausible_packets + s.late_packets >= garbage - 3
 
 
 def test_real_capture_assembles_to_the_exact_payload_bytes(shared_data):

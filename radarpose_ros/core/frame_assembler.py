@@ -22,6 +22,15 @@ A byte count that goes back by more than ``restart_gap_bytes`` is a stream
 restart (RECORD_STOP/START, or a card reset): open frames are released and
 numbering starts again from the new stream. Frames of which not one byte
 arrived are not produced; they are counted in ``stats.missing_frames``.
+
+A byte count implausibly far from the stream, more than ``max_jump_frames``
+frames ahead of the newest byte or a restart's distance behind, is held, not
+placed: only ``confirm_packets`` such packets that continue one another (a
+real resynchronisation: the card counted on while nothing reached us, or a
+restart) make the stream jump there, and they are then placed. Packets that
+are never confirmed are counted in ``stats.implausible_packets`` and make no
+frame, so garbage that happens to be the right size, from the card's own
+address, neither becomes frames nor drives the counters to absurd values.
 Memory is bounded by ``capacity`` open frames: ``max_open_frames``, more for
 frames so small that the reorder window spans several of them.
 """
@@ -64,6 +73,8 @@ class AssemblerStats:
     incomplete_frames: int = 0
     missing_frames: int = 0
     lost_bytes: int = 0
+    implausible_packets: int = 0  # byte counts far from the stream, never confirmed: dropped
+    stream_jumps: int = 0  # confirmed forward jumps (the frames skipped count as missing)
 
 
 Arrival = Union[float, Callable[[int], float]]  # one time, or a function of the packet's index
@@ -147,7 +158,7 @@ def _copy_payloads(dest: np.ndarray, rows: np.ndarray, offset: int) -> None:
 
 class FrameAssembler:
     def __init__(self, frame_bytes: int, max_open_frames: int = 4, reorder_window_bytes: int = 64 * 1456,
-                 restart_gap_bytes: int | None = None):
+                 restart_gap_bytes: int | None = None, max_jump_frames: int = 64, confirm_packets: int = 8):
         if frame_bytes <= 0:
             raise ValueError("frame_bytes must be positive")
         if max_open_frames < 2:
@@ -159,6 +170,11 @@ class FrameAssembler:
         self.capacity = max(max_open_frames, window_frames)
         self.reorder_window_bytes = reorder_window_bytes
         self.restart_gap_bytes = restart_gap_bytes if restart_gap_bytes is not None else 2 * max_open_frames * frame_bytes
+        if max_jump_frames < 1 or confirm_packets < 1:
+            raise ValueError("max_jump_frames and confirm_packets must be at least 1")
+        self.max_jump_frames = max_jump_frames
+        self.confirm_packets = confirm_packets
+        self._held: list[tuple[int, np.ndarray, float, int | None]] = []  # far packets awaiting confirmation
         self.stats = AssemblerStats()
         self._reset_stream()
         self._stream = 0
@@ -169,28 +185,69 @@ class FrameAssembler:
         self._highest_end = 0  # highest byte end seen in this stream
         self._highest_sequence = -1
 
+    # -- plausibility ----------------------------------------------------
+
+    def _is_far(self, start: int, end: int) -> bool:
+        """Whether [start, end) is implausibly far from the stream: ahead beyond ``max_jump_frames``
+        frames past the newest byte (and the ring), or behind by more than a restart's gap."""
+        fb = self.frame_bytes
+        ahead_limit = max(self._highest_end, (self._base + self.capacity) * fb) + self.max_jump_frames * fb
+        return start >= ahead_limit or self._base * fb - end > self.restart_gap_bytes
+
+    def _hold(self, byte_count: int, payload, arrival_s: float, sequence: int | None) -> list[AssembledFrame]:
+        """A far packet: held until ``confirm_packets`` that continue one another confirm a jump."""
+        window = self.reorder_window_bytes + 2 * MAX_PAYLOAD_BYTES
+        if self._held:
+            lo = min(h[0] for h in self._held)
+            hi = max(h[0] + len(h[1]) for h in self._held)
+            if not lo - window <= byte_count <= hi + window:  # not the same run: the held ones were garbage
+                self.stats.implausible_packets += len(self._held)
+                self._held = []
+        data = np.array(payload if isinstance(payload, np.ndarray) else np.frombuffer(payload, dtype=np.uint8),
+                        dtype=np.uint8, copy=True)
+        self._held.append((byte_count, data, arrival_s, sequence))
+        if len(self._held) < self.confirm_packets:
+            return []
+        held, self._held = sorted(self._held, key=lambda h: h[0]), []
+        first = held[0][0]
+        released = []
+        if self._base * self.frame_bytes - (first + len(held[0][1])) > self.restart_gap_bytes:
+            released += self.flush()
+            self.stats.restarts += 1
+            self._stream += 1
+            self._reset_stream()
+        elif self._highest_end == 0 and not self._open:
+            self._base = first // self.frame_bytes  # a stream first heard mid-way: nothing before it is missing
+        else:
+            self.stats.stream_jumps += 1
+            released += self._release_until(first // self.frame_bytes)
+        for byte_count, data, arrival_s, sequence in held:
+            released += self._place_packet(byte_count, data, arrival_s, sequence)
+        return released
+
     # -- input -----------------------------------------------------------
 
     def add(self, byte_count: int, payload, arrival_s: float, sequence: int | None = None) -> list[AssembledFrame]:
         """Place one packet's payload; returns the frames this released, in order."""
-        size = len(payload)
-        if size == 0:
+        if len(payload) == 0:
             return []
+        if self._is_far(byte_count, byte_count + len(payload)):
+            return self._hold(byte_count, payload, arrival_s, sequence)
+        if self._held:  # the stream goes on where it was: what was held far from it was garbage
+            self.stats.implausible_packets += len(self._held)
+            self._held = []
+        return self._place_packet(byte_count, payload, arrival_s, sequence)
+
+    def _place_packet(self, byte_count: int, payload, arrival_s: float, sequence: int | None) -> list[AssembledFrame]:
+        size = len(payload)
         stats = self.stats
         released: list[AssembledFrame] = []
         start, end = byte_count, byte_count + size
         base_byte = self._base * self.frame_bytes
         if end <= base_byte:
-            if base_byte - end > self.restart_gap_bytes:
-                released += self.flush()
-                stats.restarts += 1
-                self._stream += 1
-                self._reset_stream()
-                base_byte = 0
-            else:
-                stats.packets += 1
-                stats.late_packets += 1
-                return released
+            stats.packets += 1
+            stats.late_packets += 1
+            return released
         stats.packets += 1
         stats.payload_bytes += size
         if sequence is not None:

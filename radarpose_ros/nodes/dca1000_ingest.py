@@ -81,11 +81,18 @@ class Dca1000IngestNode(Node):
         gather = p.declare("gather_packets", True, "while most of a frame is still missing, sleep part of the time "
                                                    "the rest needs (fewer wake-ups; no added latency)")
         packet_delay = p.declare("packet_delay_us", 25.0, "DCA1000 inter-packet delay", range=(0.0, 500.0))
+        max_jump = p.declare("max_jump_frames", 64, "a byte count more than this many frames ahead of the stream "
+                                                    "is held until packets that continue it confirm a jump",
+                             range=(1, 1_000_000))
+        confirm = p.declare("confirm_packets", 8, "packets that continue one another to confirm a jump or a restart "
+                                                  "(else they are garbage: implausible_packets)", range=(1, 1000))
 
         self._config = load_cfg(cfg_path, iq_order=None if iq_order == "auto" else IqOrder[iq_order],
                                 log=self.get_logger().info)
         self._assembler = FrameAssembler(self._config.bytes_per_frame, max_open_frames=max_open,
-                                         reorder_window_bytes=reorder_packets * MAX_PAYLOAD_BYTES)
+                                         reorder_window_bytes=reorder_packets * MAX_PAYLOAD_BYTES,
+                                         max_jump_frames=max_jump, confirm_packets=confirm)
+        self._implausible_reported = 0
         self._publisher = self.create_publisher(RadarFrame, "/radar/adc", SENSOR_QOS)
         self._builder = RadarFrameBuilder(self._config, self._frame_id)
         # Frames go out serialised, their bytes copied once on the way; as messages only should the
@@ -223,6 +230,8 @@ class Dca1000IngestNode(Node):
             "duplicate_packets": s.duplicate_packets,
             "late_packets": s.late_packets,
             "stream_restarts": s.restarts,
+            "stream_jumps": s.stream_jumps,
+            "implausible_packets": s.implausible_packets,
             "foreign_packets": self._receiver.foreign_packets,
             "invalid_packets": self._receiver.invalid_packets,
             "receive_wakeups": self._receiver.wakeups,
@@ -231,6 +240,11 @@ class Dca1000IngestNode(Node):
         }
         if self.receive_failure:
             return diagnostics.ERROR, f"receive thread stopped: {self.receive_failure}", values
+        fresh_garbage = s.implausible_packets - self._implausible_reported
+        self._implausible_reported = s.implausible_packets
+        if fresh_garbage:
+            return diagnostics.WARN, (f"{fresh_garbage} packets from the card's address with byte counts far from "
+                                      "the stream were dropped"), values
         if s.packets == 0:
             return diagnostics.WARN, f"no data from {self._dca_ip} yet", values
         if now - t0 > 0 and values["packets_per_s"] == 0:
