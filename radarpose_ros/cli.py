@@ -10,6 +10,32 @@ from radarpose_ros.core.radar_config import ConfigError, format_summary, load_cf
 from radarpose_ros.training import LR_SCHEDULES
 
 
+def _seconds(text: str) -> float:
+    """argparse type: a finite duration in seconds, 0 or more."""
+    import math
+
+    try:
+        value = float(text)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"'{text}' is not a number of seconds") from None
+    if not (math.isfinite(value) and value >= 0):
+        raise argparse.ArgumentTypeError(f"{text} is not a duration: give 0 or more seconds (0 = until Ctrl-C)")
+    return value
+
+
+def _positive(text: str) -> float:
+    """argparse type: a finite number above 0."""
+    import math
+
+    try:
+        value = float(text)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"'{text}' is not a number") from None
+    if not (math.isfinite(value) and value > 0):
+        raise argparse.ArgumentTypeError(f"{text} must be a finite number above 0")
+    return value
+
+
 def _run_reporting(command: str, call, errors: tuple[type[Exception], ...]):
     """``call()``, or None after printing one line for an expected error (exit code 2 for the caller)."""
     try:
@@ -626,7 +652,26 @@ def _replay(args: argparse.Namespace) -> int:
     from radarpose_ros.ros.record_replay import Replayer
     from radarpose_ros.ros.spin import run_nodes
 
+    from radarpose_ros.bags import BagError, bag_topics
+
+    bad_remap = [item for item in args.remap or [] if ":=" not in item or item.startswith(":=") or item.endswith(":=")]
+    if bad_remap:
+        print(f"radarpose replay: --remap takes FROM:=TO, got '{bad_remap[0]}'", file=sys.stderr)
+        return 2
     remap = dict(item.split(":=", 1) for item in args.remap or [])
+    topics = _run_reporting("replay", lambda: bag_topics(args.bag), (BagError,))
+    if topics is None:
+        return 2
+    missing = sorted(set(args.topics or ()) - set(topics))
+    if missing:
+        print(f"radarpose replay: {args.bag} has no topic {', '.join(missing)}; it has {', '.join(sorted(topics))}",
+              file=sys.stderr)
+        return 2
+    chosen = args.topics or list(topics)
+    if not sum(int(topics[t]["count"]) for t in chosen):
+        print(f"radarpose replay: {args.bag} has no messages on {', '.join(chosen)}: nothing to replay",
+              file=sys.stderr)
+        return 2
     holder: list = []
 
     def make():
@@ -636,6 +681,9 @@ def _replay(args: argparse.Namespace) -> int:
     code = run_nodes([make], stop_when=lambda: bool(holder) and holder[0].finished.is_set())
     if holder:
         print(f"replayed {holder[0].published} messages from {args.bag}")
+        if holder[0].error:
+            print(f"radarpose replay: {holder[0].error}", file=sys.stderr)
+            return 1
     return code
 
 
@@ -848,7 +896,7 @@ def build_parser() -> argparse.ArgumentParser:
     rec.add_argument("topics", nargs="+", help="topics to record")
     rec.add_argument("--out", required=True, help="output bag folder (must not exist)")
     rec.add_argument("--storage", choices=("mcap", "sqlite3"), default="mcap")
-    rec.add_argument("--duration", type=float, default=0.0, help="stop after this many seconds (0: at Ctrl-C)")
+    rec.add_argument("--duration", type=_seconds, default=0.0, help="stop after this many seconds (0: at Ctrl-C)")
     rec.add_argument("--split-size", dest="split_size_mb", type=float, default=0.0,
                      help="start a new bag (OUT_1, OUT_2, ...) when this many MB are written (0 = never)")
     rec.add_argument("--split-duration", type=float, default=0.0,
@@ -862,7 +910,7 @@ def build_parser() -> argparse.ArgumentParser:
     rep = commands.add_parser("replay", help="publish a bag's topics with their original timing",
                               description="Publish a bag's messages as raw CDR with their original timing.")
     rep.add_argument("bag")
-    rep.add_argument("--rate", type=float, default=1.0, help="time factor (2 = twice as fast)")
+    rep.add_argument("--rate", type=_positive, default=1.0, help="time factor (2 = twice as fast)")
     rep.add_argument("--loop", action="store_true")
     rep.add_argument("--topics", nargs="+", help="only these topics")
     rep.add_argument("--remap", nargs="+", help="FROM:=TO topic renames")
@@ -875,14 +923,14 @@ def build_parser() -> argparse.ArgumentParser:
     run.add_argument("--params", help="ROS parameter file with a section per node")
     run.add_argument("--uart-port", help="the radar's CLI port (overrides the file), e.g. /dev/ttyACM0")
     run.add_argument("--restart", action="store_true", help="restart a node that fails instead of stopping all")
-    run.add_argument("--duration", type=float, default=0.0, help="stop after this many seconds (0 = at Ctrl-C)")
+    run.add_argument("--duration", type=_seconds, default=0.0, help="stop after this many seconds (0 = at Ctrl-C)")
     _add_cpu_arguments(run)
     run.set_defaults(func=_run)
 
     demo = commands.add_parser("demo", help="run the live demo graph (no radar needed)",
                                description="Start the demo node graph, one process per node over DDS, and "
                                            "print what it sees; stops after --duration or on Ctrl-C.")
-    demo.add_argument("--duration", type=float, default=10.0, help="seconds to run (default 10; 0 = until Ctrl-C)")
+    demo.add_argument("--duration", type=_seconds, default=10.0, help="seconds to run (default 10; 0 = until Ctrl-C)")
     demo.add_argument("--out-dir", default="demo_output",
                       help="where the demo writes its MCAP recording and PNG snapshot (default ./demo_output)")
     demo.add_argument("--no-output", action="store_true", help="record nothing, write no snapshot")

@@ -117,3 +117,30 @@ def test_record_that_cannot_write_is_one_clear_error(tmp_path):
     assert code == 1, stderr
     assert f"radarpose record: writing {out} failed: [Errno 27] File too large" in stderr
     assert "messages were not recorded" in stderr and "Traceback" not in stderr
+
+
+def test_commands_refuse_what_would_do_the_wrong_thing_quietly(tmp_path):
+    """replay of a missing bag or topic, a zero/NaN rate, a bad remap; record, demo and run with a NaN or
+    negative duration: each is exit 2 with a message naming the cause, nothing started."""
+    import subprocess
+    import sys
+
+    from conftest import REPO
+
+    sample = str(REPO / "bags" / "sim_study_poses")
+    cases = [
+        (["replay", str(tmp_path / "missing")], "no such bag"),
+        (["replay", sample, "--topics", "/nope"], "has no topic /nope"),
+        (["replay", sample, "--rate", "0"], "finite number above 0"),
+        (["replay", sample, "--rate", "nan"], "finite number above 0"),
+        (["replay", sample, "--remap", "foo"], "FROM:=TO"),
+        (["record", "/x", "--out", str(tmp_path / "r"), "--duration", "nan"], "not a duration"),
+        (["demo", "--duration", "-5"], "not a duration"),
+        (["run", "--duration", "-1"], "not a duration"),
+    ]
+    for args, match in cases:
+        result = subprocess.run([sys.executable, "-m", "radarpose_ros.cli", *args], capture_output=True, text=True,
+                                timeout=60, cwd=REPO)
+        assert result.returncode == 2 and match in result.stderr, (args, result.stderr)
+        assert "Traceback" not in result.stderr
+    assert not (tmp_path / "r").exists()

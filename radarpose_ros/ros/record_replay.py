@@ -145,6 +145,7 @@ class Replayer(Node):
         self._remap = remap or {}
         self._replay_publishers: dict[str, object] = {}
         self.published = 0
+        self.error = ""  # why the replay ended early (a bag damaged part-way), else ''
         self.finished = threading.Event()
         self._stop = threading.Event()
         self._thread = threading.Thread(target=self._play, name="replay", daemon=True)
@@ -175,6 +176,7 @@ class Replayer(Node):
                 if not self._loop:
                     return
         except BagError as error:
+            self.error = str(error)
             self.get_logger().error(str(error))
         finally:
             self.finished.set()
