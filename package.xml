@@ -24,7 +24,7 @@
   <!-- Not in rosdep's base keys everywhere; installed with pip on a Jetson (see README). -->
   <exec_depend>python3-onnxruntime-pip</exec_depend>
   <exec_depend>python3-rosbags-pip</exec_depend>
-  <exec_depend>python3-mcap-pip</exec_depend>
+  <!-- mcap (radarpose repair) has no rosdep key: pip install mcap (README, "Real ROS installs") -->
   <exec_depend>launch</exec_depend>
   <exec_depend>launch_ros</exec_depend>
 

@@ -162,13 +162,23 @@ def read_messages(path: str | Path, topics: tuple[str, ...] | None = None, start
         yield topic, timestamp, message
 
 
+def _check_bag_path(path: Path) -> None:
+    """BagError for a path that is no bag: missing, or a folder without metadata.yaml."""
+    if not path.exists():
+        raise BagError(f"{path}: no such bag")
+    if path.is_dir() and not (path / "metadata.yaml").exists():
+        if list(path.glob("*.mcap")):
+            raise BagError(f"{path}: no metadata.yaml beside its .mcap: a recording cut short? "
+                           f"`radarpose repair {path}` recovers what it holds")
+        raise BagError(f"{path}: not a bag (no metadata.yaml)")
+
+
 def bag_topics(path: str | Path) -> dict[str, dict[str, Any]]:
     """{topic: {type, count, rate_hz}} of a bag, from its index (no message is read)."""
     from rosbags.highlevel import AnyReader, AnyReaderError
 
     path = Path(path)
-    if not path.exists():
-        raise BagError(f"{path}: no such bag")
+    _check_bag_path(path)
     try:
         with AnyReader([path], default_typestore=typestore()) as reader:
             duration_s = max((reader.end_time - reader.start_time) / 1e9, 1e-9)
@@ -181,6 +191,8 @@ def bag_topics(path: str | Path) -> dict[str, dict[str, Any]]:
             return out
     except AnyReaderError as error:
         raise BagError(f"{path}: cannot read the bag: {error}") from None
+    except Exception as error:  # noqa: BLE001 (a damaged file surfaces as many exception types)
+        raise BagError(f"{path}: cannot read the bag: {type(error).__name__}: {error}") from None
 
 
 def read_raw(path: str | Path, topics: tuple[str, ...] | None = None) -> Iterator[tuple[str, str, int, bytes]]:
@@ -195,8 +207,7 @@ def _iterate(path: str | Path, topics: tuple[str, ...] | None):
     from rosbags.highlevel import AnyReader
 
     path = Path(path)
-    if not path.exists():
-        raise BagError(f"{path}: no such bag")
+    _check_bag_path(path)
     count = 0
     try:
         with AnyReader([path], default_typestore=typestore()) as reader:

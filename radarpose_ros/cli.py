@@ -144,6 +144,25 @@ def _process(args: argparse.Namespace) -> int:
     return 0
 
 
+def _repair(args: argparse.Namespace) -> int:
+    from pathlib import Path
+
+    from radarpose_ros.bags import BagError
+    from radarpose_ros.repair import repair_bag
+
+    out = args.out or str(Path(args.bag.rstrip("/")).with_name(Path(args.bag.rstrip("/")).name + "_repaired"))
+    report = _run_reporting("repair", lambda: repair_bag(args.bag, out), (BagError,))
+    if report is None:
+        return 2
+    for cut in report.cut:
+        print(f"cut short: {cut}")
+    for topic, type_name in sorted(report.unknown_types.items()):
+        print(f"left out {topic}: its type {type_name} is not one this installation knows")
+    per_topic = ", ".join(f"{topic} {count}" for topic, count in sorted(report.messages.items()))
+    print(f"wrote {report.total} messages ({per_topic or 'none'}) to {out}")
+    return 0 if report.total else 1
+
+
 def _calibrate(args: argparse.Namespace) -> int:
     from pathlib import Path
 
@@ -874,6 +893,15 @@ def build_parser() -> argparse.ArgumentParser:
     _add_pipeline_arguments(proc)
     proc.add_argument("--no-progress", action="store_true")
     proc.set_defaults(func=_process)
+
+    fix = commands.add_parser("repair", help="recover the messages of a recording cut short into a new bag",
+                              description="Read an MCAP bag (or .mcap file) whose recorder died (kill -9, a power "
+                                          "cut, a full disk: no index, no metadata.yaml) record by record, and "
+                                          "write every message up to the first damaged record into a new, "
+                                          "complete bag.")
+    fix.add_argument("bag", help="the damaged bag folder or .mcap file")
+    fix.add_argument("--out", help="the new bag (default: BAG_repaired)")
+    fix.set_defaults(func=_repair)
 
     cal = commands.add_parser("calibrate", help="a board's channel calibration from a bag of a corner reflector",
                               description="From raw frames (/radar/adc) of a corner reflector on boresight at a "

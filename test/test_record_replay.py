@@ -144,3 +144,50 @@ def test_commands_refuse_what_would_do_the_wrong_thing_quietly(tmp_path):
         assert result.returncode == 2 and match in result.stderr, (args, result.stderr)
         assert "Traceback" not in result.stderr
     assert not (tmp_path / "r").exists()
+
+
+def test_a_recording_killed_mid_stream_is_recovered_by_repair(tmp_path):
+    """kill -9 of `radarpose record` leaves an MCAP bag without index or metadata.yaml: inspect says so in one
+    line, and `radarpose repair` writes every message that reached the file into a complete bag, in order,
+    each one decodable and equal to a frame of the recording."""
+    import signal
+    import subprocess
+    import sys
+    import time
+
+    from conftest import REPO
+    from radarpose_ros.bags import bag_topics, read_messages
+
+    cli = [sys.executable, "-m", "radarpose_ros.cli"]
+    sample = REPO / "bags" / "sim_study_poses"
+    originals = {int(m.frame_number): bytes(m.samples.tobytes()) for _, _, m in read_messages(sample, ("/radar/adc",))}
+    replay = subprocess.Popen(cli + ["replay", str(sample), "--loop"], stdout=subprocess.DEVNULL,
+                              stderr=subprocess.DEVNULL, cwd=REPO)
+    bag = tmp_path / "killed"
+    record = subprocess.Popen(cli + ["record", "/radar/adc", "/ground_truth/skeleton", "--out", str(bag)],
+                              stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL, cwd=REPO)
+    try:
+        deadline = time.monotonic() + 60
+        while time.monotonic() < deadline and not (list(bag.glob("*.mcap")) and
+                                                   list(bag.glob("*.mcap"))[0].stat().st_size > 20e6):
+            time.sleep(0.2)
+        record.send_signal(signal.SIGKILL)
+        record.wait(10)
+    finally:
+        replay.send_signal(signal.SIGINT)
+        replay.wait(20)
+        if record.poll() is None:
+            record.kill()
+    assert not (bag / "metadata.yaml").exists()
+    result = subprocess.run(cli + ["inspect", str(bag)], capture_output=True, text=True, cwd=REPO)
+    assert result.returncode == 2 and "radarpose repair" in result.stderr and "Traceback" not in result.stderr
+    result = subprocess.run(cli + ["repair", str(bag)], capture_output=True, text=True, cwd=REPO)
+    assert result.returncode == 0, result.stderr
+    repaired = tmp_path / "killed_repaired"
+    topics = bag_topics(repaired)
+    frames = [m for _, _, m in read_messages(repaired, ("/radar/adc",))]
+    assert topics["/radar/adc"]["count"] == len(frames) >= 60  # 20 MB of 252 kB frames reached the file
+    for frame in frames:
+        assert bytes(frame.samples.tobytes()) == originals[int(frame.frame_number)]
+    stamps = [t for _, t, _ in read_messages(repaired)]
+    assert stamps == sorted(stamps)
