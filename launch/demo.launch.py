@@ -2,8 +2,10 @@
 
     ros2 launch radarpose_ros demo.launch.py
 """
+import sys
+
 from launch import LaunchDescription
-from launch.actions import ExecuteProcess, TimerAction
+from launch.actions import ExecuteProcess, Shutdown, TimerAction
 from launch_ros.actions import Node
 
 
@@ -11,20 +13,24 @@ from launch_ros.actions import Node
 # (docs/benchmarks.md).
 NODE_ENV = {"OPENBLAS_NUM_THREADS": "1", "OMP_NUM_THREADS": "1"}
 
+# A node that exits (fails, or is killed) ends the whole launch, as `radarpose demo` / `run` do.
+STOP_ALL = [Shutdown(reason="a radarpose node exited")]
+
 
 def generate_launch_description():
     return LaunchDescription([
-        ExecuteProcess(cmd=["radarpose", "fake-dca", "--host-ip", "127.0.0.1", "--bind-ip", "127.0.0.2",
+        # The fake card through this Python (the `radarpose` script is not on PATH in a colcon install).
+        ExecuteProcess(cmd=[sys.executable, "-m", "radarpose_ros.cli", "fake-dca", "--host-ip", "127.0.0.1", "--bind-ip", "127.0.0.2",
                             "--source", "simulate", "--scene-seed", "1", "--scene-duration", "60"],
-                       output="screen"),
+                       output="screen", on_exit=STOP_ALL),
         TimerAction(period=1.0, actions=[
-            Node(package="radarpose_ros", additional_env=NODE_ENV, executable="dca1000_ingest", name="dca1000_ingest", output="screen",
+            Node(package="radarpose_ros", additional_env=NODE_ENV, on_exit=STOP_ALL, executable="dca1000_ingest", name="dca1000_ingest", output="screen",
                  parameters=[{"host_ip": "127.0.0.1", "dca_ip": "127.0.0.2", "dca_timeout_s": 3.0}]),
         ]),
-        Node(package="radarpose_ros", additional_env=NODE_ENV, executable="range_doppler", name="range_doppler", output="screen"),
-        Node(package="radarpose_ros", additional_env=NODE_ENV, executable="mvdr_pointcloud", name="mvdr_pointcloud", output="screen"),
-        Node(package="radarpose_ros", additional_env=NODE_ENV, executable="pose_inference", name="pose_inference", output="screen"),
-        Node(package="radarpose_ros", additional_env=NODE_ENV, executable="sim_ground_truth", name="sim_ground_truth", output="screen",
+        Node(package="radarpose_ros", additional_env=NODE_ENV, on_exit=STOP_ALL, executable="range_doppler", name="range_doppler", output="screen"),
+        Node(package="radarpose_ros", additional_env=NODE_ENV, on_exit=STOP_ALL, executable="mvdr_pointcloud", name="mvdr_pointcloud", output="screen"),
+        Node(package="radarpose_ros", additional_env=NODE_ENV, on_exit=STOP_ALL, executable="pose_inference", name="pose_inference", output="screen"),
+        Node(package="radarpose_ros", additional_env=NODE_ENV, on_exit=STOP_ALL, executable="sim_ground_truth", name="sim_ground_truth", output="screen",
              parameters=[{"scene_seed": 1, "scene_duration_s": 60.0}]),
-        Node(package="radarpose_ros", additional_env=NODE_ENV, executable="adc_monitor", name="adc_monitor", output="screen"),
+        Node(package="radarpose_ros", additional_env=NODE_ENV, on_exit=STOP_ALL, executable="adc_monitor", name="adc_monitor", output="screen"),
     ])

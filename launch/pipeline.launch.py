@@ -6,6 +6,7 @@ import os
 
 from ament_index_python.packages import get_package_share_directory
 from launch import LaunchDescription
+from launch.actions import Shutdown
 from launch.actions import DeclareLaunchArgument
 from launch.substitutions import LaunchConfiguration
 from launch_ros.actions import Node
@@ -15,17 +16,20 @@ from launch_ros.actions import Node
 # (docs/benchmarks.md).
 NODE_ENV = {"OPENBLAS_NUM_THREADS": "1", "OMP_NUM_THREADS": "1"}
 
+# A node that exits (fails, or is killed) ends the whole launch, as `radarpose demo` / `run` do.
+STOP_ALL = [Shutdown(reason="a radarpose node exited")]
+
 
 def generate_launch_description():
     config = os.path.join(get_package_share_directory("radarpose_ros"), "config")
     return LaunchDescription([
         DeclareLaunchArgument("uart_port", default_value="", description="AWR1843 CLI port ('' = do not configure)"),
-        Node(package="radarpose_ros", additional_env=NODE_ENV, executable="dca1000_ingest", name="dca1000_ingest", output="screen",
+        Node(package="radarpose_ros", additional_env=NODE_ENV, on_exit=STOP_ALL, executable="dca1000_ingest", name="dca1000_ingest", output="screen",
              parameters=[os.path.join(config, "dca1000_ingest.yaml"), {"uart_port": LaunchConfiguration("uart_port")}]),
-        Node(package="radarpose_ros", additional_env=NODE_ENV, executable="range_doppler", name="range_doppler", output="screen",
+        Node(package="radarpose_ros", additional_env=NODE_ENV, on_exit=STOP_ALL, executable="range_doppler", name="range_doppler", output="screen",
              parameters=[os.path.join(config, "range_doppler.yaml")]),
-        Node(package="radarpose_ros", additional_env=NODE_ENV, executable="mvdr_pointcloud", name="mvdr_pointcloud", output="screen",
+        Node(package="radarpose_ros", additional_env=NODE_ENV, on_exit=STOP_ALL, executable="mvdr_pointcloud", name="mvdr_pointcloud", output="screen",
              parameters=[os.path.join(config, "mvdr_pointcloud.yaml")]),
-        Node(package="radarpose_ros", additional_env=NODE_ENV, executable="pose_inference", name="pose_inference", output="screen",
+        Node(package="radarpose_ros", additional_env=NODE_ENV, on_exit=STOP_ALL, executable="pose_inference", name="pose_inference", output="screen",
              parameters=[os.path.join(config, "pose_inference.yaml")]),
     ])

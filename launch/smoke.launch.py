@@ -6,6 +6,7 @@ import os
 
 from ament_index_python.packages import get_package_share_directory
 from launch import LaunchDescription
+from launch.actions import Shutdown
 from launch_ros.actions import Node
 
 
@@ -13,12 +14,15 @@ from launch_ros.actions import Node
 # (docs/benchmarks.md).
 NODE_ENV = {"OPENBLAS_NUM_THREADS": "1", "OMP_NUM_THREADS": "1"}
 
+# A node that exits (fails, or is killed) ends the whole launch, as `radarpose demo` / `run` do.
+STOP_ALL = [Shutdown(reason="a radarpose node exited")]
+
 
 def generate_launch_description():
     params = os.path.join(get_package_share_directory("radarpose_ros"), "config", "smoke.yaml")
     return LaunchDescription([
-        Node(package="radarpose_ros", additional_env=NODE_ENV, executable="adc_test_pattern", name="adc_test_pattern",
+        Node(package="radarpose_ros", additional_env=NODE_ENV, on_exit=STOP_ALL, executable="adc_test_pattern", name="adc_test_pattern",
              parameters=[params], output="screen"),
-        Node(package="radarpose_ros", additional_env=NODE_ENV, executable="adc_monitor", name="adc_monitor",
+        Node(package="radarpose_ros", additional_env=NODE_ENV, on_exit=STOP_ALL, executable="adc_monitor", name="adc_monitor",
              parameters=[params], output="screen"),
     ])
