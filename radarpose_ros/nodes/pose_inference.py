@@ -11,9 +11,11 @@ the ``smoothing`` parameter sets one (core.smoothing).
 from __future__ import annotations
 
 import time
+from pathlib import Path
 
 import numpy as np
 from rclpy.node import Node
+from rclpy.parameter import Parameter
 from sensor_msgs.msg import PointCloud2
 from visualization_msgs.msg import MarkerArray
 
@@ -46,6 +48,8 @@ class PoseInferenceNode(Node):
             self._model = PoseModel(model_path, list(providers), log=self.get_logger().warning)
         except ModelError as error:
             raise NodeStartError(f"pose model refused: {error}") from None
+        # `ros2 param get /pose_inference model` shows the model loaded, not the '' that means the default.
+        self.set_parameters([Parameter("model", value=str(Path(model_path).resolve()))])
         # A model trained on windows of several single-frame clouds (MARS) sees the same here.
         self._stage = PoseStage(self._model, params)
         self._skeleton_pub = self.create_publisher(Skeleton, "/radar/skeleton", RELIABLE_QOS)

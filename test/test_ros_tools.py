@@ -1,0 +1,115 @@
+"""A ROS user's path with the real ROS 2 tools (ros2 launch, topic, node, param, built by `make setup` from
+../shared/vendor/ros2-jazzy): the demo through `ros2 launch`, every topic the README lists through
+`ros2 topic echo --once`, the parameters a user looks at through `ros2 param get`, and a node that dies
+ending the launch."""
+from __future__ import annotations
+
+import os
+import signal
+import subprocess
+import time
+
+import pytest
+
+from conftest import REPO
+
+VENV = REPO / ".venv"
+ROS2 = VENV / "bin" / "ros2"
+
+pytestmark = pytest.mark.skipif(not ROS2.exists(), reason="the ROS 2 command-line tools are not installed "
+                                                            "(make setup installs them from ../shared/vendor)")
+
+# Every topic of the README's table that the demo graph publishes, with its type.
+TOPICS = {
+    "/radar/adc": "radarpose_msgs/msg/RadarFrame",
+    "/radar/detections": "radarpose_msgs/msg/RadarDetections",
+    "/radar/range_doppler": "sensor_msgs/msg/Image",
+    "/radar/points": "sensor_msgs/msg/PointCloud2",
+    "/radar/skeleton": "radarpose_msgs/msg/Skeleton",
+    "/radar/skeleton/markers": "visualization_msgs/msg/MarkerArray",
+    "/ground_truth/skeleton": "radarpose_msgs/msg/Skeleton",
+    "/diagnostics": "diagnostic_msgs/msg/DiagnosticArray",
+}
+NODES = {"/dca1000_ingest", "/range_doppler", "/mvdr_pointcloud", "/pose_inference", "/sim_ground_truth",
+         "/adc_monitor"}
+
+
+def _env() -> dict[str, str]:
+    env = dict(os.environ)
+    env["AMENT_PREFIX_PATH"] = str(VENV)
+    env["PATH"] = f"{VENV / 'bin'}{os.pathsep}{env.get('PATH', '')}"
+    return env
+
+
+def _ros2(*args: str, timeout: float = 30.0) -> subprocess.CompletedProcess:
+    return subprocess.run([str(ROS2), *args], capture_output=True, text=True, timeout=timeout, env=_env())
+
+
+def _launch(name: str) -> subprocess.Popen:
+    return subprocess.Popen([str(ROS2), "launch", "radarpose_ros", name], stdout=subprocess.PIPE,
+                            stderr=subprocess.STDOUT, text=True, env=_env(), start_new_session=True)
+
+
+def _wait_for_skeletons(timeout_s: float = 90.0) -> None:
+    deadline = time.monotonic() + timeout_s
+    while time.monotonic() < deadline:
+        try:
+            result = _ros2("topic", "echo", "--once", "--no-arr", "/radar/skeleton", TOPICS["/radar/skeleton"],
+                           timeout=20)
+            if result.returncode == 0 and "track_id" in result.stdout:
+                return
+        except subprocess.TimeoutExpired:
+            pass
+    raise AssertionError("no skeleton from the launched demo graph")
+
+
+def _stop(process: subprocess.Popen) -> str:
+    if process.poll() is None:
+        os.killpg(process.pid, signal.SIGINT)
+    try:
+        output, _ = process.communicate(timeout=30)
+    except subprocess.TimeoutExpired:
+        os.killpg(process.pid, signal.SIGKILL)
+        output, _ = process.communicate()
+    return output
+
+
+def test_the_demo_through_ros2_launch_topic_node_and_param():
+    process = _launch("demo.launch.py")
+    try:
+        _wait_for_skeletons()
+        nodes = set(_ros2("node", "list").stdout.split())
+        assert NODES <= nodes, nodes
+        listed = dict(line.split(" [", 1) for line in _ros2("topic", "list", "-t").stdout.splitlines()
+                      if " [" in line)
+        for topic, type_name in TOPICS.items():
+            assert listed.get(topic) == type_name + "]", (topic, listed.get(topic))
+            result = _ros2("topic", "echo", "--once", "--no-arr", topic, type_name, timeout=30)
+            assert result.returncode == 0 and result.stdout.rstrip().endswith("---"), (topic, result.stderr)
+        model = _ros2("param", "get", "/pose_inference", "model").stdout
+        assert "pose_sim.onnx" in model and str(REPO) in model, model
+        pfa = _ros2("param", "get", "/range_doppler", "cfar_pfa").stdout
+        assert "0.0001" in pfa, pfa
+        described = _ros2("param", "describe", "/mvdr_pointcloud", "mounting_height_m").stdout
+        assert "height of the radar above the floor" in described and "0.1" in described, described
+    finally:
+        output = _stop(process)
+    assert process.returncode == 0, output[-3000:]
+    assert "Traceback" not in output, output[output.find("Traceback") - 500:][:3000]
+
+
+def test_a_node_that_dies_ends_the_launch():
+    process = _launch("demo.launch.py")
+    try:
+        _wait_for_skeletons()
+        pids = subprocess.run(["pgrep", "-f", "radarpose_ros/pose_inference|lib/radarpose_ros/pose_inference"],
+                              capture_output=True, text=True).stdout.split()
+        assert pids, "pose_inference not found"
+        for pid in pids:
+            os.kill(int(pid), signal.SIGKILL)
+        process.wait(60)  # the launch ends by itself
+    finally:
+        output = _stop(process)
+    assert "process[pose_inference-4] was required: shutting down launched system" in output, output[-3000:]
+    for name in ("range_doppler", "mvdr_pointcloud", "dca1000_ingest", "adc_monitor"):
+        assert f"process[{name}" in output and "finished cleanly" in output
