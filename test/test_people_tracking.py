@@ -1,0 +1,127 @@
+"""Several people: person candidates in a cloud (core.people) and tracks over frames (core.tracking),
+on simulated clouds of two and three people through the nodes' pipeline, a real MARS cloud, and
+synthetic walkers that cross and hide."""
+from __future__ import annotations
+
+import numpy as np
+import pytest
+
+from conftest import REPO
+from radarpose_ros.core.adc import raw_to_cube
+from radarpose_ros.core.people import SegmentParams, segment
+from radarpose_ros.core.pipeline import PipelineParams, RawChain
+from radarpose_ros.core.radar_config import load_cfg
+from radarpose_ros.core.scene import SceneSpec, SimulatedScene
+from radarpose_ros.core.skeleton import JOINT_INDEX
+from radarpose_ros.core.tracking import PersonTracker, TrackerParams
+
+
+@pytest.fixture(scope="module")
+def config():
+    return load_cfg(REPO / "config" / "awr1843_pose.cfg", log=lambda _: None)
+
+
+def _last_cloud(config, spec):
+    scene = SimulatedScene(config, spec)
+    # People stand up to 0.9 m either side: the region of interest is widened beyond the study's y [-1, 2], short of the side walls.
+    wide = PipelineParams.from_values({"mvdr_pointcloud": {"roi_y_min": -1.6, "roi_y_max": 1.6}})
+    chain = RawChain(wide.with_mounting(scene.mounting))
+    for k in range(20):
+        words, truths = scene.frame(k)
+        cloud = chain.cloud(raw_to_cube(words, config), config, k)
+    xyz = scene.mounting.radar_to_canonical(np.stack([cloud["x"], cloud["y"], cloud["z"]], axis=1))
+    pelvises = [scene.mounting.radar_to_canonical(t.joints)[[JOINT_INDEX["left_hip"], JOINT_INDEX["right_hip"]]]
+                .mean(axis=0)[:2] for t in truths]
+    return xyz, cloud["intensity"], np.array(pelvises)
+
+
+@pytest.mark.parametrize("subjects, multipath, seed", [(2, False, 3), (2, True, 4), (3, True, 5)])
+def test_simulated_people_are_found_where_they_stand(config, subjects, multipath, seed):
+    xyz, intensity, pelvises = _last_cloud(config, SceneSpec(duration_s=1.0, seed=seed, subjects=subjects,
+                                                             multipath=multipath))
+    candidates = segment(xyz, intensity)
+    assert len(candidates) == subjects, [(c.centre.round(2), c.points, round(c.power)) for c in candidates]
+    centres = np.array([c.centre for c in candidates])
+    for pelvis in pelvises:
+        assert np.min(np.linalg.norm(centres - pelvis, axis=1)) < 0.3, (pelvis, centres)
+
+
+def test_a_real_mars_cloud_is_one_person(shared_data):
+    """MARS's recordings hold one person: one candidate, on the person (its clouds and the Kinect differ
+    laterally by up to 0.45 m in places)."""
+    from radarpose_ros.mars import read_pair
+
+    _, clouds, joints = read_pair(shared_data / "mars" / "subject4_radar_validate.csv",
+                                  shared_data / "mars" / "subject4_kinect_validate.csv")
+    found = 0
+    for k in range(200, 1400, 100):
+        window = np.concatenate(clouds[k - 8:k + 1])
+        xyz = np.stack([window["x"], window["y"], window["z"]], axis=1)
+        # MARS's clouds are sparse (an IWR1443, 20-60 points a frame): smaller candidates, and no splitting
+        # at density peaks, which a sparse moving arm makes (the split is checked on three simulated people).
+        candidates = segment(xyz, window["intensity"], SegmentParams(min_points=30, min_height_m=0.4,
+                                                                     split_min_separation_m=np.inf))
+        if candidates:
+            pelvis = joints[k][[JOINT_INDEX["left_hip"], JOINT_INDEX["right_hip"]]].mean(axis=0)[:2]
+            assert np.linalg.norm(candidates[0].centre - pelvis) < 0.5  # a sparse cloud (20-60 points a frame)
+            found += 1
+        assert len(candidates) <= 1
+    assert found >= 10
+
+
+def test_clutter_and_a_floor_patch_are_not_people():
+    rng = np.random.default_rng(1)
+    lone = rng.normal([2.0, 0.5, 0.0], 0.02, (20, 3))  # a small reflector: too few points
+    floor = np.column_stack([rng.uniform(3, 3.6, 300), rng.uniform(-1, -0.4, 300), rng.normal(-1, 0.02, 300)])
+    assert segment(np.concatenate([lone, floor])) == []
+
+
+def _walkers(frames: int, rng):
+    """Two people crossing each other's path at 1 m/s, and their noisy centre measurements."""
+    t = np.arange(frames) / 30.0
+    a = np.column_stack([2.0 + 0.0 * t, -1.2 + 1.0 * t])
+    b = np.column_stack([2.6 + 0.0 * t, 1.2 - 1.0 * t])
+    return t, a, b, a + rng.normal(0, 0.05, a.shape), b + rng.normal(0, 0.05, b.shape)
+
+
+def test_two_walkers_who_cross_keep_their_ids():
+    rng = np.random.default_rng(2)
+    t, a, b, ma, mb = _walkers(75, rng)
+    tracker = PersonTracker()
+    ids_a, ids_b = [], []
+    for k in range(len(t)):
+        tracks = tracker.update(t[k], np.stack([ma[k], mb[k]]))
+        for track in tracks:
+            if np.linalg.norm(track.position - a[k]) < 0.3:
+                ids_a.append(track.track_id)
+            elif np.linalg.norm(track.position - b[k]) < 0.3:
+                ids_b.append(track.track_id)
+    assert len(ids_a) >= 65 and len(ids_b) >= 65  # confirmed after 5 frames
+    assert len(set(ids_a)) == 1 and len(set(ids_b)) == 1 and ids_a[0] != ids_b[0]
+
+
+def test_a_person_hidden_for_most_of_a_second_keeps_the_id_and_noise_never_becomes_a_track():
+    rng = np.random.default_rng(3)
+    t, a, _, ma, _ = _walkers(120, rng)
+    tracker = PersonTracker(TrackerParams(max_missed=30))
+    seen_ids, confirmed_noise = set(), 0
+    for k in range(len(t)):
+        measurements = [] if 40 <= k < 65 else [ma[k]]  # hidden for 25 frames (0.83 s)
+        if k % 7 == 0:  # a one-frame false candidate somewhere else
+            measurements.append(rng.uniform([1.0, -2.0], [4.0, 2.0]))
+        for track in tracker.update(t[k], np.array(measurements).reshape(-1, 2)):
+            if np.linalg.norm(track.position - a[k]) < 0.5:
+                seen_ids.add(track.track_id)
+            else:
+                confirmed_noise += 1
+    assert len(seen_ids) == 1 and confirmed_noise == 0
+    # Gone for longer than max_missed: the track ends, a return is a new person.
+    tracker = PersonTracker(TrackerParams(max_missed=10))
+    first = tracker.update(0.0, [[2, 0]])
+    for k in range(1, 6):
+        first = tracker.update(k / 30, [[2, 0]])
+    for k in range(6, 30):
+        tracker.update(k / 30, np.zeros((0, 2)))
+    assert not tracker.tracks
+    again = [tracker.update(k / 30, [[2, 0]]) for k in range(30, 36)][-1]
+    assert again and again[0].track_id != first[0].track_id
