@@ -32,14 +32,14 @@ def _last_cloud(config, spec):
     xyz = scene.mounting.radar_to_canonical(np.stack([cloud["x"], cloud["y"], cloud["z"]], axis=1))
     pelvises = [scene.mounting.radar_to_canonical(t.joints)[[JOINT_INDEX["left_hip"], JOINT_INDEX["right_hip"]]]
                 .mean(axis=0)[:2] for t in truths]
-    return xyz, cloud["intensity"], np.array(pelvises)
+    return xyz, cloud["intensity"], cloud["velocity"], np.array(pelvises)
 
 
 @pytest.mark.parametrize("subjects, multipath, seed", [(2, False, 3), (2, True, 4), (3, True, 5)])
 def test_simulated_people_are_found_where_they_stand(config, subjects, multipath, seed):
-    xyz, intensity, pelvises = _last_cloud(config, SceneSpec(duration_s=1.0, seed=seed, subjects=subjects,
-                                                             multipath=multipath))
-    candidates = segment(xyz, intensity)
+    xyz, intensity, velocity, pelvises = _last_cloud(config, SceneSpec(duration_s=1.0, seed=seed,
+                                                                       subjects=subjects, multipath=multipath))
+    candidates = segment(xyz, intensity, velocity=velocity)
     assert len(candidates) == subjects, [(c.centre.round(2), c.points, round(c.power)) for c in candidates]
     centres = np.array([c.centre for c in candidates])
     for pelvis in pelvises:
@@ -60,7 +60,8 @@ def test_a_real_mars_cloud_is_one_person(shared_data):
         # MARS's clouds are sparse (an IWR1443, 20-60 points a frame): smaller candidates, and no splitting
         # at density peaks, which a sparse moving arm makes (the split is checked on three simulated people).
         candidates = segment(xyz, window["intensity"], SegmentParams(min_points=30, min_height_m=0.4,
-                                                                     split_min_separation_m=np.inf))
+                                                                     split_min_separation_m=np.inf),
+                             velocity=window["velocity"])
         if candidates:
             pelvis = joints[k][[JOINT_INDEX["left_hip"], JOINT_INDEX["right_hip"]]].mean(axis=0)[:2]
             assert np.linalg.norm(candidates[0].centre - pelvis) < 0.5  # a sparse cloud (20-60 points a frame)
@@ -74,6 +75,9 @@ def test_clutter_and_a_floor_patch_are_not_people():
     lone = rng.normal([2.0, 0.5, 0.0], 0.02, (20, 3))  # a small reflector: too few points
     floor = np.column_stack([rng.uniform(3, 3.6, 300), rng.uniform(-1, -0.4, 300), rng.normal(-1, 0.02, 300)])
     assert segment(np.concatenate([lone, floor])) == []
+    # A cabinet: tall and large enough, but still (no point moves).
+    cabinet = np.column_stack([rng.uniform(3.6, 4.0, 300), rng.uniform(1.0, 1.4, 300), rng.uniform(-0.7, 0.0, 300)])
+    assert len(segment(cabinet)) == 1 and segment(cabinet, velocity=np.zeros(300)) == []
 
 
 def _walkers(frames: int, rng):
@@ -125,3 +129,42 @@ def test_a_person_hidden_for_most_of_a_second_keeps_the_id_and_noise_never_becom
     assert not tracker.tracks
     again = [tracker.update(k / 30, [[2, 0]]) for k in range(30, 36)][-1]
     assert again and again[0].track_id != first[0].track_id
+
+
+def _session_clouds(config, spec, frames, roi=1.6):
+    scene = SimulatedScene(config, spec)
+    params = PipelineParams.from_values({"mvdr_pointcloud": {"roi_y_min": -roi, "roi_y_max": roi}})
+    chain = RawChain(params.with_mounting(scene.mounting))
+    period = int(config.frame_period_s * 1e9)
+    for k in range(frames):
+        words, truths = scene.frame(k)
+        yield k * period, chain.cloud(raw_to_cube(words, config), config, k), truths
+
+
+def test_people_stage_gives_each_person_a_tracked_skeleton(config):
+    """Two people in a furnished room, 2 s through the nodes' pipeline and PeopleStage: from the time a track
+    is confirmed, both people have a skeleton on them in every frame, with two stable track_ids."""
+    from radarpose_ros.core.pipeline import PeopleStage
+    from radarpose_ros.pose_model import PoseModel
+
+    model = PoseModel(str(REPO / "config" / "models" / "pose_sim.onnx"))
+    stage = PeopleStage(model, PipelineParams())
+    ids: dict[int, set] = {0: set(), 1: set()}
+    errors, found, frames = [], 0, 0
+    for k, (stamp, cloud, truths) in enumerate(_session_clouds(config, SceneSpec(duration_s=2.5, seed=4,
+                                                                                 subjects=2), 60)):
+        people = stage.push(stamp, cloud)
+        if k < 20:  # the snapshot history, the cloud window and the confirmation fill
+            continue
+        frames += 1
+        for person_index, truth in enumerate(truths):
+            pelvis = truth.joints[[JOINT_INDEX["left_hip"], JOINT_INDEX["right_hip"]]].mean(axis=0)
+            near = [p for p in people if np.linalg.norm(p.position[:2] - pelvis[:2]) < 0.4]
+            if near:
+                found += 1
+                ids[person_index].add(near[0].track_id)
+                errors.append(np.linalg.norm(near[0].joints - truth.joints, axis=1).mean())
+        assert len(people) <= 2
+    assert found == 2 * frames, (found, frames)
+    assert all(len(v) == 1 for v in ids.values()) and ids[0] != ids[1]
+    assert np.mean(errors) < 0.25, np.mean(errors)  # on the person (the shipped model, a short session)

@@ -8,8 +8,10 @@ x along the floor away from the radar), where people stand upright on the floor 
    a person's arms and legs stay with the body; a component holding two torsos (people whose arms
    touch) is split: its smoothed point density has two peaks at least ``split_min_separation_m``
    apart, the second at least ``split_min_density`` of the first, and each point goes to the nearer;
-2. a candidate needs ``min_points`` points and a height extent (top minus bottom of its points) of
-   ``min_height_m``: clutter, a lone reflection or a patch of the floor is not a person;
+2. a candidate needs ``min_points`` points, a height extent (top minus bottom of its points) of
+   ``min_height_m`` and ``min_moving_fraction`` of its points with a radial velocity of at least
+   ``moving_m_s`` (a person is never quite still; furniture and walls are): clutter, a lone
+   reflection or a patch of the floor is not a person;
 3. a floor-bounce ghost of a person (core.fmcw_sim: the path via the floor is longer, so its
    points lie farther along the same bearing, and weaker) is dropped: a candidate behind a stronger
    one within ``ghost_bearing_deg``, farther by at most ``ghost_max_gap_m``, with less than
@@ -31,6 +33,8 @@ class SegmentParams:
     cluster_radius_m: float = 0.25
     min_points: int = 60
     min_height_m: float = 0.5
+    min_moving_fraction: float = 0.05
+    moving_m_s: float = 0.02
     ghost_bearing_deg: float = 12.0
     ghost_max_gap_m: float = 3.0
     ghost_power_ratio: float = 0.35
@@ -52,11 +56,13 @@ class Candidate:
         return len(self.indices)
 
 
-def segment(xyz: np.ndarray, intensity: np.ndarray | None = None,
-            params: SegmentParams = SegmentParams()) -> list[Candidate]:
-    """Person candidates of a cloud (``xyz`` [N, 3] in the canonical frame), strongest first."""
+def segment(xyz: np.ndarray, intensity: np.ndarray | None = None, params: SegmentParams = SegmentParams(),
+            velocity: np.ndarray | None = None) -> list[Candidate]:
+    """Person candidates of a cloud (``xyz`` [N, 3] in the canonical frame), strongest first. Without
+    ``velocity`` (radial, m/s) the moving-points test is left out."""
     xyz = np.asarray(xyz, dtype=np.float64).reshape(-1, 3)
     power_of = np.ones(len(xyz)) if intensity is None else np.asarray(intensity, dtype=np.float64)
+    moving = None if velocity is None else np.abs(np.asarray(velocity, dtype=np.float64)) >= params.moving_m_s
     if len(xyz) < params.min_points:
         return []
     lo = xyz[:, :2].min(axis=0)
@@ -89,6 +95,8 @@ def segment(xyz: np.ndarray, intensity: np.ndarray | None = None,
         z = xyz[indices, 2]
         extent = float(np.percentile(z, 98) - np.percentile(z, 2))
         if extent < params.min_height_m:
+            continue
+        if moving is not None and moving[indices].mean() < params.min_moving_fraction:
             continue
         candidates.append(Candidate(indices, np.median(xyz[indices, :2], axis=0), extent,
                                     float(power_of[indices].sum())))

@@ -30,6 +30,8 @@ from radarpose_ros.core.cfar import METHODS, CfarParams
 from radarpose_ros.core.detections import Detections, FrontEndParams, RangeDopplerFrontEnd
 from radarpose_ros.core.mounting import HEIGHT_RANGE_M, NOMINAL_HEIGHT_M, PITCH_RANGE_DEG, Mounting
 from radarpose_ros.core.mvdr import SELECTIONS, MvdrParams
+from radarpose_ros.core.people import SegmentParams
+from radarpose_ros.core.tracking import TrackerParams
 from radarpose_ros.core.pointcloud import PointCloudBuilder, RegionOfInterest
 from radarpose_ros.core.radar_config import RadarConfig
 from radarpose_ros.core.range_doppler import WINDOWS, RangeDopplerParams
@@ -133,13 +135,28 @@ MVDR_POINTCLOUD_PARAMETERS: tuple[Param, ...] = (
     Param("window_frames", 9, "frames superimposed in each cloud", range=(1, 100)),
 ) + _mounting_params()
 
+_SEG, _TRACK = SegmentParams(), TrackerParams()
+
+PEOPLE_PARAMETERS: tuple[Param, ...] = (
+    Param("max_people", 4, "people tracked at once (/radar/skeletons, /radar/people); 0: none, only /radar/skeleton",
+          range=(0, 8)),
+    Param("people_min_points", _SEG.min_points, "points a person candidate needs (core.people)", range=(1, 100000)),
+    Param("people_cluster_radius_m", _SEG.cluster_radius_m, "points this close on the floor plane are one person",
+          range=(0.05, 2.0)),
+    Param("people_min_height_m", _SEG.min_height_m, "height extent a person candidate needs, m", range=(0.0, 3.0)),
+    Param("track_confirm_frames", _TRACK.confirm_hits, "frames a new person must be seen before it is published",
+          range=(1, 100)),
+    Param("track_max_missed_frames", _TRACK.max_missed, "frames a person may go unseen and keep its track_id",
+          range=(0, 1000)),
+)
+
 POSE_INFERENCE_PARAMETERS: tuple[Param, ...] = (
     Param("min_points", 10, "clouds with fewer points give no skeleton", range=(1, 10000)),
     Param("smoothing", 0.0, "weight of the newest skeleton in an exponential average over the stream (1: none); "
                             "0: the model's own (its metadata)", range=(0.0, 1.0)),
     Param("height_adaptation", True, "scale skeletons to the person's height estimated over the stream, when the "
                                      "model carries a fit for it (core.height); false: as the network gives them"),
-) + _mounting_params()
+) + _mounting_params() + PEOPLE_PARAMETERS
 
 STAGE_PARAMETERS: dict[str, tuple[Param, ...]] = {
     "range_doppler": RANGE_DOPPLER_PARAMETERS,
@@ -392,3 +409,77 @@ class PoseStage:
             return np.zeros((0,) + raw.shape[1:])
         joints = smooth_skeletons(stamps_ns, adapt_heights(stamps_ns, raw, self.adaptation), self.weight)
         return self.mounting.canonical_to_radar(joints)
+
+
+@dataclasses.dataclass
+class PersonEstimate:
+    """One tracked person of a frame: its track, where it stands and moves (radar_link, m and m/s, the
+    floor-plane position at the height of the radar), and its skeleton (radar_link) from its own points."""
+
+    track_id: int
+    position: np.ndarray  # [3]
+    velocity: np.ndarray  # [3]
+    joints: np.ndarray  # [13, 3]
+    points: int
+
+
+class PeopleStage:
+    """Clouds -> one tracked skeleton per person (issue: several people at once).
+
+    Each frame: the cloud (in the canonical frame of the mounting) cut into person candidates
+    (core.people), the candidates tracked over frames (core.tracking), and the model run on every
+    confirmed track's own points in one batched call; each track keeps its own height adaptation and
+    smoothing, as ``PoseStage`` keeps them for the whole cloud. Non-finite points are dropped first.
+    """
+
+    def __init__(self, model, params: PipelineParams | None = None):
+        from radarpose_ros.core.tracking import PersonTracker
+
+        params = params or PipelineParams()
+        v = params.pose_inference
+        self.model = model
+        self.params = params
+        self.max_people = int(v["max_people"])
+        self.mounting = params.pose_mounting
+        self.segment_params = dataclasses.replace(SegmentParams(), min_points=int(v["people_min_points"]),
+                                                  cluster_radius_m=float(v["people_cluster_radius_m"]),
+                                                  min_height_m=float(v["people_min_height_m"]))
+        self.tracker = PersonTracker(dataclasses.replace(TrackerParams(), confirm_hits=int(v["track_confirm_frames"]),
+                                                         max_missed=int(v["track_max_missed_frames"])))
+        self._stages: dict[int, PoseStage] = {}  # per track: its post-processing over the stream
+        self._finite = PoseStage(model, params)._finite
+
+    def push(self, stamp_ns: int, cloud: np.ndarray) -> list[PersonEstimate]:
+        from radarpose_ros.core.people import segment
+
+        if self.max_people == 0:
+            return []
+        cloud = self._finite(cloud)
+        xyz = self.mounting.cloud_to_canonical(cloud)
+        xyz = np.stack([xyz["x"], xyz["y"], xyz["z"]], axis=1) if xyz.dtype.names else xyz
+        names = cloud.dtype.names or ()
+        candidates = segment(xyz, cloud["intensity"] if "intensity" in names else None, self.segment_params,
+                             cloud["velocity"] if "velocity" in names else None)
+        tracks = self.tracker.update(stamp_ns * 1e-9, np.array([c.centre for c in candidates]).reshape(-1, 2))
+        seen = [t for t in tracks if t.measurement is not None][:self.max_people]
+        live = {t.track_id for t in self.tracker.tracks}
+        for gone in set(self._stages) - live:
+            del self._stages[gone]
+        if not seen:
+            return []
+        clouds = [cloud[candidates[t.measurement].indices] for t in seen]
+        raw = self.model.predict_many([self.mounting.cloud_to_canonical(c) for c in clouds], 64)
+        out = []
+        for track, part, joints in zip(seen, clouds, raw):
+            if not np.all(np.isfinite(joints)):
+                continue
+            stage = self._stages.setdefault(track.track_id, PoseStage(self.model, self.params))
+            if stage._height is not None:
+                joints = stage._height.push(stamp_ns, joints)
+            joints = stage._smoother.push(stamp_ns, joints)
+            level = np.array([[track.state[0], track.state[1], 0.0]])
+            motion = np.array([[track.state[2], track.state[3], 0.0]])
+            out.append(PersonEstimate(track.track_id, self.mounting.level_to_radar(level)[0],
+                                      self.mounting.level_to_radar(motion)[0],
+                                      self.mounting.canonical_to_radar(joints), len(part)))
+        return out

@@ -14,24 +14,25 @@ import time
 from pathlib import Path
 
 import numpy as np
+from geometry_msgs.msg import Pose, PoseArray
 from rclpy.node import Node
 from rclpy.parameter import Parameter
 from sensor_msgs.msg import PointCloud2
 from visualization_msgs.msg import MarkerArray
 
-from radarpose_msgs.msg import Skeleton
+from radarpose_msgs.msg import Skeleton, SkeletonArray
 
-from radarpose_ros.core.pipeline import POSE_INFERENCE_PARAMETERS, PipelineParams, PoseStage
+from radarpose_ros.core.pipeline import POSE_INFERENCE_PARAMETERS, PeopleStage, PipelineParams, PoseStage
 from radarpose_ros.core.timesync import stamp_ns
 from radarpose_ros.pose_model import ModelError, PoseModel
 from radarpose_ros.paths import DEFAULT_POSE_MODEL, config_path
 from radarpose_ros.ros import diagnostics
 from radarpose_ros.ros.conversions import ConversionError, array_from_pointcloud2, skeleton_from_array
-from radarpose_ros.ros.markers import skeleton_markers
+from radarpose_ros.ros.guard import subscribe
+from radarpose_ros.ros.markers import skeleton_markers, track_colour
 from radarpose_ros.ros.params import ParameterSet
 from radarpose_ros.ros.qos import RELIABLE_QOS, SENSOR_QOS
 from radarpose_ros.ros.spin import NodeStartError, run_nodes
-from radarpose_ros.ros.guard import subscribe
 
 
 class PoseInferenceNode(Node):
@@ -52,8 +53,14 @@ class PoseInferenceNode(Node):
         self.set_parameters([Parameter("model", value=str(Path(model_path).resolve()))])
         # A model trained on windows of several single-frame clouds (MARS) sees the same here.
         self._stage = PoseStage(self._model, params)
+        self._people = PeopleStage(self._model, params)
         self._skeleton_pub = self.create_publisher(Skeleton, "/radar/skeleton", RELIABLE_QOS)
         self._marker_pub = self.create_publisher(MarkerArray, "/radar/skeleton/markers", RELIABLE_QOS)
+        self._skeletons_pub = self.create_publisher(SkeletonArray, "/radar/skeletons", RELIABLE_QOS)
+        self._people_pub = self.create_publisher(PoseArray, "/radar/people", RELIABLE_QOS)
+        self._people_marker_pub = self.create_publisher(MarkerArray, "/radar/skeletons/markers", RELIABLE_QOS)
+        self.people_frames = 0
+        self.last_people = 0
         subscribe(self, PointCloud2, "/radar/points", self._on_cloud, SENSOR_QOS)
         self.clouds = 0
         self.skeletons = 0
@@ -76,6 +83,7 @@ class PoseInferenceNode(Node):
             self.rejected += 1
             self.get_logger().warning(f"cloud rejected: {error}", throttle_duration_sec=5.0)
             return
+        self._publish_people(msg.header, cloud)
         joints, points = self._stage.push(stamp_ns(msg.header), cloud)
         if joints is None:
             self.skipped += 1
@@ -88,12 +96,47 @@ class PoseInferenceNode(Node):
         self.skeletons += 1
         self._busy_s += time.perf_counter() - start
 
+    def _publish_people(self, header, cloud) -> None:
+        """One tracked skeleton per person, while anyone listens to /radar/skeletons, /radar/people or their
+        markers (the tracks start again when listening starts)."""
+        listening = (self._skeletons_pub.get_subscription_count() + self._people_pub.get_subscription_count()
+                     + self._people_marker_pub.get_subscription_count())
+        if not listening or self._people.max_people == 0:
+            return
+        people = self._people.push(stamp_ns(header), cloud)
+        self.people_frames += 1
+        self.last_people = len(people)
+        full = self._model.spec.full_cloud
+        skeletons = SkeletonArray(header=header)
+        poses = PoseArray(header=header)
+        markers = MarkerArray()
+        for person in people:
+            score = min(1.0, person.points / full)
+            confidence = np.full(len(person.joints), score, dtype=np.float32)
+            skeletons.skeletons.append(skeleton_from_array(person.joints, header, confidence, score=score,
+                                                           track_id=person.track_id))
+            pose = Pose()
+            pose.position.x, pose.position.y, pose.position.z = (float(v) for v in person.position)
+            yaw = float(np.arctan2(person.velocity[1], person.velocity[0]))  # the heading of its motion
+            pose.orientation.z, pose.orientation.w = float(np.sin(yaw / 2)), float(np.cos(yaw / 2))
+            poses.poses.append(pose)
+            if self._people_marker_pub.get_subscription_count():
+                markers.markers.extend(skeleton_markers(person.joints, confidence, header,
+                                                        namespace=f"person_{person.track_id}",
+                                                        color=track_colour(person.track_id)).markers)
+        self._skeletons_pub.publish(skeletons)
+        self._people_pub.publish(poses)
+        if markers.markers:
+            self._people_marker_pub.publish(markers)
+
     def _status(self):
         values = {"clouds": self.clouds, "skeletons": self.skeletons, "skipped_small_clouds": self.skipped,
                   "rejected_clouds": self.rejected, "dropped_nonfinite_points": self._stage.dropped_points,
                   "nonfinite_skeletons_withheld": self._stage.nonfinite_outputs,
                   "mean_inference_ms": 1e3 * self._busy_s / max(self.skeletons, 1),
                   "providers": ",".join(self._model.providers)}
+        values["people"] = self.last_people
+        values["people_frames"] = self.people_frames
         if self._stage.height_factor is not None:
             values["height_factor"] = round(self._stage.height_factor, 4)
         if not self.skeletons:

@@ -10,6 +10,15 @@ from visualization_msgs.msg import Marker, MarkerArray
 from radarpose_ros.core.skeleton import BONES
 
 
+# Distinct colours for track ids (a qualitative palette); id k takes colour k mod its length.
+TRACK_COLOURS = ((0.12, 0.47, 0.71), (1.0, 0.5, 0.05), (0.17, 0.63, 0.17), (0.84, 0.15, 0.16),
+                 (0.58, 0.4, 0.74), (0.55, 0.34, 0.29), (0.89, 0.47, 0.76), (0.74, 0.74, 0.13))
+
+
+def track_colour(track_id: int) -> tuple[float, float, float]:
+    return TRACK_COLOURS[int(track_id) % len(TRACK_COLOURS)]
+
+
 def skeleton_markers(joints: np.ndarray, confidence: np.ndarray, header: Header, namespace: str = "skeleton",
                      color: tuple[float, float, float] = (0.1, 0.8, 0.2), lifetime_s: float = 0.5) -> MarkerArray:
     """Two markers: SPHERE_LIST of the present joints and LINE_LIST of the bones between present joints."""
