@@ -168,3 +168,54 @@ def test_people_stage_gives_each_person_a_tracked_skeleton(config):
     assert found == 2 * frames, (found, frames)
     assert all(len(v) == 1 for v in ids.values()) and ids[0] != ids[1]
     assert np.mean(errors) < 0.25, np.mean(errors)  # on the person (the shipped model, a short session)
+
+
+def test_pose_inference_publishes_one_tracked_skeleton_per_person(ros_context, config):
+    """Over DDS: pose_inference fed two people's clouds publishes /radar/skeletons with two skeletons of two
+    stable track_ids, /radar/people with their positions, markers in a colour per track; /radar/skeleton
+    stays (one skeleton per cloud)."""
+    import subprocess
+
+    from geometry_msgs.msg import PoseArray
+    from std_msgs.msg import Header
+    from visualization_msgs.msg import MarkerArray
+
+    from radarpose_msgs.msg import SkeletonArray
+    from radarpose_ros.ros.conversions import pointcloud2_from_array
+    from radarpose_ros.ros.qos import RELIABLE_QOS
+
+    from conftest import node_command
+    from ros_helpers import skeleton_listener, spin_until, stop_node_process
+
+    node, executor, skeletons, publisher = skeleton_listener(ros_context, "people_listener")
+    arrays, people, markers = [], [], []
+    node.create_subscription(SkeletonArray, "/radar/skeletons", arrays.append, RELIABLE_QOS)
+    node.create_subscription(PoseArray, "/radar/people", people.append, RELIABLE_QOS)
+    node.create_subscription(MarkerArray, "/radar/skeletons/markers", markers.append, RELIABLE_QOS)
+    frames = list(_session_clouds(config, SceneSpec(duration_s=2.5, seed=4, subjects=2), 60))
+    process = subprocess.Popen(node_command("radarpose_ros.nodes.pose_inference"))
+    try:
+        assert spin_until(executor, lambda: node.count_subscribers("/radar/points") > 0
+                          and node.count_publishers("/radar/skeletons") > 0, 30.0)
+        spin_until(executor, lambda: False, 1.0)  # the node sees its subscribers
+        for stamp, cloud, _ in frames:
+            header = Header(frame_id="radar_link")
+            header.stamp.sec, header.stamp.nanosec = 1000 + stamp // 10**9, stamp % 10**9
+            publisher.publish(pointcloud2_from_array(cloud, header))
+            spin_until(executor, lambda: False, 0.03)
+        assert spin_until(executor, lambda: len(arrays) >= 50, 30.0), len(arrays)
+    finally:
+        code = stop_node_process(process, node)
+    assert code == 0
+    late = arrays[-20:]
+    assert all(len(a.skeletons) == 2 for a in late), [len(a.skeletons) for a in late]
+    ids = {s.track_id for a in late for s in a.skeletons}
+    assert len(ids) == 2 and all(i >= 0 for i in ids)
+    truths = frames[-1][2]
+    positions = np.array([[p.position.x, p.position.y] for p in people[-1].poses])
+    for truth in truths:
+        pelvis = truth.joints[[JOINT_INDEX["left_hip"], JOINT_INDEX["right_hip"]]].mean(axis=0)[:2]
+        assert np.min(np.linalg.norm(positions - pelvis, axis=1)) < 0.4
+    spaces = {m.ns for array in markers[-5:] for m in array.markers}
+    assert spaces == {f"person_{i}" for i in ids}
+    assert skeletons  # the single-person topic is still there
