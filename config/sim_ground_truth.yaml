@@ -6,3 +6,7 @@ sim_ground_truth:
     scene_duration_s: 20.0   # [0.1, 3600] the fake DCA1000's --scene-duration
     subjects: 1              # [0, 8] people in the scene
     poses: "star,arms_raised,left_arm_extension,right_arm_extension,freeze"
+    motions: [""]            # clips the people follow (the fake DCA1000's --motion); [""] = none
+    mount_height_m: 0.0      # [0, 5] the fake DCA1000's --mount-height; 0 = the default 1 m
+    mount_pitch_deg: 0.0     # [-60, 60] its --mount-pitch
+    randomise: false         # its --randomise

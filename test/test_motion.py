@@ -216,3 +216,44 @@ def test_presets_are_unchanged_by_the_segment_lengths_option():
 
     kin = kinematics(BodyShape.average(1.75), POSES["star"].array())
     assert kin.lengths is None and kin.torso_frame is None
+
+
+def test_sim_ground_truth_follows_a_clip_as_the_fake_card_does(ros_context, config, clips_dir):
+    """sim_ground_truth with the fake card's --motion and mounting: for a frame of the stream, the truth it
+    publishes is the scene's (the same clip placement, the mounting's pitch)."""
+    import subprocess
+
+    import rclpy
+    from rclpy.executors import SingleThreadedExecutor
+    from std_msgs.msg import Header
+
+    from radarpose_msgs.msg import RadarFrame, Skeleton
+    from radarpose_ros.ros.conversions import array_from_skeleton, radar_frame_from_array
+    from radarpose_ros.ros.qos import RELIABLE_QOS, SENSOR_QOS
+
+    from conftest import node_command
+    from ros_helpers import spin_until
+
+    clip = str(clips_dir / "cmu_07_01.npz")
+    spec = SceneSpec(duration_s=5.0, seed=3, motions=(clip,), mount_height_m=1.4, mount_pitch_deg=-10.0)
+    scene = SimulatedScene(config, spec)
+    words, truths = scene.frame(40)
+    node = rclpy.create_node("truth_listener", context=ros_context)
+    executor = SingleThreadedExecutor(context=ros_context)
+    executor.add_node(node)
+    received = []
+    node.create_subscription(Skeleton, "/ground_truth/skeleton", received.append, RELIABLE_QOS)
+    publisher = node.create_publisher(RadarFrame, "/radar/adc", SENSOR_QOS)
+    process = subprocess.Popen(node_command("radarpose_ros.nodes.sim_ground_truth", "-p", "scene_seed:=3", "-p",
+                                            "scene_duration_s:=5.0", "-p", f"motions:=['{clip}']", "-p",
+                                            "mount_height_m:=1.4", "-p", "mount_pitch_deg:=-10.0"))
+    try:
+        assert spin_until(executor, lambda: node.count_subscribers("/radar/adc") > 0, 30.0)
+        assert spin_until(executor, lambda: (publisher.publish(radar_frame_from_array(
+            words, config, Header(frame_id="radar_link"), 40)), bool(received))[1], 20.0)
+    finally:
+        process.send_signal(2)
+        process.wait(20)
+        node.destroy_node()
+    joints, _ = array_from_skeleton(received[0])
+    np.testing.assert_allclose(joints, truths[0].joints, atol=1e-5)

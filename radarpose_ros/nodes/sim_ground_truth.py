@@ -10,6 +10,8 @@ started, divided by the frame size) says which frame of the session it is.
 """
 from __future__ import annotations
 
+import dataclasses
+
 import numpy as np
 from rclpy.node import Node
 from visualization_msgs.msg import MarkerArray
@@ -17,7 +19,8 @@ from visualization_msgs.msg import MarkerArray
 from radarpose_msgs.msg import RadarFrame, Skeleton
 
 from radarpose_ros.core.body import POSE_NAMES, STUDY_POSES
-from radarpose_ros.core.scene import SceneSpec, SimulatedScene
+from radarpose_ros.core.motion import MotionClipError, load_clips
+from radarpose_ros.core.scene import SceneSpec, SimulatedScene, randomised_spec
 from radarpose_ros.ros import diagnostics
 from radarpose_ros.ros.conversions import ConversionError, radar_config_from_frame, skeleton_from_array
 from radarpose_ros.ros.markers import skeleton_markers
@@ -42,6 +45,18 @@ class SimGroundTruthNode(Node):
         unknown = [p for p in self._poses if p not in POSE_NAMES]
         if unknown or not self._poses:
             raise ParameterError(f"parameter 'poses': unknown pose(s) {unknown or poses!r}; known: {sorted(POSE_NAMES)}")
+        motions = params.declare("motions", [""], "motion-capture clips (files or folders) the people follow instead "
+                                 "of poses (the fake DCA1000's --motion); [''] = none")
+        self._motions = tuple(m for m in motions if m)
+        self._mount_height = params.declare("mount_height_m", 0.0, "the radar's height above the floor (the fake "
+                                            "DCA1000's --mount-height); 0 = the default 1 m", range=(0.0, 5.0))
+        self._mount_pitch = params.declare("mount_pitch_deg", 0.0, "the radar's pitch (--mount-pitch), deg",
+                                           range=(-60.0, 60.0))
+        self._randomise = params.declare("randomise", False, "the scene drawn as `--randomise` draws it (one person)")
+        try:
+            load_clips(self._motions)  # a bad clip: one error at start
+        except MotionClipError as error:
+            raise ParameterError(f"parameter 'motions': {error}") from None
         self._scene: SimulatedScene | None = None
         self._cycle = 1
         self.published = 0
@@ -59,18 +74,32 @@ class SimGroundTruthNode(Node):
                 self.bad_frames += 1
                 self.get_logger().warning(f"frame {msg.frame_number} rejected: {error}", throttle_duration_sec=5.0)
                 return
-            # Only the people matter here: no room, noise or leakage to build.
-            self._scene = SimulatedScene(config, SceneSpec(duration_s=self._duration, seed=self._seed,
-                                                           subjects=self._subjects, poses=self._poses, room=None,
-                                                           noise=False, leakage=False))
+            self._scene = SimulatedScene(config, self._spec())
             self._cycle = max(1, self._scene.frames)
         t = self._scene.frame_time_s(msg.frame_number % self._cycle)
+        mounting = self._scene.mounting
         for track, person in enumerate(self._scene.people):
             joints, label = person.joints(t)
+            if mounting.pitch_deg:
+                joints = mounting.level_to_radar(joints)
             self._skeleton_pub.publish(skeleton_from_array(joints, msg.header, track_id=track, pose_label=label))
             self._marker_pub.publish(skeleton_markers(joints, np.ones(len(joints)), msg.header,
                                                      namespace=f"truth_{track}", color=(0.9, 0.6, 0.1)))
         self.published += 1
+
+    def _spec(self) -> SceneSpec:
+        """The fake card's scene, people only: no room, noise or leakage to build (they do not move people)."""
+        if self._randomise:
+            spec = randomised_spec(self._seed, self._duration, self._motions, self._poses)
+        else:
+            spec = SceneSpec(duration_s=self._duration, seed=self._seed, subjects=self._subjects, poses=self._poses,
+                             motions=self._motions)
+        changes = {"room": None, "noise": False, "leakage": False}
+        if self._mount_height:
+            changes["mount_height_m"] = self._mount_height
+        if self._mount_pitch:
+            changes["mount_pitch_deg"] = self._mount_pitch
+        return dataclasses.replace(spec, **changes)
 
     def _status(self):
         level = diagnostics.OK if self.published and not self.bad_frames else diagnostics.WARN
