@@ -36,13 +36,17 @@ def _positive(text: str) -> float:
     return value
 
 
+class CliError(Exception):
+    """A user's mistake or an input that cannot be used: ``main`` prints it as one line
+    (``radarpose <command>: <message>``) and exits 2."""
+
+
 def _run_reporting(command: str, call, errors: tuple[type[Exception], ...]):
-    """``call()``, or None after printing one line for an expected error (exit code 2 for the caller)."""
+    """``call()``, with an expected error turned into a CliError (one line, exit 2)."""
     try:
         return call()
     except errors as error:
-        print(f"radarpose {command}: {error}", file=sys.stderr)
-        return None
+        raise CliError(str(error)) from None
 
 
 def _inspect(args: argparse.Namespace) -> int:
@@ -52,8 +56,6 @@ def _inspect(args: argparse.Namespace) -> int:
         from radarpose_ros.bags import BagError, bag_topics
 
         topics = _run_reporting("inspect", lambda: bag_topics(args.file), (BagError,))
-        if topics is None:
-            return 2
         if args.json:
             print(json.dumps(topics, indent=2))
         else:
@@ -61,8 +63,6 @@ def _inspect(args: argparse.Namespace) -> int:
                 print(f"{topic:<28} {entry['type']:<36} {entry['count']:>7} messages {entry['rate_hz']:8.2f} Hz")
         return 0
     config = _run_reporting("inspect", lambda: load_cfg(args.file), (ConfigError,))
-    if config is None:
-        return 2
     print(json.dumps(config.summary(), indent=2) if args.json else format_summary(config))
     return 0
 
@@ -75,12 +75,9 @@ def _evaluate(args: argparse.Namespace) -> int:
 
     model = args.model or str(config_path(f"models/{DEFAULT_POSE_MODEL}"))
     if args.workers < 0:
-        print("radarpose evaluate: --workers must be 0 (one per core) or more", file=sys.stderr)
-        return 2
+        raise CliError("--workers must be 0 (one per core) or more")
     if not 0.0 <= args.smoothing <= 1.0:
-        print(f"radarpose evaluate: --smoothing must be in [0, 1] (0: the model's own), got {args.smoothing}",
-              file=sys.stderr)
-        return 2
+        raise CliError(f"--smoothing must be in [0, 1] (0: the model's own), got {args.smoothing}")
     from radarpose_ros.core.mounting import MountingError
     from radarpose_ros.core.pipeline import PipelineParamError
 
@@ -93,8 +90,6 @@ def _evaluate(args: argparse.Namespace) -> int:
 
     report = _run_reporting("evaluate", run, (EvaluationError, BagError, ModelError, PipelineParamError,
                                               MountingError, CalibrationError))
-    if report is None:
-        return 2
     if args.json:
         write_report(report, args.json)
     print(f"{report['bag']}: MPJPE {report['mpjpe_m'] * 100:.1f} cm, MAE {report['mae_m'] * 100:.1f} cm over "
@@ -126,12 +121,12 @@ def _process(args: argparse.Namespace) -> int:
         return process_bag(args.bag, args.out, model, params, storage=args.storage, detections=args.detections,
                            progress=progress)
 
-    report = _run_reporting("process", run, (BagError, ModelError, PipelineParamError, MountingError,
-                                             CalibrationError))
-    if not args.no_progress:
-        sys.stderr.write("\n")
-    if report is None:
-        return 2
+    try:
+        report = _run_reporting("process", run, (BagError, ModelError, PipelineParamError, MountingError,
+                                                 CalibrationError))
+    finally:
+        if not args.no_progress:
+            sys.stderr.write("\n")
     for warning in report.warnings:
         print(f"warning: {warning}")
     bad = f", {report.bad_frames} unreadable frames skipped" if report.bad_frames else ""
@@ -152,8 +147,6 @@ def _repair(args: argparse.Namespace) -> int:
 
     out = args.out or str(Path(args.bag.rstrip("/")).with_name(Path(args.bag.rstrip("/")).name + "_repaired"))
     report = _run_reporting("repair", lambda: repair_bag(args.bag, out), (BagError,))
-    if report is None:
-        return 2
     for cut in report.cut:
         print(f"cut short: {cut}")
     for topic, type_name in sorted(report.unknown_types.items()):
@@ -174,15 +167,12 @@ def _calibrate(args: argparse.Namespace) -> int:
     result = _run_reporting("calibrate", lambda: calibrate_bag(args.bag, args.reflector_range, args.search,
                                                                args.topic, args.frames),
                             (CalibrationError, BagError))
-    if result is None:
-        return 2
     measured, skipped = result
     c = measured.calibration
     try:
         c.save(out, note=f"{args.bag}, reflector at {args.reflector_range} m, {measured.frames} frames")
     except OSError as error:
-        print(f"radarpose calibrate: cannot write {out}: {error.strerror}", file=sys.stderr)
-        return 2
+        raise CliError(f"cannot write {out}: {error.strerror}")
     print(f"reflector at {measured.peak_range_m:.3f} m ({measured.snr_db:.0f} dB over the floor, "
           f"{measured.frames} frames{f', {skipped} incomplete skipped' if skipped else ''}): range bias "
           f"{c.range_bias_m * 100:.1f} cm")
@@ -239,8 +229,7 @@ def _demo(args: argparse.Namespace) -> int:
     try:
         pipeline, other = parse_cpus(args.pipeline_cpus), parse_cpus(args.other_cpus)
     except ValueError as error:
-        print(f"radarpose demo: {error}", file=sys.stderr)
-        return 2
+        raise CliError(str(error)) from None
     return run_demo(duration_s=args.duration, out_dir=None if args.no_output else args.out_dir,
                     record_raw=args.record_raw, pipeline_cpus=pipeline, other_cpus=other)
 
@@ -256,8 +245,7 @@ def _run(args: argparse.Namespace) -> int:
         return run_live(params, uart_port=args.uart_port, restart=args.restart, duration_s=args.duration,
                         pipeline_cpus=pipeline, other_cpus=other)
     except (RunError, ValueError) as error:
-        print(f"radarpose run: {error}", file=sys.stderr)
-        return 2
+        raise CliError(str(error)) from None
 
 
 def _fake_dca(args: argparse.Namespace) -> int:
@@ -282,8 +270,7 @@ def _fake_dca(args: argparse.Namespace) -> int:
         else:
             source = pattern_frame_source(config, args.range, noise_std=args.noise)
     except (ConfigError, AdcBinError, ValueError) as error:
-        print(f"radarpose fake-dca: {error}", file=sys.stderr)
-        return 2
+        raise CliError(str(error)) from None
     impairments = Impairments(loss=args.loss, burst_probability=args.burst_probability,
                               burst_packets=args.burst_packets, duplicate=args.duplicate, reorder=args.reorder,
                               pause_at_frame=args.pause_at, pause_s=args.pause_s, restart_at_frame=args.restart_at,
@@ -295,8 +282,7 @@ def _fake_dca(args: argparse.Namespace) -> int:
                            max_frames=args.frames, autostart=args.autostart, keep_ledger=bool(args.ledger),
                            frame_spread_s=config.active_frame_time_s if args.spread == "active" else 0.0)
     except OSError as error:
-        print(f"radarpose fake-dca: cannot bind {args.bind_ip}:{args.config_port}: {error.strerror}", file=sys.stderr)
-        return 2
+        raise CliError(f"cannot bind {args.bind_ip}:{args.config_port}: {error.strerror}")
     # Ctrl-C and SIGTERM stop the card cleanly, also when started in the background (SIGINT ignored then).
     import signal
 
@@ -339,8 +325,6 @@ def _import_bin(args: argparse.Namespace) -> int:
     count = _run_reporting("import-bin", lambda: import_bin(args.bin, args.cfg, args.out, frame_id=args.frame_id,
                                                             storage=args.storage, log=warn),
                            (ConfigError, AdcBinError, BagError))
-    if count is None:
-        return 2
     print(f"wrote {count} RadarFrame messages on /radar/adc to {args.out}")
     return 0
 
@@ -353,8 +337,6 @@ def _import_hdf5(args: argparse.Namespace) -> int:
     count = _run_reporting("import-hdf5", lambda: import_hdf5(args.h5, args.out, tx_order=tx_order,
                                                               frame_id=args.frame_id, storage=args.storage),
                            (RawImportError, BagError))
-    if count is None:
-        return 2
     print(f"wrote {count} RadarFrame messages on /radar/adc to {args.out}")
     return 0
 
@@ -488,8 +470,7 @@ def _simulate(args: argparse.Namespace) -> int:
     from radarpose_ros.simulate import simulate_bag
 
     if not args.out and not args.dataset:
-        print("radarpose simulate: give --out BAG, --dataset NPZ or both", file=sys.stderr)
-        return 2
+        raise CliError("give --out BAG, --dataset NPZ or both")
 
     def progress(done: int, total: int) -> None:
         if not args.no_progress:
@@ -515,8 +496,6 @@ def _simulate(args: argparse.Namespace) -> int:
         return done
 
     lines = _run_reporting("simulate", run, (ConfigError, BagError, ValueError, OSError))
-    if lines is None:
-        return 2
     if args.dataset and not args.no_progress:
         sys.stderr.write("\n")
     print("\n".join(lines))
@@ -528,13 +507,10 @@ def _import_mars(args: argparse.Namespace) -> int:
     from radarpose_ros.mars import MarsError, import_mars
 
     if len(args.radar) != len(args.kinect):
-        print("radarpose import-mars: give one --kinect for every --radar", file=sys.stderr)
-        return 2
+        raise CliError("give one --kinect for every --radar")
     count = _run_reporting("import-mars", lambda: import_mars(list(zip(args.radar, args.kinect)), args.out,
                                                               frame_id=args.frame_id, storage=args.storage),
                            (MarsError, BagError))
-    if count is None:
-        return 2
     print(f"wrote {count} frames (PointCloud2 on /radar/points, Skeleton on /ground_truth/skeleton) to {args.out}")
     return 0
 
@@ -543,8 +519,7 @@ def _train(args: argparse.Namespace) -> int:
     try:
         from radarpose_ros.training.train import TrainParams, train
     except ImportError as error:
-        print(f"radarpose train needs PyTorch and onnx (pip install torch==2.13.0 onnx): {error}", file=sys.stderr)
-        return 2
+        raise CliError(f"needs PyTorch and onnx (pip install torch==2.13.0 onnx): {error}") from None
     from radarpose_ros.bags import BagError
     from radarpose_ros.dataset import Dataset, dataset_from_bag
 
@@ -561,8 +536,7 @@ def _train(args: argparse.Namespace) -> int:
         del parts  # the parts' arrays are copied into the dataset: free them before training
         extra = _derived_channels(args, spec, dataset)
     except (BagError, ValueError, OSError) as error:
-        print(f"radarpose train: {error}", file=sys.stderr)
-        return 2
+        raise CliError(str(error)) from None
     if args.save_dataset:
         dataset.save(args.save_dataset)
     params = TrainParams(epochs=args.epochs, seed=args.seed, progress=not args.no_progress,
@@ -573,8 +547,7 @@ def _train(args: argparse.Namespace) -> int:
                        description=args.description, window=args.window, k_folds=args.folds,
                        test_fraction=args.test_fraction, stretch_gap_s=args.stretch_gap)
     except ValueError as error:
-        print(f"radarpose train: {error}", file=sys.stderr)
-        return 2
+        raise CliError(str(error)) from None
     held = report["test"] or report["validation"]
     print(f"wrote {args.out}: {'test' if report['test'] else 'validation'} MPJPE {held['mpjpe_m'] * 100:.1f} cm, "
           f"MAE {held['mae_m'] * 100:.1f} cm over {held['frames']} frames ({report['epochs_run']} epochs)")
@@ -595,27 +568,23 @@ def _ensemble(args: argparse.Namespace) -> int:
 
         from radarpose_ros.training.ensemble import combine
     except ImportError as error:
-        print(f"radarpose ensemble needs onnx (pip install onnx): {error}", file=sys.stderr)
-        return 2
+        raise CliError(f"needs onnx (pip install onnx): {error}") from None
     members = []
     for path in args.models:
         try:
             members.append(onnx.load(path))
         except Exception as error:  # onnx raises OSError, DecodeError and its own types
-            print(f"radarpose ensemble: {path}: not a loadable ONNX model ({error})", file=sys.stderr)
-            return 2
+            raise CliError(f"{path}: not a loadable ONNX model ({error})")
     try:
         mirror = False if args.mirror is None else (args.mirror or True)
         combined = combine(members, mirror=mirror, description=args.description, smoothing=args.smoothing)
     except ValueError as error:
-        print(f"radarpose ensemble: {error}", file=sys.stderr)
-        return 2
+        raise CliError(str(error)) from None
     try:
         Path(args.out).parent.mkdir(parents=True, exist_ok=True)
         onnx.save(combined, args.out)
     except OSError as error:
-        print(f"radarpose ensemble: cannot write {args.out}: {error}", file=sys.stderr)
-        return 2
+        raise CliError(f"cannot write {args.out}: {error}")
     print(f"wrote {args.out}: {combined.doc_string.split(': ', 1)[1]}")
     return 0
 
@@ -641,9 +610,7 @@ def _record(args: argparse.Namespace) -> int:
         return holder[0]
 
     if args.dataset and not {"/radar/points", "/ground_truth/skeleton"} <= set(args.topics):
-        print("radarpose record: --dataset needs /radar/points and /ground_truth/skeleton among the topics",
-              file=sys.stderr)
-        return 2
+        raise CliError("--dataset needs /radar/points and /ground_truth/skeleton among the topics")
     code = run_nodes([make], stop_when=(lambda: time.monotonic() > deadline) if deadline else None)
     if holder:
         counts = ", ".join(f"{topic} {n}" for topic, n in holder[0].counts.items()) or "nothing"
@@ -660,8 +627,6 @@ def _record(args: argparse.Namespace) -> int:
         data = _run_reporting("record", lambda: Dataset.concatenate([
             dataset_from_bag(bag, _feature_spec(args), max_slop_s=args.max_slop) for bag in holder[0].bags]),
             (BagError, ValueError))
-        if data is None:
-            return 2
         data.save(args.dataset)
         print(f"paired {len(data)} clouds with ground truth within {args.max_slop} s: {args.dataset}")
     return code
@@ -675,22 +640,15 @@ def _replay(args: argparse.Namespace) -> int:
 
     bad_remap = [item for item in args.remap or [] if ":=" not in item or item.startswith(":=") or item.endswith(":=")]
     if bad_remap:
-        print(f"radarpose replay: --remap takes FROM:=TO, got '{bad_remap[0]}'", file=sys.stderr)
-        return 2
+        raise CliError(f"--remap takes FROM:=TO, got '{bad_remap[0]}'")
     remap = dict(item.split(":=", 1) for item in args.remap or [])
     topics = _run_reporting("replay", lambda: bag_topics(args.bag), (BagError,))
-    if topics is None:
-        return 2
     missing = sorted(set(args.topics or ()) - set(topics))
     if missing:
-        print(f"radarpose replay: {args.bag} has no topic {', '.join(missing)}; it has {', '.join(sorted(topics))}",
-              file=sys.stderr)
-        return 2
+        raise CliError(f"{args.bag} has no topic {', '.join(missing)}; it has {', '.join(sorted(topics))}")
     chosen = args.topics or list(topics)
     if not sum(int(topics[t]["count"]) for t in chosen):
-        print(f"radarpose replay: {args.bag} has no messages on {', '.join(chosen)}: nothing to replay",
-              file=sys.stderr)
-        return 2
+        raise CliError(f"{args.bag} has no messages on {', '.join(chosen)}: nothing to replay")
     holder: list = []
 
     def make():
@@ -969,10 +927,13 @@ def build_parser() -> argparse.ArgumentParser:
 
 
 def main(argv: list[str] | None = None) -> int:
+    parser = build_parser()
+    args = parser.parse_args(argv)
     try:
-        parser = build_parser()
-        args = parser.parse_args(argv)
         return args.func(args)
+    except CliError as error:
+        print(f"radarpose {args.command}: {error}", file=sys.stderr)
+        return 2
     except KeyboardInterrupt:  # Ctrl-C outside a command's own handling (while starting, say): no traceback
         print("radarpose: interrupted", file=sys.stderr)
         return 130
