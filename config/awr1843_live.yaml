@@ -68,6 +68,8 @@ pose_inference:
   ros__parameters:
     model: ""            # empty: the package's config/models/pose_sim.onnx
     providers: [cpu]     # in order of preference: cpu, cuda, tensorrt; unavailable ones fall back to cpu
+    tensorrt_engine_cache: ""   # TensorRT provider: keep built engines here ('' = rebuild at every start)
+    tensorrt_fp16: false        # TensorRT provider: FP16
     min_points: 10       # [1, 10000] clouds with fewer points give no skeleton
     mounting_height_m: 1.0   # the same as mvdr_pointcloud's
     mounting_pitch_deg: 0.0

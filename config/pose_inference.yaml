@@ -3,6 +3,8 @@ pose_inference:
   ros__parameters:
     model: ""            # empty: the package's config/models/pose_sim.onnx
     providers: [cpu]     # in order of preference: cpu, cuda, tensorrt; unavailable ones fall back to cpu
+    tensorrt_engine_cache: ""   # TensorRT provider: keep built engines here ('' = rebuild at every start)
+    tensorrt_fp16: false        # TensorRT provider: FP16
     min_points: 10       # [1, 10000] clouds with fewer points give no skeleton
     smoothing: 0.0       # [0, 1] weight of the newest skeleton in an average over the stream (1: none); 0: the model's own
     height_adaptation: true  # scale skeletons to the height estimated over the stream when the model has a fit for it

@@ -78,9 +78,25 @@ def resolve_providers(requested: list[str], available: list[str]) -> tuple[list[
     return use, missing
 
 
+def provider_options(providers: list[str], tensorrt_cache: str = "", tensorrt_fp16: bool = False) -> list[dict]:
+    """onnxruntime's options for each provider of ``providers`` (full names): the TensorRT provider gets an
+    engine cache folder (built engines are kept there, so a restart does not rebuild them; '' = no cache)
+    and FP16; the others none."""
+    options = []
+    for provider in providers:
+        if provider == "TensorrtExecutionProvider":
+            entry = {"trt_fp16_enable": "True" if tensorrt_fp16 else "False"}
+            if tensorrt_cache:
+                entry.update(trt_engine_cache_enable="True", trt_engine_cache_path=str(tensorrt_cache))
+            options.append(entry)
+        else:
+            options.append({})
+    return options
+
+
 class PoseModel:
     def __init__(self, path: str | Path, providers: list[str] | None = None,
-                 log: Callable[[str], None] | None = None):
+                 log: Callable[[str], None] | None = None, tensorrt_cache: str = "", tensorrt_fp16: bool = False):
         import onnxruntime as ort
 
         log = log or (lambda _: None)
@@ -93,7 +109,8 @@ class PoseModel:
         options = ort.SessionOptions()
         options.intra_op_num_threads = 1
         try:
-            self.session = ort.InferenceSession(str(self.path), options, providers=use)
+            self.session = ort.InferenceSession(str(self.path), options, providers=use,
+                                                provider_options=provider_options(use, tensorrt_cache, tensorrt_fp16))
         except Exception as error:  # onnxruntime raises its own exception types for bad files
             raise ModelError(f"{self.path}: not a loadable ONNX model ({str(error).splitlines()[0][:200]})") from None
         self.providers = self.session.get_providers()

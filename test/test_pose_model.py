@@ -314,3 +314,14 @@ def test_an_unwritable_out_fails_before_training(tmp_path):
                             capture_output=True, text=True, timeout=120)
     assert result.returncode == 2 and "radarpose train:" in result.stderr and "a_file" in result.stderr
     assert "Traceback" not in result.stderr
+
+
+def test_tensorrt_gets_an_engine_cache_and_fp16_and_the_others_nothing():
+    from radarpose_ros.pose_model import provider_options
+
+    options = provider_options(["TensorrtExecutionProvider", "CUDAExecutionProvider", "CPUExecutionProvider"],
+                               tensorrt_cache="/var/cache/trt", tensorrt_fp16=True)
+    assert options[0] == {"trt_fp16_enable": "True", "trt_engine_cache_enable": "True",
+                          "trt_engine_cache_path": "/var/cache/trt"}
+    assert options[1:] == [{}, {}]
+    assert provider_options(["TensorrtExecutionProvider"]) == [{"trt_fp16_enable": "False"}]

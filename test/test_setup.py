@@ -1,4 +1,5 @@
-"""`make setup` explains missing prerequisites in one sentence, before touching anything."""
+"""`make setup` explains missing prerequisites in one sentence, before touching anything; rosdep resolves
+every key of the packages for a real ROS install."""
 from __future__ import annotations
 
 import os
@@ -6,6 +7,8 @@ import shutil
 import subprocess
 import sys
 from pathlib import Path
+
+import pytest
 
 REPO = Path(__file__).resolve().parent.parent
 
@@ -40,3 +43,26 @@ def test_second_setup_is_quick_and_changes_nothing():
     assert result.returncode == 0, result.stderr
     assert result.stdout == ""  # every step was up to date
     assert {p.name: p.read_text() for p in stamps.iterdir()} == before
+
+
+def test_every_rosdep_key_of_both_packages_resolves_for_jazzy_on_noble(tmp_path):
+    """`rosdep install` on Ubuntu 24.04 / Jazzy (the Jetson's container, an apt install): every key of
+    package.xml and msg_defs/package.xml resolves, against the offline rosdistro rules in ../shared/vendor."""
+    rules = REPO.parent / "shared" / "vendor" / "rosdistro"
+    rosdep = REPO / ".venv" / "bin" / "rosdep"
+    if not (rules / "index-v4.yaml").exists() or not rosdep.exists():
+        pytest.skip("the offline rosdistro rules or rosdep are not installed")
+    (tmp_path / "sources").mkdir()
+    (tmp_path / "sources" / "10-offline.list").write_text(
+        f"yaml file://{rules}/rosdep/base.yaml\nyaml file://{rules}/rosdep/python.yaml\n")
+    env = dict(os.environ, ROSDISTRO_INDEX_URL=f"file://{rules}/index-v4.yaml", ROS_DISTRO="jazzy",
+               ROSDEP_SOURCE_PATH=str(tmp_path / "sources"), ROS_HOME=str(tmp_path / "home"))
+    update = subprocess.run([str(rosdep), "update", "--rosdistro", "jazzy"], capture_output=True, text=True,
+                            env=env, timeout=120)
+    assert update.returncode == 0, update.stdout + update.stderr
+    result = subprocess.run([str(rosdep), "install", "--from-paths", str(REPO), str(REPO / "msg_defs"),
+                             "--ignore-src", "--simulate", "--os=ubuntu:noble", "--rosdistro", "jazzy"],
+                            capture_output=True, text=True, env=env, timeout=120)
+    assert result.returncode == 0, result.stdout + result.stderr
+    assert "Cannot locate rosdep definition" not in result.stdout + result.stderr
+    assert "pip3 install -U onnxruntime" in result.stdout and "ros-jazzy-rclpy" in result.stdout

@@ -281,7 +281,8 @@ class PipelineParams:
 
 
 # Parameters of a node that are not the pipeline's (wiring, the model file, providers).
-NODE_ONLY_PARAMETERS = {"range_doppler": ("publish_image",), "pose_inference": ("model", "providers")}
+NODE_ONLY_PARAMETERS = {"range_doppler": ("publish_image",),
+                        "pose_inference": ("model", "providers", "tensorrt_engine_cache", "tensorrt_fp16")}
 
 
 class RawChain:

@@ -44,9 +44,13 @@ class PoseInferenceNode(Node):
                                                 f"models/{DEFAULT_POSE_MODEL}"))
         providers = p.declare("providers", ["cpu"], "onnxruntime execution providers in order of preference: "
                                                     "cpu, cuda, tensorrt (or full provider names)")
+        trt_cache = p.declare("tensorrt_engine_cache", "", "folder where the TensorRT provider keeps the engines it "
+                                                           "builds (a restart then loads them); '' = no cache")
+        trt_fp16 = p.declare("tensorrt_fp16", False, "let the TensorRT provider run in FP16")
         params = PipelineParams.from_values({"pose_inference": p.declare_stage(POSE_INFERENCE_PARAMETERS)})
         try:
-            self._model = PoseModel(model_path, list(providers), log=self.get_logger().warning)
+            self._model = PoseModel(model_path, list(providers), log=self.get_logger().warning,
+                                    tensorrt_cache=trt_cache, tensorrt_fp16=trt_fp16)
         except ModelError as error:
             raise NodeStartError(f"pose model refused: {error}") from None
         # `ros2 param get /pose_inference model` shows the model loaded, not the '' that means the default.
