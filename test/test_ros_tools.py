@@ -113,3 +113,38 @@ def test_a_node_that_dies_ends_the_launch():
     assert "process[pose_inference-4] was required: shutting down launched system" in output, output[-3000:]
     for name in ("range_doppler", "mvdr_pointcloud", "dca1000_ingest", "adc_monitor"):
         assert f"process[{name}" in output and "finished cleanly" in output
+
+
+def test_colcon_build_of_a_workspace_and_nodes_from_its_install_space(tmp_path):
+    """The README's "Real ROS installs": a workspace holding the project, `colcon build` with the two base
+    paths (no link needed), then from the install space `ros2 pkg prefix`, `ros2 run` of a node and
+    `ros2 launch` of a launch file, with the installed config."""
+    import shutil
+
+    colcon = VENV / "bin" / "colcon"
+    if not colcon.exists():
+        pytest.skip("colcon is not installed (make setup installs it)")
+    source = tmp_path / "ws" / "src" / "radarpose_ros"
+    shutil.copytree(REPO, source, ignore=shutil.ignore_patterns(".venv", ".git", "build", "install", "log",
+                                                                "bench_out", "demo_output", "__pycache__",
+                                                                "*.egg-info"))
+    env = dict(_env(), CMAKE_PREFIX_PATH=str(VENV))
+    build = subprocess.run([str(colcon), "build", "--base-paths", "src/radarpose_ros", "src/radarpose_ros/msg_defs",
+                            "--cmake-args", "-DBUILD_TESTING=OFF"], cwd=tmp_path / "ws", capture_output=True,
+                           text=True, env=env, timeout=900)
+    assert build.returncode == 0, build.stdout[-3000:] + build.stderr[-3000:]
+    assert "2 packages finished" in build.stdout
+    setup = tmp_path / "ws" / "install" / "setup.bash"
+
+    def in_workspace(command: str, timeout: float = 60) -> subprocess.CompletedProcess:
+        return subprocess.run(["bash", "-c", f"source {setup} && {command}"], capture_output=True, text=True,
+                              env=env, timeout=timeout)
+
+    prefix = in_workspace("ros2 pkg prefix radarpose_ros").stdout.strip()
+    assert prefix == str(tmp_path / "ws" / "install" / "radarpose_ros")
+    run = in_workspace("timeout -s INT 10 ros2 run radarpose_ros adc_test_pattern")
+    assert "publishing 30.00 frames/s" in run.stdout + run.stderr, run.stdout + run.stderr
+    assert str(tmp_path / "ws" / "install") in run.stdout + run.stderr  # the installed config
+    launch = in_workspace("timeout -s INT 15 ros2 launch radarpose_ros smoke.launch.py")
+    assert "frames/s" in launch.stdout + launch.stderr and "Traceback" not in launch.stdout + launch.stderr, \
+        launch.stdout[-3000:]
