@@ -1,6 +1,6 @@
 #!/usr/bin/env bash
-# Training sessions of config/models/pose_sim.onnx (docs/models.md, "Shipped: pose_sim.onnx").
-#   tools/make_pose_sim_data.sh OUT_DIR FIRST_SEED COUNT
+# Training sessions of config/models/pose_motion.onnx (docs/models.md, "Shipped: pose_motion.onnx").
+#   tools/make_pose_motion_data.sh OUT_DIR FIRST_SEED COUNT
 # Session s (seed s, group s) is randomised (room, furniture, multipath, mounting, channel residue, noise,
 # body, clothing: core.scene.randomised_spec) and drives its person by, in turn:
 #   a training motion-capture clip (never a held-out person's: benchmarks/bench_generalisation.py),
