@@ -49,6 +49,8 @@ def test_every_rosdep_key_of_both_packages_resolves_for_jazzy_on_noble(tmp_path)
     """`rosdep install` on Ubuntu 24.04 / Jazzy (the Jetson's container, an apt install): every key of
     package.xml and msg_defs/package.xml resolves, against the offline rosdistro rules in ../shared/vendor."""
     rules = REPO.parent / "shared" / "vendor" / "rosdistro"
+    if not rules.is_dir():  # a clone that is not beside shared/
+        rules = Path("/work/shared/vendor/rosdistro")
     rosdep = REPO / ".venv" / "bin" / "rosdep"
     if not (rules / "index-v4.yaml").exists() or not rosdep.exists():
         pytest.skip("the offline rosdistro rules or rosdep are not installed")

@@ -237,7 +237,14 @@ def install_package() -> None:
 # The ROS 2 launch and command-line tools (not on PyPI): pure-Python packages from their Jazzy sources
 # in ../shared/vendor/ros2-jazzy (its README), installed as dependencies: `ros2 launch`, `ros2 topic`,
 # `ros2 param`, `ros2 node`, `ros2 run`, `ros2 interface` then work against the venv's graph.
-VENDOR = Path(os.environ.get("RADARPOSE_ROS2_VENDOR", ROOT.parent / "shared" / "vendor" / "ros2-jazzy"))
+def _vendor() -> Path:
+    if os.environ.get("RADARPOSE_ROS2_VENDOR"):
+        return Path(os.environ["RADARPOSE_ROS2_VENDOR"])
+    beside = ROOT.parent / "shared" / "vendor" / "ros2-jazzy"
+    return beside if beside.is_dir() else Path("/work/shared/vendor/ros2-jazzy")  # a clone elsewhere
+
+
+VENDOR = _vendor()
 ROS_TOOL_PACKAGES = (
     "launch/launch", "launch/launch_xml", "launch/launch_yaml", "launch_ros/launch_ros", "launch_ros/ros2launch",
     "ros2cli/ros2cli", "ros2cli/ros2topic", "ros2cli/ros2node", "ros2cli/ros2param", "ros2cli/ros2pkg",
