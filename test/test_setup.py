@@ -57,14 +57,21 @@ def test_every_rosdep_key_of_both_packages_resolves_for_jazzy_on_noble(tmp_path)
     (tmp_path / "sources").mkdir()
     (tmp_path / "sources" / "10-offline.list").write_text(
         f"yaml file://{rules}/rosdep/base.yaml\nyaml file://{rules}/rosdep/python.yaml\n")
-    env = dict(os.environ, ROSDISTRO_INDEX_URL=f"file://{rules}/index-v4.yaml", ROS_DISTRO="jazzy",
+    env = {k: v for k, v in os.environ.items() if not k.startswith(("AMENT_", "ROS_", "CMAKE_PREFIX"))}
+    env = dict(env, ROSDISTRO_INDEX_URL=f"file://{rules}/index-v4.yaml", ROS_DISTRO="jazzy",
                ROSDEP_SOURCE_PATH=str(tmp_path / "sources"), ROS_HOME=str(tmp_path / "home"))
     update = subprocess.run([str(rosdep), "update", "--rosdistro", "jazzy"], capture_output=True, text=True,
                             env=env, timeout=120)
     assert update.returncode == 0, update.stdout + update.stderr
-    result = subprocess.run([str(rosdep), "install", "--from-paths", str(REPO), str(REPO / "msg_defs"),
-                             "--ignore-src", "--simulate", "--os=ubuntu:noble", "--rosdistro", "jazzy"],
+    # Every key resolved on its own (`rosdep install --simulate` would leave out what this machine has).
+    keys = subprocess.run([str(rosdep), "keys", "--from-paths", str(REPO), str(REPO / "msg_defs")],
+                          capture_output=True, text=True, env=env, timeout=120)
+    assert keys.returncode == 0, keys.stdout + keys.stderr
+    ours = {"radarpose_msgs", "radarpose_ros"}
+    wanted = sorted(set(keys.stdout.split()) - ours)
+    assert {"rclpy", "python3-onnxruntime-pip", "python3-rosbags-pip", "launch_ros"} <= set(wanted), wanted
+    result = subprocess.run([str(rosdep), "resolve", *wanted, "--os=ubuntu:noble", "--rosdistro", "jazzy"],
                             capture_output=True, text=True, env=env, timeout=120)
     assert result.returncode == 0, result.stdout + result.stderr
-    assert "Cannot locate rosdep definition" not in result.stdout + result.stderr
-    assert "pip3 install -U onnxruntime" in result.stdout and "ros-jazzy-rclpy" in result.stdout
+    assert "ERROR" not in result.stdout + result.stderr
+    assert "ros-jazzy-rclpy" in result.stdout and "onnxruntime" in result.stdout and "rosbags" in result.stdout
