@@ -125,3 +125,14 @@ def test_launcher_pins_processes_to_their_cpus(tmp_path):
     pinned = affinity_map(demo, frozenset(cpus[-1:]), frozenset(cpus[:1]))
     assert {name for name, c in pinned.items() if c == frozenset(cpus[-1:])} >= set(PIPELINE)
     assert pinned["fake_dca1000"] == frozenset(cpus[:1])
+
+
+def test_a_mistyped_parameter_is_warned_about():
+    """`-p cfar_pfaa:=...` (a typo of cfar_pfa) used to be ignored without a word."""
+    process = subprocess.Popen(node_command("radarpose_ros.nodes.range_doppler", "-p", "cfar_pfaa:=0.001"),
+                               stderr=subprocess.PIPE, text=True)
+    time.sleep(6)
+    process.send_signal(signal.SIGINT)
+    _, stderr = process.communicate(timeout=20)
+    assert process.returncode == 0, stderr
+    assert "cfar_pfaa given but not this node's (a typo?)" in stderr

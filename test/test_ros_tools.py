@@ -92,6 +92,12 @@ def test_the_demo_through_ros2_launch_topic_node_and_param():
         assert "0.0001" in pfa, pfa
         described = _ros2("param", "describe", "/mvdr_pointcloud", "mounting_height_m").stdout
         assert "height of the radar above the floor" in described and "0.1" in described, described
+        # Parameters are read at start: a change while running is refused, with the reason, not accepted and
+        # silently ignored.
+        changed = _ros2("param", "set", "/range_doppler", "cfar_pfa", "0.001")
+        said = changed.stdout + changed.stderr
+        assert "Setting parameter failed" in said and "restart it" in said, said
+        assert "0.0001" in _ros2("param", "get", "/range_doppler", "cfar_pfa").stdout
     finally:
         output = _stop(process)
     assert process.returncode == 0, output[-3000:]

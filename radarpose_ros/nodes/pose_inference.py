@@ -16,7 +16,6 @@ from pathlib import Path
 import numpy as np
 from geometry_msgs.msg import Pose, PoseArray
 from rclpy.node import Node
-from rclpy.parameter import Parameter
 from sensor_msgs.msg import PointCloud2
 from visualization_msgs.msg import MarkerArray
 
@@ -54,7 +53,7 @@ class PoseInferenceNode(Node):
         except ModelError as error:
             raise NodeStartError(f"pose model refused: {error}") from None
         # `ros2 param get /pose_inference model` shows the model loaded, not the '' that means the default.
-        self.set_parameters([Parameter("model", value=str(Path(model_path).resolve()))])
+        p.set_read("model", str(Path(model_path).resolve()))
         # A model trained on windows of several single-frame clouds (MARS) sees the same here.
         self._stage = PoseStage(self._model, params)
         self._people = PeopleStage(self._model, params)

@@ -22,7 +22,23 @@ class ParameterSet:
     def __init__(self, node: Node):
         self._node = node
         self._choices: dict[str, tuple[str, ...]] = {}
+        self._frozen = False
         node.add_on_set_parameters_callback(self._on_set)
+        node._radarpose_parameters = self  # ros.spin.run_nodes freezes it once the node is built
+
+    def freeze(self) -> list[str]:
+        """From now on refuse changes (`ros2 param set`): the node read its parameters when it started.
+        Returns the names given to the node (parameter file, command line) that it does not declare."""
+        self._frozen = True
+        given = set(getattr(self._node, "_parameter_overrides", {}))
+        declared = {name for name in getattr(self._node, "_parameters", {})}
+        return sorted(given - declared)
+
+    def set_read(self, name: str, value: Any) -> None:
+        """Set a parameter to what the node really uses (the model file it loaded, say), before ``freeze``."""
+        from rclpy.parameter import Parameter
+
+        self._node.set_parameters([Parameter(name, value=value)])
 
     def declare(self, name: str, default: Any, description: str, *,
                 range: tuple[float, float] | None = None, step: float = 0,
@@ -59,6 +75,11 @@ class ParameterSet:
             raise ParameterError(f"parameter '{name}' is '{value}'; it must be one of {list(self._choices[name])}")
 
     def _on_set(self, parameters) -> SetParametersResult:
+        if self._frozen:
+            names = ", ".join(p.name for p in parameters)
+            return SetParametersResult(successful=False, reason=(
+                f"{names}: this node reads its parameters when it starts; restart it with the new value "
+                "(-p name:=value or its parameter file)"))
         for parameter in parameters:
             try:
                 self._check(parameter.name, parameter.value)

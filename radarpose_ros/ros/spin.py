@@ -63,6 +63,14 @@ def run_nodes(factories: list[Callable[[], Node]], args: list[str] | None = None
     try:
         for factory in factories:
             nodes.append(factory())
+        for node in nodes:
+            parameters = getattr(node, "_radarpose_parameters", None)
+            if parameters is not None:
+                unknown = parameters.freeze()
+                if unknown:
+                    node.get_logger().warning(
+                        f"parameter(s) {', '.join(unknown)} given but not this node's (a typo?); they are "
+                        f"ignored. Its parameters: `ros2 param list /{node.get_name()}`")
         executor = make_executor(threads)
         for node in nodes:
             executor.add_node(node)
