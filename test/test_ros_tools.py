@@ -63,6 +63,16 @@ def _wait_for_skeletons(timeout_s: float = 90.0) -> None:
     raise AssertionError("no skeleton from the launched demo graph")
 
 
+@pytest.fixture(autouse=True, scope="module")
+def _no_daemon_left():
+    """`ros2` starts a daemon that outlives the command: stop it after these tests."""
+    yield
+    subprocess.run([str(ROS2), "daemon", "stop"], capture_output=True, env=_env(), timeout=30)
+    # `daemon stop` does not always find it, and it outlives SIGTERM: end ours (this run's domain) by name.
+    subprocess.run(["pkill", "-9", "-f", f"ros2-daemon --ros-domain-id {os.environ['ROS_DOMAIN_ID']} "],
+                   capture_output=True, timeout=30)
+
+
 def _stop(process: subprocess.Popen) -> str:
     if process.poll() is None:
         os.killpg(process.pid, signal.SIGINT)
@@ -78,7 +88,10 @@ def test_the_demo_through_ros2_launch_topic_node_and_param():
     process = _launch("demo.launch.py")
     try:
         _wait_for_skeletons()
-        nodes = set(_ros2("node", "list").stdout.split())
+        # Discovery of every node by a new process takes its time on a busy machine: ask until all are there.
+        deadline, nodes = time.monotonic() + 30, set()
+        while time.monotonic() < deadline and not NODES <= nodes:
+            nodes = set(_ros2("node", "list", "--no-daemon", "--spin-time", "2").stdout.split())
         assert NODES <= nodes, nodes
         listed = dict(line.split(" [", 1) for line in _ros2("topic", "list", "-t").stdout.splitlines()
                       if " [" in line)
