@@ -10,6 +10,17 @@ from radarpose_ros.core.radar_config import ConfigError, format_summary, load_cf
 from radarpose_ros.training import LR_SCHEDULES
 
 
+def _check_dataset_path(path: str | None) -> None:
+    """A --dataset / --save-dataset that cannot be written is one error before any work is done."""
+    if path:
+        from radarpose_ros.dataset import dataset_path
+
+        try:
+            dataset_path(path)
+        except ValueError as error:
+            raise CliError(str(error)) from None
+
+
 def _seconds(text: str) -> float:
     """argparse type: a finite duration in seconds, 0 or more."""
     import math
@@ -49,6 +60,10 @@ def _run_reporting(command: str, call, errors: tuple[type[Exception], ...]):
         raise CliError(str(error)) from None
 
 
+def _note(message: str) -> None:
+    print(f"note: {message}", file=sys.stderr)
+
+
 def _inspect(args: argparse.Namespace) -> int:
     from pathlib import Path
 
@@ -62,7 +77,8 @@ def _inspect(args: argparse.Namespace) -> int:
             for topic, entry in sorted(topics.items()):
                 print(f"{topic:<28} {entry['type']:<36} {entry['count']:>7} messages {entry['rate_hz']:8.2f} Hz")
         return 0
-    config = _run_reporting("inspect", lambda: load_cfg(args.file), (ConfigError,))
+    # What the parser notices (unknown commands, a .cfg that streams no LVDS data) is said, not logged away.
+    config = _run_reporting("inspect", lambda: load_cfg(args.file, log=_note), (ConfigError,))
     print(json.dumps(config.summary(), indent=2) if args.json else format_summary(config))
     return 0
 
@@ -471,6 +487,7 @@ def _simulate(args: argparse.Namespace) -> int:
 
     if not args.out and not args.dataset:
         raise CliError("give --out BAG, --dataset NPZ or both")
+    _check_dataset_path(args.dataset)
 
     def progress(done: int, total: int) -> None:
         if not args.no_progress:
@@ -491,8 +508,8 @@ def _simulate(args: argparse.Namespace) -> int:
         if args.dataset:
             features = _feature_spec(args)
             data = dataset_from_simulation(config, spec, features, group=args.group, progress=progress)
-            data.save(args.dataset)
-            done.append(f"wrote a dataset of {len(data)} samples (group {args.group}) to {args.dataset}")
+            written = data.save(args.dataset)
+            done.append(f"wrote a dataset of {len(data)} samples (group {args.group}) to {written}")
         return done
 
     lines = _run_reporting("simulate", run, (ConfigError, BagError, ValueError, OSError))
@@ -526,6 +543,7 @@ def _train(args: argparse.Namespace) -> int:
     try:
         # Before the data are read and the hours of training: an --out that cannot be written fails now.
         Path(args.out).parent.mkdir(parents=True, exist_ok=True)
+        _check_dataset_path(args.save_dataset)
         spec = _feature_spec(args)
         parts = [dataset_from_bag(bag, spec, group=i, max_slop_s=args.max_slop, window=args.window)
                  for i, bag in enumerate(args.bag or [])]
@@ -609,6 +627,7 @@ def _record(args: argparse.Namespace) -> int:
             raise NodeStartError(str(error)) from None
         return holder[0]
 
+    _check_dataset_path(args.dataset)
     if args.dataset and not {"/radar/points", "/ground_truth/skeleton"} <= set(args.topics):
         raise CliError("--dataset needs /radar/points and /ground_truth/skeleton among the topics")
     code = run_nodes([make], stop_when=(lambda: time.monotonic() > deadline) if deadline else None)
@@ -627,8 +646,8 @@ def _record(args: argparse.Namespace) -> int:
         data = _run_reporting("record", lambda: Dataset.concatenate([
             dataset_from_bag(bag, _feature_spec(args), max_slop_s=args.max_slop) for bag in holder[0].bags]),
             (BagError, ValueError))
-        data.save(args.dataset)
-        print(f"paired {len(data)} clouds with ground truth within {args.max_slop} s: {args.dataset}")
+        written = data.save(args.dataset)
+        print(f"paired {len(data)} clouds with ground truth within {args.max_slop} s: {written}")
     return code
 
 

@@ -58,11 +58,14 @@ class Dataset:
         side = self.features.shape[2]
         return FeatureSpec(points=side * side, side=side, channels=self.channels)
 
-    def save(self, path: str | Path) -> None:
+    def save(self, path: str | Path) -> Path:
+        """Write the .npz (``dataset_path`` says where); returns the file written."""
+        path = dataset_path(path)
         np.savez_compressed(path, features=self.features, joints=self.joints, valid=self.valid, groups=self.groups,
                             stamps_ns=self.stamps_ns, labels=self.labels.astype(str),
                             channels=np.array(self.channels, dtype=str), kind=np.array(self.kind),
                             origins=self.origins.astype(np.float32))
+        return path
 
     @classmethod
     def load(cls, path: str | Path) -> "Dataset":
@@ -84,6 +87,19 @@ class Dataset:
         return cls(*(np.concatenate([getattr(p, f) for p in parts]) for f in
                      ("features", "joints", "valid", "groups", "stamps_ns", "labels")), parts[0].channels,
                    parts[0].kind, np.concatenate([p.origins for p in parts]))
+
+
+def dataset_path(path: str | Path) -> Path:
+    """Where a dataset named ``path`` is written: with ``.npz`` added when it has no such suffix (as NumPy
+    does). ValueError for a folder, or a folder that does not exist."""
+    path = Path(path)
+    if path.is_dir():
+        raise ValueError(f"{path} is a folder; a dataset is a file (for example {path / 'dataset.npz'})")
+    if path.suffix != ".npz":
+        path = path.with_name(path.name + ".npz")
+    if not path.parent.is_dir():
+        raise ValueError(f"{path.parent} does not exist: the dataset {path.name} cannot be written there")
+    return path
 
 
 def cloud_from_message(msg) -> np.ndarray:

@@ -136,3 +136,29 @@ def test_a_mistyped_parameter_is_warned_about():
     _, stderr = process.communicate(timeout=20)
     assert process.returncode == 0, stderr
     assert "cfar_pfaa given but not this node's (a typo?)" in stderr
+
+
+def test_inspect_says_what_a_cfg_typo_means_and_a_dataset_folder_is_refused(tmp_path):
+    """A .cfg with `lvdsStreamCgf` (a typo: a real radar would stream nothing) passed `inspect` in silence;
+    `simulate --dataset DIR` reported a path it did not write (NumPy wrote DIR.npz)."""
+    import sys
+
+    from conftest import REPO
+
+    typo = tmp_path / "typo.cfg"
+    typo.write_text((REPO / "config" / "awr1843_pose.cfg").read_text().replace("lvdsStreamCfg", "lvdsStreamCgf"))
+    cli = [sys.executable, "-m", "radarpose_ros.cli"]
+    result = subprocess.run(cli + ["inspect", str(typo)], capture_output=True, text=True, timeout=60)
+    assert result.returncode == 0
+    assert "unknown command 'lvdsStreamCgf' ignored" in result.stderr
+    assert "does not stream ADC data" in result.stderr
+    folder = tmp_path / "out"
+    folder.mkdir()
+    result = subprocess.run(cli + ["simulate", "--dataset", str(folder), "--duration", "0.5", "--no-progress"],
+                            capture_output=True, text=True, timeout=120)
+    assert result.returncode == 2 and "is a folder" in result.stderr and "Traceback" not in result.stderr
+    assert not (tmp_path / "out.npz").exists()
+    result = subprocess.run(cli + ["simulate", "--dataset", str(tmp_path / "named"), "--duration", "0.5",
+                                   "--no-progress"], capture_output=True, text=True, timeout=120)
+    assert result.returncode == 0 and f"to {tmp_path / 'named.npz'}" in result.stdout
+    assert (tmp_path / "named.npz").exists()
