@@ -5,7 +5,7 @@ apart: standing people changing poses (the study's and everyday ones), and peopl
 motion-capture clips in lanes 0.5 m apart (walking, dancing). Every session runs through the nodes'
 pipeline in-process (core.pipeline: RawChain with the region of interest widened to y +-1.6 m, then
 PeopleStage) against its exact truth. Per frame, true and estimated people are matched by the Hungarian
-method on pelvis distance within 0.5 m. Reported per category, as `radarpose evaluate --json` would:
+method on pelvis distance within 0.5 m (core.metrics.PeopleScore, as `radarpose evaluate` does). Reported per category, as `radarpose evaluate --json` would:
 ``found_rate`` (true person-frames with a match), ``false_people_rate`` (frames with an unmatched
 estimate), ``id_switches`` (a true person's matched track_id changing) and their rate per minute,
 ``mpjpe_m`` over the matched people; after a warm-up of 25 frames (the snapshot history, the cloud
@@ -22,25 +22,22 @@ import time
 from pathlib import Path
 
 import numpy as np
-from scipy.optimize import linear_sum_assignment
 
 REPO = Path(__file__).resolve().parent.parent
 sys.path.insert(0, str(REPO))
 
 from radarpose_ros.core.adc import raw_to_cube  # noqa: E402
 from radarpose_ros.core.body import STUDY_POSES  # noqa: E402
+from radarpose_ros.core.metrics import PeopleScore  # noqa: E402
 from radarpose_ros.core.pipeline import PeopleStage, PipelineParams, RawChain  # noqa: E402
 from radarpose_ros.core.radar_config import load_cfg  # noqa: E402
 from radarpose_ros.core.scene import SceneSpec, SimulatedScene  # noqa: E402
-from radarpose_ros.core.skeleton import JOINT_INDEX  # noqa: E402
 from radarpose_ros.pose_model import PoseModel  # noqa: E402
 
 MOCAP = REPO.parent / "shared" / "data" / "mocap" / "clips"
 HELD_OUT = ("cmu_07_01", "cmu_131_02", "cmu_pirouette")
 EVERYDAY = ("neutral", "t_pose", "arms_forward", "squat", "sit")
 WARM_UP = 25
-GATE_M = 0.5
-HIPS = [JOINT_INDEX["left_hip"], JOINT_INDEX["right_hip"]]
 
 
 def categories(seconds: float) -> dict[str, list[dict]]:
@@ -54,53 +51,18 @@ def categories(seconds: float) -> dict[str, list[dict]]:
     }
 
 
-def run_session(config, spec: SceneSpec, model: PoseModel) -> dict:
+def run_session(config, spec: SceneSpec, model: PoseModel, score: PeopleScore) -> None:
+    """Run one session through the pipeline, scoring every frame after the warm-up into ``score``."""
     scene = SimulatedScene(config, spec)
     params = PipelineParams.from_values({"mvdr_pointcloud": {"roi_y_min": -1.6, "roi_y_max": 1.6}})
     params = params.with_mounting(scene.mounting)
     chain, people = RawChain(params), PeopleStage(model, params)
     period_ns = int(round(config.frame_period_s * 1e9))
-    found = truths_total = false_frames = switches = frames = 0
-    errors, last_id = [], {}
     for k in range(scene.frames):
         words, truths = scene.frame(k)
         estimates = people.push(k * period_ns, chain.cloud(raw_to_cube(words, config), config, k))
-        if k < WARM_UP:
-            continue
-        frames += 1
-        truths_total += len(truths)
-        pelvis_true = np.array([t.joints[HIPS].mean(axis=0)[:2] for t in truths])
-        pelvis_est = np.array([e.joints[HIPS].mean(axis=0)[:2] for e in estimates]).reshape(-1, 2)
-        matched = set()
-        if len(estimates) and len(truths):
-            cost = np.linalg.norm(pelvis_true[:, None] - pelvis_est[None], axis=2)
-            rows, cols = linear_sum_assignment(cost)
-            for r, c in zip(rows, cols):
-                if cost[r, c] <= GATE_M:
-                    found += 1
-                    matched.add(int(c))
-                    errors.append(np.linalg.norm(estimates[c].joints - truths[r].joints, axis=1).mean())
-                    track = estimates[c].track_id
-                    if r in last_id and last_id[r] != track:
-                        switches += 1
-                    last_id[r] = track
-        if len(matched) < len(estimates):
-            false_frames += 1
-    return {"frames": frames, "person_frames": truths_total, "found": found, "false_frames": false_frames,
-            "switches": switches, "errors": errors}
-
-
-def summarise(parts: list[dict], frame_period_s: float) -> dict:
-    frames = sum(p["frames"] for p in parts)
-    person_frames = sum(p["person_frames"] for p in parts)
-    errors = np.concatenate([p["errors"] for p in parts]) if any(p["errors"] for p in parts) else np.zeros(0)
-    switches = sum(p["switches"] for p in parts)
-    minutes = frames * frame_period_s / 60
-    return {"frames": frames, "found_rate": sum(p["found"] for p in parts) / max(person_frames, 1),
-            "people_missed_rate": 1 - sum(p["found"] for p in parts) / max(person_frames, 1),
-            "false_people_rate": sum(p["false_frames"] for p in parts) / max(frames, 1),
-            "id_switches": switches, "id_switches_per_min": switches / max(minutes, 1e-9),
-            "mpjpe_m": float(errors.mean()) if len(errors) else float("nan")}
+        if k >= WARM_UP:
+            score.add([(t.track_id, t.joints) for t in truths], [(e.track_id, e.joints) for e in estimates])
 
 
 def main() -> int:
@@ -115,8 +77,10 @@ def main() -> int:
     started = time.time()
     results = {}
     for name, spec in categories(args.seconds).items():
-        parts = [run_session(config, SceneSpec(seed=9500 + s, **spec), model) for s in range(args.sessions)]
-        results[name] = summarise(parts, config.frame_period_s)
+        score = PeopleScore()
+        for s in range(args.sessions):
+            run_session(config, SceneSpec(seed=9500 + s, **spec), model, score)
+        results[name] = score.summary(config.frame_period_s)
         r = results[name]
         print(f"{name:<30} found {r['found_rate'] * 100:5.1f} %  false {r['false_people_rate'] * 100:5.1f} % of "
               f"frames  id switches {r['id_switches']} ({r['id_switches_per_min']:.1f}/min)  MPJPE "

@@ -8,6 +8,7 @@ pose_inference:
     min_points: 10       # [1, 10000] clouds with fewer points give no skeleton
     smoothing: 0.0       # [0, 1] weight of the newest skeleton in an average over the stream (1: none); 0: the model's own
     height_adaptation: true  # scale skeletons to the height estimated over the stream when the model has a fit for it
+    skeleton_from: cloud     # /radar/skeleton: cloud = the whole cloud's (one person); person = the tracked person with most points
     mounting_height_m: 1.0      # [0.1, 5] height of the radar above the floor, m
     mounting_pitch_deg: 0.0     # [-60, 60] boresight pitch, deg: positive up, negative down
     max_people: 4                # [0, 8] people tracked (/radar/skeletons, /radar/people); 0 = none

@@ -100,7 +100,8 @@ def _evaluate(args: argparse.Namespace) -> int:
     def run():
         params = _pipeline_params(args)
         return evaluate(args.bag, model, progress=not args.no_progress, workers=args.workers,
-                        smoothing=args.smoothing, height_adaptation=not args.no_height_adaptation, params=params)
+                        smoothing=args.smoothing, height_adaptation=not args.no_height_adaptation, params=params,
+                        people={"auto": None, "yes": True, "no": False}[args.people])
 
     from radarpose_ros.core.calibration import CalibrationError
 
@@ -109,7 +110,12 @@ def _evaluate(args: argparse.Namespace) -> int:
     if args.json:
         write_report(report, args.json)
     print(f"{report['bag']}: MPJPE {report['mpjpe_m'] * 100:.1f} cm, MAE {report['mae_m'] * 100:.1f} cm over "
-          f"{report['frames']} frames ({report['source_topic']}, {report['frames_per_s']:.0f} frames/s)")
+          f"{report['frames']} {'people found' if report.get('people') else 'frames'} ({report['source_topic']}, "
+          f"{report['frames_per_s']:.0f} frames/s)")
+    if report.get("people"):
+        print(f"people: {report['found_rate'] * 100:.1f} % of {report['person_frames']} found, a false person in "
+              f"{report['false_people_rate'] * 100:.1f} % of {report['scored_frames']} frames, "
+              f"{report['id_switches']} identity switches")
     dropped = {name: count for name, count in report["dropped"].items() if count}
     if dropped:
         print("left out as not finite (NaN or inf): " + ", ".join(f"{count} {name.replace('_', ' ')}"
@@ -246,8 +252,12 @@ def _demo(args: argparse.Namespace) -> int:
         pipeline, other = parse_cpus(args.pipeline_cpus), parse_cpus(args.other_cpus)
     except ValueError as error:
         raise CliError(str(error)) from None
+    from radarpose_ros.demo import MAX_DEMO_SUBJECTS
+
+    if not 1 <= args.subjects <= MAX_DEMO_SUBJECTS:
+        raise CliError(f"--subjects must be 1 to {MAX_DEMO_SUBJECTS}, got {args.subjects}")
     return run_demo(duration_s=args.duration, out_dir=None if args.no_output else args.out_dir,
-                    record_raw=args.record_raw, pipeline_cpus=pipeline, other_cpus=other)
+                    record_raw=args.record_raw, pipeline_cpus=pipeline, other_cpus=other, subjects=args.subjects)
 
 
 def _run(args: argparse.Namespace) -> int:
@@ -380,6 +390,9 @@ def _add_scene_arguments(parser: argparse.ArgumentParser, duration_help: str, du
     parser.add_argument("--motion", action="append", default=[], metavar="CLIP",
                         help="a motion-capture clip (.npz in the format of ../shared/data/mocap) or a folder of "
                              "them: person k follows clip k (repeatable; replaces --poses)")
+    parser.add_argument("--crossing", action="store_true",
+                        help="with --motion: the people (up to 3) walk across the view in depth bands 0.8 m apart, "
+                             "in alternate directions, passing each other (tracking tests)")
     parser.add_argument("--mount-height", type=float, default=None, help="the radar's height above the floor, m "
                                                                           "(default 1.0)")
     parser.add_argument("--mount-pitch", type=float, default=None, help="the radar's pitch, deg, positive up "
@@ -417,6 +430,8 @@ def _scene_spec(args: argparse.Namespace, seed: int):
             raise ValueError(f"--{name.replace('_', '-')} must be 0 or more")
     motions = tuple(args.motion)
     load_clips(motions)  # a bad clip is one error before anything is simulated
+    if args.crossing and not motions:
+        raise ValueError("--crossing needs --motion clips for the people to walk")
     if args.randomise:
         if args.subjects != 1 or args.no_room:
             raise ValueError("--randomise simulates one person in a room: no --subjects or --no-room with it")
@@ -432,6 +447,8 @@ def _scene_spec(args: argparse.Namespace, seed: int):
         changes["mount_height_m"] = args.mount_height
     if args.mount_pitch is not None:
         changes["mount_pitch_deg"] = args.mount_pitch
+    if args.crossing:
+        changes["crossing"] = True
     if args.reflector_range:
         if not (math.isfinite(args.reflector_range) and 0.3 <= args.reflector_range <= 20.0):
             raise ValueError("--reflector-range must be 0.3 to 20 m")
@@ -853,6 +870,9 @@ def build_parser() -> argparse.ArgumentParser:
     ev.add_argument("--no-height-adaptation", action="store_true",
                     help="score the skeletons without the model's height adaptation (core.height), as "
                          "pose_inference with height_adaptation:=false")
+    ev.add_argument("--people", choices=("auto", "yes", "no"), default="auto",
+                    help="score several people (the nodes' person stage: found, missed and false people, identity "
+                         "switches, MPJPE of those found); auto: when the ground truth has several in a frame")
     _add_pipeline_arguments(ev)
     ev.add_argument("--no-progress", action="store_true")
     ev.set_defaults(func=_evaluate)
@@ -940,6 +960,9 @@ def build_parser() -> argparse.ArgumentParser:
                       help="where the demo writes its MCAP recording and PNG snapshot (default ./demo_output)")
     demo.add_argument("--no-output", action="store_true", help="record nothing, write no snapshot")
     demo.add_argument("--record-raw", action="store_true", help="also record /radar/adc (7.6 MB/s)")
+    demo.add_argument("--subjects", type=int, default=1,
+                      help="people in the simulated room (1-3; with more than one: one tracked skeleton each on "
+                           "/radar/skeletons, recorded and scored)")
     _add_cpu_arguments(demo)
     demo.set_defaults(func=_demo)
     return parser

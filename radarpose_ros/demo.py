@@ -28,33 +28,45 @@ DEMO_SCENE_DURATION_S = 60.0
 
 RECORDED_TOPICS = ("/radar/points", "/radar/detections", "/radar/skeleton", "/ground_truth/skeleton",
                    "/diagnostics")
+PEOPLE_TOPICS = ("/radar/skeletons", "/radar/people")  # recorded too with several people
+MAX_DEMO_SUBJECTS = 3
+# Several people stand up to 1.05 m either side of boresight: the cloud's region of interest is widened to
+# y +-1.6 m (the study's is [-1, 2]).
+PEOPLE_ROI = {"roi_y_min": -1.6, "roi_y_max": 1.6}
 
 
 def demo_specs(scene_seed: int = DEMO_SCENE_SEED, scene_duration_s: float = DEMO_SCENE_DURATION_S,
                bag: Path | None = None, snapshot: Path | None = None, record_raw: bool = False,
-               monitor: bool = True, prerender: bool = False) -> list:
+               monitor: bool = True, prerender: bool = False, subjects: int = 1) -> list:
     """The demo graph; ``monitor`` False leaves adc_monitor out, ``prerender`` makes the fake card simulate
-    its whole (looping) session before it streams (the benchmarks use both: only the pipeline runs then)."""
+    its whole (looping) session before it streams (the benchmarks use both: only the pipeline runs then).
+    ``subjects`` people in the scene: with more than one, the cloud's region is widened (PEOPLE_ROI), and
+    /radar/skeletons and /radar/people are recorded and scored by adc_monitor."""
+    if not 1 <= subjects <= MAX_DEMO_SUBJECTS:
+        raise ValueError(f"the demo takes 1 to {MAX_DEMO_SUBJECTS} people, got {subjects}")
+    several = subjects > 1
     specs = [
         ProcessSpec("fake_dca1000", [sys.executable, "-m", "radarpose_ros.cli", "fake-dca", "--host-ip", HOST_IP,
                                      "--bind-ip", FAKE_DCA_IP, "--source", "simulate", "--scene-seed",
-                                     str(scene_seed), "--scene-duration", str(scene_duration_s)]
+                                     str(scene_seed), "--scene-duration", str(scene_duration_s),
+                                     "--subjects", str(subjects)]
                     + (["--prerender"] if prerender else [])),
         NodeSpec("dca1000_ingest", "radarpose_ros.nodes.dca1000_ingest",
                  {"host_ip": HOST_IP, "dca_ip": FAKE_DCA_IP, "configure_dca": True, "dca_timeout_s": 3.0},
                  # The card answers once it is up: after its simulation when it prerenders (~15 ms a frame).
                  delay_s=1.0 + (0.5 * scene_duration_s if prerender else 0.0)),
         NodeSpec("range_doppler", "radarpose_ros.nodes.range_doppler"),
-        NodeSpec("mvdr_pointcloud", "radarpose_ros.nodes.mvdr_pointcloud"),
-        NodeSpec("pose_inference", "radarpose_ros.nodes.pose_inference"),
+        NodeSpec("mvdr_pointcloud", "radarpose_ros.nodes.mvdr_pointcloud", PEOPLE_ROI if several else {}),
+        NodeSpec("pose_inference", "radarpose_ros.nodes.pose_inference", {"skeleton_from": "person"} if several else {}),
         NodeSpec("sim_ground_truth", "radarpose_ros.nodes.sim_ground_truth",
-                 {"scene_seed": scene_seed, "scene_duration_s": scene_duration_s}),
+                 {"scene_seed": scene_seed, "scene_duration_s": scene_duration_s, "subjects": subjects}),
     ]
     if monitor:
         specs.append(NodeSpec("adc_monitor", "radarpose_ros.nodes.adc_monitor",
-                              {"snapshot_png": str(snapshot)} if snapshot is not None else {}))
+                              {**({"snapshot_png": str(snapshot)} if snapshot is not None else {}),
+                               **({"people": True} if several else {})}))
     if bag is not None:
-        topics = RECORDED_TOPICS + (("/radar/adc",) if record_raw else ())
+        topics = RECORDED_TOPICS + (PEOPLE_TOPICS if several else ()) + (("/radar/adc",) if record_raw else ())
         specs.append(ProcessSpec("recorder", [sys.executable, "-m", "radarpose_ros.cli", "record", *topics,
                                               "--out", str(bag)]))
     return specs
@@ -77,18 +89,21 @@ def affinity_map(specs, pipeline_cpus: frozenset[int] | None, other_cpus: frozen
 
 
 def run_demo(duration_s: float = 10.0, out_dir: str | Path | None = "demo_output", record_raw: bool = False,
-             pipeline_cpus: frozenset[int] | None = None, other_cpus: frozenset[int] | None = None) -> int:
-    """Run the demo graph; with ``out_dir``, record an MCAP bag and a PNG snapshot there."""
+             pipeline_cpus: frozenset[int] | None = None, other_cpus: frozenset[int] | None = None,
+             subjects: int = 1) -> int:
+    """Run the demo graph of ``subjects`` people; with ``out_dir``, record an MCAP bag and a PNG snapshot there."""
     bag = snapshot = None
     if out_dir is not None:
         out_dir = Path(out_dir)
         out_dir.mkdir(parents=True, exist_ok=True)
         stamp = time.strftime("%Y%m%d-%H%M%S")
         bag, snapshot = out_dir / f"demo_{stamp}", out_dir / f"demo_{stamp}.png"
-    specs = demo_specs(bag=bag, snapshot=snapshot, record_raw=record_raw)
+    specs = demo_specs(bag=bag, snapshot=snapshot, record_raw=record_raw, subjects=subjects)
     launcher = Launcher(specs, affinity=affinity_map(specs, pipeline_cpus, other_cpus))
-    print("radarpose demo: fake DCA1000 (a simulated person) --UDP--> dca1000_ingest --/radar/adc--> range_doppler "
-          "--/radar/detections--> mvdr_pointcloud --/radar/points--> pose_inference --/radar/skeleton--> "
+    people = "a simulated person" if subjects == 1 else f"{subjects} simulated people"
+    print(f"radarpose demo: fake DCA1000 ({people}) --UDP--> dca1000_ingest --/radar/adc--> range_doppler "
+          "--/radar/detections--> mvdr_pointcloud --/radar/points--> pose_inference --/radar/skeleton"
+          f"{', /radar/skeletons' if subjects > 1 else ''}--> "
           "adc_monitor (+ sim_ground_truth --/ground_truth/skeleton--> adc_monitor), "
           f"{'until Ctrl-C' if not duration_s else f'for {duration_s:g} s'}", flush=True)
     if _run_graph(launcher, duration_s, "demo"):

@@ -17,6 +17,16 @@ Each part first runs the chain over the warm-up frames before it
 (discarding them), which fills the snapshot history and the point window
 exactly as a single pass would: the results do not depend on ``workers``.
 The network runs on batches of clouds.
+
+Several people: when the ground truth has more than one person in a frame
+(``people`` None, the default) or ``people`` is True, the stream instead runs,
+in one process and in order (tracks need every frame), through the nodes'
+person stage (core.pipeline.PeopleStage: segmentation, tracking, the model per
+person); true and estimated people are matched per frame (core.metrics.PeopleScore:
+Hungarian on pelvis distance, 0.5 m gate) after the warm-up (the chain's and
+the tracks' confirmation), and the report adds ``people_missed_rate`` (of true
+person-frames), ``false_people_rate`` (of frames), ``id_switches`` (a count) and
+``found_rate``, with ``mpjpe_m`` and the other errors over the people found.
 """
 from __future__ import annotations
 
@@ -33,8 +43,8 @@ import numpy as np
 from radarpose_ros.bags import bag_topics, read_messages, stamp_ns
 from radarpose_ros.core.adc import raw_to_cube
 from radarpose_ros.core.frame_fields import config_from_frame
-from radarpose_ros.core.metrics import mae, mae_per_axis, mpjpe, pje, pje_per_label
-from radarpose_ros.core.pipeline import PipelineParams, PoseStage, RawChain
+from radarpose_ros.core.metrics import PeopleScore, mae, mae_per_axis, mpjpe, pje, pje_per_label
+from radarpose_ros.core.pipeline import PeopleStage, PipelineParams, PoseStage, RawChain
 from radarpose_ros.core.range_doppler import power_db
 from radarpose_ros.core.skeleton import JOINT_NAMES, NUM_JOINTS
 from radarpose_ros.core.timesync import nearest_in_time
@@ -151,13 +161,14 @@ def default_workers() -> int:
 
 def evaluate(bag: str | Path, model_path: str | Path, max_slop_s: float = 0.05, progress: bool = True,
              workers: int = 0, smoothing: float = 0.0, height_adaptation: bool = True,
-             params: PipelineParams | None = None) -> dict:
+             params: PipelineParams | None = None, people: bool | None = None) -> dict:
     """Evaluate ``bag`` through the pipeline of the nodes (core.pipeline) with ``params`` (default: the
     nodes' defaults; ``PipelineParams.from_file`` reads the file ``radarpose run --params`` takes);
     ``workers`` processes for raw frames (0: one per core, up to 4). The skeletons are post-processed over
     the stream as pose_inference does: scaled to the estimated height when the model carries a height
     adaptation and ``height_adaptation`` is on (core.height), then smoothed (core.smoothing) with
-    ``smoothing`` as the weight of the newest, 0: the parameters' (whose 0 is the model's own)."""
+    ``smoothing`` as the weight of the newest, 0: the parameters' (whose 0 is the model's own). ``people``:
+    score several people (module docstring); None: when the ground truth has several in a frame."""
     params = params or PipelineParams()
     overrides = {}
     if smoothing:
@@ -176,6 +187,12 @@ def evaluate(bag: str | Path, model_path: str | Path, max_slop_s: float = 0.05, 
         raise EvaluationError(f"{bag}: no {ADC} or {POINTS} messages to evaluate (it has {sorted(topics)})")
     if TRUTH not in topics:
         raise EvaluationError(f"{bag}: no ground truth on {TRUTH}")
+    truths, nonfinite_truths = _read_truths(bag)
+    if people is None:
+        people = any(len(frame) > 1 for frame in truths.values())
+    if people:
+        return _evaluate_people(bag, model_path, params, source, truths, nonfinite_truths, max_slop_s, progress,
+                                int(topics[source]["count"]))
     total = int(topics[source]["count"])
     if not workers:
         workers = default_workers() if total >= PARALLEL_MIN_FRAMES else 1
@@ -194,17 +211,12 @@ def evaluate(bag: str | Path, model_path: str | Path, max_slop_s: float = 0.05, 
     if progress and processed:
         sys.stderr.write(f"\r{processed}/{total} frames\n")
     truth_stamps, truth_joints, truth_valid, truth_labels = [], [], [], []
-    nonfinite_truths = 0
-    for _, _, msg in read_messages(bag, (TRUTH,)):
-        if len(msg.joints) == NUM_JOINTS:
-            joints = [(p.x, p.y, p.z) for p in msg.joints]
-            if not np.all(np.isfinite(joints)):
-                nonfinite_truths += 1  # a truth that cannot score anything: counted, left out
-                continue
-            truth_stamps.append(stamp_ns(msg.header))
-            truth_joints.append(joints)
-            truth_valid.append(np.asarray(msg.confidence) > 0)
-            truth_labels.append(msg.pose_label)
+    for stamp, frame in truths.items():
+        for truth in frame:
+            truth_stamps.append(stamp)
+            truth_joints.append(truth.joints)
+            truth_valid.append(truth.valid)
+            truth_labels.append(truth.label)
     if not truth_stamps:
         raise EvaluationError(f"{bag}: no ground truth on {TRUTH}" +
                               (f" with finite joints ({nonfinite_truths} have NaN or inf)" if nonfinite_truths else ""))
@@ -236,12 +248,21 @@ def evaluate(bag: str | Path, model_path: str | Path, max_slop_s: float = 0.05, 
         "bag": str(bag), "model": str(model_path), "smoothing": weight,
         "mounting": {"height_m": stage.mounting.height_m, "pitch_deg": stage.mounting.pitch_deg},
         "height_adaptation": adaptation.to_dict() if adaptation else None, "source_topic": source,
-        "frames": int(len(predicted)),
         "frames_processed": processed, "frames_per_s": processed / max(elapsed, 1e-9), "workers": workers,
         # Non-finite values found and left out (each stage drops and counts them, as the nodes do).
         "dropped": {"points": sum(p.dropped_points for p in parts),
                     "detections": sum(p.dropped_detections for p in parts),
                     "nonfinite_estimates": stage.nonfinite_outputs, "nonfinite_truths": nonfinite_truths},
+        **_errors(predicted, truth, valid, labels),
+        "_examples": example_rows,
+        "_range_doppler": None if rd is None else (rd.range_doppler_db, rd.range_bin_m, rd.velocity_bin_m_s),
+    }
+
+
+def _errors(predicted: np.ndarray, truth: np.ndarray, valid: np.ndarray, labels: list[str]) -> dict:
+    """The report's error figures of paired skeletons [n, 13, 3] (``valid`` [n, 13], a pose label each)."""
+    return {
+        "frames": int(len(predicted)),
         "mpjpe_m": mpjpe(predicted, truth, valid), "mae_m": mae(predicted, truth, valid),
         "mae_axis_m": mae_per_axis(predicted, truth, valid).tolist(),
         "pje_m": np.nan_to_num(pje(predicted, truth, valid), nan=-1.0).tolist(),
@@ -249,9 +270,105 @@ def evaluate(bag: str | Path, model_path: str | Path, max_slop_s: float = 0.05, 
                             for label, values in pje_per_label(predicted, truth, labels, valid).items()},
         "frames_per_label": {label or "(none)": labels.count(label) for label in sorted(set(labels))},
         "joint_names": list(JOINT_NAMES),
-        # Not in the JSON (write_report draws them): arrays for the PNGs.
-        "_examples": example_rows,
-        "_range_doppler": None if rd is None else (rd.range_doppler_db, rd.range_bin_m, rd.velocity_bin_m_s),
+    }
+
+
+@dataclasses.dataclass
+class _Truth:
+    person: int  # the message's track_id
+    joints: np.ndarray  # [13, 3]
+    valid: np.ndarray  # [13] confidence > 0
+    label: str
+
+
+def _read_truths(bag: str | Path) -> tuple[dict[int, list[_Truth]], int]:
+    """Ground truth by stamp (in the bag's order) and the number left out for a non-finite joint."""
+    truths: dict[int, list[_Truth]] = {}
+    nonfinite = 0
+    for _, _, msg in read_messages(bag, (TRUTH,)):
+        if len(msg.joints) != NUM_JOINTS:
+            continue
+        joints = np.array([(p.x, p.y, p.z) for p in msg.joints], dtype=np.float64)
+        if not np.all(np.isfinite(joints)):
+            nonfinite += 1  # a truth that cannot score anything: counted, left out
+            continue
+        truths.setdefault(stamp_ns(msg.header), []).append(
+            _Truth(int(msg.track_id), joints, np.asarray(msg.confidence) > 0, msg.pose_label))
+    return truths, nonfinite
+
+
+def _evaluate_people(bag: str | Path, model_path: str | Path, params: PipelineParams, source: str,
+                     truths: dict[int, list[_Truth]], nonfinite_truths: int, max_slop_s: float, progress: bool,
+                     total: int) -> dict:
+    """Several people (module docstring): one pass through PeopleStage, matched per frame."""
+    if not truths:
+        raise EvaluationError(f"{bag}: no ground truth on {TRUTH}" +
+                              (f" with finite joints ({nonfinite_truths} have NaN or inf)" if nonfinite_truths else ""))
+    model = PoseModel(model_path)
+    people = PeopleStage(model, params)
+    chain = RawChain(params) if source == ADC else None
+    warm_up = (params.warm_up_frames if chain else 0) + int(params.pose_inference["track_confirm_frames"])
+    truth_stamps = sorted(truths)
+    score = PeopleScore()
+    predicted, paired, valid, labels, examples = [], [], [], [], []
+    wanted = set(int(i) for i in np.linspace(0, total - 1, EXAMPLES + 2)[1:-1].round())
+    processed, period_s, previous = 0, 0.0, None
+    started = time.perf_counter()
+    for index, (_, _, msg) in enumerate(read_messages(bag, (source,))):
+        if chain is not None:
+            config = config_from_frame(msg)
+            cloud = chain.cloud(raw_to_cube(np.asarray(msg.samples), config), config, int(msg.frame_number))
+        else:
+            cloud = cloud_from_message(msg)
+        stamp = stamp_ns(msg.header)
+        estimates = people.push(stamp, cloud)
+        processed += 1
+        if previous is not None and stamp > previous:
+            period_s = period_s or (stamp - previous) * 1e-9
+        previous = stamp
+        if progress and processed % 50 == 0:
+            sys.stderr.write(f"\r{processed}/{total} frames ...")
+            sys.stderr.flush()
+        if index < warm_up:
+            continue
+        k = nearest_in_time(truth_stamps, [stamp], max_slop_s)[0]
+        if k < 0:
+            continue
+        frame = truths[truth_stamps[k]]
+        matches = score.add([(t.person, t.joints) for t in frame], [(e.track_id, e.joints) for e in estimates])
+        for row, col in matches:
+            predicted.append(estimates[col].joints)
+            paired.append(frame[row].joints)
+            valid.append(frame[row].valid)
+            labels.append(frame[row].label)
+        if index in wanted:
+            xyz = np.stack([cloud["x"], cloud["y"], cloud["z"]], axis=1) if len(cloud) else np.zeros((0, 3))
+            first = matches[0] if matches else None
+            examples.append({"frame": index, "stamp_ns": stamp, "points": xyz,
+                             "predicted": estimates[first[1]].joints if first else None,
+                             "truth": frame[first[0]].joints if first else frame[0].joints})
+    elapsed = time.perf_counter() - started
+    if progress and processed:
+        sys.stderr.write(f"\r{processed}/{total} frames\n")
+    if not score.frames:
+        raise EvaluationError(f"{bag}: no frame after the first {warm_up} has ground truth within {max_slop_s} s")
+    if not predicted:
+        raise EvaluationError(f"{bag}: no person was found in {score.frames} frames with ground truth")
+    summary = score.summary(period_s)
+    return {
+        "bag": str(bag), "model": str(model_path), "people": True, "source_topic": source,
+        "smoothing": people.weight, "height_adaptation": people.adaptation.to_dict() if people.adaptation else None,
+        "mounting": {"height_m": people.mounting.height_m, "pitch_deg": people.mounting.pitch_deg},
+        "frames_processed": processed, "frames_per_s": processed / max(elapsed, 1e-9), "workers": 1,
+        "warm_up_frames": warm_up, "scored_frames": score.frames, "person_frames": score.person_frames,
+        "found_rate": summary["found_rate"], "people_missed_rate": summary["people_missed_rate"],
+        "false_people_rate": summary["false_people_rate"], "id_switches": summary["id_switches"],
+        "id_switches_per_min": summary["id_switches_per_min"],
+        "dropped": {"points": people.dropped_points,
+                    "detections": chain.clouds.dropped_detections if chain is not None else 0,
+                    "nonfinite_estimates": people.nonfinite_outputs, "nonfinite_truths": nonfinite_truths},
+        **_errors(np.array(predicted), np.array(paired), np.array(valid), labels),
+        "_examples": examples, "_range_doppler": None,
     }
 
 
@@ -269,7 +386,13 @@ def write_report(report: dict, json_path: str | Path) -> list[Path]:
              f"{report['frames']} with ground truth",
              f"- MPJPE {report['mpjpe_m'] * 100:.1f} cm, MAE {report['mae_m'] * 100:.1f} cm "
              f"(x {report['mae_axis_m'][0] * 100:.1f}, y {report['mae_axis_m'][1] * 100:.1f}, "
-             f"z {report['mae_axis_m'][2] * 100:.1f} cm)", "", "| joint | PJE (cm) |", "|---|---|"]
+             f"z {report['mae_axis_m'][2] * 100:.1f} cm)"]
+    if report.get("people"):
+        lines += [f"- several people (after {report['warm_up_frames']} warm-up frames): found "
+                  f"{report['found_rate'] * 100:.1f} % of {report['person_frames']} true person-frames, a false person "
+                  f"in {report['false_people_rate'] * 100:.1f} % of {report['scored_frames']} frames, "
+                  f"{report['id_switches']} identity switches; the errors are over the people found"]
+    lines += ["", "| joint | PJE (cm) |", "|---|---|"]
     lines += [f"| {name} | {value * 100:.1f} |" for name, value in zip(report["joint_names"], report["pje_m"])]
     per_label = report.get("pje_per_label_m", {})
     if per_label:

@@ -29,6 +29,40 @@ def test_demo_streams_frames_through_the_graph():
     assert "Traceback" not in output, output[max(0, output.find("Traceback") - 2000):]
 
 
+def test_demo_with_two_people_tracks_each_and_records_their_skeletons(tmp_path):
+    """`radarpose demo --subjects 2`: two simulated people, one tracked skeleton each on /radar/skeletons
+    (recorded, with /radar/people), /radar/skeleton carries the most confident person with its track_id,
+    and adc_monitor scores the people against the truth."""
+    from radarpose_ros.bags import read_messages
+
+    result = subprocess.run([sys.executable, "-m", "radarpose_ros.cli", "demo", "--duration", "14", "--subjects", "2",
+                             "--out-dir", str(tmp_path)], capture_output=True, text=True, timeout=150)
+    output = result.stdout + result.stderr
+    assert result.returncode == 0, output
+    assert "2 simulated people" in output
+    people = re.findall(r"(\d+) people \(ids [^)]*\), found (\d+) %, false people in (\d+) % of frames, "
+                        r"(\d+) id switches", output)
+    assert any(count == "2" for count, *_ in people), output
+    bag = next(p for p in tmp_path.iterdir() if p.is_dir())
+    arrays = [msg for _, _, msg in read_messages(bag, ("/radar/skeletons",))]
+    assert len(arrays) >= 60, (len(arrays), output[-3000:])
+    late = arrays[len(arrays) // 2:]  # tracks confirmed
+    assert sum(len(a.skeletons) == 2 for a in late) >= 0.9 * len(late), [len(a.skeletons) for a in late]
+    ids = {s.track_id for a in late for s in a.skeletons}
+    assert len(ids) == 2, ids  # one stable id per person
+    singles = [msg for _, _, msg in read_messages(bag, ("/radar/skeleton",))]
+    assert singles and {s.track_id for s in singles[len(singles) // 2:]} <= ids
+    assert sum(1 for _ in read_messages(bag, ("/radar/people",))) >= 60
+    assert "Traceback" not in output, output[max(0, output.find("Traceback") - 2000):]
+
+
+def test_demo_refuses_a_number_of_people_it_cannot_show(tmp_path):
+    result = subprocess.run([sys.executable, "-m", "radarpose_ros.cli", "demo", "--subjects", "5", "--out-dir",
+                             str(tmp_path / "out")], capture_output=True, text=True, timeout=30)
+    assert result.returncode == 2 and "--subjects must be 1 to 3" in result.stderr, result.stderr
+    assert not (tmp_path / "out").exists() and "Traceback" not in result.stderr
+
+
 def test_run_starts_the_live_graph_from_one_parameter_file(tmp_path):
     """`radarpose run` with the shipped live file, pointed at a fake DCA1000 on loopback instead of the card."""
     import socket

@@ -219,3 +219,89 @@ def test_pose_inference_publishes_one_tracked_skeleton_per_person(ros_context, c
     spaces = {m.ns for array in markers[-5:] for m in array.markers}
     assert spaces == {f"person_{i}" for i in ids}
     assert skeletons  # the single-person topic is still there
+
+
+def _skeleton_at(x: float, y: float) -> np.ndarray:
+    joints = np.zeros((13, 3))
+    joints[:, 0], joints[:, 1] = x, y
+    joints[:, 2] = np.linspace(0.7, -0.9, 13)
+    return joints
+
+
+def test_people_score_counts_found_missed_false_people_and_identity_switches():
+    from radarpose_ros.core.metrics import PeopleScore
+
+    score = PeopleScore(gate_m=0.5)
+    a, b = _skeleton_at(2.0, -0.5), _skeleton_at(2.5, 0.6)
+    # Frame 1: both found (track 7 on a, 9 on b); a 10 cm off on every joint.
+    assert score.add([(0, a), (1, b)], [(9, b), (7, a + [0.1, 0.0, 0.0])]) == [(0, 1), (1, 0)]
+    # Frame 2: b missed, and a false person far from anyone.
+    score.add([(0, a), (1, b)], [(7, a), (3, _skeleton_at(4.0, 1.5))])
+    # Frame 3: a's track changes (an identity switch), b found again under its old id.
+    score.add([(0, a), (1, b)], [(8, a), (9, b)])
+    # Frame 4: nobody there, nothing estimated.
+    score.add([], [])
+    s = score.summary(frame_period_s=1.0)  # 4 frames = 1/15 min
+    assert (s["frames"], s["person_frames"]) == (4, 6)
+    assert s["found_rate"] == pytest.approx(5 / 6) and s["people_missed_rate"] == pytest.approx(1 / 6)
+    assert s["false_people_rate"] == pytest.approx(1 / 4)
+    assert s["id_switches"] == 1 and s["id_switches_per_min"] == pytest.approx(15.0)
+    assert s["mpjpe_m"] == pytest.approx(0.1 / 5)
+
+
+def test_a_match_beyond_the_gate_is_a_miss_and_a_false_person():
+    from radarpose_ros.core.metrics import PeopleScore
+
+    score = PeopleScore(gate_m=0.5)
+    assert score.add([(0, _skeleton_at(2.0, 0.0))], [(1, _skeleton_at(2.0, 0.6))]) == []
+    s = score.summary(0.05)
+    assert s["found_rate"] == 0.0 and s["false_people_rate"] == 1.0 and np.isnan(s["mpjpe_m"])
+
+
+CLIPS = ("cmu_07_01", "cmu_131_02")
+
+
+def test_crossing_people_walk_across_in_their_own_depth_bands_and_pass_each_other(config, shared_data):
+    clips = tuple(str(shared_data / "mocap" / "clips" / f"{c}.npz") for c in CLIPS)
+    scene = SimulatedScene(config, SceneSpec(duration_s=10.0, seed=3, subjects=2, motions=clips, crossing=True))
+    times = np.arange(0.0, 10.0, 0.1)
+    pelvis = np.array([[p.joints(t)[0][[JOINT_INDEX["left_hip"], JOINT_INDEX["right_hip"]]].mean(axis=0)
+                        for t in times] for p in scene.people])  # [person, time, 3]
+    depth_gap = np.abs(pelvis[1, :, 0] - pelvis[0, :, 0])
+    assert depth_gap.min() >= 0.75, depth_gap.min()  # 0.8 m bands, a little sway
+    for person in pelvis:  # each walks across most of the view
+        assert np.ptp(person[:, 1]) > 1.5, np.ptp(person[:, 1])
+    bearing = np.degrees(np.arctan2(pelvis[:, :, 1], pelvis[:, :, 0]))
+    assert np.any(np.diff(np.sign(bearing[0] - bearing[1])) != 0)  # they pass on the same bearing
+    with pytest.raises(ValueError, match="crossing needs motion clips"):
+        SimulatedScene(config, SceneSpec(duration_s=1.0, subjects=2, crossing=True))
+    with pytest.raises(ValueError, match="at most 3"):
+        SimulatedScene(config, SceneSpec(duration_s=1.0, subjects=4, motions=clips, crossing=True))
+
+
+def test_evaluate_scores_several_people_from_a_simulated_bag(tmp_path):
+    """`radarpose simulate --subjects 2` then `radarpose evaluate`: the bag's two people are scored as two
+    (found, false people, identity switches in --json), not as one skeleton against a mix of both."""
+    import json
+    import subprocess
+    import sys
+
+    bag, report = tmp_path / "two", tmp_path / "two.json"
+    params = tmp_path / "wide.yaml"
+    params.write_text("mvdr_pointcloud:\n  ros__parameters:\n    roi_y_min: -1.6\n    roi_y_max: 1.6\n")
+    run = [sys.executable, "-m", "radarpose_ros.cli"]
+    subprocess.run(run + ["simulate", "--out", str(bag), "--duration", "3", "--subjects", "2", "--seed", "4",
+                          "--no-progress"], check=True, capture_output=True)
+    done = subprocess.run(run + ["evaluate", str(bag), "--params", str(params), "--json", str(report),
+                                 "--no-progress"], capture_output=True, text=True)
+    assert done.returncode == 0, done.stderr
+    assert "people:" in done.stdout and "identity switches" in done.stdout
+    r = json.loads(report.read_text())
+    assert r["people"] is True and r["person_frames"] == 2 * r["scored_frames"] > 0
+    assert r["found_rate"] >= 0.95 and r["people_missed_rate"] == pytest.approx(1 - r["found_rate"])
+    assert r["false_people_rate"] <= 0.05 and r["id_switches"] == 0
+    assert 0.0 < r["mpjpe_m"] < 0.25 and r["frames"] == round(r["found_rate"] * r["person_frames"])
+    # Scored as one person, as a single-person bag is.
+    single = subprocess.run(run + ["evaluate", str(bag), "--params", str(params), "--people", "no",
+                                   "--no-progress"], capture_output=True, text=True)
+    assert single.returncode == 0 and "people:" not in single.stdout

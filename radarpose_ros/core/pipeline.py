@@ -156,6 +156,9 @@ POSE_INFERENCE_PARAMETERS: tuple[Param, ...] = (
                             "0: the model's own (its metadata)", range=(0.0, 1.0)),
     Param("height_adaptation", True, "scale skeletons to the person's height estimated over the stream, when the "
                                      "model carries a fit for it (core.height); false: as the network gives them"),
+    Param("skeleton_from", "cloud", "what /radar/skeleton carries: 'cloud', the skeleton of the whole cloud (one "
+                                    "person); 'person', the tracked person with the most points (several people)",
+          choices=("cloud", "person")),
 ) + _mounting_params() + PEOPLE_PARAMETERS
 
 STAGE_PARAMETERS: dict[str, tuple[Param, ...]] = {
@@ -359,9 +362,10 @@ class PoseStage:
     def windowed(self, cloud: np.ndarray) -> np.ndarray:
         """The cloud the model sees: this one (without points that have a non-finite field, counted in
         ``dropped_points``) and those before it in the model's window."""
-        return self.window.push(self._finite(cloud))
+        return self.window.push(self.finite(cloud))
 
-    def _finite(self, cloud: np.ndarray) -> np.ndarray:
+    def finite(self, cloud: np.ndarray) -> np.ndarray:
+        """``cloud`` without its points that have a non-finite field (counted in ``dropped_points``)."""
         if not len(cloud) or cloud.dtype.names is None:
             return cloud
         ok = np.ones(len(cloud), dtype=bool)
@@ -383,10 +387,14 @@ class PoseStage:
         if not np.all(np.isfinite(joints)):
             self.nonfinite_outputs += 1
             return None, len(cloud)
+        return self.mounting.canonical_to_radar(self.post_process(stamp_ns, joints)), len(cloud)
+
+    def post_process(self, stamp_ns: int, joints: np.ndarray) -> np.ndarray:
+        """The stream's post-processing of one network output [13, 3] (canonical frame): the height
+        adaptation, then the smoothing; their state carries over to the next call."""
         if self._height is not None:
             joints = self._height.push(stamp_ns, joints)
-        joints = self._smoother.push(stamp_ns, joints)
-        return self.mounting.canonical_to_radar(joints), len(cloud)
+        return self._smoother.push(stamp_ns, joints)
 
     def raw_predictions(self, clouds: list[np.ndarray], batch: int = 64) -> np.ndarray:
         """The network's joints [N, 13, 3] in the canonical frame for already windowed clouds."""
@@ -448,14 +456,21 @@ class PeopleStage:
         self.tracker = PersonTracker(dataclasses.replace(TrackerParams(), confirm_hits=int(v["track_confirm_frames"]),
                                                          max_missed=int(v["track_max_missed_frames"])))
         self._stages: dict[int, PoseStage] = {}  # per track: its post-processing over the stream
-        self._finite = PoseStage(model, params)._finite
+        self._whole = PoseStage(model, params)  # drops and counts non-finite points
+        self.weight, self.adaptation = self._whole.weight, self._whole.adaptation
+        self.nonfinite_outputs = 0
+
+    @property
+    def dropped_points(self) -> int:
+        """Points left out for a non-finite field."""
+        return self._whole.dropped_points
 
     def push(self, stamp_ns: int, cloud: np.ndarray) -> list[PersonEstimate]:
         from radarpose_ros.core.people import segment
 
         if self.max_people == 0:
             return []
-        cloud = self._finite(cloud)
+        cloud = self._whole.finite(cloud)
         xyz = self.mounting.cloud_to_canonical(cloud)
         xyz = np.stack([xyz["x"], xyz["y"], xyz["z"]], axis=1) if xyz.dtype.names else xyz
         names = cloud.dtype.names or ()
@@ -473,11 +488,10 @@ class PeopleStage:
         out = []
         for track, part, joints in zip(seen, clouds, raw):
             if not np.all(np.isfinite(joints)):
+                self.nonfinite_outputs += 1
                 continue
             stage = self._stages.setdefault(track.track_id, PoseStage(self.model, self.params))
-            if stage._height is not None:
-                joints = stage._height.push(stamp_ns, joints)
-            joints = stage._smoother.push(stamp_ns, joints)
+            joints = stage.post_process(stamp_ns, joints)
             level = np.array([[track.state[0], track.state[1], 0.0]])
             motion = np.array([[track.state[2], track.state[3], 0.0]])
             out.append(PersonEstimate(track.track_id, self.mounting.level_to_radar(level)[0],

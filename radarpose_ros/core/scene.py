@@ -23,9 +23,9 @@ import dataclasses
 
 import numpy as np
 
-from radarpose_ros.core.body import STUDY_POSES, Placement, SimulatedPerson
+from radarpose_ros.core.body import STUDY_POSES, BodyShape, Placement, SimulatedPerson
 from radarpose_ros.core.fmcw_sim import FmcwSimulator, FrontEnd, Paths, Scatterers, direct_paths, floor_bounce_paths
-from radarpose_ros.core.motion import FLOOR_AREA_X, FLOOR_AREA_Y, ClipPerson, load_clips
+from radarpose_ros.core.motion import FLOOR_AREA_X, FLOOR_AREA_Y, ClipPerson, fit_placement, load_clips
 from radarpose_ros.core.radar_config import RadarConfig
 from radarpose_ros.core.mounting import Mounting
 
@@ -133,6 +133,7 @@ class SceneSpec:
     spacing_m: float = 0.03
     wander_m: float = 0.3  # a step of up to this (x and y) between two held poses; 0 = stand still
     motions: tuple[str, ...] = ()  # motion-capture clips (files or folders): person k follows clip k mod len
+    crossing: bool = False  # with motions: people walk across the view in depth bands 0.8 m apart, passing
     mount_height_m: float | None = None  # None: the room's radar_height_m (1 m without a room)
     mount_pitch_deg: float = 0.0
     channel_gains: tuple[complex, ...] | None = None  # per virtual channel; None: drawn (below) or none
@@ -165,6 +166,35 @@ def _placements(subjects: int, rng: np.random.Generator, floor_z: float) -> list
 
 
 MAX_SUBJECTS = 8
+CROSSING_GAP_M = 0.8  # depth between the bands of crossing people
+MAX_CROSSING = 3  # bands of at least 0.25 m in the floor area's 2.4 m of depth
+
+
+def _crossing_people(clips, spec: "SceneSpec", floor_z: float) -> list:
+    """People who walk across the radar's view, each in a depth band of its own (bands 0.8 m apart), in
+    alternate directions: they pass each other on the same bearing, the nearer one hiding the farther."""
+    from radarpose_ros.core.motion import CLIP_JOINTS
+
+    if spec.subjects > MAX_CROSSING:
+        raise ValueError(f"crossing takes at most {MAX_CROSSING} people (depth bands {CROSSING_GAP_M} m apart)")
+    rng = np.random.default_rng([spec.seed, 0xC055])
+    depth = FLOOR_AREA_X[1] - FLOOR_AREA_X[0]
+    width = (depth - CROSSING_GAP_M * (spec.subjects - 1)) / max(spec.subjects, 1)
+    people = []
+    for k in range(spec.subjects):
+        clip = clips[k % len(clips)]
+        pelvis = clip.joints[:, CLIP_JOINTS.index("pelvis"), :2]
+        travel = pelvis[-1] - pelvis[0]
+        # Turn the clip's net travel onto +y (even people) or -y (odd people).
+        yaw = float(np.arctan2(1.0 if k % 2 == 0 else -1.0, 0.0) - np.arctan2(travel[1], travel[0]))
+        near = FLOOR_AREA_X[0] + k * (width + CROSSING_GAP_M)
+        shape_rng = np.random.default_rng([spec.seed, k, 0xB0D1])
+        stature = BodyShape.random(shape_rng).height
+        placement, played = fit_placement(clip, stature / clip.stature_m, floor_z, rng, (near, near + width),
+                                          FLOOR_AREA_Y, yaw=yaw)
+        people.append(ClipPerson(played, shape_rng, floor_z, spacing_m=spec.spacing_m, placement=placement,
+                                 stature_m=stature))
+    return people
 
 
 def _chair(person: SimulatedPerson) -> tuple[Box, Box]:
@@ -216,7 +246,11 @@ class SimulatedScene:
             room = dataclasses.replace(room, radar_height_m=self.mounting.height_m)
         floor_z = -self.mounting.height_m
         clips = load_clips(spec.motions) if spec.motions else []
-        if clips:
+        if spec.crossing and not clips:
+            raise ValueError("crossing needs motion clips (motions) for the people to walk")
+        if clips and spec.crossing:
+            self.people = _crossing_people(clips, spec, floor_z)
+        elif clips:
             clip_rng = np.random.default_rng([spec.seed, 0x3C4])
             # One lane of the floor area per person, 0.5 m between lanes.
             lanes = np.linspace(FLOOR_AREA_Y[0], FLOOR_AREA_Y[1], spec.subjects + 1)

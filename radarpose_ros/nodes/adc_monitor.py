@@ -10,7 +10,11 @@ against the true skeleton with the same stamp, over the last period and since
 the start; and the latency of each skeleton: from the arrival of its frame's
 last UDP packet at dca1000_ingest (RadarFrame.last_packet_stamp; from the
 frame's stamp when this node missed the frame) to its arrival here, p50 and p99
-over the period. With ``snapshot_png`` set it also draws the latest
+over the period. With ``people`` on, it also listens to /radar/skeletons (one
+tracked skeleton per person) and reports the people seen and, against the
+truth, the share of true people found, of arrays with a false person, and the
+identity switches (core.metrics.PeopleScore, as `radarpose evaluate` scores
+several people). With ``snapshot_png`` set it also draws the latest
 cloud with the estimated and the true skeleton to that PNG, every
 ``snapshot_period_s`` and at exit.
 """
@@ -26,10 +30,10 @@ from rclpy.node import Node
 
 from sensor_msgs.msg import PointCloud2
 
-from radarpose_msgs.msg import RadarFrame, Skeleton
+from radarpose_msgs.msg import RadarFrame, Skeleton, SkeletonArray
 
 from radarpose_ros.core.adc import raw_to_cube
-from radarpose_ros.core.metrics import joint_errors
+from radarpose_ros.core.metrics import PeopleScore, joint_errors
 from radarpose_ros.core.timesync import stamp_ns, time_ns
 from radarpose_ros.ros import diagnostics
 from radarpose_ros.ros.conversions import (ConversionError, array_from_pointcloud2, array_from_radar_frame,
@@ -48,11 +52,17 @@ class AdcMonitorNode(Node):
         self._snapshot_png = params.declare("snapshot_png", "", "write the latest cloud with the estimated and true "
                                             "skeletons to this PNG ('' = never)")
         snapshot_period = params.declare("snapshot_period_s", 5.0, "seconds between snapshots", range=(0.5, 3600.0))
+        people = params.declare("people", False, "also follow /radar/skeletons (one skeleton per tracked person) "
+                                "and score the people against the truth")
         self._subscription = subscribe(self, RadarFrame, "/radar/adc", self._on_frame, SENSOR_QOS)
         subscribe(self, PointCloud2, "/radar/points", self._on_cloud, SENSOR_QOS)
         subscribe(self, Skeleton, "/radar/skeleton", self._on_skeleton, RELIABLE_QOS)
         subscribe(self, Skeleton, "/ground_truth/skeleton", self._on_truth, RELIABLE_QOS)
-        self._truths: collections.OrderedDict[int, list[np.ndarray]] = collections.OrderedDict()
+        self._truths: collections.OrderedDict[int, list[tuple[int, np.ndarray]]] = collections.OrderedDict()
+        self.people_score = PeopleScore()
+        self.last_people: list[int] = []  # track_ids of the latest /radar/skeletons
+        if people:
+            subscribe(self, SkeletonArray, "/radar/skeletons", self._on_people, RELIABLE_QOS)
         self._window_errors: list[float] = []
         self.scored = 0
         self._error_sum = 0.0
@@ -117,7 +127,7 @@ class AdcMonitorNode(Node):
         except ConversionError:
             return
         if np.all(confidence > 0):
-            self._truths.setdefault(stamp_ns(msg.header), []).append(joints)
+            self._truths.setdefault(stamp_ns(msg.header), []).append((int(msg.track_id), joints))
             while len(self._truths) > 120:  # four seconds of frames
                 self._truths.popitem(last=False)
 
@@ -134,12 +144,24 @@ class AdcMonitorNode(Node):
         self._last_estimate = (joints, None)
         if truths:
             # Several people: score against the nearest one.
-            errors = [float(joint_errors(joints[None], truth[None]).mean()) for truth in truths]
+            errors = [float(joint_errors(joints[None], truth[None]).mean()) for _, truth in truths]
             error = min(errors)
-            self._last_estimate = (joints, truths[int(np.argmin(errors))])
+            self._last_estimate = (joints, truths[int(np.argmin(errors))][1])
             self._window_errors.append(error)
             self.scored += 1
             self._error_sum += error
+
+    def _on_people(self, msg: SkeletonArray) -> None:
+        estimates = []
+        for skeleton in msg.skeletons:
+            try:
+                estimates.append((int(skeleton.track_id), array_from_skeleton(skeleton)[0]))
+            except ConversionError:
+                continue
+        self.last_people = [track for track, _ in estimates]
+        truths = self._truths.get(stamp_ns(msg.header))
+        if truths:
+            self.people_score.add(truths, estimates)
 
     def _report(self) -> None:
         now = time.monotonic()
@@ -160,6 +182,11 @@ class AdcMonitorNode(Node):
             p50, p99 = np.percentile(self._latencies_ms, [50, 99])
             line += f", latency p50 {p50:.1f} ms p99 {p99:.1f} ms"
             self._latencies_ms = []
+        if self.people_score.frames:
+            score = self.people_score.summary(1.0)
+            line += (f"; {len(self.last_people)} people (ids {', '.join(map(str, self.last_people)) or '-'}), found "
+                     f"{100 * score['found_rate']:.0f} %, false people in {100 * score['false_people_rate']:.0f} % "
+                     f"of frames, {score['id_switches']} id switches")
         if self._window_errors:
             line += (f"; MPJPE {100 * np.mean(self._window_errors):.1f} cm (last {len(self._window_errors)}), "
                      f"{100 * self._error_sum / self.scored:.1f} cm over {self.scored}")
@@ -205,7 +232,16 @@ class AdcMonitorNode(Node):
                                 "strongest_range_m": self.last_range_m, "clouds": self.clouds,
                                 "clouds_per_s": self._cloud_rate, "cloud_points": self.last_cloud_size,
                                 "skeletons": self.skeletons, "scored_skeletons": self.scored,
-                                "mpjpe_m": self._error_sum / self.scored if self.scored else float("nan")}
+                                "mpjpe_m": self._error_sum / self.scored if self.scored else float("nan"),
+                                **self._people_status()}
+
+    def _people_status(self) -> dict:
+        if not self.people_score.frames:
+            return {}
+        score = self.people_score.summary(1.0)
+        return {"people": len(self.last_people), "people_found_rate": score["found_rate"],
+                "false_people_rate": score["false_people_rate"], "id_switches": score["id_switches"],
+                "people_mpjpe_m": score["mpjpe_m"]}
 
 
 def main(args=None) -> int:

@@ -57,6 +57,7 @@ class PoseInferenceNode(Node):
         # A model trained on windows of several single-frame clouds (MARS) sees the same here.
         self._stage = PoseStage(self._model, params)
         self._people = PeopleStage(self._model, params)
+        self._skeleton_from = params.pose_inference["skeleton_from"]
         self._skeleton_pub = self.create_publisher(Skeleton, "/radar/skeleton", RELIABLE_QOS)
         self._marker_pub = self.create_publisher(MarkerArray, "/radar/skeleton/markers", RELIABLE_QOS)
         self._skeletons_pub = self.create_publisher(SkeletonArray, "/radar/skeletons", RELIABLE_QOS)
@@ -86,29 +87,37 @@ class PoseInferenceNode(Node):
             self.rejected += 1
             self.get_logger().warning(f"cloud rejected: {error}", throttle_duration_sec=5.0)
             return
-        self._publish_people(msg.header, cloud)
-        joints, points = self._stage.push(stamp_ns(msg.header), cloud)
+        people = self._publish_people(msg.header, cloud)
+        track = Skeleton.NO_TRACK
+        if self._skeleton_from == "person":  # the most confident person: the one with the most points
+            best = max(people or [], key=lambda person: person.points, default=None)
+            joints, points, track = (best.joints, best.points, best.track_id) if best else (None, 0, track)
+        else:
+            joints, points = self._stage.push(stamp_ns(msg.header), cloud)
         if joints is None:
             self.skipped += 1
             return
         score = min(1.0, points / self._model.spec.full_cloud)
         confidence = np.full(len(joints), score, dtype=np.float32)
-        self._skeleton_pub.publish(skeleton_from_array(joints, msg.header, confidence, score=score))
+        self._skeleton_pub.publish(skeleton_from_array(joints, msg.header, confidence, score=score, track_id=track))
         if self._marker_pub.get_subscription_count():  # built only when listened to
             self._marker_pub.publish(skeleton_markers(joints, confidence, msg.header))
         self.skeletons += 1
         self._busy_s += time.perf_counter() - start
 
-    def _publish_people(self, header, cloud) -> None:
+    def _publish_people(self, header, cloud) -> list | None:
         """One tracked skeleton per person, while anyone listens to /radar/skeletons, /radar/people or their
-        markers (the tracks start again when listening starts)."""
+        markers (the tracks start again when listening starts), and every frame with skeleton_from 'person'.
+        Returns the people (core.pipeline.PersonEstimate), or None when tracking did not run."""
         listening = (self._skeletons_pub.get_subscription_count() + self._people_pub.get_subscription_count()
                      + self._people_marker_pub.get_subscription_count())
-        if not listening or self._people.max_people == 0:
-            return
+        if (not listening and self._skeleton_from != "person") or self._people.max_people == 0:
+            return None
         people = self._people.push(stamp_ns(header), cloud)
         self.people_frames += 1
         self.last_people = len(people)
+        if not listening:
+            return people
         full = self._model.spec.full_cloud
         skeletons = SkeletonArray(header=header)
         poses = PoseArray(header=header)
@@ -131,6 +140,7 @@ class PoseInferenceNode(Node):
         self._people_pub.publish(poses)
         if markers.markers:
             self._people_marker_pub.publish(markers)
+        return people
 
     def _status(self):
         values = {"clouds": self.clouds, "skeletons": self.skeletons, "skipped_small_clouds": self.skipped,

@@ -52,6 +52,8 @@ class SimGroundTruthNode(Node):
                                             "DCA1000's --mount-height); 0 = the default 1 m", range=(0.0, 5.0))
         self._mount_pitch = params.declare("mount_pitch_deg", 0.0, "the radar's pitch (--mount-pitch), deg",
                                            range=(-60.0, 60.0))
+        self._crossing = params.declare("crossing", False, "with motions: the people walk across the view, passing "
+                                        "each other (the fake DCA1000's --crossing)")
         self._randomise = params.declare("randomise", False, "the scene drawn as `--randomise` draws it (one person)")
         try:
             load_clips(self._motions)  # a bad clip: one error at start
@@ -93,7 +95,7 @@ class SimGroundTruthNode(Node):
             spec = randomised_spec(self._seed, self._duration, self._motions, self._poses)
         else:
             spec = SceneSpec(duration_s=self._duration, seed=self._seed, subjects=self._subjects, poses=self._poses,
-                             motions=self._motions)
+                             motions=self._motions, crossing=self._crossing and bool(self._motions))
         changes = {"room": None, "noise": False, "leakage": False}
         if self._mount_height:
             changes["mount_height_m"] = self._mount_height
