@@ -2,7 +2,8 @@
 
 Simulated held-out sessions (seeds 9500+, people never trained on) of 2 and 3 people, at least 0.8 m
 apart: standing people changing poses (the study's and everyday ones), and people following held-out
-motion-capture clips in lanes 0.5 m apart (walking, dancing). Every session runs through the nodes'
+motion-capture clips in lanes 0.5 m apart (walking, dancing), and two walkers crossing the view in depth
+bands 0.8 m apart, passing each other on the same bearing (``SceneSpec.crossing``). Every session runs through the nodes'
 pipeline in-process (core.pipeline: RawChain with the region of interest widened to y +-1.6 m, then
 PeopleStage) against its exact truth. Per frame, true and estimated people are matched by the Hungarian
 method on pelvis distance within 0.5 m (core.metrics.PeopleScore, as `radarpose evaluate` does). Reported per category, as `radarpose evaluate --json` would:
@@ -47,6 +48,7 @@ def categories(seconds: float) -> dict[str, list[dict]]:
         "2 people, poses": {**base, "subjects": 2, "poses": STUDY_POSES + EVERYDAY[:4]},
         "3 people, poses": {**base, "subjects": 3, "poses": STUDY_POSES + EVERYDAY[:4]},
         "2 people, motion capture": {**base, "subjects": 2, "motions": clips},
+        "2 people crossing (walking)": {**base, "subjects": 2, "motions": clips[:2], "crossing": True},
         "1 person, poses (reference)": {**base, "subjects": 1, "poses": STUDY_POSES + EVERYDAY[:4]},
     }
 

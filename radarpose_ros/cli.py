@@ -60,6 +60,22 @@ def _run_reporting(command: str, call, errors: tuple[type[Exception], ...]):
         raise CliError(str(error)) from None
 
 
+def _writable_folder(path: str, option: str) -> None:
+    """Make the folder ``path`` (an output option's) or say in one line why it cannot be written to."""
+    from pathlib import Path
+    import tempfile
+
+    folder = Path(path)
+    try:
+        folder.mkdir(parents=True, exist_ok=True)
+        with tempfile.TemporaryFile(dir=folder):
+            pass
+    except FileExistsError:
+        raise CliError(f"{option} {path}: a file, not a folder") from None
+    except OSError as error:
+        raise CliError(f"{option} {path}: cannot write there ({error.strerror})") from None
+
+
 def _note(message: str) -> None:
     print(f"note: {message}", file=sys.stderr)
 
@@ -256,6 +272,8 @@ def _demo(args: argparse.Namespace) -> int:
 
     if not 1 <= args.subjects <= MAX_DEMO_SUBJECTS:
         raise CliError(f"--subjects must be 1 to {MAX_DEMO_SUBJECTS}, got {args.subjects}")
+    if not args.no_output:
+        _writable_folder(args.out_dir, "--out-dir")
     return run_demo(duration_s=args.duration, out_dir=None if args.no_output else args.out_dir,
                     record_raw=args.record_raw, pipeline_cpus=pipeline, other_cpus=other, subjects=args.subjects)
 

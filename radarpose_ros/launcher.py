@@ -95,10 +95,17 @@ def _libc():
 _LIBC = _libc() if sys.platform.startswith("linux") else None
 
 
+SIGINT_REPEAT_S = 0.5  # while stopping: SIGINT again to the children still alive, this often
+
+
 def _child_setup(cpus: frozenset[int] | None, parent: int) -> Callable[[], None]:
-    """What a child runs between fork and exec: SIGTERM when the launcher dies, its CPUs."""
+    """What a child runs between fork and exec: SIGTERM when the launcher dies, its CPUs, and SIGINT ignored
+    until the child installs its own handler (run_nodes, startup.catch_stop_signals, the fake card and the
+    recorder all do): a stop that reaches it while the interpreter itself starts (site, .pth files) would
+    otherwise end it with a "Fatal Python error" traceback. ``_stop_all`` repeats the SIGINT until it lands."""
 
     def setup() -> None:
+        signal.signal(signal.SIGINT, signal.SIG_IGN)
         if _LIBC is not None:
             _LIBC.prctl(_PR_SET_PDEATHSIG, int(signal.SIGTERM), 0, 0, 0)
             if os.getppid() != parent:  # the launcher died before the request was in place
@@ -236,9 +243,20 @@ class Launcher:
 
     def _stop_all(self, alive: dict[str, subprocess.Popen]) -> None:
         """SIGINT to all of ``alive`` at once, then SIGTERM and SIGKILL for what outlives the grace period."""
-        for process in alive.values():
-            process.send_signal(signal.SIGINT)
         deadline = time.monotonic() + self.grace_period_s
+        while True:
+            # Repeated: a child still starting ignores SIGINT until its own handler is in (_child_setup); a
+            # child already stopping takes a second one as the first.
+            for process in alive.values():
+                if process.poll() is None:
+                    process.send_signal(signal.SIGINT)
+            if all(p.poll() is not None for p in alive.values()) or time.monotonic() >= deadline:
+                break
+            try:
+                next(iter(p for p in alive.values() if p.poll() is None)).wait(
+                    min(SIGINT_REPEAT_S, max(0.0, deadline - time.monotonic())))
+            except (subprocess.TimeoutExpired, StopIteration):
+                pass
         for name, process in alive.items():
             try:
                 process.wait(max(0.0, deadline - time.monotonic()))

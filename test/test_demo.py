@@ -184,3 +184,28 @@ def test_sigkill_of_the_launcher_ends_its_children(tmp_path):
     process.wait(10)
     left = _gone(pids)
     assert not left, f"orphaned: {left}"
+
+
+def test_a_demo_stopped_while_its_processes_start_says_nothing_alarming(tmp_path):
+    """Stopped 0.3 s after the start, while its children are still inside the Python interpreter's own start
+    (site, .pth files): every process ends cleanly and quickly, no traceback, no "Fatal Python error"."""
+    import time
+
+    started = time.monotonic()
+    result = subprocess.run([sys.executable, "-m", "radarpose_ros.cli", "demo", "--duration", "0.3", "--out-dir",
+                             str(tmp_path / "out")], capture_output=True, text=True, timeout=60)
+    output = result.stdout + result.stderr
+    assert result.returncode == 0, output
+    assert "Traceback" not in output and "Fatal Python error" not in output, output
+    assert "did not stop on SIGINT" not in output, output
+    assert time.monotonic() - started < 20, output
+    assert "no snapshot" in output  # nothing was drawn: said so, no path to a file that is not there
+
+
+def test_demo_output_under_a_file_is_one_line(tmp_path):
+    (tmp_path / "taken").write_text("")
+    for out in ("taken", "taken/sub"):
+        result = subprocess.run([sys.executable, "-m", "radarpose_ros.cli", "demo", "--out-dir", str(tmp_path / out)],
+                                capture_output=True, text=True, timeout=30)
+        assert result.returncode == 2 and result.stderr.count("\n") == 1, result.stderr
+        assert "--out-dir" in result.stderr and "Traceback" not in result.stderr
