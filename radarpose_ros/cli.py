@@ -300,6 +300,17 @@ def _fake_dca(args: argparse.Namespace) -> int:
     from radarpose_ros.core.test_pattern import pattern_frame_source
     from radarpose_ros.paths import DEFAULT_RADAR_CFG, config_path
 
+    for name in ("data_port", "config_port"):
+        if not 1 <= getattr(args, name) <= 65535:
+            raise CliError(f"--{name.replace('_', '-')} must be a UDP port, 1 to 65535; got {getattr(args, name)}")
+    for name in ("loss", "burst_probability", "duplicate"):
+        if not 0.0 <= getattr(args, name) <= 1.0:
+            raise CliError(f"--{name.replace('_', '-')} is a probability, 0 to 1; got {getattr(args, name)}")
+    for name in ("reorder", "burst_packets"):
+        if getattr(args, name) < 0:
+            raise CliError(f"--{name.replace('_', '-')} must be 0 or more; got {getattr(args, name)}")
+    if args.frame_rate < 0 or args.duration < 0 or (args.frames is not None and args.frames < 0):
+        raise CliError("--frame-rate, --duration and --frames must be 0 or more")
     try:
         config = load_cfg(args.cfg or config_path(DEFAULT_RADAR_CFG))
         if args.source == "bin":
@@ -377,7 +388,10 @@ def _import_hdf5(args: argparse.Namespace) -> int:
     from radarpose_ros.bags import BagError
     from radarpose_ros.raw_import import RawImportError, import_hdf5
 
-    tx_order = tuple(int(t) for t in args.tx_order.split(",")) if args.tx_order else None
+    try:
+        tx_order = tuple(int(t) for t in args.tx_order.split(",")) if args.tx_order else None
+    except ValueError:
+        raise CliError(f"--tx-order takes TX numbers separated by commas, e.g. 1,2,3; got {args.tx_order!r}") from None
     count = _run_reporting("import-hdf5", lambda: import_hdf5(args.h5, args.out, tx_order=tx_order,
                                                               frame_id=args.frame_id, storage=args.storage),
                            (RawImportError, BagError))
@@ -577,7 +591,7 @@ def _train(args: argparse.Namespace) -> int:
 
     try:
         # Before the data are read and the hours of training: an --out that cannot be written fails now.
-        Path(args.out).parent.mkdir(parents=True, exist_ok=True)
+        _writable_folder(str(Path(args.out).parent), "--out")
         _check_dataset_path(args.save_dataset)
         spec = _feature_spec(args)
         parts = [dataset_from_bag(bag, spec, group=i, max_slop_s=args.max_slop, window=args.window)

@@ -20,6 +20,7 @@ with the ground-truth skeleton nearest in time, within ``max_slop_s``.
 from __future__ import annotations
 
 import dataclasses
+import zipfile
 from pathlib import Path
 
 import numpy as np
@@ -67,13 +68,40 @@ class Dataset:
                             origins=self.origins.astype(np.float32))
         return path
 
+    REQUIRED = ("features", "joints", "valid", "groups", "stamps_ns", "labels", "channels")
+
     @classmethod
     def load(cls, path: str | Path) -> "Dataset":
-        with np.load(path, allow_pickle=False) as data:
-            kind = str(data["kind"]) if "kind" in data.files else "points"
-            origins = data["origins"] if "origins" in data.files else None
-            return cls(data["features"], data["joints"], data["valid"], data["groups"], data["stamps_ns"],
-                       data["labels"], tuple(str(c) for c in data["channels"]), kind, origins)
+        """A dataset written by ``save``; ValueError naming the file and the cause for anything else."""
+        path = Path(path)
+        if not path.is_file():
+            raise ValueError(f"{path}: no such dataset file" if not path.exists() else f"{path}: not a file")
+        try:
+            with np.load(path, allow_pickle=False) as data:
+                missing = [key for key in cls.REQUIRED if key not in data.files]
+                if missing:
+                    raise ValueError(f"{path}: not a radarpose dataset: no {', '.join(missing)} "
+                                     f"(it has {', '.join(sorted(data.files)) or 'nothing'})")
+                kind = str(data["kind"]) if "kind" in data.files else "points"
+                origins = data["origins"] if "origins" in data.files else None
+                arrays = [data[key] for key in cls.REQUIRED]
+        except (OSError, EOFError, zipfile.BadZipFile) as error:
+            raise ValueError(f"{path}: not a readable .npz ({error})") from None
+        except ValueError as error:
+            if str(error).startswith(str(path)):
+                raise
+            # NumPy's answer to a file that is neither a zip nor .npy data advises loading it as a pickle.
+            raise ValueError(f"{path}: not a .npz file (neither a zip archive nor NumPy data)") from None
+        lengths = {key: len(a) if a.ndim else -1 for key, a in zip(cls.REQUIRED[:6], arrays)}
+        if len(set(lengths.values())) != 1 or arrays[0].ndim != 4 or arrays[1].shape[1:] != (NUM_JOINTS, 3):
+            raise ValueError(f"{path}: a dataset whose arrays do not fit together (samples per array: "
+                             f"{lengths}; features {arrays[0].shape}, joints {arrays[1].shape})")
+        if not len(arrays[0]):
+            raise ValueError(f"{path}: an empty dataset (no samples)")
+        try:
+            return cls(*arrays[:6], tuple(str(c) for c in arrays[6]), kind, origins)
+        except (ValueError, TypeError, IndexError) as error:
+            raise ValueError(f"{path}: a dataset whose arrays do not fit together ({error})") from None
 
     def subset(self, index: np.ndarray) -> "Dataset":
         return Dataset(self.features[index], self.joints[index], self.valid[index], self.groups[index],

@@ -10,6 +10,7 @@ from __future__ import annotations
 
 import dataclasses
 import json
+import math
 from pathlib import Path
 from typing import Callable
 
@@ -57,9 +58,47 @@ class ModelMetadata:
 
     @classmethod
     def from_json(cls, text: str) -> "ModelMetadata":
+        """The metadata of a model's JSON; ValueError naming the first field that cannot be right."""
         data = json.loads(text)
+        if not isinstance(data, dict):
+            raise ValueError("the metadata is not a JSON object")
         fields = {f.name for f in dataclasses.fields(cls)}
-        return cls(**{k: v for k, v in data.items() if k in fields})
+        metadata = cls(**{k: v for k, v in data.items() if k in fields})
+        metadata._check()
+        return metadata
+
+    def _check(self) -> None:
+        def number(value) -> bool:
+            return isinstance(value, (int, float)) and not isinstance(value, bool) and math.isfinite(value)
+
+        def whole(name: str, low: int) -> None:
+            value = getattr(self, name)
+            if not isinstance(value, int) or isinstance(value, bool) or value < low:
+                raise ValueError(f"'{name}' must be a whole number of at least {low}, got {value!r}")
+
+        if not isinstance(self.channels, list) or not self.channels or not all(isinstance(c, str) for c in self.channels):
+            raise ValueError(f"'channels' must be a list of channel names, got {self.channels!r}")
+        for name in ("mean", "std"):
+            values = getattr(self, name)
+            if (not isinstance(values, list) or len(values) != len(self.channels)
+                    or not all(number(v) for v in values)):
+                raise ValueError(f"'{name}' must be {len(self.channels)} finite numbers (one per channel), "
+                                 f"got {values!r}")
+        if not all(v > 0 for v in self.std):
+            raise ValueError(f"'std' must be positive, got {self.std!r}")
+        whole("window", 1)
+        for name in ("points", "side", "bins"):
+            whole(name, 0)
+        if not number(self.smoothing) or not 0.0 < self.smoothing <= 1.0:
+            raise ValueError(f"'smoothing' must be a number in (0, 1], got {self.smoothing!r}")
+        if not isinstance(self.joint_names, list) or not all(isinstance(j, str) for j in self.joint_names):
+            raise ValueError(f"'joint_names' must be a list of joint names, got {self.joint_names!r}")
+        for name in ("frame_id", "centre_axes", "kind"):
+            if not isinstance(getattr(self, name), str):
+                raise ValueError(f"'{name}' must be a string, got {getattr(self, name)!r}")
+        fit = self.height_adaptation
+        if not isinstance(fit, dict) or not all(number(fit[k]) for k in ("intercept", "slope", "alpha") if k in fit):
+            raise ValueError(f"'height_adaptation' must give intercept, slope and alpha as numbers, got {fit!r}")
 
     @property
     def spec(self) -> FeatureSpec:

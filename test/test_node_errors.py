@@ -162,3 +162,54 @@ def test_inspect_says_what_a_cfg_typo_means_and_a_dataset_folder_is_refused(tmp_
                                    "--no-progress"], capture_output=True, text=True, timeout=120)
     assert result.returncode == 0 and f"to {tmp_path / 'named.npz'}" in result.stdout
     assert (tmp_path / "named.npz").exists()
+
+
+def _cli(*args: str) -> subprocess.CompletedProcess:
+    import sys
+
+    return subprocess.run([sys.executable, "-m", "radarpose_ros.cli", *args], capture_output=True, text=True,
+                          timeout=60)
+
+
+def test_plain_mistakes_are_one_line_naming_the_cause(tmp_path):
+    """Each is exit 2, one line on stderr, no traceback, and the line names what is wrong."""
+    import numpy as np
+
+    np.savez(tmp_path / "keys.npz", a=np.zeros(3))
+    (tmp_path / "empty.npz").write_bytes(b"")
+    (tmp_path / "noise.npz").write_bytes(np.random.default_rng(0).bytes(2000))
+    np.savez(tmp_path / "short.npz", features=np.zeros((3, 3, 32, 32), np.float32), joints=np.zeros((2, 13, 3)),
+             valid=np.ones((3, 13), bool), groups=np.zeros(3, int), stamps_ns=np.zeros(3, int),
+             labels=np.array(["a"] * 3), channels=np.array(["count", "intensity", "velocity"]))
+    (tmp_path / "a_file").write_text("")
+    out = str(tmp_path / "m.onnx")
+    cases = [
+        (["train", "--dataset", str(tmp_path / "keys.npz"), "--out", out], "not a radarpose dataset: no features"),
+        (["train", "--dataset", str(tmp_path / "empty.npz"), "--out", out], "not a readable .npz"),
+        (["train", "--dataset", str(tmp_path / "noise.npz"), "--out", out], "neither a zip archive nor NumPy data"),
+        (["train", "--dataset", str(tmp_path / "short.npz"), "--out", out], "do not fit together"),
+        (["train", "--dataset", str(tmp_path / "short.npz"), "--out", str(tmp_path / "a_file" / "m.onnx")],
+         "--out"),
+        (["simulate", "--out", str(tmp_path / "b"), "--motion", str(tmp_path / "noise.npz")],
+         "neither a zip archive nor NumPy data"),
+        (["simulate", "--out", str(tmp_path / "b"), "--crossing"], "--crossing needs --motion"),
+        (["import-hdf5", "--h5", str(tmp_path / "x.h5"), "--tx-order", "a,b", "--out", str(tmp_path / "h")],
+         "--tx-order"),
+        (["fake-dca", "--reorder", "-5"], "--reorder must be 0 or more"),
+        (["fake-dca", "--data-port", "70000"], "--data-port must be a UDP port"),
+        (["fake-dca", "--loss", "nan"], "--loss is a probability"),
+        (["evaluate", str(tmp_path / "b"), "--people", "maybe"], "--people"),
+    ]
+    for args, cause in cases:
+        result = _cli(*args)
+        assert result.returncode == 2, (args, result.stderr)
+        assert cause in result.stderr and "Traceback" not in result.stderr, (args, result.stderr)
+        assert "allow_pickle" not in result.stderr  # NumPy's advice to load a stranger's file as a pickle
+
+
+@pytest.mark.parametrize("address", ["abc", "::1", "192.168.33"])
+def test_the_ingest_node_refuses_an_address_that_is_not_ipv4(address):
+    result = subprocess.run(node_command("radarpose_ros.nodes.dca1000_ingest", "-p", f"dca_ip:={address}",
+                                         "-p", "host_ip:=127.0.0.1"), capture_output=True, text=True, timeout=60)
+    assert result.returncode == 1 and "Traceback" not in result.stderr
+    assert f"parameter 'dca_ip': '{address}' is not an IPv4 address" in result.stderr, result.stderr

@@ -127,8 +127,19 @@ def test_models_that_do_not_fit_are_refused(tmp_path):
     frozen = good_metadata()
     frozen.smoothing = 0.0  # would never follow the person
     plain_onnx(tmp_path / "frozen.onnx", metadata=frozen)
-    with pytest.raises(ModelError, match=r"smoothing weight 0.0 is not in \(0, 1\]"):
+    with pytest.raises(ModelError, match=r"'smoothing' must be a number in \(0, 1\], got 0.0"):
         PoseModel(tmp_path / "frozen.onnx")
+    # Metadata edited by hand: a string where a number belongs, a window of none, a channel's mean a word.
+    for field, value, message in (("window", "nine", r"'window' must be a whole number of at least 1, got 'nine'"),
+                                  ("window", 0, r"'window' must be a whole number of at least 1, got 0"),
+                                  ("mean", ["a", 0.0, 0.0, 0.0], r"'mean' must be 4 finite numbers"),
+                                  ("smoothing", "abc", r"'smoothing' must be a number"),
+                                  ("height_adaptation", {"slope": "x"}, r"'height_adaptation' must give")):
+        edited = good_metadata()
+        setattr(edited, field, value)
+        plain_onnx(tmp_path / "edited.onnx", metadata=edited)
+        with pytest.raises(ModelError, match=message):
+            PoseModel(tmp_path / "edited.onnx")
     plain_onnx(tmp_path / "ok.onnx", metadata=good_metadata())
     assert PoseModel(tmp_path / "ok.onnx", providers=["cuda", "cpu"]).providers == ["CPUExecutionProvider"]
 

@@ -73,7 +73,10 @@ class MotionClip:
         except MotionClipError:
             raise
         except (OSError, ValueError, EOFError) as error:  # not a zip, a truncated file, an object array
-            raise MotionClipError(f"{path}: not a readable .npz ({str(error).splitlines()[0][:120]})") from None
+            # NumPy's answer to a file that is neither a zip nor .npy data advises loading it as a pickle.
+            cause = ("neither a zip archive nor NumPy data" if "pickle" in str(error)
+                     else str(error).splitlines()[0][:120])
+            raise MotionClipError(f"{path}: not a readable .npz ({cause})") from None
         if fps.ndim != 0 or not np.issubdtype(fps.dtype, np.number) or not (0 < float(fps) <= 1000):
             raise MotionClipError(f"{path}: fps must be one number in (0, 1000], got {fps!r}")
         if names != list(CLIP_JOINTS):

@@ -28,7 +28,7 @@ from radarpose_ros.core.udp_batch import ipv4_word, name_this_thread
 from radarpose_ros.paths import DEFAULT_RADAR_CFG, config_path
 from radarpose_ros.ros import diagnostics
 from radarpose_ros.ros.conversions import RadarFrameBuilder
-from radarpose_ros.ros.params import ParameterSet
+from radarpose_ros.ros.params import ParameterError, ParameterSet
 from radarpose_ros.ros.qos import SENSOR_QOS
 from radarpose_ros.ros.spin import NodeStartError, run_nodes
 
@@ -47,6 +47,14 @@ def kernel_udp_drops(sock: socket.socket) -> int | None:
     return None
 
 
+def _is_ipv4(text: str) -> bool:
+    """A dotted-quad IPv4 address (no host names: the node binds and filters by address)."""
+    try:
+        return socket.inet_aton(text) is not None and text.count(".") == 3
+    except OSError:
+        return False
+
+
 class Dca1000IngestNode(Node):
     def __init__(self, **kwargs):
         super().__init__("dca1000_ingest", **kwargs)
@@ -55,6 +63,10 @@ class Dca1000IngestNode(Node):
                                               "config/awr1843_pose.cfg)") or str(config_path(DEFAULT_RADAR_CFG))
         self._host_ip = p.declare("host_ip", "192.168.33.30", "local address to receive on (the host's DCA1000 NIC)")
         self._dca_ip = p.declare("dca_ip", "192.168.33.180", "the DCA1000's address; data from others is ignored")
+        for name, value in (("host_ip", self._host_ip), ("dca_ip", self._dca_ip)):
+            if not _is_ipv4(value):
+                raise ParameterError(f"parameter '{name}': {value!r} is not an IPv4 address such as 192.168.33.30 "
+                                     "(the DCA1000 speaks IPv4 only)")
         data_port = p.declare("data_port", DATA_PORT, "UDP port of the ADC data stream", range=(1, 65535))
         config_port = p.declare("config_port", CONFIG_PORT, "UDP port of the DCA1000 command protocol",
                                 range=(1, 65535))
