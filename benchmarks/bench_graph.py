@@ -41,12 +41,10 @@ os.environ["ROS_AUTOMATIC_DISCOVERY_RANGE"] = "LOCALHOST"
 
 import numpy as np  # noqa: E402
 import rclpy  # noqa: E402
+from diagnostic_msgs.msg import DiagnosticArray  # noqa: E402
+from radarpose_msgs.msg import RadarDetections, RadarFrame, Skeleton  # noqa: E402
 from rclpy.executors import SingleThreadedExecutor  # noqa: E402
 from rclpy.signals import SignalHandlerOptions  # noqa: E402
-
-from diagnostic_msgs.msg import DiagnosticArray  # noqa: E402
-
-from radarpose_msgs.msg import RadarDetections, RadarFrame, Skeleton  # noqa: E402
 from sensor_msgs.msg import PointCloud2  # noqa: E402
 
 from radarpose_ros.core.timesync import stamp_ns, time_ns  # noqa: E402

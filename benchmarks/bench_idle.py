@@ -36,6 +36,7 @@ GAPS_MS = (0.0, 0.1, 1.0, 5.0, 15.0, 33.0)
 def workloads() -> dict:
     """name -> a callable doing one unit of work (everything it needs built beforehand)."""
     from bench_dsp import scene  # the DSP benchmark's frames: about 100 detections each
+
     from radarpose_ros.core.adc import raw_to_cube
     from radarpose_ros.core.cfar import CfarParams
     from radarpose_ros.core.detections import RangeDopplerFrontEnd

@@ -40,10 +40,10 @@ def run_setting(setting: str, trials: int, nodes: list[str], domain: int) -> dic
     use_graph_dds_profile()
 
     import rclpy
+    from radarpose_msgs.msg import Skeleton
     from rclpy.executors import SingleThreadedExecutor
     from rclpy.signals import SignalHandlerOptions
 
-    from radarpose_msgs.msg import Skeleton
     from radarpose_ros.demo import demo_specs
     from radarpose_ros.launcher import Launcher
     from radarpose_ros.ros.qos import RELIABLE_QOS

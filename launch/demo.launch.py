@@ -4,10 +4,10 @@
 """
 import sys
 
-from launch import LaunchDescription
 from launch.actions import ExecuteProcess, Shutdown, TimerAction
 from launch_ros.actions import Node
 
+from launch import LaunchDescription
 
 # One BLAS thread per node process: OpenBLAS workers spin and take cores from the other nodes
 # (docs/benchmarks.md).

@@ -5,12 +5,11 @@
 import os
 
 from ament_index_python.packages import get_package_share_directory
-from launch import LaunchDescription
-from launch.actions import Shutdown
-from launch.actions import DeclareLaunchArgument
+from launch.actions import DeclareLaunchArgument, Shutdown
 from launch.substitutions import LaunchConfiguration
 from launch_ros.actions import Node
 
+from launch import LaunchDescription
 
 # One BLAS thread per node process: OpenBLAS workers spin and take cores from the other nodes
 # (docs/benchmarks.md).

@@ -18,9 +18,13 @@ from rosbags.interfaces import Qos, QosDurability, QosHistory, QosLiveliness, Qo
 from rosbags.rosbag2 import StoragePlugin, Writer
 from rosbags.typesys import Stores, get_types_from_msg, get_typestore
 
+from radarpose_ros.core import timesync
 from radarpose_ros.core.pointcloud import pointfield_layout
 from radarpose_ros.core.skeleton import JOINT_NAMES, LAYOUT_STUDY13
-from radarpose_ros.core.timesync import sec_nanosec, stamp_ns  # noqa: F401  (stamp_ns re-exported)
+from radarpose_ros.core.timesync import sec_nanosec
+
+# A message header's stamp in ns (core.timesync), for the readers of bags' messages.
+stamp_ns = timesync.stamp_ns
 
 OUR_PACKAGE = "radarpose_msgs"
 _SOURCE_MSG_DIR = Path(__file__).resolve().parent.parent / "msg_defs" / "msg"

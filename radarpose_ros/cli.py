@@ -62,8 +62,8 @@ def _run_reporting(command: str, call, errors: tuple[type[Exception], ...]):
 
 def _writable_folder(path: str, option: str) -> None:
     """Make the folder ``path`` (an output option's) or say in one line why it cannot be written to."""
-    from pathlib import Path
     import tempfile
+    from pathlib import Path
 
     folder = Path(path)
     try:
@@ -448,8 +448,8 @@ def _scene_spec(args: argparse.Namespace, seed: int):
     import dataclasses
     import math
 
-    from radarpose_ros.core.mounting import Mounting
     from radarpose_ros.core.motion import load_clips
+    from radarpose_ros.core.mounting import Mounting
     from radarpose_ros.core.scene import MAX_SUBJECTS, Room, SceneSpec, randomised_spec
 
     if not 0 <= args.subjects <= MAX_SUBJECTS:
@@ -504,7 +504,7 @@ def _add_feature_arguments(parser: argparse.ArgumentParser, what: str) -> None:
 
 def _feature_spec(args: argparse.Namespace):
     """The FeatureSpec of --features/--channels/--points (ValueError when they do not fit)."""
-    from radarpose_ros.core.features import FeatureSpec, VIEW_CHANNELS
+    from radarpose_ros.core.features import VIEW_CHANNELS, FeatureSpec
 
     channels = tuple(c.strip() for c in args.channels.split(",") if c.strip())
     if args.features == "views":
@@ -701,10 +701,9 @@ def _record(args: argparse.Namespace) -> int:
 
 
 def _replay(args: argparse.Namespace) -> int:
+    from radarpose_ros.bags import BagError, bag_topics
     from radarpose_ros.ros.record_replay import Replayer
     from radarpose_ros.ros.spin import run_nodes
-
-    from radarpose_ros.bags import BagError, bag_topics
 
     bad_remap = [item for item in args.remap or [] if ":=" not in item or item.startswith(":=") or item.endswith(":=")]
     if bad_remap:

@@ -16,8 +16,7 @@ from typing import Callable
 
 import numpy as np
 
-from radarpose_ros.core.features import (FeatureSpec, centre_offsets, centred, encode, normalise,
-                                         origin_channels)
+from radarpose_ros.core.features import FeatureSpec, centre_offsets, centred, encode, normalise, origin_channels
 from radarpose_ros.core.height import HeightAdaptation
 from radarpose_ros.core.skeleton import JOINT_NAMES, NUM_JOINTS
 from radarpose_ros.core.smoothing import check_weight

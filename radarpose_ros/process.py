@@ -16,8 +16,18 @@ import dataclasses
 
 import numpy as np
 
-from radarpose_ros.bags import (RELIABLE_QOS, SENSOR_QOS, BagError, BagWriter, header, message_class,
-                                pointcloud2_message, read_messages, skeleton_message, stamp_ns)
+from radarpose_ros.bags import (
+    RELIABLE_QOS,
+    SENSOR_QOS,
+    BagError,
+    BagWriter,
+    header,
+    message_class,
+    pointcloud2_message,
+    read_messages,
+    skeleton_message,
+    stamp_ns,
+)
 from radarpose_ros.core.adc import raw_to_cube
 from radarpose_ros.core.frame_fields import config_from_frame
 from radarpose_ros.core.pipeline import PipelineParams, PoseStage, RawChain

@@ -10,10 +10,9 @@ from __future__ import annotations
 import sys
 from pathlib import Path
 
-from radarpose_ros.bags import RELIABLE_QOS, BagWriter
+from radarpose_ros.bags import RELIABLE_QOS, BagWriter, skeleton_message
 from radarpose_ros.core.radar_config import RadarConfig
 from radarpose_ros.core.scene import SceneSpec, SimulatedScene
-from radarpose_ros.bags import skeleton_message
 from radarpose_ros.raw_import import ADC_TOPIC, FRAME_TYPE, radar_frame_message
 
 TRUTH_TOPIC = "/ground_truth/skeleton"

@@ -6,11 +6,10 @@ import time
 from typing import Callable
 
 import rclpy
+from radarpose_msgs.msg import Skeleton
 from rclpy.executors import SingleThreadedExecutor
 from rclpy.node import Node
 from sensor_msgs.msg import PointCloud2
-
-from radarpose_msgs.msg import Skeleton
 
 from radarpose_ros.ros.qos import RELIABLE_QOS, SENSOR_QOS
 

@@ -9,11 +9,16 @@ import sys
 
 import numpy as np
 import pytest
-
 from conftest import REPO
+
 from radarpose_ros.core.adc import raw_to_cube
-from radarpose_ros.core.calibration import (PAIRS, CalibrationError, ChannelCalibration, calibration_from_cfg_text,
-                                            measure)
+from radarpose_ros.core.calibration import (
+    PAIRS,
+    CalibrationError,
+    ChannelCalibration,
+    calibration_from_cfg_text,
+    measure,
+)
 from radarpose_ros.core.fmcw_sim import FmcwSimulator, Scatterers, direct_paths
 from radarpose_ros.core.pipeline import PipelineParams, RawChain
 from radarpose_ros.core.radar_config import load_cfg, parse_cfg_text

@@ -3,19 +3,26 @@ from __future__ import annotations
 
 import numpy as np
 import pytest
+from radarpose_msgs.msg import RadarFrame, Skeleton
 from sensor_msgs.msg import PointCloud2, PointField
 from std_msgs.msg import Header
-
-from radarpose_msgs.msg import RadarFrame, Skeleton
 
 from radarpose_ros.core.adc import raw_to_cube
 from radarpose_ros.core.pointcloud import CLOUD_DTYPE
 from radarpose_ros.core.radar_config import load_cfg
 from radarpose_ros.core.skeleton import JOINT_NAMES, NUM_JOINTS
 from radarpose_ros.core.test_pattern import point_target_frame
-from radarpose_ros.ros.conversions import (ConversionError, RadarFrameBuilder, array_from_pointcloud2,
-                                           array_from_radar_frame, array_from_skeleton, pointcloud2_from_array,
-                                           radar_config_from_frame, radar_frame_from_array, skeleton_from_array)
+from radarpose_ros.ros.conversions import (
+    ConversionError,
+    RadarFrameBuilder,
+    array_from_pointcloud2,
+    array_from_radar_frame,
+    array_from_skeleton,
+    pointcloud2_from_array,
+    radar_config_from_frame,
+    radar_frame_from_array,
+    skeleton_from_array,
+)
 
 
 def random_cloud(n: int, seed: int = 0) -> np.ndarray:

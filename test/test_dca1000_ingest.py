@@ -15,10 +15,11 @@ import time
 import numpy as np
 import pytest
 import rclpy
+from conftest import REPO, node_command
 from diagnostic_msgs.msg import DiagnosticArray
-from rclpy.executors import SingleThreadedExecutor
-
 from radarpose_msgs.msg import RadarFrame
+from rclpy.executors import SingleThreadedExecutor
+from ros_helpers import spin_until
 
 from radarpose_ros.core.fake_dca import delivered_mask
 from radarpose_ros.core.radar_config import load_cfg
@@ -26,9 +27,6 @@ from radarpose_ros.core.test_pattern import pattern_frame_source
 from radarpose_ros.core.timesync import stamp_ns, time_ns
 from radarpose_ros.ros.conversions import array_from_radar_frame
 from radarpose_ros.ros.qos import RECORDER_QOS
-
-from conftest import REPO, node_command
-from ros_helpers import spin_until
 
 FAKE_IP, HOST_IP = "127.0.0.2", "127.0.0.1"
 

@@ -5,10 +5,21 @@ import struct
 
 import pytest
 
-from radarpose_ros.core.dca1000 import (AsyncStatus, Command, DcaProtocolError, decode_command,
-                                        decode_data_packet, decode_response, encode_command,
-                                        encode_data_packet, encode_response, fpga_config_payload,
-                                        fpga_version, packet_config_payload, packetize)
+from radarpose_ros.core.dca1000 import (
+    AsyncStatus,
+    Command,
+    DcaProtocolError,
+    decode_command,
+    decode_data_packet,
+    decode_response,
+    encode_command,
+    encode_data_packet,
+    encode_response,
+    fpga_config_payload,
+    fpga_version,
+    packet_config_payload,
+    packetize,
+)
 from radarpose_ros.core.pcap import PcapError, read_udp
 
 

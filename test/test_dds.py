@@ -6,23 +6,26 @@ import subprocess
 import numpy as np
 import pytest
 import rclpy
+from conftest import node_command
 from diagnostic_msgs.msg import DiagnosticArray
+from radarpose_msgs.msg import RadarFrame, Skeleton, SkeletonArray
 from rclpy.executors import SingleThreadedExecutor
+from ros_helpers import spin_until
 from sensor_msgs.msg import PointCloud2
 from std_msgs.msg import Header
-
-from radarpose_msgs.msg import RadarFrame, Skeleton, SkeletonArray
 
 from radarpose_ros.core.adc import raw_to_cube
 from radarpose_ros.core.pointcloud import CLOUD_DTYPE
 from radarpose_ros.launcher import Launcher, NodeSpec
-from radarpose_ros.ros.conversions import (array_from_pointcloud2, array_from_radar_frame,
-                                           array_from_skeleton, pointcloud2_from_array, radar_config_from_frame,
-                                           skeleton_from_array)
+from radarpose_ros.ros.conversions import (
+    array_from_pointcloud2,
+    array_from_radar_frame,
+    array_from_skeleton,
+    pointcloud2_from_array,
+    radar_config_from_frame,
+    skeleton_from_array,
+)
 from radarpose_ros.ros.qos import RECORDER_QOS, RELIABLE_QOS, SENSOR_QOS
-
-from conftest import node_command
-from ros_helpers import spin_until
 
 
 def test_radar_frames_cross_processes(ros_context):

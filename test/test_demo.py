@@ -68,7 +68,6 @@ def test_run_starts_the_live_graph_from_one_parameter_file(tmp_path):
     import socket
 
     import yaml
-
     from conftest import REPO
 
     def free_port(ip):

@@ -6,18 +6,16 @@ import subprocess
 import numpy as np
 import pytest
 import rclpy
+from conftest import node_command
 from diagnostic_msgs.msg import DiagnosticArray
+from radarpose_msgs.msg import RadarDetections
 from rclpy.executors import SingleThreadedExecutor
+from ros_helpers import spin_until
 from sensor_msgs.msg import Image, PointCloud2
 from std_msgs.msg import Header
 
-from radarpose_msgs.msg import RadarDetections
-
 from radarpose_ros.ros.conversions import array_from_pointcloud2, detections_from_msg, map_from_image
 from radarpose_ros.ros.qos import SENSOR_QOS
-
-from conftest import node_command
-from ros_helpers import spin_until
 
 
 def test_chain_from_raw_frames_to_points(ros_context):

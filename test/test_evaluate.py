@@ -7,16 +7,14 @@ import sys
 
 import numpy as np
 import pytest
+from conftest import REPO
 
-from radarpose_ros.bags import BagWriter, RELIABLE_QOS, bag_topics
+from radarpose_ros.bags import RELIABLE_QOS, BagWriter, bag_topics, skeleton_message
 from radarpose_ros.core.radar_config import load_cfg
 from radarpose_ros.core.test_pattern import point_target_frame
 from radarpose_ros.evaluate import EvaluationError, evaluate
-from radarpose_ros.bags import skeleton_message
 from radarpose_ros.mars import read_pair
 from radarpose_ros.raw_import import ADC_TOPIC, FRAME_TYPE, radar_frame_message
-
-from conftest import REPO
 
 SAMPLE = REPO / "bags" / "mars_subject4_validate"
 MODEL = REPO / "config" / "models" / "pose_mars.onnx"

@@ -11,11 +11,12 @@ import textwrap
 
 import numpy as np
 import rclpy
+from conftest import REPO, node_command
 from diagnostic_msgs.msg import DiagnosticArray
-from rclpy.executors import SingleThreadedExecutor
-from std_msgs.msg import Header, String
-
 from radarpose_msgs.msg import RadarDetections, RadarFrame
+from rclpy.executors import SingleThreadedExecutor
+from ros_helpers import skeleton_listener, spin_until, stop_node_process
+from std_msgs.msg import Header, String
 
 from radarpose_ros.bags import RELIABLE_QOS as RELIABLE_QOS_BAGS
 from radarpose_ros.bags import SENSOR_QOS as SENSOR_QOS_BAGS
@@ -24,11 +25,8 @@ from radarpose_ros.core.radar_config import load_cfg
 from radarpose_ros.core.scene import SceneSpec, SimulatedScene
 from radarpose_ros.mars import read_pair
 from radarpose_ros.pose_model import PoseModel
-from radarpose_ros.ros.conversions import (array_from_skeleton, pointcloud2_from_array, radar_frame_from_array)
+from radarpose_ros.ros.conversions import array_from_skeleton, pointcloud2_from_array, radar_frame_from_array
 from radarpose_ros.ros.qos import SENSOR_QOS
-
-from conftest import REPO, node_command
-from ros_helpers import skeleton_listener, spin_until, stop_node_process
 
 
 def _diagnostics_listener(node):

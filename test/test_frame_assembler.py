@@ -3,12 +3,11 @@ from __future__ import annotations
 
 import numpy as np
 import pytest
+from dca_stream import impaired_packets, stream_bytes
 
 from radarpose_ros.core.dca1000 import MAX_PAYLOAD_BYTES, decode_data_packet
 from radarpose_ros.core.frame_assembler import FrameAssembler
 from radarpose_ros.core.pcap import read_udp
-
-from dca_stream import impaired_packets, stream_bytes
 
 STUDY_FRAME_BYTES = 252_192  # not a multiple of 1456: frames straddle packets
 

@@ -15,27 +15,31 @@ import numpy as np
 import onnx
 import pytest
 import rclpy
+from builtin_interfaces.msg import Time
+from conftest import node_command
 from onnx import TensorProto, helper, numpy_helper
+from radarpose_msgs.msg import Skeleton
 from rclpy.executors import SingleThreadedExecutor
+from ros_helpers import spin_until
 from sensor_msgs.msg import CameraInfo, Image
 from std_msgs.msg import Header
-from builtin_interfaces.msg import Time
-
-from radarpose_msgs.msg import Skeleton
 
 from radarpose_ros.core.body import POSES, BodyShape, Placement, kinematics
-from radarpose_ros.core.camera_geometry import (OPTICAL_TO_RADAR_UPRIGHT, Extrinsic, Intrinsics, lift_keypoints,
-                                                repair)
+from radarpose_ros.core.camera_geometry import OPTICAL_TO_RADAR_UPRIGHT, Extrinsic, Intrinsics, lift_keypoints, repair
 from radarpose_ros.core.skeleton import JOINT_INDEX
 from radarpose_ros.core.timesync import ApproximateSync
-from radarpose_ros.core.yolo_pose import (COCO_KEYPOINTS, STUDY13_FROM_COCO, PoseModelError, YoloPoseDetector,
-                                          decode, letterbox, study13_keypoints)
-from radarpose_ros.ros.conversions import array_from_skeleton
+from radarpose_ros.core.yolo_pose import (
+    COCO_KEYPOINTS,
+    STUDY13_FROM_COCO,
+    PoseModelError,
+    YoloPoseDetector,
+    decode,
+    letterbox,
+    study13_keypoints,
+)
 from radarpose_ros.nodes.gt_labeller import CAMERA_QOS
+from radarpose_ros.ros.conversions import array_from_skeleton
 from radarpose_ros.ros.qos import RELIABLE_QOS
-
-from conftest import node_command
-from ros_helpers import spin_until
 
 WIDTH, HEIGHT = 640, 480
 INTRINSICS = Intrinsics(fx=610.0, fy=608.0, cx=322.0, cy=241.0, width=WIDTH, height=HEIGHT)
@@ -174,8 +178,8 @@ def test_the_study_repairs():
     assert "right_elbow-right_wrist" in repair(long_arm, np.ones(13))[2].rejected
     swapped = truth.copy()  # every left joint labelled right and vice versa (a detector's mirror error)
     for part in ("shoulder", "elbow", "wrist", "hip", "knee", "ankle"):
-        r, l = JOINT_INDEX[f"right_{part}"], JOINT_INDEX[f"left_{part}"]
-        swapped[[r, l]] = swapped[[l, r]]
+        right, left = JOINT_INDEX[f"right_{part}"], JOINT_INDEX[f"left_{part}"]
+        swapped[[right, left]] = swapped[[left, right]]
     assert "swapped" in repair(swapped, np.ones(13), wrists=False)[2].rejected
 
 

@@ -7,18 +7,25 @@ import subprocess
 import numpy as np
 import onnx
 import pytest
+from conftest import REPO, node_command
+from ros_helpers import skeleton_listener, spin_until, stop_node_process
 from std_msgs.msg import Header
 
-from radarpose_ros.core.height import (ANKLES, HEAD, MAX_FACTOR, HeightAdaptation, HeightAdapter, adapt_heights,
-                                       body_height, scale_about_ankles)
+from radarpose_ros.core.height import (
+    ANKLES,
+    HEAD,
+    MAX_FACTOR,
+    HeightAdaptation,
+    HeightAdapter,
+    adapt_heights,
+    body_height,
+    scale_about_ankles,
+)
 from radarpose_ros.evaluate import evaluate
 from radarpose_ros.mars import read_pair
 from radarpose_ros.pose_model import ModelError, PoseModel
 from radarpose_ros.ros.conversions import array_from_skeleton, pointcloud2_from_array
 from radarpose_ros.training.ensemble import combine, with_metadata_changes
-
-from conftest import REPO, node_command
-from ros_helpers import skeleton_listener, spin_until, stop_node_process
 
 MS = 1_000_000
 SHIPPED = REPO / "config" / "models" / "pose_sim.onnx"

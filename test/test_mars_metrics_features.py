@@ -8,8 +8,15 @@ import numpy as np
 import pytest
 
 from radarpose_ros.bags import read_messages
-from radarpose_ros.core.features import (FeatureSpec, encode, feature_map, normalise, origin_channels, view_maps,
-                                         views_centre)
+from radarpose_ros.core.features import (
+    FeatureSpec,
+    encode,
+    feature_map,
+    normalise,
+    origin_channels,
+    view_maps,
+    views_centre,
+)
 from radarpose_ros.core.metrics import mae, mae_per_axis, mpjpe, pje, pje_per_label
 from radarpose_ros.core.pointcloud import CLOUD_DTYPE
 from radarpose_ros.core.skeleton import JOINT_INDEX

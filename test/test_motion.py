@@ -7,8 +7,8 @@ import sys
 
 import numpy as np
 import pytest
-
 from conftest import REPO
+
 from radarpose_ros.core.body import POSES, RANDOM_POSE, MotionSequence, kinematics, random_pose
 from radarpose_ros.core.motion import STUDY_FROM_CLIP, ClipPerson, MotionClip, MotionClipError, load_clips
 from radarpose_ros.core.mounting import Mounting, MountingError
@@ -224,15 +224,14 @@ def test_sim_ground_truth_follows_a_clip_as_the_fake_card_does(ros_context, conf
     import subprocess
 
     import rclpy
+    from conftest import node_command
+    from radarpose_msgs.msg import RadarFrame, Skeleton
     from rclpy.executors import SingleThreadedExecutor
+    from ros_helpers import spin_until
     from std_msgs.msg import Header
 
-    from radarpose_msgs.msg import RadarFrame, Skeleton
     from radarpose_ros.ros.conversions import array_from_skeleton, radar_frame_from_array
     from radarpose_ros.ros.qos import RELIABLE_QOS, SENSOR_QOS
-
-    from conftest import node_command
-    from ros_helpers import spin_until
 
     clip = str(clips_dir / "cmu_07_01.npz")
     spec = SceneSpec(duration_s=5.0, seed=3, motions=(clip,), mount_height_m=1.4, mount_pitch_deg=-10.0)

@@ -6,10 +6,9 @@ import subprocess
 import time
 
 import pytest
+from conftest import node_command
 
 from radarpose_ros.launcher import Launcher, NodeFailure, NodeSpec
-
-from conftest import node_command
 
 
 def run_node(*ros_args: str) -> subprocess.CompletedProcess:

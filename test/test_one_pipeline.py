@@ -11,22 +11,20 @@ import numpy as np
 import pytest
 import rclpy
 import yaml
+from conftest import REPO, node_command
+from radarpose_msgs.msg import RadarDetections, Skeleton
 from rclpy.executors import SingleThreadedExecutor
+from ros_helpers import spin_until
 from sensor_msgs.msg import PointCloud2
 
-from radarpose_msgs.msg import RadarDetections, Skeleton
-
-from conftest import REPO, node_command
-from ros_helpers import spin_until
+from radarpose_ros.bags import read_messages, stamp_ns
 from radarpose_ros.core.adc import raw_to_cube
 from radarpose_ros.core.frame_fields import config_from_frame
-from radarpose_ros.core.pipeline import PipelineParams, RawChain
+from radarpose_ros.core.pipeline import PipelineParams, PoseStage, RawChain
 from radarpose_ros.core.radar_config import load_cfg
 from radarpose_ros.core.scene import SceneSpec
-from radarpose_ros.bags import read_messages, stamp_ns
 from radarpose_ros.evaluate import ADC, _run_part
 from radarpose_ros.pose_model import PoseModel
-from radarpose_ros.core.pipeline import PoseStage
 from radarpose_ros.ros.conversions import array_from_pointcloud2
 from radarpose_ros.ros.qos import RELIABLE_QOS, SENSOR_QOS
 from radarpose_ros.simulate import simulate_bag

@@ -41,7 +41,7 @@ def test_yaml_matches_declarations(node):
 @pytest.mark.parametrize("stage", ["range_doppler", "mvdr_pointcloud", "pose_inference"])
 def test_pipeline_defaults_are_the_yaml_files_and_the_core_dataclasses(stage):
     """One source of defaults: core.pipeline's table reads the core dataclasses; the node's YAML says the same."""
-    from radarpose_ros.core.pipeline import PipelineParams, STAGE_PARAMETERS
+    from radarpose_ros.core.pipeline import STAGE_PARAMETERS, PipelineParams
 
     yaml_name, _ = NODE_FILES[stage]
     params = yaml.safe_load((REPO / "config" / yaml_name).read_text())[stage]["ros__parameters"]

@@ -5,8 +5,8 @@ from __future__ import annotations
 
 import numpy as np
 import pytest
-
 from conftest import REPO
+
 from radarpose_ros.core.adc import raw_to_cube
 from radarpose_ros.core.people import SegmentParams, segment
 from radarpose_ros.core.pipeline import PipelineParams, RawChain
@@ -176,16 +176,15 @@ def test_pose_inference_publishes_one_tracked_skeleton_per_person(ros_context, c
     stays (one skeleton per cloud)."""
     import subprocess
 
+    from conftest import node_command
     from geometry_msgs.msg import PoseArray
+    from radarpose_msgs.msg import SkeletonArray
+    from ros_helpers import skeleton_listener, spin_until, stop_node_process
     from std_msgs.msg import Header
     from visualization_msgs.msg import MarkerArray
 
-    from radarpose_msgs.msg import SkeletonArray
     from radarpose_ros.ros.conversions import pointcloud2_from_array
     from radarpose_ros.ros.qos import RELIABLE_QOS
-
-    from conftest import node_command
-    from ros_helpers import skeleton_listener, spin_until, stop_node_process
 
     node, executor, skeletons, publisher = skeleton_listener(ros_context, "people_listener")
     arrays, people, markers = [], [], []

@@ -4,15 +4,14 @@ from __future__ import annotations
 import subprocess
 
 import numpy as np
+from conftest import REPO, node_command
+from ros_helpers import skeleton_listener, spin_until, stop_node_process
 from std_msgs.msg import Header
 from visualization_msgs.msg import MarkerArray
 
 from radarpose_ros.mars import read_pair
 from radarpose_ros.ros.conversions import array_from_skeleton, pointcloud2_from_array
 from radarpose_ros.ros.qos import RELIABLE_QOS
-
-from conftest import REPO, node_command
-from ros_helpers import skeleton_listener, spin_until, stop_node_process
 
 
 def test_skeletons_from_real_mars_clouds(ros_context, shared_data):

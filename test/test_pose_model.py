@@ -6,14 +6,13 @@ import json
 import numpy as np
 import pytest
 import torch
+from conftest import REPO
 
 from radarpose_ros.core.features import FeatureSpec, normalise
 from radarpose_ros.dataset import Dataset, dataset_from_bag
 from radarpose_ros.mars import import_mars
 from radarpose_ros.pose_model import METADATA_KEY, ModelError, ModelMetadata, PoseModel, resolve_providers
 from radarpose_ros.training.train import StudyCnn, TrainParams, export_onnx, split, stretches, train
-
-from conftest import REPO
 
 
 @pytest.fixture(scope="module")

@@ -8,8 +8,8 @@ import sys
 
 import numpy as np
 import pytest
-
 from conftest import REPO
+
 from radarpose_ros.bags import BagWriter, bag_topics, read_messages, stamp_ns
 from radarpose_ros.core.adc import cube_to_raw
 from radarpose_ros.core.metrics import mpjpe

@@ -150,8 +150,7 @@ def test_damaged_mcap_is_one_bag_error(tmp_path, damage):
 @pytest.mark.parametrize("damage", ["truncate", "overwrite"])
 def test_damaged_sqlite3_bag_is_one_bag_error(tmp_path, damage):
     """The same for rosbag2's sqlite3 storage: one BagError naming the bag, the messages before it delivered."""
-    from radarpose_ros.bags import BagWriter, RELIABLE_QOS
-    from radarpose_ros.bags import skeleton_message
+    from radarpose_ros.bags import RELIABLE_QOS, BagWriter, skeleton_message
 
     bag = tmp_path / "sq"
     with BagWriter(bag, storage="sqlite3") as writer:

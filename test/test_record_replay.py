@@ -7,17 +7,15 @@ import time
 
 import numpy as np
 import rclpy
-from rclpy.executors import SingleThreadedExecutor
-from sensor_msgs.msg import PointCloud2
-
+from conftest import REPO
 from radarpose_msgs.msg import Skeleton
+from rclpy.executors import SingleThreadedExecutor
+from ros_helpers import spin_until
+from sensor_msgs.msg import PointCloud2
 
 from radarpose_ros.bags import read_messages, read_raw
 from radarpose_ros.ros.conversions import array_from_pointcloud2
 from radarpose_ros.ros.qos import RELIABLE_QOS, SENSOR_QOS
-
-from conftest import REPO
-from ros_helpers import spin_until
 
 SAMPLE = REPO / "bags" / "mars_subject4_validate"
 
@@ -156,6 +154,7 @@ def test_a_recording_killed_mid_stream_is_recovered_by_repair(tmp_path):
     import time
 
     from conftest import REPO
+
     from radarpose_ros.bags import bag_topics, read_messages
 
     cli = [sys.executable, "-m", "radarpose_ros.cli"]

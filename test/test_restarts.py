@@ -13,15 +13,13 @@ import sys
 import time
 
 import rclpy
-from rclpy.executors import SingleThreadedExecutor
-
-from radarpose_msgs.msg import RadarFrame, Skeleton
-
-from radarpose_ros.ros.qos import RELIABLE_QOS, SENSOR_QOS
-
 from conftest import node_command
+from radarpose_msgs.msg import RadarFrame, Skeleton
+from rclpy.executors import SingleThreadedExecutor
 from ros_helpers import spin_until
 from test_dca1000_ingest import FAKE_IP, HOST_IP, free_port, ingest_command
+
+from radarpose_ros.ros.qos import RELIABLE_QOS, SENSOR_QOS
 
 NODES = {
     "range_doppler": "radarpose_ros.nodes.range_doppler",

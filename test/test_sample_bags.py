@@ -2,12 +2,11 @@
 from __future__ import annotations
 
 import numpy as np
+from conftest import REPO
 
 from radarpose_ros.bags import read_messages
 from radarpose_ros.dataset import cloud_from_message
 from radarpose_ros.mars import read_pair
-
-from conftest import REPO
 
 
 def test_mars_sample_bag_matches_its_csv(shared_data):

@@ -11,6 +11,7 @@ import itertools
 
 import numpy as np
 import pytest
+from test_dca1000_ingest import graph  # noqa: F401  (the fixture)
 
 from radarpose_ros.core.adc import raw_to_cube
 from radarpose_ros.core.body import POSES, STUDY_POSES, BodyShape, MotionSequence, kinematics
@@ -18,8 +19,6 @@ from radarpose_ros.core.fmcw_sim import FmcwSimulator, FrontEnd, Scatterers, dir
 from radarpose_ros.core.radar_config import parse_cfg_text
 from radarpose_ros.core.scene import SceneSpec, SimulatedScene
 from radarpose_ros.core.skeleton import JOINT_INDEX
-
-from test_dca1000_ingest import graph  # noqa: F401  (the fixture)
 
 C = 299_792_458.0
 
@@ -282,10 +281,10 @@ def test_a_simulated_session_streams_live_and_round_trips_through_ingestion(grap
     import subprocess
     import sys
 
+    from test_dca1000_ingest import FAKE_IP, HOST_IP, fake_command, free_port, ingest_command
+
     from radarpose_ros.bags import read_messages
     from radarpose_ros.ros.conversions import array_from_radar_frame
-
-    from test_dca1000_ingest import FAKE_IP, HOST_IP, fake_command, free_port, ingest_command
 
     frames = 20
     env = dict(os.environ, OPENBLAS_NUM_THREADS="1")  # bit-identical sums in both processes

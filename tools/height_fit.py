@@ -23,12 +23,13 @@ import numpy as np
 
 sys.path.insert(0, str(Path(__file__).resolve().parent.parent))
 
+from heldout import height_adapted  # noqa: E402  (tools/heldout.py)
+
 from radarpose_ros.core.height import HeightAdaptation, body_height  # noqa: E402
 from radarpose_ros.core.metrics import mpjpe  # noqa: E402
 from radarpose_ros.dataset import Dataset  # noqa: E402
 from radarpose_ros.pose_model import PoseModel  # noqa: E402
 from radarpose_ros.training.train import split  # noqa: E402
-from heldout import height_adapted  # noqa: E402  (tools/heldout.py)
 
 
 def main() -> int:

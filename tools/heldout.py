@@ -24,8 +24,8 @@ import numpy as np
 
 sys.path.insert(0, str(Path(__file__).resolve().parent.parent))
 
-from radarpose_ros.core.metrics import mae, mpjpe  # noqa: E402
 from radarpose_ros.core.height import adapt_heights  # noqa: E402
+from radarpose_ros.core.metrics import mae, mpjpe  # noqa: E402
 from radarpose_ros.core.smoothing import smooth_skeletons  # noqa: E402
 from radarpose_ros.dataset import Dataset  # noqa: E402
 from radarpose_ros.pose_model import PoseModel  # noqa: E402

@@ -14,7 +14,6 @@ import numpy as np
 
 from radarpose_ros.core.radar_config import IqOrder, RadarConfig
 
-
 # For each IqOrder, the input word of a group of four that goes to each place of the output
 # group re0 im0 re1 im1 (two complex numbers).
 _TO_COMPLEX_ORDER = {IqOrder.I_FIRST: (0, 2, 1, 3), IqOrder.Q_FIRST: (2, 0, 3, 1)}

@@ -181,8 +181,8 @@ def implausibility(joints: np.ndarray, confidence: np.ndarray, facing_radar: boo
                 return f"bone {a}-{b} is {length:.2f} m (plausible {low}-{high} m)"
     if facing_radar:
         for part in ("shoulder", "hip"):
-            r, l = J[f"right_{part}"], J[f"left_{part}"]
-            if confidence[r] > 0 and confidence[l] > 0 and joints[l, 1] > joints[r, 1]:
+            right, left = J[f"right_{part}"], J[f"left_{part}"]
+            if confidence[right] > 0 and confidence[left] > 0 and joints[left, 1] > joints[right, 1]:
                 return f"left {part} is right of the right {part}: left and right swapped"
     return ""
 

@@ -4,9 +4,20 @@ from __future__ import annotations
 import socket
 import time
 
-from radarpose_ros.core.dca1000 import (CONFIG_PORT, Command, DcaCommandFailed, DcaError, DcaProtocolError,
-                                        DcaTimeout, Response, decode_response, encode_command,
-                                        fpga_config_payload, fpga_version, packet_config_payload)
+from radarpose_ros.core.dca1000 import (
+    CONFIG_PORT,
+    Command,
+    DcaCommandFailed,
+    DcaError,
+    DcaProtocolError,
+    DcaTimeout,
+    Response,
+    decode_response,
+    encode_command,
+    fpga_config_payload,
+    fpga_version,
+    packet_config_payload,
+)
 
 MIN_FPGA_VERSION = (2, 0)
 

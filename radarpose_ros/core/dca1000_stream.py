@@ -28,8 +28,7 @@ import time
 
 import numpy as np
 
-from radarpose_ros.core.dca1000 import (DATA_HEADER_BYTES, MAX_PAYLOAD_BYTES, data_header_columns,
-                                        data_packet_headers)
+from radarpose_ros.core.dca1000 import DATA_HEADER_BYTES, MAX_PAYLOAD_BYTES, data_header_columns, data_packet_headers
 from radarpose_ros.core.frame_assembler import AssembledFrame, FrameAssembler
 from radarpose_ros.core.udp_batch import BatchReceiver
 

@@ -21,8 +21,17 @@ from typing import Callable
 
 import numpy as np
 
-from radarpose_ros.core.dca1000 import (CONFIG_PORT, DATA_PORT, MAX_PAYLOAD_BYTES, AsyncStatus, Command,
-                                        DcaProtocolError, decode_command, encode_data_packet, encode_response)
+from radarpose_ros.core.dca1000 import (
+    CONFIG_PORT,
+    DATA_PORT,
+    MAX_PAYLOAD_BYTES,
+    AsyncStatus,
+    Command,
+    DcaProtocolError,
+    decode_command,
+    encode_data_packet,
+    encode_response,
+)
 
 FrameSource = Callable[[int], bytes]
 

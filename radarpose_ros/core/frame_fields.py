@@ -10,8 +10,15 @@ from typing import Any
 
 import numpy as np
 
-from radarpose_ros.core.radar_config import (AWR1843_MAX_FREQUENCY_HZ, AWR1843_MIN_FREQUENCY_HZ, AWR1843_NUM_RX,
-                                             AWR1843_NUM_TX, IqOrder, Profile, RadarConfig)
+from radarpose_ros.core.radar_config import (
+    AWR1843_MAX_FREQUENCY_HZ,
+    AWR1843_MIN_FREQUENCY_HZ,
+    AWR1843_NUM_RX,
+    AWR1843_NUM_TX,
+    IqOrder,
+    Profile,
+    RadarConfig,
+)
 
 
 def radar_frame_fields(samples: np.ndarray, config: RadarConfig, frame_number: int,

@@ -23,8 +23,14 @@ from pathlib import Path
 
 import numpy as np
 
-from radarpose_ros.core.body import (BodyShape, MicroMotion, kinematics_from_joints, part_reflectivity,
-                                     surface_points, surface_template)
+from radarpose_ros.core.body import (
+    BodyShape,
+    MicroMotion,
+    kinematics_from_joints,
+    part_reflectivity,
+    surface_points,
+    surface_template,
+)
 from radarpose_ros.core.fmcw_sim import Scatterers
 from radarpose_ros.core.skeleton import JOINT_NAMES
 

@@ -31,10 +31,10 @@ from radarpose_ros.core.detections import Detections, FrontEndParams, RangeDoppl
 from radarpose_ros.core.mounting import HEIGHT_RANGE_M, NOMINAL_HEIGHT_M, PITCH_RANGE_DEG, Mounting
 from radarpose_ros.core.mvdr import SELECTIONS, MvdrParams
 from radarpose_ros.core.people import SegmentParams
-from radarpose_ros.core.tracking import TrackerParams
 from radarpose_ros.core.pointcloud import PointCloudBuilder, RegionOfInterest
 from radarpose_ros.core.radar_config import RadarConfig
 from radarpose_ros.core.range_doppler import WINDOWS, RangeDopplerParams
+from radarpose_ros.core.tracking import TrackerParams
 
 _CFAR, _RD, _FRONT, _MVDR, _ROI = CfarParams(), RangeDopplerParams(), FrontEndParams(), MvdrParams(), RegionOfInterest()
 

@@ -26,8 +26,8 @@ import numpy as np
 from radarpose_ros.core.body import STUDY_POSES, BodyShape, Placement, SimulatedPerson
 from radarpose_ros.core.fmcw_sim import FmcwSimulator, FrontEnd, Paths, Scatterers, direct_paths, floor_bounce_paths
 from radarpose_ros.core.motion import FLOOR_AREA_X, FLOOR_AREA_Y, ClipPerson, fit_placement, load_clips
-from radarpose_ros.core.radar_config import RadarConfig
 from radarpose_ros.core.mounting import Mounting
+from radarpose_ros.core.radar_config import RadarConfig
 
 
 @dataclasses.dataclass(frozen=True)

@@ -26,22 +26,25 @@ import time
 
 import numpy as np
 import scipy.fft
-from rclpy.node import Node
-
-from sensor_msgs.msg import PointCloud2
-
 from radarpose_msgs.msg import RadarFrame, Skeleton, SkeletonArray
+from rclpy.node import Node
+from sensor_msgs.msg import PointCloud2
 
 from radarpose_ros.core.adc import raw_to_cube
 from radarpose_ros.core.metrics import PeopleScore, joint_errors
 from radarpose_ros.core.timesync import stamp_ns, time_ns
 from radarpose_ros.ros import diagnostics
-from radarpose_ros.ros.conversions import (ConversionError, array_from_pointcloud2, array_from_radar_frame,
-                                           array_from_skeleton, radar_config_from_frame)
+from radarpose_ros.ros.conversions import (
+    ConversionError,
+    array_from_pointcloud2,
+    array_from_radar_frame,
+    array_from_skeleton,
+    radar_config_from_frame,
+)
+from radarpose_ros.ros.guard import every, subscribe
 from radarpose_ros.ros.params import ParameterSet
 from radarpose_ros.ros.qos import RELIABLE_QOS, SENSOR_QOS
 from radarpose_ros.ros.spin import run_nodes
-from radarpose_ros.ros.guard import every, subscribe
 
 
 class AdcMonitorNode(Node):

@@ -4,20 +4,19 @@ A stand-in radar for smoke tests and the smoke demo: no UDP, no hardware.
 """
 from __future__ import annotations
 
+from radarpose_msgs.msg import RadarFrame
 from rclpy.node import Node
 from std_msgs.msg import Header
-
-from radarpose_msgs.msg import RadarFrame
 
 from radarpose_ros.core.radar_config import load_cfg
 from radarpose_ros.core.test_pattern import point_target_frame
 from radarpose_ros.paths import DEFAULT_RADAR_CFG, config_path
 from radarpose_ros.ros import diagnostics
 from radarpose_ros.ros.conversions import radar_frame_from_array
+from radarpose_ros.ros.guard import every
 from radarpose_ros.ros.params import ParameterSet
 from radarpose_ros.ros.qos import SENSOR_QOS
 from radarpose_ros.ros.spin import run_nodes
-from radarpose_ros.ros.guard import every
 
 
 class AdcTestPatternNode(Node):

@@ -15,13 +15,12 @@ import threading
 import time
 import traceback
 
+from radarpose_msgs.msg import RadarFrame
 from rclpy.node import Node
 
-from radarpose_msgs.msg import RadarFrame
-
 from radarpose_ros.core.dca1000 import CONFIG_PORT, DATA_PORT, MAX_PAYLOAD_BYTES, DcaError
-from radarpose_ros.core.dca1000_stream import StreamReceiver
 from radarpose_ros.core.dca1000_client import Dca1000Client
+from radarpose_ros.core.dca1000_stream import StreamReceiver
 from radarpose_ros.core.frame_assembler import AssembledFrame, FrameAssembler
 from radarpose_ros.core.radar_config import IqOrder, load_cfg
 from radarpose_ros.core.udp_batch import ipv4_word, name_this_thread
@@ -31,6 +30,7 @@ from radarpose_ros.ros.conversions import RadarFrameBuilder
 from radarpose_ros.ros.params import ParameterError, ParameterSet
 from radarpose_ros.ros.qos import SENSOR_QOS
 from radarpose_ros.ros.spin import NodeStartError, run_nodes
+
 
 def kernel_udp_drops(sock: socket.socket) -> int | None:
     """Datagrams the kernel dropped for this socket (receive buffer full), from /proc/net/udp."""

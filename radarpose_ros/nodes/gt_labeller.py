@@ -16,26 +16,30 @@ throttled; the node keeps running.
 from __future__ import annotations
 
 import numpy as np
+from radarpose_msgs.msg import Skeleton
 from rclpy.node import Node
 from rclpy.qos import HistoryPolicy, QoSProfile, ReliabilityPolicy
 from sensor_msgs.msg import CameraInfo, Image
 from std_msgs.msg import Header
 from visualization_msgs.msg import MarkerArray
 
-from radarpose_msgs.msg import Skeleton
-
-from radarpose_ros.core.camera_geometry import (OPTICAL_TO_RADAR_UPRIGHT, Extrinsic, Intrinsics, lift_keypoints,
-                                                quaternion_matrix, repair)
+from radarpose_ros.core.camera_geometry import (
+    OPTICAL_TO_RADAR_UPRIGHT,
+    Extrinsic,
+    Intrinsics,
+    lift_keypoints,
+    quaternion_matrix,
+    repair,
+)
 from radarpose_ros.core.timesync import ApproximateSync, stamp_ns
 from radarpose_ros.core.yolo_pose import PoseModelError, YoloPoseDetector, study13_keypoints
 from radarpose_ros.ros import diagnostics
 from radarpose_ros.ros.conversions import ConversionError, depth_from_image, rgb_from_image, skeleton_from_array
+from radarpose_ros.ros.guard import every, subscribe
 from radarpose_ros.ros.markers import skeleton_markers
 from radarpose_ros.ros.params import ParameterError, ParameterSet
 from radarpose_ros.ros.qos import RELIABLE_QOS, SENSOR_QOS
 from radarpose_ros.ros.spin import NodeStartError, run_nodes
-from radarpose_ros.ros.guard import every, subscribe
-
 
 # Reliable, a short queue: a 640 x 480 image is bigger than Fast DDS's shared-memory segment and is
 # fragmented over UDP, where best effort loses many.

@@ -8,18 +8,17 @@ from __future__ import annotations
 
 import time
 
+from radarpose_msgs.msg import RadarDetections
 from rclpy.node import Node
 from sensor_msgs.msg import PointCloud2
-
-from radarpose_msgs.msg import RadarDetections
 
 from radarpose_ros.core.pipeline import MVDR_POINTCLOUD_PARAMETERS, PipelineParams
 from radarpose_ros.ros import diagnostics
 from radarpose_ros.ros.conversions import ConversionError, detections_from_msg, pointcloud2_from_array
+from radarpose_ros.ros.guard import subscribe
 from radarpose_ros.ros.params import ParameterSet
 from radarpose_ros.ros.qos import SENSOR_QOS
 from radarpose_ros.ros.spin import run_nodes
-from radarpose_ros.ros.guard import subscribe
 
 
 class MvdrPointCloudNode(Node):

@@ -15,16 +15,15 @@ from pathlib import Path
 
 import numpy as np
 from geometry_msgs.msg import Pose, PoseArray
+from radarpose_msgs.msg import Skeleton, SkeletonArray
 from rclpy.node import Node
 from sensor_msgs.msg import PointCloud2
 from visualization_msgs.msg import MarkerArray
 
-from radarpose_msgs.msg import Skeleton, SkeletonArray
-
 from radarpose_ros.core.pipeline import POSE_INFERENCE_PARAMETERS, PeopleStage, PipelineParams, PoseStage
 from radarpose_ros.core.timesync import stamp_ns
-from radarpose_ros.pose_model import ModelError, PoseModel
 from radarpose_ros.paths import DEFAULT_POSE_MODEL, config_path
+from radarpose_ros.pose_model import ModelError, PoseModel
 from radarpose_ros.ros import diagnostics
 from radarpose_ros.ros.conversions import ConversionError, array_from_pointcloud2, skeleton_from_array
 from radarpose_ros.ros.guard import subscribe

@@ -8,22 +8,26 @@ from __future__ import annotations
 
 import time
 
+from radarpose_msgs.msg import RadarDetections, RadarFrame
 from rclpy.node import Node
 from sensor_msgs.msg import Image
-
-from radarpose_msgs.msg import RadarDetections, RadarFrame
 
 from radarpose_ros.core.adc import raw_to_cube
 from radarpose_ros.core.calibration import CalibrationError
 from radarpose_ros.core.pipeline import RANGE_DOPPLER_PARAMETERS, PipelineParams, RawChain
 from radarpose_ros.core.range_doppler import power_db
 from radarpose_ros.ros import diagnostics
-from radarpose_ros.ros.conversions import (ConversionError, array_from_radar_frame, detections_to_msg,
-                                           image_from_map, radar_config_from_frame)
+from radarpose_ros.ros.conversions import (
+    ConversionError,
+    array_from_radar_frame,
+    detections_to_msg,
+    image_from_map,
+    radar_config_from_frame,
+)
+from radarpose_ros.ros.guard import subscribe
 from radarpose_ros.ros.params import ParameterSet
 from radarpose_ros.ros.qos import SENSOR_QOS
 from radarpose_ros.ros.spin import NodeStartError, run_nodes
-from radarpose_ros.ros.guard import subscribe
 
 
 class RangeDopplerNode(Node):

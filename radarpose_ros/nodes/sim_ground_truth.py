@@ -13,21 +13,20 @@ from __future__ import annotations
 import dataclasses
 
 import numpy as np
+from radarpose_msgs.msg import RadarFrame, Skeleton
 from rclpy.node import Node
 from visualization_msgs.msg import MarkerArray
-
-from radarpose_msgs.msg import RadarFrame, Skeleton
 
 from radarpose_ros.core.body import POSE_NAMES, STUDY_POSES
 from radarpose_ros.core.motion import MotionClipError, load_clips
 from radarpose_ros.core.scene import SceneSpec, SimulatedScene, randomised_spec
 from radarpose_ros.ros import diagnostics
 from radarpose_ros.ros.conversions import ConversionError, radar_config_from_frame, skeleton_from_array
+from radarpose_ros.ros.guard import subscribe
 from radarpose_ros.ros.markers import skeleton_markers
 from radarpose_ros.ros.params import ParameterError, ParameterSet
 from radarpose_ros.ros.qos import RELIABLE_QOS, SENSOR_QOS
 from radarpose_ros.ros.spin import run_nodes
-from radarpose_ros.ros.guard import subscribe
 
 
 class SimGroundTruthNode(Node):

@@ -13,16 +13,15 @@ import typing
 import numpy as np
 from builtin_interfaces.msg import Time
 from geometry_msgs.msg import Point
+from radarpose_msgs.msg import RadarDetections, RadarFrame, Skeleton
 from sensor_msgs.msg import Image, PointCloud2, PointField
 from std_msgs.msg import Header
 
-from radarpose_msgs.msg import RadarDetections, RadarFrame, Skeleton
-
-from radarpose_ros.core.pointcloud import pointfield_layout, points_from_cloud_message
 from radarpose_ros.core.frame_fields import config_from_frame, radar_frame_fields
+from radarpose_ros.core.pointcloud import pointfield_layout, points_from_cloud_message
 from radarpose_ros.core.radar_config import RadarConfig
-from radarpose_ros.core.timesync import sec_nanosec
 from radarpose_ros.core.skeleton import LAYOUT_STUDY13, NUM_JOINTS
+from radarpose_ros.core.timesync import sec_nanosec
 
 if typing.TYPE_CHECKING:  # core.detections brings SciPy; nodes that never build Detections start faster
     from radarpose_ros.core.detections import Detections

@@ -9,7 +9,6 @@ from visualization_msgs.msg import Marker, MarkerArray
 
 from radarpose_ros.core.skeleton import BONES
 
-
 # Distinct colours for track ids (a qualitative palette); id k takes colour k mod its length.
 TRACK_COLOURS = ((0.12, 0.47, 0.71), (1.0, 0.5, 0.05), (0.17, 0.63, 0.17), (0.84, 0.15, 0.16),
                  (0.58, 0.4, 0.74), (0.55, 0.34, 0.29), (0.89, 0.47, 0.76), (0.74, 0.74, 0.13))

@@ -1,7 +1,6 @@
 """The project's QoS profiles (DESIGN.md): sensor data for raw frames, images
 and clouds; reliable for skeletons; recorders subscribe best effort."""
-from rclpy.qos import (DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy,
-                       qos_profile_sensor_data)
+from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy, qos_profile_sensor_data
 
 SENSOR_QOS: QoSProfile = qos_profile_sensor_data  # best effort, keep last 5, volatile
 

@@ -27,10 +27,10 @@ from torch import nn
 from radarpose_ros.core.features import VIEW_DERIVED, origin_channels
 from radarpose_ros.core.metrics import mae, mae_per_axis, mpjpe, pje
 from radarpose_ros.core.skeleton import JOINT_NAMES, MIRRORED_JOINTS, NUM_JOINTS
-from radarpose_ros.training import LR_SCHEDULES
-from radarpose_ros.training.compact import CompactionReport, compact
 from radarpose_ros.dataset import Dataset
 from radarpose_ros.pose_model import METADATA_KEY, ModelMetadata
+from radarpose_ros.training import LR_SCHEDULES
+from radarpose_ros.training.compact import CompactionReport, compact
 
 MODEL_VERSION = 1
 
