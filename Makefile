@@ -4,13 +4,22 @@ VENV := .venv
 export AMENT_PREFIX_PATH := $(CURDIR)/$(VENV)
 export PATH := $(CURDIR)/$(VENV)/bin:$(PATH)
 
-.PHONY: setup test demo bench clean
+.PHONY: setup lint test test-fast demo bench clean
 
 setup:
 	@$(PYTHON) tools/setup_env.py
 
-test: setup
+# Lint and import order over the project (ruff.toml), types of the ROS-free core (setup.cfg [mypy]).
+lint: setup
+	$(VENV)/bin/ruff check radarpose_ros test benchmarks tools launch
+	$(VENV)/bin/mypy radarpose_ros/core
+
+test: lint
 	$(VENV)/bin/python -m pytest $(PYTEST_ARGS)
+
+# Everything but the tests that start node graphs, launch files and colcon builds (marked graph).
+test-fast: lint
+	$(VENV)/bin/python -m pytest -m "not graph" $(PYTEST_ARGS)
 
 demo: setup
 	$(VENV)/bin/radarpose demo $(DEMO_ARGS)

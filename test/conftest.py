@@ -58,3 +58,18 @@ def ros_context():
 def node_command(module: str, *ros_args: str) -> list[str]:
     """Command line that runs a node module as its own process."""
     return [sys.executable, "-m", module, "--ros-args", *ros_args]
+
+
+# Tests that start node graphs over DDS, launch files or colcon builds: marked `graph` (`make test-fast`
+# leaves them out; `make test` runs everything). A test is one when it talks DDS (the ros_context or graph
+# fixture) or lives in one of these modules, whose every test starts node processes.
+GRAPH_MODULES = {"test_demo", "test_ros_tools", "test_restarts", "test_end_to_end", "test_dds", "test_dds_profile",
+                 "test_dsp_nodes"}
+GRAPH_FIXTURES = {"ros_context", "graph"}
+
+
+def pytest_collection_modifyitems(config, items) -> None:
+    for item in items:
+        module = item.module.__name__.rsplit(".", 1)[-1] if getattr(item, "module", None) else ""
+        if module in GRAPH_MODULES or GRAPH_FIXTURES & set(getattr(item, "fixturenames", ())):
+            item.add_marker(pytest.mark.graph)

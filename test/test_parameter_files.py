@@ -66,6 +66,11 @@ def test_a_parameter_file_with_a_mistyped_or_bad_pipeline_parameter_is_one_error
     bad.write_text("pose_inference: [1, 2\n")
     with pytest.raises(PipelineParamError, match="not YAML"):
         PipelineParams.from_file(bad)
+    bad.write_bytes(b"\xff\xfe\x00binary")  # a model or a bag given by mistake
+    with pytest.raises(PipelineParamError, match="not a text file"):
+        PipelineParams.from_file(bad)
+    with pytest.raises(PipelineParamError, match="cannot read the parameter file"):
+        PipelineParams.from_file(tmp_path)
     live = PipelineParams.from_file(REPO / "config" / "awr1843_live.yaml")
     assert live.range_doppler == PipelineParams().range_doppler
 

@@ -11,6 +11,7 @@ The cube is ``[chirp_loops, virtual_channels, samples]`` with virtual channel
 from __future__ import annotations
 
 import numpy as np
+import numpy.typing as npt
 
 from radarpose_ros.core.radar_config import IqOrder, RadarConfig
 
@@ -31,7 +32,7 @@ def decode_groups(groups: np.ndarray, iq_order: IqOrder, out: np.ndarray) -> Non
         out[..., place] = groups[..., word]
 
 
-def raw_to_cube(words: np.ndarray, config: RadarConfig, dtype: np.dtype = np.complex64) -> np.ndarray:
+def raw_to_cube(words: np.ndarray, config: RadarConfig, dtype: npt.DTypeLike = np.complex64) -> np.ndarray:
     """int16 LVDS words of one frame -> complex cube [chirp_loops, virtual_channels, samples]."""
     words = np.asarray(words)
     if words.size != config.samples_per_frame * 2:

@@ -180,7 +180,7 @@ def measure(cubes, config: RadarConfig, reflector_range_m: float, search_m: floa
     processor = RangeDopplerProcessor(config)  # for its range axis
     n_fft = processor.range_fft
     window = _window("hann", config.samples_per_chirp)
-    profiles = []
+    profiles: list[np.ndarray] = []
     for cube in cubes:
         cube = np.asarray(cube)
         if cube.shape[1:] != (config.num_virtual_channels, config.samples_per_chirp):
@@ -190,8 +190,8 @@ def measure(cubes, config: RadarConfig, reflector_range_m: float, search_m: floa
         profiles.append(np.fft.fft(static * window, n=n_fft, axis=-1))  # [channels, range]
     if not profiles:
         raise CalibrationError("no radar frames to calibrate from")
-    profiles = np.stack(profiles)  # [frames, channels, range]
-    power = np.sum(np.abs(profiles) ** 2, axis=(0, 1))
+    stacked = np.stack(profiles)  # [frames, channels, range]
+    power = np.sum(np.abs(stacked) ** 2, axis=(0, 1))
     bin_m = processor.range_bin_m
     first = max(1, int(np.floor((reflector_range_m - search_m) / bin_m)))
     last = min(n_fft // 2 - 1, int(np.ceil((reflector_range_m + search_m) / bin_m)))
@@ -208,7 +208,7 @@ def measure(cubes, config: RadarConfig, reflector_range_m: float, search_m: floa
     a, b, c = np.log(power[peak - 1:peak + 2])
     offset = 0.5 * (a - c) / (a - 2 * b + c) if (a - 2 * b + c) != 0 else 0.0
     peak_range_m = float((peak + offset) * bin_m)
-    values = profiles[:, :, peak].astype(np.complex128)  # [frames, channels]
+    values = stacked[:, :, peak].astype(np.complex128)  # [frames, channels]
     mean = values.mean(axis=0)
     if np.any(np.abs(mean) == 0):
         raise CalibrationError("a channel has no signal at the reflector (is a receiver off?)")

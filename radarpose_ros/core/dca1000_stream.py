@@ -29,7 +29,7 @@ import time
 import numpy as np
 
 from radarpose_ros.core.dca1000 import DATA_HEADER_BYTES, MAX_PAYLOAD_BYTES, data_header_columns, data_packet_headers
-from radarpose_ros.core.frame_assembler import AssembledFrame, FrameAssembler
+from radarpose_ros.core.frame_assembler import AssembledFrame, FrameAssembler, shifted
 from radarpose_ros.core.udp_batch import BatchReceiver
 
 
@@ -171,7 +171,7 @@ class StreamReceiver:
         for last in [b + 1 for b in breaks] + [n]:
             byte_count = int(self._counts_low[first]) | int(self._counts_high[first]) << 32
             frames += self.assembler.add_run(batch.payloads[first:last], byte_count, int(self._sequences[first]),
-                                             lambda i, first=first: batch.arrival_s(first + i),
+                                             shifted(batch.arrival_s, first),
                                              int(lengths[last - 1]) - DATA_HEADER_BYTES)
             first = last
         return frames

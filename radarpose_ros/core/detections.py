@@ -58,10 +58,10 @@ class RangeDopplerFrontEnd:
         """``calibration``: the board's channel coefficients and range bias (core.calibration); None: none."""
         self.config = config
         self.params = params
-        use = calibration is not None and not calibration.is_identity
-        self.calibration = calibration if use else None
-        self.range_bias_m = calibration.range_bias_m if use else 0.0
-        self.processor = RangeDopplerProcessor(config, rd, calibration.for_config(config) if use else None)
+        self.calibration = calibration if calibration is not None and not calibration.is_identity else None
+        self.range_bias_m = self.calibration.range_bias_m if self.calibration else 0.0
+        self.processor = RangeDopplerProcessor(config, rd, self.calibration.for_config(config)
+                                               if self.calibration else None)
         self.cfar = Cfar2D(cfar, channels=config.num_virtual_channels)
         p = self.processor
         first = int(np.ceil(params.min_range_m / p.range_bin_m))

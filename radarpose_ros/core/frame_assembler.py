@@ -45,6 +45,11 @@ import numpy as np
 from radarpose_ros.core.dca1000 import DATA_HEADER_BYTES, MAX_PAYLOAD_BYTES
 
 
+def shifted(at: Callable[[int], float], first: int) -> Callable[[int], float]:
+    """``at`` for the rows of a run that starts at row ``first``: row i of the run is row first + i."""
+    return lambda row: at(first + row)
+
+
 @dataclasses.dataclass
 class AssembledFrame:
     """One frame of the stream: ``frame_bytes`` of ADC data, lost parts zero-filled."""
@@ -292,7 +297,7 @@ class FrameAssembler:
             payloads = data[a:b, DATA_HEADER_BYTES:DATA_HEADER_BYTES + MAX_PAYLOAD_BYTES]
             if b - a > 1:
                 run = self._add_run(payloads, int(byte_counts[a]), int(sequences[a]), int(sequences[b - 1]),
-                                    lambda row, a=a: at(a + row))
+                                    shifted(at, a))
                 if run is not None:
                     released += run
                     continue

@@ -136,7 +136,7 @@ class MotionClip:
 
 def load_clips(paths) -> list[MotionClip]:
     """Every clip of ``paths`` (files, or folders whose ``*.npz`` are all taken, in name order)."""
-    clips = []
+    clips: list[MotionClip] = []
     for path in paths:
         path = Path(path)
         files = sorted(path.glob("*.npz")) if path.is_dir() else [path]

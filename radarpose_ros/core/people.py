@@ -117,7 +117,7 @@ def _split(indices: np.ndarray, cells: np.ndarray, z: np.ndarray, density: np.nd
         return [indices]
     strength = inside[peaks[:, 0], peaks[:, 1]]
     order = np.argsort(-strength)
-    chosen = []
+    chosen: list[np.ndarray] = []
     for p in peaks[order]:
         if inside[p[0], p[1]] < params.split_min_density * strength.max():
             break
@@ -125,9 +125,9 @@ def _split(indices: np.ndarray, cells: np.ndarray, z: np.ndarray, density: np.nd
             chosen.append(p)
     if len(chosen) < 2:
         return [indices]
-    chosen = np.array(chosen)
-    nearest = np.argmin(((cells[indices][:, None, :] - chosen[None, :, :]) ** 2).sum(axis=2), axis=1)
-    parts = [indices[nearest == j] for j in range(len(chosen))]
+    torsos = np.array(chosen)
+    nearest = np.argmin(((cells[indices][:, None, :] - torsos[None, :, :]) ** 2).sum(axis=2), axis=1)
+    parts = [indices[nearest == j] for j in range(len(torsos))]
     people = [part for part in parts if len(part) >= params.min_points
               and np.percentile(z[part], 98) - np.percentile(z[part], 2) >= params.min_height_m]
     if len(people) < 2:

@@ -205,8 +205,10 @@ class PipelineParams:
         path = Path(path)
         try:
             content = yaml.safe_load(path.read_text())
-        except (OSError, UnicodeDecodeError) as error:
+        except OSError as error:
             raise PipelineParamError(f"{path}: cannot read the parameter file ({error.strerror or error})") from None
+        except UnicodeDecodeError:
+            raise PipelineParamError(f"{path}: not a text file (a parameter file is YAML)") from None
         except yaml.YAMLError as error:
             raise PipelineParamError(f"{path}: not YAML: {str(error).splitlines()[0]}") from None
         if content is None:
@@ -302,12 +304,12 @@ class RawChain:
         self.calibration = self.params.channel_calibration()  # read once: CalibrationError at start-up
         self.front: RangeDopplerFrontEnd | None = None
         self.clouds = self.params.cloud_builder()
-        self._layout = None
+        self._layout: tuple | None = None
 
     def front_end_for(self, config: RadarConfig) -> tuple[RangeDopplerFrontEnd, bool]:
         """(The range-Doppler stage for ``config``, whether it was made anew)."""
         layout = (config.profile, config.tx_order, config.rx_count, config.chirp_loops, config.iq_order)
-        if layout != self._layout:
+        if layout != self._layout or self.front is None:
             self.front = self.params.front_end(config, self.calibration)
             self._layout = layout
             return self.front, True
@@ -477,16 +479,16 @@ class PeopleStage:
         candidates = segment(xyz, cloud["intensity"] if "intensity" in names else None, self.segment_params,
                              cloud["velocity"] if "velocity" in names else None)
         tracks = self.tracker.update(stamp_ns * 1e-9, np.array([c.centre for c in candidates]).reshape(-1, 2))
-        seen = [t for t in tracks if t.measurement is not None][:self.max_people]
-        live = {t.track_id for t in self.tracker.tracks}
+        seen = [(t, t.measurement) for t in tracks if t.measurement is not None][:self.max_people]
+        live = {track.track_id for track in self.tracker.tracks}
         for gone in set(self._stages) - live:
             del self._stages[gone]
         if not seen:
             return []
-        clouds = [cloud[candidates[t.measurement].indices] for t in seen]
+        clouds = [cloud[candidates[measured].indices] for _, measured in seen]
         raw = self.model.predict_many([self.mounting.cloud_to_canonical(c) for c in clouds], 64)
         out = []
-        for track, part, joints in zip(seen, clouds, raw):
+        for (track, _), part, joints in zip(seen, clouds, raw):
             if not np.all(np.isfinite(joints)):
                 self.nonfinite_outputs += 1
                 continue

@@ -27,7 +27,7 @@ _NUMPY_TO_POINTFIELD = {code: datatype for datatype, code in POINTFIELD_TYPES.it
 
 def pointfield_layout(dtype: np.dtype) -> list[tuple[str, int, int, int]]:
     """(name, offset, PointField datatype, count) of every field of a little-endian structured dtype."""
-    if dtype.names is None:
+    if dtype.names is None or dtype.fields is None:
         raise ValueError("points must be a structured array with named fields")
     layout = []
     for name in dtype.names:
@@ -80,10 +80,12 @@ def points_from_cloud_message(msg, fields: tuple[str, ...] | None = None) -> np.
     ValueError. Organised clouds (height > 1) and row padding are handled.
     """
     dtype = cloud_message_dtype(msg)
-    wanted = tuple(fields) if fields is not None else dtype.names
-    missing = [name for name in wanted if name not in dtype.names]
+    names = dtype.names or ()
+    layout: dict = dict(dtype.fields or {})
+    wanted = tuple(fields) if fields is not None else names
+    missing = [name for name in wanted if name not in names]
     if missing:
-        raise ValueError(f"PointCloud2 has no field(s) {missing}; it has {list(dtype.names)}")
+        raise ValueError(f"PointCloud2 has no field(s) {missing}; it has {list(names)}")
     data = np.frombuffer(msg.data, dtype=np.uint8)
     need = msg.row_step * (msg.height - 1) + msg.point_step * msg.width if msg.height else 0
     if data.size < need or msg.row_step < msg.point_step * msg.width:
@@ -96,7 +98,7 @@ def points_from_cloud_message(msg, fields: tuple[str, ...] | None = None) -> np.
     else:
         rows = data[: msg.row_step * msg.height].reshape(msg.height, msg.row_step)[:, : msg.point_step * msg.width]
         points = np.ascontiguousarray(rows).view(dtype).ravel()
-    out_dtype = np.dtype([(name, dtype.fields[name][0].newbyteorder("=")) for name in wanted])
+    out_dtype = np.dtype([(name, layout[name][0].newbyteorder("=")) for name in wanted])
     out = np.empty(points.shape[0], dtype=out_dtype)
     for name in wanted:
         out[name] = points[name]
@@ -127,7 +129,7 @@ class SlidingWindow:
 
     @property
     def frames(self) -> int:
-        return self._frames.maxlen
+        return int(self._frames.maxlen or 0)
 
     def push(self, points: np.ndarray) -> np.ndarray:
         self._frames.append(points)
@@ -165,6 +167,7 @@ class PointCloudBuilder:
                                             self.mvdr_params)
             self._layout = layout
             self.window.clear()
+        assert self._estimator is not None  # made for the first layout above
         angles = self._estimator.estimate(detections.snapshots)
         points = points_from_angles(detections.range_m[angles.detection], detections.velocity_m_s[angles.detection],
                                     angles.u, angles.w, angles.power)

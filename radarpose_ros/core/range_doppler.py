@@ -16,6 +16,7 @@ positive moving away. The complex map keeps channels:
 from __future__ import annotations
 
 import dataclasses
+from typing import Callable
 
 import numpy as np
 import scipy.fft
@@ -32,7 +33,7 @@ def fast_fft_length(n: int) -> int:
 
 # Symmetric windows (scipy.signal.get_window(name, n, fftbins=False)); NumPy's own, so that
 # the nodes need not import scipy.signal (0.6 s of a node's start-up).
-_WINDOW_FUNCTIONS = {"hann": np.hanning, "hamming": np.hamming, "blackman": np.blackman,
+_WINDOW_FUNCTIONS: dict[str, Callable[[int], np.ndarray]] = {"hann": np.hanning, "hamming": np.hamming, "blackman": np.blackman,
                      "none": np.ones}
 
 

@@ -68,7 +68,7 @@ class SkeletonSmoother(StreamStage):
     def push(self, stamp_ns: int, joints: np.ndarray) -> np.ndarray:
         """The smoothed [13, 3] joints at ``stamp_ns`` given this estimate."""
         joints = np.asarray(joints, dtype=np.float32)
-        if self._starts_again(stamp_ns) or self.weight == 1.0:
+        if self._starts_again(stamp_ns) or self.weight == 1.0 or self._state is None:
             self._state = joints.copy()
         else:
             self._state = self.weight * joints + (1.0 - self.weight) * self._state

@@ -151,8 +151,8 @@ class BatchReceiver:
             # NumPy views of the headers' fields that the kernel writes (or reads) per datagram:
             # whole columns are read and reset per call instead of ctypes attribute accesses.
             size = ctypes.sizeof(_MMsgHdr)
-            raw = np.frombuffer((ctypes.c_uint8 * (size * batch)).from_address(ctypes.addressof(self._msgs)),
-                                dtype=np.uint8).reshape(batch, size)
+            raw = np.frombuffer(memoryview((ctypes.c_uint8 * (size * batch)).from_address(
+                ctypes.addressof(self._msgs))), dtype=np.uint8).reshape(batch, size)
             self.lengths = _column(raw, _MMsgHdr.msg_len.offset, np.uint32)
             self._namelen = _column(raw, _MMsgHdr.msg_hdr.offset + _MsgHdr.msg_namelen.offset, np.uint32)
             self._controllen = _column(raw, _MMsgHdr.msg_hdr.offset + _MsgHdr.msg_controllen.offset, np.uint64)
