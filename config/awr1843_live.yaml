@@ -84,3 +84,4 @@ adc_monitor:
     report_period_s: 1.0
     snapshot_png: ""
     snapshot_period_s: 5.0
+    people: false         # also follow /radar/skeletons and score the people against a ground truth

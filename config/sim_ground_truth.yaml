@@ -9,4 +9,5 @@ sim_ground_truth:
     motions: [""]            # clips the people follow (the fake DCA1000's --motion); [""] = none
     mount_height_m: 0.0      # [0, 5] the fake DCA1000's --mount-height; 0 = the default 1 m
     mount_pitch_deg: 0.0     # [-60, 60] its --mount-pitch
+    crossing: false          # its --crossing (with motions: the people walk across, passing each other)
     randomise: false         # its --randomise

@@ -13,3 +13,4 @@ adc_monitor:
     report_period_s: 1.0       # [0.1, 60] s
     snapshot_png: ""           # '' = no snapshot; else a PNG of the latest cloud with estimated and true skeletons
     snapshot_period_s: 5.0     # [0.5, 3600] s
+    people: false              # also follow /radar/skeletons and score the people against the truth
