@@ -167,7 +167,7 @@ def _placements(subjects: int, rng: np.random.Generator, floor_z: float) -> list
 
 MAX_SUBJECTS = 8
 CROSSING_GAP_M = 0.8  # depth between the bands of crossing people
-MAX_CROSSING = 3  # bands of at least 0.25 m in the floor area's 2.4 m of depth
+MAX_CROSSING = 3  # bands of at least 0.2 m in the floor area's 2.2 m of depth
 
 
 def _crossing_people(clips, spec: "SceneSpec", floor_z: float) -> list:
