@@ -25,13 +25,13 @@ import numpy as np
 REPO = Path(__file__).resolve().parent.parent
 sys.path.insert(0, str(REPO))
 
-from radarpose_ros.core.adc import cube_to_raw, raw_to_cube  # noqa: E402
-from radarpose_ros.core.cfar import CfarParams  # noqa: E402
-from radarpose_ros.core.detections import RangeDopplerFrontEnd  # noqa: E402
-from radarpose_ros.core.mvdr import MvdrEstimator  # noqa: E402
-from radarpose_ros.core.pointcloud import points_from_angles  # noqa: E402
-from radarpose_ros.core.radar_config import load_cfg  # noqa: E402
-from radarpose_ros.core.test_pattern import point_target_cube  # noqa: E402
+from radarpose_ros.core.dsp.cfar import CfarParams  # noqa: E402
+from radarpose_ros.core.dsp.detections import RangeDopplerFrontEnd  # noqa: E402
+from radarpose_ros.core.dsp.mvdr import MvdrEstimator  # noqa: E402
+from radarpose_ros.core.dsp.pointcloud import points_from_angles  # noqa: E402
+from radarpose_ros.core.radar.adc import cube_to_raw, raw_to_cube  # noqa: E402
+from radarpose_ros.core.radar.config import load_cfg  # noqa: E402
+from radarpose_ros.core.radar.test_pattern import point_target_cube  # noqa: E402
 
 
 def scene(config, frames: int, targets: int = 30, seed: int = 0) -> list[np.ndarray]:

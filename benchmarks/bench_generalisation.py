@@ -1,6 +1,6 @@
 """Generalisation benchmark: pose models on people, motions, rooms and mountings they were not trained on.
 
-Every session is simulated (core.scene) and run through the nodes' pipeline in-process (core.pipeline:
+Every session is simulated (core.sim.scene) and run through the nodes' pipeline in-process (core.dsp.pipeline:
 RawChain and PoseStage, the stages of `radarpose evaluate` and of the node graph) against its exact ground
 truth. Categories:
 
@@ -32,13 +32,13 @@ import numpy as np
 REPO = Path(__file__).resolve().parent.parent
 sys.path.insert(0, str(REPO))
 
-from radarpose_ros.core.adc import raw_to_cube  # noqa: E402
-from radarpose_ros.core.body import STUDY_POSES  # noqa: E402
-from radarpose_ros.core.metrics import mae, mpjpe  # noqa: E402
-from radarpose_ros.core.pipeline import PipelineParams, PoseStage, RawChain  # noqa: E402
-from radarpose_ros.core.radar_config import load_cfg  # noqa: E402
-from radarpose_ros.core.scene import SceneSpec, SimulatedScene  # noqa: E402
-from radarpose_ros.pose_model import PoseModel  # noqa: E402
+from radarpose_ros.core.dsp.pipeline import PipelineParams, PoseStage, RawChain  # noqa: E402
+from radarpose_ros.core.pose.metrics import mae, mpjpe  # noqa: E402
+from radarpose_ros.core.pose.model import PoseModel  # noqa: E402
+from radarpose_ros.core.radar.adc import raw_to_cube  # noqa: E402
+from radarpose_ros.core.radar.config import load_cfg  # noqa: E402
+from radarpose_ros.core.sim.body import STUDY_POSES  # noqa: E402
+from radarpose_ros.core.sim.scene import SceneSpec, SimulatedScene  # noqa: E402
 
 MOCAP = REPO.parent / "shared" / "data" / "mocap" / "clips"
 # Clips of the persons held out of every training set (split by person: see docs/models.md).

@@ -48,8 +48,8 @@ from rclpy.signals import SignalHandlerOptions  # noqa: E402
 from sensor_msgs.msg import PointCloud2  # noqa: E402
 
 from radarpose_ros.core.timesync import stamp_ns, time_ns  # noqa: E402
-from radarpose_ros.demo import affinity_map, demo_specs  # noqa: E402
-from radarpose_ros.launcher import Launcher, NodeFailure, parse_cpus  # noqa: E402
+from radarpose_ros.graph.demo import affinity_map, demo_specs  # noqa: E402
+from radarpose_ros.graph.launcher import Launcher, NodeFailure, parse_cpus  # noqa: E402
 from radarpose_ros.ros.conversions import array_from_skeleton  # noqa: E402
 from radarpose_ros.ros.dds import use_graph_dds_profile  # noqa: E402
 from radarpose_ros.ros.qos import RECORDER_QOS, RELIABLE_QOS  # noqa: E402

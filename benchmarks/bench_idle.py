@@ -37,12 +37,12 @@ def workloads() -> dict:
     """name -> a callable doing one unit of work (everything it needs built beforehand)."""
     from bench_dsp import scene  # the DSP benchmark's frames: about 100 detections each
 
-    from radarpose_ros.core.adc import raw_to_cube
-    from radarpose_ros.core.cfar import CfarParams
-    from radarpose_ros.core.detections import RangeDopplerFrontEnd
-    from radarpose_ros.core.mvdr import MvdrEstimator
-    from radarpose_ros.core.pointcloud import points_from_angles
-    from radarpose_ros.core.radar_config import load_cfg
+    from radarpose_ros.core.dsp.cfar import CfarParams
+    from radarpose_ros.core.dsp.detections import RangeDopplerFrontEnd
+    from radarpose_ros.core.dsp.mvdr import MvdrEstimator
+    from radarpose_ros.core.dsp.pointcloud import points_from_angles
+    from radarpose_ros.core.radar.adc import raw_to_cube
+    from radarpose_ros.core.radar.config import load_cfg
 
     config = load_cfg(REPO / "config" / "awr1843_pose.cfg")
     raws = scene(config, 12)

@@ -23,16 +23,16 @@ import numpy as np
 REPO = Path(__file__).resolve().parent.parent
 sys.path.insert(0, str(REPO))
 
-from radarpose_ros.core.pointcloud import SlidingWindow  # noqa: E402
-from radarpose_ros.mars import read_pair  # noqa: E402
-from radarpose_ros.pose_model import PoseModel  # noqa: E402
+from radarpose_ros.core.dsp.pointcloud import SlidingWindow  # noqa: E402
+from radarpose_ros.core.pose.model import PoseModel  # noqa: E402
+from radarpose_ros.offline.mars import read_pair  # noqa: E402
 
 
 def simulated_clouds(seconds: float = 10.0, seed: int = 228) -> list[np.ndarray]:
-    from radarpose_ros.core.adc import raw_to_cube
-    from radarpose_ros.core.pipeline import PipelineParams, RawChain
-    from radarpose_ros.core.radar_config import load_cfg
-    from radarpose_ros.core.scene import SceneSpec, SimulatedScene
+    from radarpose_ros.core.dsp.pipeline import PipelineParams, RawChain
+    from radarpose_ros.core.radar.adc import raw_to_cube
+    from radarpose_ros.core.radar.config import load_cfg
+    from radarpose_ros.core.sim.scene import SceneSpec, SimulatedScene
     from radarpose_ros.paths import DEFAULT_RADAR_CFG, config_path
 
     config = load_cfg(config_path(DEFAULT_RADAR_CFG))

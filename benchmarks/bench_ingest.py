@@ -23,9 +23,9 @@ from pathlib import Path
 REPO = Path(__file__).resolve().parent.parent
 sys.path.insert(0, str(REPO))
 
-from radarpose_ros.core.fake_dca import FakeDca1000  # noqa: E402
-from radarpose_ros.core.radar_config import load_cfg  # noqa: E402
-from radarpose_ros.core.test_pattern import pattern_frame_source  # noqa: E402
+from radarpose_ros.core.dca1000.fake_card import FakeDca1000  # noqa: E402
+from radarpose_ros.core.radar.config import load_cfg  # noqa: E402
+from radarpose_ros.core.radar.test_pattern import pattern_frame_source  # noqa: E402
 
 
 def free_port() -> int:

@@ -1,12 +1,12 @@
-"""Several people: found and false people, identity switches and per-person MPJPE (core.pipeline.PeopleStage).
+"""Several people: found and false people, identity switches and per-person MPJPE (core.dsp.pipeline.PeopleStage).
 
 Simulated held-out sessions (seeds 9500+, people never trained on) of 2 and 3 people, at least 0.8 m
 apart: standing people changing poses (the study's and everyday ones), and people following held-out
 motion-capture clips in lanes 0.5 m apart (walking, dancing), and two walkers crossing the view in depth
 bands 0.8 m apart, passing each other on the same bearing (``SceneSpec.crossing``). Every session runs through the nodes'
-pipeline in-process (core.pipeline: RawChain with the region of interest widened to y +-1.6 m, then
+pipeline in-process (core.dsp.pipeline: RawChain with the region of interest widened to y +-1.6 m, then
 PeopleStage) against its exact truth. Per frame, true and estimated people are matched by the Hungarian
-method on pelvis distance within 0.5 m (core.metrics.PeopleScore, as `radarpose evaluate` does). Reported per category, as `radarpose evaluate --json` would:
+method on pelvis distance within 0.5 m (core.pose.metrics.PeopleScore, as `radarpose evaluate` does). Reported per category, as `radarpose evaluate --json` would:
 ``found_rate`` (true person-frames with a match), ``false_people_rate`` (frames with an unmatched
 estimate), ``id_switches`` (a true person's matched track_id changing) and their rate per minute,
 ``mpjpe_m`` over the matched people; after a warm-up of 25 frames (the snapshot history, the cloud
@@ -25,13 +25,13 @@ from pathlib import Path
 REPO = Path(__file__).resolve().parent.parent
 sys.path.insert(0, str(REPO))
 
-from radarpose_ros.core.adc import raw_to_cube  # noqa: E402
-from radarpose_ros.core.body import STUDY_POSES  # noqa: E402
-from radarpose_ros.core.metrics import PeopleScore  # noqa: E402
-from radarpose_ros.core.pipeline import PeopleStage, PipelineParams, RawChain  # noqa: E402
-from radarpose_ros.core.radar_config import load_cfg  # noqa: E402
-from radarpose_ros.core.scene import SceneSpec, SimulatedScene  # noqa: E402
-from radarpose_ros.pose_model import PoseModel  # noqa: E402
+from radarpose_ros.core.dsp.pipeline import PeopleStage, PipelineParams, RawChain  # noqa: E402
+from radarpose_ros.core.pose.metrics import PeopleScore  # noqa: E402
+from radarpose_ros.core.pose.model import PoseModel  # noqa: E402
+from radarpose_ros.core.radar.adc import raw_to_cube  # noqa: E402
+from radarpose_ros.core.radar.config import load_cfg  # noqa: E402
+from radarpose_ros.core.sim.body import STUDY_POSES  # noqa: E402
+from radarpose_ros.core.sim.scene import SceneSpec, SimulatedScene  # noqa: E402
 
 MOCAP = REPO.parent / "shared" / "data" / "mocap" / "clips"
 HELD_OUT = ("cmu_07_01", "cmu_131_02", "cmu_pirouette")

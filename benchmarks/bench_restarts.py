@@ -44,8 +44,8 @@ def run_setting(setting: str, trials: int, nodes: list[str], domain: int) -> dic
     from rclpy.executors import SingleThreadedExecutor
     from rclpy.signals import SignalHandlerOptions
 
-    from radarpose_ros.demo import demo_specs
-    from radarpose_ros.launcher import Launcher
+    from radarpose_ros.graph.demo import demo_specs
+    from radarpose_ros.graph.launcher import Launcher
     from radarpose_ros.ros.qos import RELIABLE_QOS
 
     context = rclpy.Context()

@@ -26,9 +26,9 @@ import numpy as np  # noqa: E402
 REPO = Path(__file__).resolve().parent.parent
 sys.path.insert(0, str(REPO))
 
-from radarpose_ros.core.fmcw_sim import FmcwSimulator, FrontEnd, Scatterers, direct_paths  # noqa: E402
-from radarpose_ros.core.radar_config import load_cfg  # noqa: E402
-from radarpose_ros.core.scene import SceneSpec, SimulatedScene  # noqa: E402
+from radarpose_ros.core.radar.config import load_cfg  # noqa: E402
+from radarpose_ros.core.sim.fmcw import FmcwSimulator, FrontEnd, Scatterers, direct_paths  # noqa: E402
+from radarpose_ros.core.sim.scene import SceneSpec, SimulatedScene  # noqa: E402
 
 
 def median_ms(call, frames: int) -> float:

@@ -2,7 +2,7 @@
 
     python ingest_receiver.py --impl core|node|xwr|floor --port P --frames N --frame-bytes B
 
-core:  our receive path without ROS (core.dca1000_stream.StreamReceiver);
+core:  our receive path without ROS (core.dca1000.receiver.StreamReceiver);
 node:  the real dca1000_ingest node (receive thread, assembly, RadarFrame publish over DDS);
 xwr:   the xwr package's DCA1000EVM.stream (its C recvmmsg path), run with xwr's own venv;
 floor: only waking and taking the datagrams (poll, a sleep of --floor-gather-ms while they come,
@@ -48,9 +48,9 @@ def thread_cpu_s() -> dict[str, float]:
 
 def run_core(args) -> dict:
     """The node's receive path without ROS: batched recvmmsg + FrameAssembler.add_batch."""
-    from radarpose_ros.core.dca1000_stream import StreamReceiver
-    from radarpose_ros.core.frame_assembler import FrameAssembler
-    from radarpose_ros.core.udp_batch import ipv4_word
+    from radarpose_ros.core.dca1000.assembler import FrameAssembler
+    from radarpose_ros.core.dca1000.receiver import StreamReceiver
+    from radarpose_ros.core.dca1000.udp_batch import ipv4_word
 
     sock = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
     sock.setsockopt(socket.SOL_SOCKET, socket.SO_RCVBUF, 8 << 20)
@@ -83,8 +83,8 @@ def run_core(args) -> dict:
 def run_floor(args) -> dict:
     """Wake when data comes, sleep --floor-gather-ms while more comes, take all that is queued; repeat.
     Frames are counted by datagrams (the fake card sends ceil(frame / 1456) per frame)."""
-    from radarpose_ros.core.dca1000 import MAX_PAYLOAD_BYTES
-    from radarpose_ros.core.udp_batch import BatchReceiver
+    from radarpose_ros.core.dca1000.protocol import MAX_PAYLOAD_BYTES
+    from radarpose_ros.core.dca1000.udp_batch import BatchReceiver
 
     sock = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
     sock.setsockopt(socket.SOL_SOCKET, socket.SO_RCVBUF, 8 << 20)

@@ -6,14 +6,14 @@ import json
 import sys
 from pathlib import Path
 
-from radarpose_ros.core.radar_config import ConfigError, format_summary, load_cfg
+from radarpose_ros.core.radar.config import ConfigError, format_summary, load_cfg
 from radarpose_ros.training import LR_SCHEDULES
 
 
 def _check_dataset_path(path: str | None) -> None:
     """A --dataset / --save-dataset that cannot be written is one error before any work is done."""
     if path:
-        from radarpose_ros.dataset import dataset_path
+        from radarpose_ros.offline.dataset import dataset_path
 
         try:
             dataset_path(path)
@@ -84,7 +84,7 @@ def _inspect(args: argparse.Namespace) -> int:
     from pathlib import Path
 
     if Path(args.file).is_dir() or args.file.endswith((".mcap", ".db3")):
-        from radarpose_ros.bags import BagError, bag_topics
+        from radarpose_ros.offline.bags import BagError, bag_topics
 
         topics = _run_reporting("inspect", lambda: bag_topics(args.file), (BagError,))
         if args.json:
@@ -100,18 +100,18 @@ def _inspect(args: argparse.Namespace) -> int:
 
 
 def _evaluate(args: argparse.Namespace) -> int:
-    from radarpose_ros.bags import BagError
-    from radarpose_ros.evaluate import EvaluationError, evaluate, write_report
+    from radarpose_ros.core.pose.model import ModelError
+    from radarpose_ros.offline.bags import BagError
+    from radarpose_ros.offline.evaluate import EvaluationError, evaluate, write_report
     from radarpose_ros.paths import DEFAULT_POSE_MODEL, config_path
-    from radarpose_ros.pose_model import ModelError
 
     model = args.model or str(config_path(f"models/{DEFAULT_POSE_MODEL}"))
     if args.workers < 0:
         raise CliError("--workers must be 0 (one per core) or more")
     if not 0.0 <= args.smoothing <= 1.0:
         raise CliError(f"--smoothing must be in [0, 1] (0: the model's own), got {args.smoothing}")
-    from radarpose_ros.core.mounting import MountingError
-    from radarpose_ros.core.pipeline import PipelineParamError
+    from radarpose_ros.core.dsp.pipeline import PipelineParamError
+    from radarpose_ros.core.radar.mounting import MountingError
 
     def run():
         params = _pipeline_params(args)
@@ -119,7 +119,7 @@ def _evaluate(args: argparse.Namespace) -> int:
                         smoothing=args.smoothing, height_adaptation=not args.no_height_adaptation, params=params,
                         people={"auto": None, "yes": True, "no": False}[args.people])
 
-    from radarpose_ros.core.calibration import CalibrationError
+    from radarpose_ros.core.dsp.calibration import CalibrationError
 
     report = _run_reporting("evaluate", run, (EvaluationError, BagError, ModelError, PipelineParamError,
                                               MountingError, CalibrationError))
@@ -140,13 +140,13 @@ def _evaluate(args: argparse.Namespace) -> int:
 
 
 def _process(args: argparse.Namespace) -> int:
-    from radarpose_ros.bags import BagError
-    from radarpose_ros.core.calibration import CalibrationError
-    from radarpose_ros.core.mounting import MountingError
-    from radarpose_ros.core.pipeline import PipelineParamError
+    from radarpose_ros.core.dsp.calibration import CalibrationError
+    from radarpose_ros.core.dsp.pipeline import PipelineParamError
+    from radarpose_ros.core.pose.model import ModelError, PoseModel
+    from radarpose_ros.core.radar.mounting import MountingError
+    from radarpose_ros.offline.bags import BagError
+    from radarpose_ros.offline.process import process_bag
     from radarpose_ros.paths import DEFAULT_POSE_MODEL, config_path
-    from radarpose_ros.pose_model import ModelError, PoseModel
-    from radarpose_ros.process import process_bag
 
     def progress(done: int) -> None:
         if not args.no_progress:
@@ -180,8 +180,8 @@ def _process(args: argparse.Namespace) -> int:
 def _repair(args: argparse.Namespace) -> int:
     from pathlib import Path
 
-    from radarpose_ros.bags import BagError
-    from radarpose_ros.repair import repair_bag
+    from radarpose_ros.offline.bags import BagError
+    from radarpose_ros.offline.repair import repair_bag
 
     out = args.out or str(Path(args.bag.rstrip("/")).with_name(Path(args.bag.rstrip("/")).name + "_repaired"))
     report = _run_reporting("repair", lambda: repair_bag(args.bag, out), (BagError,))
@@ -197,9 +197,9 @@ def _repair(args: argparse.Namespace) -> int:
 def _calibrate(args: argparse.Namespace) -> int:
     from pathlib import Path
 
-    from radarpose_ros.bags import BagError
-    from radarpose_ros.calibrate import calibrate_bag
-    from radarpose_ros.core.calibration import CalibrationError
+    from radarpose_ros.core.dsp.calibration import CalibrationError
+    from radarpose_ros.offline.bags import BagError
+    from radarpose_ros.offline.calibrate import calibrate_bag
 
     out = Path(args.out)
     result = _run_reporting("calibrate", lambda: calibrate_bag(args.bag, args.reflector_range, args.search,
@@ -239,8 +239,8 @@ def _pipeline_params(args: argparse.Namespace):
     """The PipelineParams of --params, --mount-height, --mount-pitch and --calibration."""
     import dataclasses
 
-    from radarpose_ros.core.mounting import Mounting
-    from radarpose_ros.core.pipeline import PipelineParams
+    from radarpose_ros.core.dsp.pipeline import PipelineParams
+    from radarpose_ros.core.radar.mounting import Mounting
 
     params = PipelineParams.from_file(args.params) if args.params else PipelineParams()
     if getattr(args, "calibration", None) is not None:
@@ -261,14 +261,14 @@ def _add_cpu_arguments(parser: argparse.ArgumentParser) -> None:
 
 
 def _demo(args: argparse.Namespace) -> int:
-    from radarpose_ros.demo import run_demo
-    from radarpose_ros.launcher import parse_cpus
+    from radarpose_ros.graph.demo import run_demo
+    from radarpose_ros.graph.launcher import parse_cpus
 
     try:
         pipeline, other = parse_cpus(args.pipeline_cpus), parse_cpus(args.other_cpus)
     except ValueError as error:
         raise CliError(str(error)) from None
-    from radarpose_ros.demo import MAX_DEMO_SUBJECTS
+    from radarpose_ros.graph.demo import MAX_DEMO_SUBJECTS
 
     if not 1 <= args.subjects <= MAX_DEMO_SUBJECTS:
         raise CliError(f"--subjects must be 1 to {MAX_DEMO_SUBJECTS}, got {args.subjects}")
@@ -279,8 +279,8 @@ def _demo(args: argparse.Namespace) -> int:
 
 
 def _run(args: argparse.Namespace) -> int:
-    from radarpose_ros.demo import RunError, run_live
-    from radarpose_ros.launcher import parse_cpus
+    from radarpose_ros.graph.demo import RunError, run_live
+    from radarpose_ros.graph.launcher import parse_cpus
     from radarpose_ros.paths import config_path
 
     params = args.params or str(config_path("awr1843_live.yaml"))
@@ -295,9 +295,9 @@ def _run(args: argparse.Namespace) -> int:
 def _fake_dca(args: argparse.Namespace) -> int:
     import time
 
-    from radarpose_ros.core.adc_bin import AdcBinError, bin_file_source
-    from radarpose_ros.core.fake_dca import FakeDca1000, Impairments
-    from radarpose_ros.core.test_pattern import pattern_frame_source
+    from radarpose_ros.core.dca1000.fake_card import FakeDca1000, Impairments
+    from radarpose_ros.core.radar.adc_bin import AdcBinError, bin_file_source
+    from radarpose_ros.core.radar.test_pattern import pattern_frame_source
     from radarpose_ros.paths import DEFAULT_RADAR_CFG, config_path
 
     for name in ("data_port", "config_port"):
@@ -318,7 +318,7 @@ def _fake_dca(args: argparse.Namespace) -> int:
                 raise AdcBinError("--source bin needs --bin FILE")
             source = bin_file_source(args.bin, config)
         elif args.source == "simulate":
-            from radarpose_ros.core.scene import SimulatedScene
+            from radarpose_ros.core.sim.scene import SimulatedScene
 
             scene = SimulatedScene(config, _scene_spec(args, args.scene_seed))
             source = scene.frame_source(prerender=args.prerender)
@@ -370,9 +370,9 @@ def _fake_dca(args: argparse.Namespace) -> int:
 
 
 def _import_bin(args: argparse.Namespace) -> int:
-    from radarpose_ros.bags import BagError
-    from radarpose_ros.core.adc_bin import AdcBinError
-    from radarpose_ros.raw_import import import_bin
+    from radarpose_ros.core.radar.adc_bin import AdcBinError
+    from radarpose_ros.offline.bags import BagError
+    from radarpose_ros.offline.raw_import import import_bin
 
     def warn(line: str) -> None:
         print(f"radarpose import-bin: warning: {line}", file=sys.stderr)
@@ -385,8 +385,8 @@ def _import_bin(args: argparse.Namespace) -> int:
 
 
 def _import_hdf5(args: argparse.Namespace) -> int:
-    from radarpose_ros.bags import BagError
-    from radarpose_ros.raw_import import RawImportError, import_hdf5
+    from radarpose_ros.offline.bags import BagError
+    from radarpose_ros.offline.raw_import import RawImportError, import_hdf5
 
     try:
         tx_order = tuple(int(t) for t in args.tx_order.split(",")) if args.tx_order else None
@@ -400,7 +400,7 @@ def _import_hdf5(args: argparse.Namespace) -> int:
 
 
 def _poses(text: str) -> tuple[str, ...]:
-    from radarpose_ros.core.body import POSE_NAMES
+    from radarpose_ros.core.sim.body import POSE_NAMES
 
     poses = tuple(p.strip() for p in text.split(",") if p.strip())
     unknown = [p for p in poses if p not in POSE_NAMES]
@@ -410,7 +410,7 @@ def _poses(text: str) -> tuple[str, ...]:
 
 
 def _add_scene_arguments(parser: argparse.ArgumentParser, duration_help: str, duration_flag: str = "--duration") -> None:
-    from radarpose_ros.core.body import STUDY_POSES
+    from radarpose_ros.core.sim.body import STUDY_POSES
 
     parser.add_argument(duration_flag, dest="scene_duration", type=float, default=20.0, help=duration_help)
     parser.add_argument("--subjects", type=int, default=1, help="people in the scene (0 = an empty room)")
@@ -438,7 +438,7 @@ def _add_scene_arguments(parser: argparse.ArgumentParser, duration_help: str, du
                              "calibrate`; default none)")
     parser.add_argument("--randomise", action="store_true",
                         help="draw the room, furniture, materials, multipath, mounting, channel errors, noise and "
-                             "clothing from the seed (core.scene.randomised_spec; one subject): training data")
+                             "clothing from the seed (core.sim.scene.randomised_spec; one subject): training data")
 
 
 MAX_SCENE_DURATION_S = 3600.0
@@ -448,9 +448,9 @@ def _scene_spec(args: argparse.Namespace, seed: int):
     import dataclasses
     import math
 
-    from radarpose_ros.core.motion import load_clips
-    from radarpose_ros.core.mounting import Mounting
-    from radarpose_ros.core.scene import MAX_SUBJECTS, Room, SceneSpec, randomised_spec
+    from radarpose_ros.core.radar.mounting import Mounting
+    from radarpose_ros.core.sim.motion import load_clips
+    from radarpose_ros.core.sim.scene import MAX_SUBJECTS, Room, SceneSpec, randomised_spec
 
     if not 0 <= args.subjects <= MAX_SUBJECTS:
         raise ValueError(f"--subjects must be 0 to {MAX_SUBJECTS}")
@@ -504,7 +504,7 @@ def _add_feature_arguments(parser: argparse.ArgumentParser, what: str) -> None:
 
 def _feature_spec(args: argparse.Namespace):
     """The FeatureSpec of --features/--channels/--points (ValueError when they do not fit)."""
-    from radarpose_ros.core.features import VIEW_CHANNELS, FeatureSpec
+    from radarpose_ros.core.pose.features import VIEW_CHANNELS, FeatureSpec
 
     channels = tuple(c.strip() for c in args.channels.split(",") if c.strip())
     if args.features == "views":
@@ -516,7 +516,7 @@ def _feature_spec(args: argparse.Namespace):
 def _derived_channels(args: argparse.Namespace, spec, dataset) -> tuple[str, ...]:
     """The channels ``--channels`` asks for beyond a dataset's own that are derived from each sample's
     origin (views' ``range``): training builds them per batch. ValueError for any other difference."""
-    from radarpose_ros.core.features import VIEW_DERIVED
+    from radarpose_ros.core.pose.features import VIEW_DERIVED
 
     if not args.channels or not args.dataset:
         return ()
@@ -530,9 +530,9 @@ def _derived_channels(args: argparse.Namespace, spec, dataset) -> tuple[str, ...
 
 
 def _simulate(args: argparse.Namespace) -> int:
-    from radarpose_ros.bags import BagError
+    from radarpose_ros.offline.bags import BagError
+    from radarpose_ros.offline.simulate import simulate_bag
     from radarpose_ros.paths import DEFAULT_RADAR_CFG, config_path
-    from radarpose_ros.simulate import simulate_bag
 
     if not args.out and not args.dataset:
         raise CliError("give --out BAG, --dataset NPZ or both")
@@ -544,7 +544,7 @@ def _simulate(args: argparse.Namespace) -> int:
             sys.stderr.flush()
 
     def run() -> list[str]:
-        from radarpose_ros.dataset import dataset_from_simulation
+        from radarpose_ros.offline.dataset import dataset_from_simulation
 
         config = load_cfg(args.cfg or config_path(DEFAULT_RADAR_CFG))
         spec = _scene_spec(args, args.seed)
@@ -569,8 +569,8 @@ def _simulate(args: argparse.Namespace) -> int:
 
 
 def _import_mars(args: argparse.Namespace) -> int:
-    from radarpose_ros.bags import BagError
-    from radarpose_ros.mars import MarsError, import_mars
+    from radarpose_ros.offline.bags import BagError
+    from radarpose_ros.offline.mars import MarsError, import_mars
 
     if len(args.radar) != len(args.kinect):
         raise CliError("give one --kinect for every --radar")
@@ -586,8 +586,8 @@ def _train(args: argparse.Namespace) -> int:
         from radarpose_ros.training.train import TrainParams, train
     except ImportError as error:
         raise CliError(f"needs PyTorch and onnx (pip install torch==2.13.0 onnx): {error}") from None
-    from radarpose_ros.bags import BagError
-    from radarpose_ros.dataset import Dataset, dataset_from_bag
+    from radarpose_ros.offline.bags import BagError
+    from radarpose_ros.offline.dataset import Dataset, dataset_from_bag
 
     try:
         # Before the data are read and the hours of training: an --out that cannot be written fails now.
@@ -659,7 +659,7 @@ def _ensemble(args: argparse.Namespace) -> int:
 def _record(args: argparse.Namespace) -> int:
     import time
 
-    from radarpose_ros.bags import BagError
+    from radarpose_ros.offline.bags import BagError
     from radarpose_ros.ros.record_replay import Recorder
     from radarpose_ros.ros.spin import run_nodes
 
@@ -690,7 +690,7 @@ def _record(args: argparse.Namespace) -> int:
                   "recorded", file=sys.stderr)
             return 1
     if code == 0 and args.dataset:
-        from radarpose_ros.dataset import Dataset, dataset_from_bag
+        from radarpose_ros.offline.dataset import Dataset, dataset_from_bag
 
         data = _run_reporting("record", lambda: Dataset.concatenate([
             dataset_from_bag(bag, _feature_spec(args), max_slop_s=args.max_slop) for bag in holder[0].bags]),
@@ -701,7 +701,7 @@ def _record(args: argparse.Namespace) -> int:
 
 
 def _replay(args: argparse.Namespace) -> int:
-    from radarpose_ros.bags import BagError, bag_topics
+    from radarpose_ros.offline.bags import BagError, bag_topics
     from radarpose_ros.ros.record_replay import Replayer
     from radarpose_ros.ros.spin import run_nodes
 
@@ -838,7 +838,7 @@ def build_parser() -> argparse.ArgumentParser:
                                          "datasets (.npz), export ONNX with metadata and a training report.")
     tr.add_argument("--bag", action="append", help="a bag with /radar/points and /ground_truth/skeleton; each is "
                                                    "one group (recording)")
-    tr.add_argument("--dataset", action="append", help="a dataset .npz (radarpose_ros.dataset)")
+    tr.add_argument("--dataset", action="append", help="a dataset .npz (radarpose_ros.offline.dataset)")
     tr.add_argument("--out", required=True, help="the .onnx to write (report: <out>_report.json, plots)")
     tr.add_argument("--epochs", type=int, default=150)
     tr.add_argument("--test-group", type=int, action="append", help="hold this group out as the test set")
@@ -899,7 +899,7 @@ def build_parser() -> argparse.ArgumentParser:
                     help="weight of the newest skeleton in the average over the stream, as pose_inference's "
                          "parameter (1: none; default 0: the model's own)")
     ev.add_argument("--no-height-adaptation", action="store_true",
-                    help="score the skeletons without the model's height adaptation (core.height), as "
+                    help="score the skeletons without the model's height adaptation (core.pose.height), as "
                          "pose_inference with height_adaptation:=false")
     ev.add_argument("--people", choices=("auto", "yes", "no"), default="auto",
                     help="score several people (the nodes' person stage: found, missed and false people, identity "

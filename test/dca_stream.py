@@ -3,7 +3,7 @@ from __future__ import annotations
 
 import numpy as np
 
-from radarpose_ros.core.dca1000 import MAX_PAYLOAD_BYTES
+from radarpose_ros.core.dca1000.protocol import MAX_PAYLOAD_BYTES
 
 
 def stream_bytes(frames: int, frame_bytes: int, seed: int = 0) -> np.ndarray:

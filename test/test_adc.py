@@ -6,8 +6,8 @@ import dataclasses
 import numpy as np
 import pytest
 
-from radarpose_ros.core.adc import cube_to_raw, decode_groups, raw_to_cube
-from radarpose_ros.core.radar_config import IqOrder, load_cfg
+from radarpose_ros.core.radar.adc import cube_to_raw, decode_groups, raw_to_cube
+from radarpose_ros.core.radar.config import IqOrder, load_cfg
 
 
 @pytest.fixture(scope="module")
@@ -65,7 +65,7 @@ def test_round_trip_of_a_real_frame(shared_data):
         "profileCfg 0 77.4201 30 6 62 0 0 60 1 128 2500 0 0 30",
         "chirpCfg 0 0 0 0 0 0 0 1", "chirpCfg 1 1 0 0 0 0 0 4", "frameCfg 0 1 128 0 100 1 0",
     ])
-    from radarpose_ros.core.radar_config import parse_cfg_text
+    from radarpose_ros.core.radar.config import parse_cfg_text
 
     config = parse_cfg_text(text, log=lambda _: None)
     words = cube_to_raw(cube, config)

@@ -1,4 +1,4 @@
-"""Channel calibration (core.calibration, `radarpose calibrate`, range_doppler's ``calibration``): TI's
+"""Channel calibration (core.dsp.calibration, `radarpose calibrate`, range_doppler's ``calibration``): TI's
 format and antenna order, the measurement on a simulated corner reflector, and the angles of a target with
 and without it on a board with per-channel gain and phase errors."""
 from __future__ import annotations
@@ -11,18 +11,18 @@ import numpy as np
 import pytest
 from conftest import REPO
 
-from radarpose_ros.core.adc import raw_to_cube
-from radarpose_ros.core.calibration import (
+from radarpose_ros.core.dsp.calibration import (
     PAIRS,
     CalibrationError,
     ChannelCalibration,
     calibration_from_cfg_text,
     measure,
 )
-from radarpose_ros.core.fmcw_sim import FmcwSimulator, Scatterers, direct_paths
-from radarpose_ros.core.pipeline import PipelineParams, RawChain
-from radarpose_ros.core.radar_config import load_cfg, parse_cfg_text
-from radarpose_ros.core.scene import SceneSpec, SimulatedScene, channel_gains
+from radarpose_ros.core.dsp.pipeline import PipelineParams, RawChain
+from radarpose_ros.core.radar.adc import raw_to_cube
+from radarpose_ros.core.radar.config import load_cfg, parse_cfg_text
+from radarpose_ros.core.sim.fmcw import FmcwSimulator, Scatterers, direct_paths
+from radarpose_ros.core.sim.scene import SceneSpec, SimulatedScene, channel_gains
 
 
 @pytest.fixture(scope="module")
@@ -192,7 +192,7 @@ def test_run_applies_the_radar_cfgs_calibration(tmp_path):
     """`radarpose run`: a .cfg calibrated with TI's tools needs nothing more; the params file's own wins."""
     import yaml
 
-    from radarpose_ros.demo import live_specs
+    from radarpose_ros.graph.demo import live_specs
 
     cfg = tmp_path / "board.cfg"
     line = ChannelCalibration(np.exp(1j * np.arange(PAIRS)), 0.02).ti_line()

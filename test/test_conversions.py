@@ -7,11 +7,11 @@ from radarpose_msgs.msg import RadarFrame, Skeleton
 from sensor_msgs.msg import PointCloud2, PointField
 from std_msgs.msg import Header
 
-from radarpose_ros.core.adc import raw_to_cube
-from radarpose_ros.core.pointcloud import CLOUD_DTYPE
-from radarpose_ros.core.radar_config import load_cfg
-from radarpose_ros.core.skeleton import JOINT_NAMES, NUM_JOINTS
-from radarpose_ros.core.test_pattern import point_target_frame
+from radarpose_ros.core.dsp.pointcloud import CLOUD_DTYPE
+from radarpose_ros.core.pose.skeleton import JOINT_NAMES, NUM_JOINTS
+from radarpose_ros.core.radar.adc import raw_to_cube
+from radarpose_ros.core.radar.config import load_cfg
+from radarpose_ros.core.radar.test_pattern import point_target_frame
 from radarpose_ros.ros.conversions import (
     ConversionError,
     RadarFrameBuilder,

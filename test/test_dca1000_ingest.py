@@ -21,9 +21,9 @@ from radarpose_msgs.msg import RadarFrame
 from rclpy.executors import SingleThreadedExecutor
 from ros_helpers import spin_until
 
-from radarpose_ros.core.fake_dca import delivered_mask
-from radarpose_ros.core.radar_config import load_cfg
-from radarpose_ros.core.test_pattern import pattern_frame_source
+from radarpose_ros.core.dca1000.fake_card import delivered_mask
+from radarpose_ros.core.radar.config import load_cfg
+from radarpose_ros.core.radar.test_pattern import pattern_frame_source
 from radarpose_ros.core.timesync import stamp_ns, time_ns
 from radarpose_ros.ros.conversions import array_from_radar_frame
 from radarpose_ros.ros.qos import RECORDER_QOS

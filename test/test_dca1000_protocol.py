@@ -4,8 +4,9 @@ from __future__ import annotations
 import struct
 
 import pytest
+from pcap import PcapError, read_udp
 
-from radarpose_ros.core.dca1000 import (
+from radarpose_ros.core.dca1000.protocol import (
     AsyncStatus,
     Command,
     DcaProtocolError,
@@ -20,7 +21,6 @@ from radarpose_ros.core.dca1000 import (
     packet_config_payload,
     packetize,
 )
-from radarpose_ros.core.pcap import PcapError, read_udp
 
 
 def test_command_responses_of_a_real_card(shared_data):
@@ -103,7 +103,7 @@ def test_bad_pcap_files(tmp_path):
 def test_batched_header_parsing_matches_the_packet_decoder(shared_data):
     import numpy as np
 
-    from radarpose_ros.core.dca1000 import data_packet_headers
+    from radarpose_ros.core.dca1000.protocol import data_packet_headers
 
     payloads = [d.payload for d in read_udp(shared_data / "dca1000" / "test_one_frame.pcap") if d.dst_port == 4098]
     rows = np.zeros((len(payloads), 2048), dtype=np.uint8)

@@ -1,4 +1,4 @@
-"""The ingest receive path without ROS (core.dca1000_stream): real UDP datagrams on loopback,
+"""The ingest receive path without ROS (core.dca1000.receiver): real UDP datagrams on loopback,
 from the address of a DCA1000, into frames; the fast path and the careful path agree."""
 from __future__ import annotations
 
@@ -8,12 +8,12 @@ import time
 import numpy as np
 import pytest
 from dca_stream import impaired_packets, stream_bytes
+from pcap import read_udp
 
-from radarpose_ros.core.dca1000 import MAX_PAYLOAD_BYTES, decode_data_packet, encode_data_packet, packetize
-from radarpose_ros.core.dca1000_stream import StreamReceiver, next_wake_s
-from radarpose_ros.core.frame_assembler import FrameAssembler
-from radarpose_ros.core.pcap import read_udp
-from radarpose_ros.core.udp_batch import BatchReceiver, ipv4_word
+from radarpose_ros.core.dca1000.assembler import FrameAssembler
+from radarpose_ros.core.dca1000.protocol import MAX_PAYLOAD_BYTES, decode_data_packet, encode_data_packet, packetize
+from radarpose_ros.core.dca1000.receiver import StreamReceiver, next_wake_s
+from radarpose_ros.core.dca1000.udp_batch import BatchReceiver, ipv4_word
 
 STUDY_FRAME_BYTES = 252_192
 CARD = "127.0.0.2"  # the sender's address: loopback has all of 127/8

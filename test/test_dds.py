@@ -14,9 +14,9 @@ from ros_helpers import spin_until
 from sensor_msgs.msg import PointCloud2
 from std_msgs.msg import Header
 
-from radarpose_ros.core.adc import raw_to_cube
-from radarpose_ros.core.pointcloud import CLOUD_DTYPE
-from radarpose_ros.launcher import Launcher, NodeSpec
+from radarpose_ros.core.dsp.pointcloud import CLOUD_DTYPE
+from radarpose_ros.core.radar.adc import raw_to_cube
+from radarpose_ros.graph.launcher import Launcher, NodeSpec
 from radarpose_ros.ros.conversions import (
     array_from_pointcloud2,
     array_from_radar_frame,

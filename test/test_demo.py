@@ -33,7 +33,7 @@ def test_demo_with_two_people_tracks_each_and_records_their_skeletons(tmp_path):
     """`radarpose demo --subjects 2`: two simulated people, one tracked skeleton each on /radar/skeletons
     (recorded, with /radar/people), /radar/skeleton carries the most confident person with its track_id,
     and adc_monitor scores the people against the truth."""
-    from radarpose_ros.bags import read_messages
+    from radarpose_ros.offline.bags import read_messages
 
     result = subprocess.run([sys.executable, "-m", "radarpose_ros.cli", "demo", "--duration", "14", "--subjects", "2",
                              "--out-dir", str(tmp_path)], capture_output=True, text=True, timeout=150)
@@ -158,7 +158,7 @@ def test_sigterm_stops_the_demo_as_ctrl_c_does(tmp_path):
     import signal
     import time
 
-    from radarpose_ros.bags import bag_topics
+    from radarpose_ros.offline.bags import bag_topics
 
     process, pids, output = _start_demo(tmp_path)
     process.send_signal(signal.SIGTERM)

@@ -6,13 +6,13 @@ import dataclasses
 import numpy as np
 import pytest
 
-from radarpose_ros.core.cfar import Cfar2D, CfarParams
-from radarpose_ros.core.detections import FrontEndParams, RangeDopplerFrontEnd
-from radarpose_ros.core.mvdr import MvdrEstimator, MvdrParams
-from radarpose_ros.core.pointcloud import points_from_angles
-from radarpose_ros.core.radar_config import load_cfg, parse_cfg_text
-from radarpose_ros.core.range_doppler import RangeDopplerParams, RangeDopplerProcessor, fast_fft_length
-from radarpose_ros.core.test_pattern import point_target_cube
+from radarpose_ros.core.dsp.cfar import Cfar2D, CfarParams
+from radarpose_ros.core.dsp.detections import FrontEndParams, RangeDopplerFrontEnd
+from radarpose_ros.core.dsp.mvdr import MvdrEstimator, MvdrParams
+from radarpose_ros.core.dsp.pointcloud import points_from_angles
+from radarpose_ros.core.dsp.range_doppler import RangeDopplerParams, RangeDopplerProcessor, fast_fft_length
+from radarpose_ros.core.radar.config import load_cfg, parse_cfg_text
+from radarpose_ros.core.radar.test_pattern import point_target_cube
 
 
 @pytest.fixture(scope="module")
@@ -206,11 +206,11 @@ def test_a_simulated_persons_cloud_lies_on_the_person(study_cfg_path, seed):
     of a person in a furnished room: most points lie within 15 cm of the body's surface."""
     from scipy.spatial import cKDTree
 
-    from radarpose_ros.core.adc import raw_to_cube
-    from radarpose_ros.core.detections import RangeDopplerFrontEnd
-    from radarpose_ros.core.pointcloud import PointCloudBuilder
-    from radarpose_ros.core.radar_config import load_cfg
-    from radarpose_ros.core.scene import SceneSpec, SimulatedScene
+    from radarpose_ros.core.dsp.detections import RangeDopplerFrontEnd
+    from radarpose_ros.core.dsp.pointcloud import PointCloudBuilder
+    from radarpose_ros.core.radar.adc import raw_to_cube
+    from radarpose_ros.core.radar.config import load_cfg
+    from radarpose_ros.core.sim.scene import SceneSpec, SimulatedScene
 
     config = load_cfg(study_cfg_path)
     scene = SimulatedScene(config, SceneSpec(duration_s=5.0, seed=seed, poses=("star",)))
@@ -232,7 +232,7 @@ def test_a_simulated_persons_cloud_lies_on_the_person(study_cfg_path, seed):
 
 
 def test_batched_inverse_matches_lapack():
-    from radarpose_ros.core.mvdr import MvdrEstimator, batched_inverse
+    from radarpose_ros.core.dsp.mvdr import MvdrEstimator, batched_inverse
 
     rng = np.random.default_rng(4)
     for channels in (8, 12):

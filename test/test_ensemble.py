@@ -8,10 +8,10 @@ import numpy as np
 import onnx
 import pytest
 
-from radarpose_ros.core.features import FeatureSpec, normalise
-from radarpose_ros.core.skeleton import JOINT_INDEX, MIRRORED_JOINTS
+from radarpose_ros.core.pose.features import FeatureSpec, normalise
+from radarpose_ros.core.pose.model import PoseModel
+from radarpose_ros.core.pose.skeleton import JOINT_INDEX, MIRRORED_JOINTS
 from radarpose_ros.paths import config_path
-from radarpose_ros.pose_model import PoseModel
 from radarpose_ros.training.compact import compact
 from radarpose_ros.training.ensemble import combine
 
@@ -20,8 +20,8 @@ from radarpose_ros.training.ensemble import combine
 def views(shared_data, tmp_path_factory):
     """A small views model of `radarpose train` (the shipped one is an ensemble itself) and views of real
     MARS clouds (MIT licence), normalised as it expects."""
-    from radarpose_ros.dataset import dataset_from_bag
-    from radarpose_ros.mars import import_mars
+    from radarpose_ros.offline.dataset import dataset_from_bag
+    from radarpose_ros.offline.mars import import_mars
     from radarpose_ros.training.train import TrainParams, train
 
     folder = tmp_path_factory.mktemp("ensemble")

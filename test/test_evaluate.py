@@ -9,12 +9,12 @@ import numpy as np
 import pytest
 from conftest import REPO
 
-from radarpose_ros.bags import RELIABLE_QOS, BagWriter, bag_topics, skeleton_message
-from radarpose_ros.core.radar_config import load_cfg
-from radarpose_ros.core.test_pattern import point_target_frame
-from radarpose_ros.evaluate import EvaluationError, evaluate
-from radarpose_ros.mars import read_pair
-from radarpose_ros.raw_import import ADC_TOPIC, FRAME_TYPE, radar_frame_message
+from radarpose_ros.core.radar.config import load_cfg
+from radarpose_ros.core.radar.test_pattern import point_target_frame
+from radarpose_ros.offline.bags import RELIABLE_QOS, BagWriter, bag_topics, skeleton_message
+from radarpose_ros.offline.evaluate import EvaluationError, evaluate
+from radarpose_ros.offline.mars import read_pair
+from radarpose_ros.offline.raw_import import ADC_TOPIC, FRAME_TYPE, radar_frame_message
 
 SAMPLE = REPO / "bags" / "mars_subject4_validate"
 MODEL = REPO / "config" / "models" / "pose_mars.onnx"
@@ -90,7 +90,7 @@ def test_evaluate_the_simulated_sample_bag_with_the_default_model(tmp_path):
 def test_parallel_evaluation_gives_the_numbers_of_one_pass(tmp_path):
     """Three workers over a 60-frame simulated session: each part warms the chain up on the frames before
     it, so every estimate equals the single pass's; the report has its per-pose table and pictures."""
-    from radarpose_ros.evaluate import write_report
+    from radarpose_ros.offline.evaluate import write_report
 
     bag = tmp_path / "sim"
     result = subprocess.run([sys.executable, "-m", "radarpose_ros.cli", "simulate", "--out", str(bag), "--duration",

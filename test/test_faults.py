@@ -18,13 +18,13 @@ from rclpy.executors import SingleThreadedExecutor
 from ros_helpers import skeleton_listener, spin_until, stop_node_process
 from std_msgs.msg import Header, String
 
-from radarpose_ros.bags import RELIABLE_QOS as RELIABLE_QOS_BAGS
-from radarpose_ros.bags import SENSOR_QOS as SENSOR_QOS_BAGS
-from radarpose_ros.core.pipeline import PipelineParams, PoseStage
-from radarpose_ros.core.radar_config import load_cfg
-from radarpose_ros.core.scene import SceneSpec, SimulatedScene
-from radarpose_ros.mars import read_pair
-from radarpose_ros.pose_model import PoseModel
+from radarpose_ros.core.dsp.pipeline import PipelineParams, PoseStage
+from radarpose_ros.core.pose.model import PoseModel
+from radarpose_ros.core.radar.config import load_cfg
+from radarpose_ros.core.sim.scene import SceneSpec, SimulatedScene
+from radarpose_ros.offline.bags import RELIABLE_QOS as RELIABLE_QOS_BAGS
+from radarpose_ros.offline.bags import SENSOR_QOS as SENSOR_QOS_BAGS
+from radarpose_ros.offline.mars import read_pair
 from radarpose_ros.ros.conversions import array_from_skeleton, pointcloud2_from_array, radar_frame_from_array
 from radarpose_ros.ros.qos import SENSOR_QOS
 
@@ -175,8 +175,8 @@ def test_pose_stage_drops_nonfinite_points_and_withholds_nonfinite_outputs(share
 
 
 def test_cloud_builder_drops_detections_with_nonfinite_values():
-    from radarpose_ros.core.adc import raw_to_cube
-    from radarpose_ros.core.pipeline import RawChain
+    from radarpose_ros.core.dsp.pipeline import RawChain
+    from radarpose_ros.core.radar.adc import raw_to_cube
     config = load_cfg(REPO / "config" / "awr1843_pose.cfg", log=lambda _: None)
     scene = SimulatedScene(config, SceneSpec(duration_s=0.4, seed=2))
     chain = RawChain()
@@ -251,8 +251,8 @@ def test_a_failing_callback_is_counted_and_the_node_goes_on(ros_context):
 
 
 def test_evaluate_leaves_out_nonfinite_rows_and_says_so(tmp_path):
-    from radarpose_ros.bags import BagWriter, pointcloud2_message, read_messages, skeleton_message, stamp_ns
-    from radarpose_ros.dataset import cloud_from_message
+    from radarpose_ros.offline.bags import BagWriter, pointcloud2_message, read_messages, skeleton_message, stamp_ns
+    from radarpose_ros.offline.dataset import cloud_from_message
 
     source = REPO / "bags" / "mars_subject4_validate"
     bag = tmp_path / "with_nan"

@@ -4,10 +4,10 @@ from __future__ import annotations
 import numpy as np
 import pytest
 from dca_stream import impaired_packets, stream_bytes
+from pcap import read_udp
 
-from radarpose_ros.core.dca1000 import MAX_PAYLOAD_BYTES, decode_data_packet
-from radarpose_ros.core.frame_assembler import FrameAssembler
-from radarpose_ros.core.pcap import read_udp
+from radarpose_ros.core.dca1000.assembler import FrameAssembler
+from radarpose_ros.core.dca1000.protocol import MAX_PAYLOAD_BYTES, decode_data_packet
 
 STUDY_FRAME_BYTES = 252_192  # not a multiple of 1456: frames straddle packets
 
@@ -169,7 +169,7 @@ def test_real_capture_assembles_to_the_exact_payload_bytes(shared_data):
 @pytest.mark.parametrize("loss, duplicate, reorder", [(0, 0, 0), (0.02, 0.02, 6), (0.2, 0.1, 20)])
 def test_batches_give_the_same_frames_as_packet_by_packet(loss, duplicate, reorder):
     """add_batch (runs written in one copy) and add (one packet at a time) agree exactly."""
-    from radarpose_ros.core.dca1000 import encode_data_packet
+    from radarpose_ros.core.dca1000.protocol import encode_data_packet
 
     stream = stream_bytes(12, STUDY_FRAME_BYTES, seed=5)
     packets, _ = impaired_packets(stream, loss, duplicate, reorder, seed=9)
@@ -221,7 +221,7 @@ def test_100k_random_packets_never_break_the_assembler():
 def test_received_spans_match_a_byte_mask():
     """The span bookkeeping (what arrived, what is new in a packet) against a plain boolean mask,
     on random overlapping, touching and nested pieces."""
-    from radarpose_ros.core.frame_assembler import _cover, _uncovered
+    from radarpose_ros.core.dca1000.assembler import _cover, _uncovered
 
     rng = np.random.default_rng(7)
     for _ in range(200):

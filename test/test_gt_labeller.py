@@ -24,11 +24,8 @@ from ros_helpers import spin_until
 from sensor_msgs.msg import CameraInfo, Image
 from std_msgs.msg import Header
 
-from radarpose_ros.core.body import POSES, BodyShape, Placement, kinematics
-from radarpose_ros.core.camera_geometry import OPTICAL_TO_RADAR_UPRIGHT, Extrinsic, Intrinsics, lift_keypoints, repair
-from radarpose_ros.core.skeleton import JOINT_INDEX
-from radarpose_ros.core.timesync import ApproximateSync
-from radarpose_ros.core.yolo_pose import (
+from radarpose_ros.core.camera.geometry import OPTICAL_TO_RADAR_UPRIGHT, Extrinsic, Intrinsics, lift_keypoints, repair
+from radarpose_ros.core.camera.yolo_pose import (
     COCO_KEYPOINTS,
     STUDY13_FROM_COCO,
     PoseModelError,
@@ -37,6 +34,9 @@ from radarpose_ros.core.yolo_pose import (
     letterbox,
     study13_keypoints,
 )
+from radarpose_ros.core.pose.skeleton import JOINT_INDEX
+from radarpose_ros.core.sim.body import POSES, BodyShape, Placement, kinematics
+from radarpose_ros.core.timesync import ApproximateSync
 from radarpose_ros.nodes.gt_labeller import CAMERA_QOS
 from radarpose_ros.ros.conversions import array_from_skeleton
 from radarpose_ros.ros.qos import RELIABLE_QOS

@@ -1,4 +1,4 @@
-"""Height adaptation (core.height): the arithmetic, its restarts, offline = live, refusal of bad metadata, evaluate,
+"""Height adaptation (core.pose.height): the arithmetic, its restarts, offline = live, refusal of bad metadata, evaluate,
 and the node over DDS with and without it."""
 from __future__ import annotations
 
@@ -11,7 +11,7 @@ from conftest import REPO, node_command
 from ros_helpers import skeleton_listener, spin_until, stop_node_process
 from std_msgs.msg import Header
 
-from radarpose_ros.core.height import (
+from radarpose_ros.core.pose.height import (
     ANKLES,
     HEAD,
     MAX_FACTOR,
@@ -21,9 +21,9 @@ from radarpose_ros.core.height import (
     body_height,
     scale_about_ankles,
 )
-from radarpose_ros.evaluate import evaluate
-from radarpose_ros.mars import read_pair
-from radarpose_ros.pose_model import ModelError, PoseModel
+from radarpose_ros.core.pose.model import ModelError, PoseModel
+from radarpose_ros.offline.evaluate import evaluate
+from radarpose_ros.offline.mars import read_pair
 from radarpose_ros.ros.conversions import array_from_skeleton, pointcloud2_from_array
 from radarpose_ros.training.ensemble import combine, with_metadata_changes
 

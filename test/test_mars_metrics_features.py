@@ -7,8 +7,8 @@ import sys
 import numpy as np
 import pytest
 
-from radarpose_ros.bags import read_messages
-from radarpose_ros.core.features import (
+from radarpose_ros.core.dsp.pointcloud import CLOUD_DTYPE
+from radarpose_ros.core.pose.features import (
     FeatureSpec,
     encode,
     feature_map,
@@ -17,10 +17,10 @@ from radarpose_ros.core.features import (
     view_maps,
     views_centre,
 )
-from radarpose_ros.core.metrics import mae, mae_per_axis, mpjpe, pje, pje_per_label
-from radarpose_ros.core.pointcloud import CLOUD_DTYPE
-from radarpose_ros.core.skeleton import JOINT_INDEX
-from radarpose_ros.mars import MarsError, read_pair
+from radarpose_ros.core.pose.metrics import mae, mae_per_axis, mpjpe, pje, pje_per_label
+from radarpose_ros.core.pose.skeleton import JOINT_INDEX
+from radarpose_ros.offline.bags import read_messages
+from radarpose_ros.offline.mars import MarsError, read_pair
 
 
 @pytest.fixture(scope="module")

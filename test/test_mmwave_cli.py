@@ -7,7 +7,7 @@ import tty
 
 import pytest
 
-from radarpose_ros.core.mmwave_cli import MmwaveCliError, cfg_commands, configure_radar
+from radarpose_ros.core.radar.mmwave_cli import MmwaveCliError, cfg_commands, configure_radar
 
 
 class FakeRadarCli(threading.Thread):

@@ -1,5 +1,5 @@
-"""Real motion in the simulator (core.motion, on the CMU clips of ../shared/data/mocap), random and seated
-poses, the radar's mounting (core.mounting) and a board's channel errors."""
+"""Real motion in the simulator (core.sim.motion, on the CMU clips of ../shared/data/mocap), random and seated
+poses, the radar's mounting (core.radar.mounting) and a board's channel errors."""
 from __future__ import annotations
 
 import subprocess
@@ -9,12 +9,12 @@ import numpy as np
 import pytest
 from conftest import REPO
 
-from radarpose_ros.core.body import POSES, RANDOM_POSE, MotionSequence, kinematics, random_pose
-from radarpose_ros.core.motion import STUDY_FROM_CLIP, ClipPerson, MotionClip, MotionClipError, load_clips
-from radarpose_ros.core.mounting import Mounting, MountingError
-from radarpose_ros.core.radar_config import load_cfg
-from radarpose_ros.core.scene import SceneSpec, SimulatedScene, randomised_spec
-from radarpose_ros.core.skeleton import JOINT_INDEX
+from radarpose_ros.core.pose.skeleton import JOINT_INDEX
+from radarpose_ros.core.radar.config import load_cfg
+from radarpose_ros.core.radar.mounting import Mounting, MountingError
+from radarpose_ros.core.sim.body import POSES, RANDOM_POSE, MotionSequence, kinematics, random_pose
+from radarpose_ros.core.sim.motion import STUDY_FROM_CLIP, ClipPerson, MotionClip, MotionClipError, load_clips
+from radarpose_ros.core.sim.scene import SceneSpec, SimulatedScene, randomised_spec
 
 
 @pytest.fixture(scope="module")
@@ -107,7 +107,7 @@ def test_the_ground_truth_is_the_clip_after_placement_and_the_body_follows_it(co
     assert np.linalg.norm((start - end)[JOINT_INDEX["left_hip"], :2]) > 1.8
     scatterers, _, _ = person.state(2.0)
     assert 0.6 < np.linalg.norm(np.median(scatterers.velocities, axis=0)[:2]) < 2.0
-    # It stays in the radar's view (the floor area of core.motion) and on the floor.
+    # It stays in the radar's view (the floor area of core.sim.motion) and on the floor.
     for t in np.linspace(0, 4, 9):
         joints, _ = person.joints(t)
         assert 1.0 < joints[7, 0] < 4.2 and -1.8 < joints[7, 1] < 1.8
@@ -164,8 +164,8 @@ def test_mounting_round_trip_and_ranges():
 
 def test_a_raised_and_tilted_radar_sees_the_person_where_the_truth_is(config):
     """Ground truth and cloud agree in radar_link for a radar 1.6 m up, pitched down 15 deg."""
-    from radarpose_ros.core.adc import raw_to_cube
-    from radarpose_ros.core.pipeline import PipelineParams, RawChain
+    from radarpose_ros.core.dsp.pipeline import PipelineParams, RawChain
+    from radarpose_ros.core.radar.adc import raw_to_cube
 
     spec = SceneSpec(duration_s=1.0, seed=5, poses=("neutral",), mount_height_m=1.6, mount_pitch_deg=-15.0,
                      wander_m=0.0)
@@ -212,7 +212,7 @@ def test_several_people_follow_clips_in_their_own_lanes(config, clips_dir):
 
 def test_presets_are_unchanged_by_the_segment_lengths_option():
     """A body from angles keeps the shape's lengths (no torso frame): kinematics as before."""
-    from radarpose_ros.core.body import BodyShape
+    from radarpose_ros.core.sim.body import BodyShape
 
     kin = kinematics(BodyShape.average(1.75), POSES["star"].array())
     assert kin.lengths is None and kin.torso_frame is None

@@ -8,7 +8,7 @@ import time
 import pytest
 from conftest import node_command
 
-from radarpose_ros.launcher import Launcher, NodeFailure, NodeSpec
+from radarpose_ros.graph.launcher import Launcher, NodeFailure, NodeSpec
 
 
 def run_node(*ros_args: str) -> subprocess.CompletedProcess:
@@ -100,8 +100,8 @@ def test_launcher_pins_processes_to_their_cpus(tmp_path):
     import os
     import sys
 
-    from radarpose_ros.demo import PIPELINE, affinity_map, demo_specs
-    from radarpose_ros.launcher import ProcessSpec, parse_cpus
+    from radarpose_ros.graph.demo import PIPELINE, affinity_map, demo_specs
+    from radarpose_ros.graph.launcher import ProcessSpec, parse_cpus
 
     cpus = sorted(os.sched_getaffinity(0))
     probe = "import os, sys, threading; t = threading.Thread(target=lambda: None); t.start(); " \

@@ -17,17 +17,17 @@ from rclpy.executors import SingleThreadedExecutor
 from ros_helpers import spin_until
 from sensor_msgs.msg import PointCloud2
 
-from radarpose_ros.bags import read_messages, stamp_ns
-from radarpose_ros.core.adc import raw_to_cube
-from radarpose_ros.core.frame_fields import config_from_frame
-from radarpose_ros.core.pipeline import PipelineParams, PoseStage, RawChain
-from radarpose_ros.core.radar_config import load_cfg
-from radarpose_ros.core.scene import SceneSpec
-from radarpose_ros.evaluate import ADC, _run_part
-from radarpose_ros.pose_model import PoseModel
+from radarpose_ros.core.dsp.pipeline import PipelineParams, PoseStage, RawChain
+from radarpose_ros.core.pose.model import PoseModel
+from radarpose_ros.core.radar.adc import raw_to_cube
+from radarpose_ros.core.radar.config import load_cfg
+from radarpose_ros.core.radar.frame_fields import config_from_frame
+from radarpose_ros.core.sim.scene import SceneSpec
+from radarpose_ros.offline.bags import read_messages, stamp_ns
+from radarpose_ros.offline.evaluate import ADC, _run_part
+from radarpose_ros.offline.simulate import simulate_bag
 from radarpose_ros.ros.conversions import array_from_pointcloud2
 from radarpose_ros.ros.qos import RELIABLE_QOS, SENSOR_QOS
-from radarpose_ros.simulate import simulate_bag
 
 MODEL = REPO / "config" / "models" / "pose_sim.onnx"
 FRAMES_S = 4.0

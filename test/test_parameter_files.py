@@ -22,7 +22,7 @@ NODE_FILES = {
 
 def declared(module: str) -> set[str]:
     """The parameters a node module declares: by name, and every row of a pipeline stage it declares."""
-    from radarpose_ros.core import pipeline
+    from radarpose_ros.core.dsp import pipeline
 
     source = (REPO / "radarpose_ros" / "nodes" / module).read_text()
     names = set(re.findall(r'\.declare\(\s*"(\w+)"', source))
@@ -40,8 +40,8 @@ def test_yaml_matches_declarations(node):
 
 @pytest.mark.parametrize("stage", ["range_doppler", "mvdr_pointcloud", "pose_inference"])
 def test_pipeline_defaults_are_the_yaml_files_and_the_core_dataclasses(stage):
-    """One source of defaults: core.pipeline's table reads the core dataclasses; the node's YAML says the same."""
-    from radarpose_ros.core.pipeline import STAGE_PARAMETERS, PipelineParams
+    """One source of defaults: core.dsp.pipeline's table reads the core dataclasses; the node's YAML says the same."""
+    from radarpose_ros.core.dsp.pipeline import STAGE_PARAMETERS, PipelineParams
 
     yaml_name, _ = NODE_FILES[stage]
     params = yaml.safe_load((REPO / "config" / yaml_name).read_text())[stage]["ros__parameters"]
@@ -54,7 +54,7 @@ def test_pipeline_defaults_are_the_yaml_files_and_the_core_dataclasses(stage):
 
 
 def test_a_parameter_file_with_a_mistyped_or_bad_pipeline_parameter_is_one_error(tmp_path):
-    from radarpose_ros.core.pipeline import PipelineParamError, PipelineParams
+    from radarpose_ros.core.dsp.pipeline import PipelineParamError, PipelineParams
 
     bad = tmp_path / "bad.yaml"
     bad.write_text("range_doppler:\n  ros__parameters:\n    cfar_pfaa: 0.001\n")
@@ -100,7 +100,7 @@ def test_every_numeric_parameter_has_a_range_and_every_one_a_description():
         value = ast.literal_eval(default) if isinstance(default, (ast.Constant, ast.UnaryOp)) else None
         if isinstance(value, (int, float)) and not isinstance(value, bool):
             assert "range" in keywords, f"{module}: numeric parameter '{name}' has no range"
-    from radarpose_ros.core.pipeline import STAGE_PARAMETERS
+    from radarpose_ros.core.dsp.pipeline import STAGE_PARAMETERS
 
     assert found + sum(len(rows) for rows in STAGE_PARAMETERS.values()) >= 60  # the stages' rows: the test above
 

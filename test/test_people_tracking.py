@@ -1,4 +1,4 @@
-"""Several people: person candidates in a cloud (core.people) and tracks over frames (core.tracking),
+"""Several people: person candidates in a cloud (core.pose.people) and tracks over frames (core.pose.tracking),
 on simulated clouds of two and three people through the nodes' pipeline, a real MARS cloud, and
 synthetic walkers that cross and hide."""
 from __future__ import annotations
@@ -7,13 +7,13 @@ import numpy as np
 import pytest
 from conftest import REPO
 
-from radarpose_ros.core.adc import raw_to_cube
-from radarpose_ros.core.people import SegmentParams, segment
-from radarpose_ros.core.pipeline import PipelineParams, RawChain
-from radarpose_ros.core.radar_config import load_cfg
-from radarpose_ros.core.scene import SceneSpec, SimulatedScene
-from radarpose_ros.core.skeleton import JOINT_INDEX
-from radarpose_ros.core.tracking import PersonTracker, TrackerParams
+from radarpose_ros.core.dsp.pipeline import PipelineParams, RawChain
+from radarpose_ros.core.pose.people import SegmentParams, segment
+from radarpose_ros.core.pose.skeleton import JOINT_INDEX
+from radarpose_ros.core.pose.tracking import PersonTracker, TrackerParams
+from radarpose_ros.core.radar.adc import raw_to_cube
+from radarpose_ros.core.radar.config import load_cfg
+from radarpose_ros.core.sim.scene import SceneSpec, SimulatedScene
 
 
 @pytest.fixture(scope="module")
@@ -49,7 +49,7 @@ def test_simulated_people_are_found_where_they_stand(config, subjects, multipath
 def test_a_real_mars_cloud_is_one_person(shared_data):
     """MARS's recordings hold one person: one candidate, on the person (its clouds and the Kinect differ
     laterally by up to 0.45 m in places)."""
-    from radarpose_ros.mars import read_pair
+    from radarpose_ros.offline.mars import read_pair
 
     _, clouds, joints = read_pair(shared_data / "mars" / "subject4_radar_validate.csv",
                                   shared_data / "mars" / "subject4_kinect_validate.csv")
@@ -144,8 +144,8 @@ def _session_clouds(config, spec, frames, roi=1.6):
 def test_people_stage_gives_each_person_a_tracked_skeleton(config):
     """Two people in a furnished room, 2 s through the nodes' pipeline and PeopleStage: from the time a track
     is confirmed, both people have a skeleton on them in every frame, with two stable track_ids."""
-    from radarpose_ros.core.pipeline import PeopleStage
-    from radarpose_ros.pose_model import PoseModel
+    from radarpose_ros.core.dsp.pipeline import PeopleStage
+    from radarpose_ros.core.pose.model import PoseModel
 
     model = PoseModel(str(REPO / "config" / "models" / "pose_sim.onnx"))
     stage = PeopleStage(model, PipelineParams())
@@ -228,7 +228,7 @@ def _skeleton_at(x: float, y: float) -> np.ndarray:
 
 
 def test_people_score_counts_found_missed_false_people_and_identity_switches():
-    from radarpose_ros.core.metrics import PeopleScore
+    from radarpose_ros.core.pose.metrics import PeopleScore
 
     score = PeopleScore(gate_m=0.5)
     a, b = _skeleton_at(2.0, -0.5), _skeleton_at(2.5, 0.6)
@@ -249,7 +249,7 @@ def test_people_score_counts_found_missed_false_people_and_identity_switches():
 
 
 def test_a_match_beyond_the_gate_is_a_miss_and_a_false_person():
-    from radarpose_ros.core.metrics import PeopleScore
+    from radarpose_ros.core.pose.metrics import PeopleScore
 
     score = PeopleScore(gate_m=0.5)
     assert score.add([(0, _skeleton_at(2.0, 0.0))], [(1, _skeleton_at(2.0, 0.6))]) == []

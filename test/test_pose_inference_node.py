@@ -9,7 +9,7 @@ from ros_helpers import skeleton_listener, spin_until, stop_node_process
 from std_msgs.msg import Header
 from visualization_msgs.msg import MarkerArray
 
-from radarpose_ros.mars import read_pair
+from radarpose_ros.offline.mars import read_pair
 from radarpose_ros.ros.conversions import array_from_skeleton, pointcloud2_from_array
 from radarpose_ros.ros.qos import RELIABLE_QOS
 

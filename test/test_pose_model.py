@@ -8,10 +8,10 @@ import pytest
 import torch
 from conftest import REPO
 
-from radarpose_ros.core.features import FeatureSpec, normalise
-from radarpose_ros.dataset import Dataset, dataset_from_bag
-from radarpose_ros.mars import import_mars
-from radarpose_ros.pose_model import METADATA_KEY, ModelError, ModelMetadata, PoseModel, resolve_providers
+from radarpose_ros.core.pose.features import FeatureSpec, normalise
+from radarpose_ros.core.pose.model import METADATA_KEY, ModelError, ModelMetadata, PoseModel, resolve_providers
+from radarpose_ros.offline.dataset import Dataset, dataset_from_bag
+from radarpose_ros.offline.mars import import_mars
 from radarpose_ros.training.train import StudyCnn, TrainParams, export_onnx, split, stretches, train
 
 
@@ -100,7 +100,7 @@ def plain_onnx(path, channels=4, metadata: ModelMetadata | None = None):
 
 
 def good_metadata(channels=("x", "y", "z", "intensity")) -> ModelMetadata:
-    from radarpose_ros.core.skeleton import JOINT_NAMES
+    from radarpose_ros.core.pose.skeleton import JOINT_NAMES
 
     return ModelMetadata(channels=list(channels), points=64, side=8, mean=[0.0] * len(channels),
                          std=[1.0] * len(channels), joint_names=list(JOINT_NAMES))
@@ -179,7 +179,7 @@ def test_k_fold_cross_validation(mars_dataset, tmp_path):
 def test_a_centred_model_moves_its_skeleton_with_the_cloud(mars_dataset, tmp_path):
     """--centre: the same cloud one metre further and 30 cm to the side gives the same skeleton, moved by the
     same offset; the metrics of training equal those of the absolute joints."""
-    from radarpose_ros.core.features import centre_offsets
+    from radarpose_ros.core.pose.features import centre_offsets
     from radarpose_ros.training.train import centred_dataset
 
     data = mars_dataset.subset(np.arange(300))
@@ -203,9 +203,9 @@ def test_a_centred_model_moves_its_skeleton_with_the_cloud(mars_dataset, tmp_pat
 
 
 def test_a_views_model_trains_and_moves_its_skeleton_with_the_cloud(mars_bag, tmp_path):
-    """Front and side views (core.features): the dataset keeps each sample's origin, the model is the
+    """Front and side views (core.pose.features): the dataset keeps each sample's origin, the model is the
     smaller ViewCnn, and the same cloud moved in x and y gives the same skeleton moved as much."""
-    from radarpose_ros.core.features import views_centre
+    from radarpose_ros.core.pose.features import views_centre
 
     data = dataset_from_bag(mars_bag, FeatureSpec.views(), window=3).subset(np.arange(300))
     assert data.kind == "views" and data.features.shape[1:] == (3, 32, 64)
@@ -250,8 +250,8 @@ def test_an_old_dataset_file_loads_as_point_maps(mars_dataset, tmp_path):
 def test_mirror_augmentation_is_the_mirrored_cloud():
     """Mirroring a views sample (columns of the front view reversed, joints y -> -y, left <-> right) gives
     exactly the views of the cloud mirrored about the sample's origin."""
-    from radarpose_ros.core.features import view_maps
-    from radarpose_ros.core.skeleton import JOINT_INDEX
+    from radarpose_ros.core.pose.features import view_maps
+    from radarpose_ros.core.pose.skeleton import JOINT_INDEX
     from radarpose_ros.training.train import mirror_views
 
     rng = np.random.default_rng(2)
@@ -292,7 +292,7 @@ def test_cosine_schedule_anneals_over_the_run(mars_dataset, tmp_path):
 def test_a_derived_range_channel_trains_as_inference_computes_it(mars_bag, tmp_path):
     """A stored 3-channel views dataset trained with the range channel added per batch: the exported model,
     fed the 4-channel views that inference computes from the clouds, scores exactly the report's figure."""
-    from radarpose_ros.core.metrics import mpjpe
+    from radarpose_ros.core.pose.metrics import mpjpe
     from radarpose_ros.training.train import split
 
     plain = dataset_from_bag(mars_bag, FeatureSpec.views()).subset(np.arange(300))
@@ -327,7 +327,7 @@ def test_an_unwritable_out_fails_before_training(tmp_path):
 
 
 def test_tensorrt_gets_an_engine_cache_and_fp16_and_the_others_nothing():
-    from radarpose_ros.pose_model import provider_options
+    from radarpose_ros.core.pose.model import provider_options
 
     options = provider_options(["TensorrtExecutionProvider", "CUDAExecutionProvider", "CPUExecutionProvider"],
                                tensorrt_cache="/var/cache/trt", tensorrt_fp16=True)

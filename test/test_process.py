@@ -10,12 +10,12 @@ import numpy as np
 import pytest
 from conftest import REPO
 
-from radarpose_ros.bags import BagWriter, bag_topics, read_messages, stamp_ns
-from radarpose_ros.core.adc import cube_to_raw
-from radarpose_ros.core.metrics import mpjpe
-from radarpose_ros.core.radar_config import parse_cfg_text
-from radarpose_ros.dataset import cloud_from_message
-from radarpose_ros.raw_import import ADC_TOPIC, FRAME_TYPE, radar_frame_message
+from radarpose_ros.core.pose.metrics import mpjpe
+from radarpose_ros.core.radar.adc import cube_to_raw
+from radarpose_ros.core.radar.config import parse_cfg_text
+from radarpose_ros.offline.bags import BagWriter, bag_topics, read_messages, stamp_ns
+from radarpose_ros.offline.dataset import cloud_from_message
+from radarpose_ros.offline.raw_import import ADC_TOPIC, FRAME_TYPE, radar_frame_message
 
 CLI = [sys.executable, "-m", "radarpose_ros.cli"]
 SAMPLE = REPO / "bags" / "sim_study_poses"

@@ -8,7 +8,7 @@ import sys
 import numpy as np
 import pytest
 
-from radarpose_ros.core.radar_config import SPEED_OF_LIGHT_M_S, ConfigError, IqOrder, load_cfg, parse_cfg_text
+from radarpose_ros.core.radar.config import SPEED_OF_LIGHT_M_S, ConfigError, IqOrder, load_cfg, parse_cfg_text
 
 STUDY_LINES = {
     "channelCfg": "channelCfg 15 7 0",

@@ -8,13 +8,13 @@ import h5py
 import numpy as np
 import pytest
 
-from radarpose_ros.bags import BagError, read_messages
-from radarpose_ros.core.adc import raw_to_cube
-from radarpose_ros.core.adc_bin import AdcBinError, read_bin_frames, write_bin
-from radarpose_ros.core.frame_fields import config_from_frame
-from radarpose_ros.core.radar_config import load_cfg
-from radarpose_ros.core.test_pattern import point_target_cube, point_target_frame
-from radarpose_ros.raw_import import RawImportError, import_hdf5
+from radarpose_ros.core.radar.adc import raw_to_cube
+from radarpose_ros.core.radar.adc_bin import AdcBinError, read_bin_frames, write_bin
+from radarpose_ros.core.radar.config import load_cfg
+from radarpose_ros.core.radar.frame_fields import config_from_frame
+from radarpose_ros.core.radar.test_pattern import point_target_cube, point_target_frame
+from radarpose_ros.offline.bags import BagError, read_messages
+from radarpose_ros.offline.raw_import import RawImportError, import_hdf5
 
 
 @pytest.fixture(scope="module")
@@ -150,7 +150,7 @@ def test_damaged_mcap_is_one_bag_error(tmp_path, damage):
 @pytest.mark.parametrize("damage", ["truncate", "overwrite"])
 def test_damaged_sqlite3_bag_is_one_bag_error(tmp_path, damage):
     """The same for rosbag2's sqlite3 storage: one BagError naming the bag, the messages before it delivered."""
-    from radarpose_ros.bags import RELIABLE_QOS, BagWriter, skeleton_message
+    from radarpose_ros.offline.bags import RELIABLE_QOS, BagWriter, skeleton_message
 
     bag = tmp_path / "sq"
     with BagWriter(bag, storage="sqlite3") as writer:

@@ -13,7 +13,7 @@ from rclpy.executors import SingleThreadedExecutor
 from ros_helpers import spin_until
 from sensor_msgs.msg import PointCloud2
 
-from radarpose_ros.bags import read_messages, read_raw
+from radarpose_ros.offline.bags import read_messages, read_raw
 from radarpose_ros.ros.conversions import array_from_pointcloud2
 from radarpose_ros.ros.qos import RELIABLE_QOS, SENSOR_QOS
 
@@ -77,7 +77,7 @@ def test_record_writes_what_was_published(tmp_path):
     skeleton = next(msg for topic, _, msg in read_messages(out) if topic == "/ground_truth/skeleton")
     assert len(skeleton.joints) == 13 and np.isfinite(skeleton.joints[0].x)
     # --dataset: every recorded cloud with its skeleton (same stamps in MARS), in the CNN dataset format.
-    from radarpose_ros.dataset import Dataset
+    from radarpose_ros.offline.dataset import Dataset
 
     paired = Dataset.load(tmp_path / "paired.npz")
     pairs = min(len(got), sum(topic == "/ground_truth/skeleton" for topic, *_ in recorded))
@@ -155,7 +155,7 @@ def test_a_recording_killed_mid_stream_is_recovered_by_repair(tmp_path):
 
     from conftest import REPO
 
-    from radarpose_ros.bags import bag_topics, read_messages
+    from radarpose_ros.offline.bags import bag_topics, read_messages
 
     cli = [sys.executable, "-m", "radarpose_ros.cli"]
     sample = REPO / "bags" / "sim_study_poses"

@@ -4,9 +4,9 @@ from __future__ import annotations
 import numpy as np
 from conftest import REPO
 
-from radarpose_ros.bags import read_messages
-from radarpose_ros.dataset import cloud_from_message
-from radarpose_ros.mars import read_pair
+from radarpose_ros.offline.bags import read_messages
+from radarpose_ros.offline.dataset import cloud_from_message
+from radarpose_ros.offline.mars import read_pair
 
 
 def test_mars_sample_bag_matches_its_csv(shared_data):
@@ -25,8 +25,8 @@ def test_mars_sample_bag_matches_its_csv(shared_data):
 
 def test_simulated_sample_bag_is_what_the_simulator_makes(study_cfg_path):
     """bags/sim_study_poses = `radarpose simulate --duration 0.5 --seed 1` (README in bags/)."""
-    from radarpose_ros.core.radar_config import load_cfg
-    from radarpose_ros.core.scene import SceneSpec, SimulatedScene
+    from radarpose_ros.core.radar.config import load_cfg
+    from radarpose_ros.core.sim.scene import SceneSpec, SimulatedScene
 
     scene = SimulatedScene(load_cfg(study_cfg_path), SceneSpec(duration_s=0.5, seed=1))
     frames, truths = [], []

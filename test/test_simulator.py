@@ -13,12 +13,12 @@ import numpy as np
 import pytest
 from test_dca1000_ingest import graph  # noqa: F401  (the fixture)
 
-from radarpose_ros.core.adc import raw_to_cube
-from radarpose_ros.core.body import POSES, STUDY_POSES, BodyShape, MotionSequence, kinematics
-from radarpose_ros.core.fmcw_sim import FmcwSimulator, FrontEnd, Scatterers, direct_paths, floor_bounce_paths
-from radarpose_ros.core.radar_config import parse_cfg_text
-from radarpose_ros.core.scene import SceneSpec, SimulatedScene
-from radarpose_ros.core.skeleton import JOINT_INDEX
+from radarpose_ros.core.pose.skeleton import JOINT_INDEX
+from radarpose_ros.core.radar.adc import raw_to_cube
+from radarpose_ros.core.radar.config import parse_cfg_text
+from radarpose_ros.core.sim.body import POSES, STUDY_POSES, BodyShape, MotionSequence, kinematics
+from radarpose_ros.core.sim.fmcw import FmcwSimulator, FrontEnd, Scatterers, direct_paths, floor_bounce_paths
+from radarpose_ros.core.sim.scene import SceneSpec, SimulatedScene
 
 C = 299_792_458.0
 
@@ -283,7 +283,7 @@ def test_a_simulated_session_streams_live_and_round_trips_through_ingestion(grap
 
     from test_dca1000_ingest import FAKE_IP, HOST_IP, fake_command, free_port, ingest_command
 
-    from radarpose_ros.bags import read_messages
+    from radarpose_ros.offline.bags import read_messages
     from radarpose_ros.ros.conversions import array_from_radar_frame
 
     frames = 20

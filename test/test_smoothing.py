@@ -9,9 +9,9 @@ from conftest import REPO, node_command
 from ros_helpers import skeleton_listener, spin_until, stop_node_process
 from std_msgs.msg import Header
 
-from radarpose_ros.core.smoothing import SkeletonSmoother, resolve_weight, smooth_skeletons
-from radarpose_ros.mars import read_pair
-from radarpose_ros.pose_model import PoseModel
+from radarpose_ros.core.pose.model import PoseModel
+from radarpose_ros.core.pose.smoothing import SkeletonSmoother, resolve_weight, smooth_skeletons
+from radarpose_ros.offline.mars import read_pair
 from radarpose_ros.ros.conversions import array_from_skeleton, pointcloud2_from_array
 
 MS = 1_000_000

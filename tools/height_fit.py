@@ -1,4 +1,4 @@
-"""Fit a model's height adaptation (core.height) on validation data and write it into the model's metadata.
+"""Fit a model's height adaptation (core.pose.height) on validation data and write it into the model's metadata.
 
     .venv/bin/python tools/height_fit.py --dataset D.npz [--dataset ...] [--test-group G ...] \
         [--alpha 0.01] MODEL.onnx --out ADAPTED.onnx
@@ -25,10 +25,10 @@ sys.path.insert(0, str(Path(__file__).resolve().parent.parent))
 
 from heldout import height_adapted  # noqa: E402  (tools/heldout.py)
 
-from radarpose_ros.core.height import HeightAdaptation, body_height  # noqa: E402
-from radarpose_ros.core.metrics import mpjpe  # noqa: E402
-from radarpose_ros.dataset import Dataset  # noqa: E402
-from radarpose_ros.pose_model import PoseModel  # noqa: E402
+from radarpose_ros.core.pose.height import HeightAdaptation, body_height  # noqa: E402
+from radarpose_ros.core.pose.metrics import mpjpe  # noqa: E402
+from radarpose_ros.core.pose.model import PoseModel  # noqa: E402
+from radarpose_ros.offline.dataset import Dataset  # noqa: E402
 from radarpose_ros.training.train import split  # noqa: E402
 
 

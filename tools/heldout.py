@@ -6,9 +6,9 @@
 For each model, and for the mean of their predictions when there are several
 (what `radarpose ensemble` builds), prints MPJPE and MAE over the test part and
 per group (subject), and the same for the validation part; after the first
-model's height adaptation when it has one (core.height); with ``--smoothing``
+model's height adaptation when it has one (core.pose.height); with ``--smoothing``
 also after the product's smoothing over each recording in time order
-(core.smoothing, as pose_inference and evaluate apply it). The split's options
+(core.pose.smoothing, as pose_inference and evaluate apply it). The split's options
 are those of `radarpose train` (the guard is ``window - 1`` samples, as there),
 so that a choice made on the validation part can be checked on the test part
 that no training or choice saw.
@@ -24,11 +24,11 @@ import numpy as np
 
 sys.path.insert(0, str(Path(__file__).resolve().parent.parent))
 
-from radarpose_ros.core.height import adapt_heights  # noqa: E402
-from radarpose_ros.core.metrics import mae, mpjpe  # noqa: E402
-from radarpose_ros.core.smoothing import smooth_skeletons  # noqa: E402
-from radarpose_ros.dataset import Dataset  # noqa: E402
-from radarpose_ros.pose_model import PoseModel  # noqa: E402
+from radarpose_ros.core.pose.height import adapt_heights  # noqa: E402
+from radarpose_ros.core.pose.metrics import mae, mpjpe  # noqa: E402
+from radarpose_ros.core.pose.model import PoseModel  # noqa: E402
+from radarpose_ros.core.pose.smoothing import smooth_skeletons  # noqa: E402
+from radarpose_ros.offline.dataset import Dataset  # noqa: E402
 from radarpose_ros.training.train import split  # noqa: E402
 
 

@@ -2,7 +2,7 @@
 # Training sessions of config/models/pose_motion.onnx (docs/models.md, "Shipped: pose_motion.onnx").
 #   tools/make_pose_motion_data.sh OUT_DIR FIRST_SEED COUNT
 # Session s (seed s, group s) is randomised (room, furniture, multipath, mounting, channel residue, noise,
-# body, clothing: core.scene.randomised_spec) and drives its person by, in turn:
+# body, clothing: core.sim.scene.randomised_spec) and drives its person by, in turn:
 #   a training motion-capture clip (never a held-out person's: benchmarks/bench_generalisation.py),
 #   the study's poses with everyday ones, or random poses.
 # 12 s each; one process per call (run two calls side by side on two cores).

@@ -37,9 +37,9 @@ import numpy as np
 
 sys.path.insert(0, str(Path(__file__).resolve().parent.parent))
 
-from radarpose_ros.core.features import FeatureSpec  # noqa: E402
-from radarpose_ros.core.metrics import mae, mpjpe  # noqa: E402
-from radarpose_ros.dataset import Dataset, dataset_from_bag  # noqa: E402
+from radarpose_ros.core.pose.features import FeatureSpec  # noqa: E402
+from radarpose_ros.core.pose.metrics import mae, mpjpe  # noqa: E402
+from radarpose_ros.offline.dataset import Dataset, dataset_from_bag  # noqa: E402
 from radarpose_ros.training.train import split  # noqa: E402
 
 SPLITS = {"per-movement": dict(test_fraction=0.2, stretch_gap_s=5.0),

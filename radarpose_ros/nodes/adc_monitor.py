@@ -13,7 +13,7 @@ frame's stamp when this node missed the frame) to its arrival here, p50 and p99
 over the period. With ``people`` on, it also listens to /radar/skeletons (one
 tracked skeleton per person) and reports the people seen and, against the
 truth, the share of true people found, of arrays with a false person, and the
-identity switches (core.metrics.PeopleScore, as `radarpose evaluate` scores
+identity switches (core.pose.metrics.PeopleScore, as `radarpose evaluate` scores
 several people). With ``snapshot_png`` set it also draws the latest
 cloud with the estimated and the true skeleton to that PNG, every
 ``snapshot_period_s`` and at exit.
@@ -30,8 +30,8 @@ from radarpose_msgs.msg import RadarFrame, Skeleton, SkeletonArray
 from rclpy.node import Node
 from sensor_msgs.msg import PointCloud2
 
-from radarpose_ros.core.adc import raw_to_cube
-from radarpose_ros.core.metrics import PeopleScore, joint_errors
+from radarpose_ros.core.pose.metrics import PeopleScore, joint_errors
+from radarpose_ros.core.radar.adc import raw_to_cube
 from radarpose_ros.core.timesync import stamp_ns, time_ns
 from radarpose_ros.ros import diagnostics
 from radarpose_ros.ros.conversions import (
@@ -212,7 +212,7 @@ class AdcMonitorNode(Node):
         self._snapshot_thread.start()
 
     def _draw(self, points: np.ndarray, estimate: np.ndarray, truth: np.ndarray | None, title: str) -> None:
-        from radarpose_ros.plots import plot_skeletons
+        from radarpose_ros.offline.plots import plot_skeletons
 
         try:
             plot_skeletons(points, estimate, truth, title, self._snapshot_png)

@@ -8,8 +8,8 @@ from radarpose_msgs.msg import RadarFrame
 from rclpy.node import Node
 from std_msgs.msg import Header
 
-from radarpose_ros.core.radar_config import load_cfg
-from radarpose_ros.core.test_pattern import point_target_frame
+from radarpose_ros.core.radar.config import load_cfg
+from radarpose_ros.core.radar.test_pattern import point_target_frame
 from radarpose_ros.paths import DEFAULT_RADAR_CFG, config_path
 from radarpose_ros.ros import diagnostics
 from radarpose_ros.ros.conversions import radar_frame_from_array

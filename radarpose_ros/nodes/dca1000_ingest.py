@@ -2,7 +2,7 @@
 
 Wiring only: the protocol, frame assembly and radar configuration live in
 radarpose_ros.core. UDP is received on a thread of its own (many datagrams per
-system call, gathered while a frame is arriving: core.dca1000_stream), so the
+system call, gathered while a frame is arriving: core.dca1000.receiver), so the
 executor is never blocked; frames are published from that thread (rclpy
 publishers are thread-safe). Packets from any address other than ``dca_ip``
 are counted and ignored, as are malformed ones.
@@ -18,12 +18,12 @@ import traceback
 from radarpose_msgs.msg import RadarFrame
 from rclpy.node import Node
 
-from radarpose_ros.core.dca1000 import CONFIG_PORT, DATA_PORT, MAX_PAYLOAD_BYTES, DcaError
-from radarpose_ros.core.dca1000_client import Dca1000Client
-from radarpose_ros.core.dca1000_stream import StreamReceiver
-from radarpose_ros.core.frame_assembler import AssembledFrame, FrameAssembler
-from radarpose_ros.core.radar_config import IqOrder, load_cfg
-from radarpose_ros.core.udp_batch import ipv4_word, name_this_thread
+from radarpose_ros.core.dca1000.assembler import AssembledFrame, FrameAssembler
+from radarpose_ros.core.dca1000.client import Dca1000Client
+from radarpose_ros.core.dca1000.protocol import CONFIG_PORT, DATA_PORT, MAX_PAYLOAD_BYTES, DcaError
+from radarpose_ros.core.dca1000.receiver import StreamReceiver
+from radarpose_ros.core.dca1000.udp_batch import ipv4_word, name_this_thread
+from radarpose_ros.core.radar.config import IqOrder, load_cfg
 from radarpose_ros.paths import DEFAULT_RADAR_CFG, config_path
 from radarpose_ros.ros import diagnostics
 from radarpose_ros.ros.conversions import RadarFrameBuilder
@@ -164,7 +164,7 @@ class Dca1000IngestNode(Node):
         self.get_logger().info(f"DCA1000 FPGA {major}.{minor} configured (2-lane 16-bit raw) and recording")
 
     def _configure_radar(self, port: str, baud: int, cfg_path: str) -> None:
-        from radarpose_ros.core.mmwave_cli import MmwaveCliError, configure_radar
+        from radarpose_ros.core.radar.mmwave_cli import MmwaveCliError, configure_radar
 
         try:
             configure_radar(port, cfg_path, baud=baud, log=self.get_logger().info)

@@ -3,9 +3,9 @@
 Subscribes to a color image, the depth image aligned to it and the color
 CameraInfo (realsense2_camera's topic names by default; remap as needed),
 synchronises them by stamp (core.timesync.ApproximateSync, ``max_slop_s``),
-finds people with a YOLO-pose ONNX model (core.yolo_pose), lifts the best
+finds people with a YOLO-pose ONNX model (core.camera.yolo_pose), lifts the best
 person's keypoints to 3D with the depth and intrinsics, moves them into
-``radar_link`` with the camera-to-radar extrinsic (core.camera_geometry),
+``radar_link`` with the camera-to-radar extrinsic (core.camera.geometry),
 applies the study's repairs when enabled, and publishes
 ``/ground_truth/skeleton`` and ``/ground_truth/skeleton/markers``.
 
@@ -23,7 +23,7 @@ from sensor_msgs.msg import CameraInfo, Image
 from std_msgs.msg import Header
 from visualization_msgs.msg import MarkerArray
 
-from radarpose_ros.core.camera_geometry import (
+from radarpose_ros.core.camera.geometry import (
     OPTICAL_TO_RADAR_UPRIGHT,
     Extrinsic,
     Intrinsics,
@@ -31,8 +31,8 @@ from radarpose_ros.core.camera_geometry import (
     quaternion_matrix,
     repair,
 )
+from radarpose_ros.core.camera.yolo_pose import PoseModelError, YoloPoseDetector, study13_keypoints
 from radarpose_ros.core.timesync import ApproximateSync, stamp_ns
-from radarpose_ros.core.yolo_pose import PoseModelError, YoloPoseDetector, study13_keypoints
 from radarpose_ros.ros import diagnostics
 from radarpose_ros.ros.conversions import ConversionError, depth_from_image, rgb_from_image, skeleton_from_array
 from radarpose_ros.ros.guard import every, subscribe

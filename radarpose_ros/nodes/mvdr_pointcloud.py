@@ -1,6 +1,6 @@
 """mvdr_pointcloud: /radar/detections -> /radar/points (PointCloud2), one cloud per frame.
 
-Wiring only; the processing is core.pipeline's point-cloud stage (core.mvdr, .pointcloud). Each
+Wiring only; the processing is core.dsp.pipeline's point-cloud stage (core.dsp.mvdr, .pointcloud). Each
 cloud superimposes the points of the last ``window_frames`` frames (the
 study's 9) inside the region of interest.
 """
@@ -12,7 +12,7 @@ from radarpose_msgs.msg import RadarDetections
 from rclpy.node import Node
 from sensor_msgs.msg import PointCloud2
 
-from radarpose_ros.core.pipeline import MVDR_POINTCLOUD_PARAMETERS, PipelineParams
+from radarpose_ros.core.dsp.pipeline import MVDR_POINTCLOUD_PARAMETERS, PipelineParams
 from radarpose_ros.ros import diagnostics
 from radarpose_ros.ros.conversions import ConversionError, detections_from_msg, pointcloud2_from_array
 from radarpose_ros.ros.guard import subscribe

@@ -1,12 +1,12 @@
 """pose_inference: /radar/points -> /radar/skeleton (radarpose_msgs/Skeleton) + /radar/skeleton/markers.
 
-Wiring only; the model is radarpose_ros.pose_model (onnxruntime). Clouds with
+Wiring only; the model is radarpose_ros.core.pose.model (onnxruntime). Clouds with
 fewer than ``min_points`` points give no skeleton (counted); otherwise the
 skeleton's score grows with the number of points, up to 1 at a full feature map.
 Skeletons are scaled to the person's height estimated over the stream when the
 model carries a height adaptation and ``height_adaptation`` is on
-(core.height), then smoothed over the stream with the model's weight unless
-the ``smoothing`` parameter sets one (core.smoothing).
+(core.pose.height), then smoothed over the stream with the model's weight unless
+the ``smoothing`` parameter sets one (core.pose.smoothing).
 """
 from __future__ import annotations
 
@@ -20,10 +20,10 @@ from rclpy.node import Node
 from sensor_msgs.msg import PointCloud2
 from visualization_msgs.msg import MarkerArray
 
-from radarpose_ros.core.pipeline import POSE_INFERENCE_PARAMETERS, PeopleStage, PipelineParams, PoseStage
+from radarpose_ros.core.dsp.pipeline import POSE_INFERENCE_PARAMETERS, PeopleStage, PipelineParams, PoseStage
+from radarpose_ros.core.pose.model import ModelError, PoseModel
 from radarpose_ros.core.timesync import stamp_ns
 from radarpose_ros.paths import DEFAULT_POSE_MODEL, config_path
-from radarpose_ros.pose_model import ModelError, PoseModel
 from radarpose_ros.ros import diagnostics
 from radarpose_ros.ros.conversions import ConversionError, array_from_pointcloud2, skeleton_from_array
 from radarpose_ros.ros.guard import subscribe
@@ -107,7 +107,7 @@ class PoseInferenceNode(Node):
     def _publish_people(self, header, cloud) -> list | None:
         """One tracked skeleton per person, while anyone listens to /radar/skeletons, /radar/people or their
         markers (the tracks start again when listening starts), and every frame with skeleton_from 'person'.
-        Returns the people (core.pipeline.PersonEstimate), or None when tracking did not run."""
+        Returns the people (core.dsp.pipeline.PersonEstimate), or None when tracking did not run."""
         listening = (self._skeletons_pub.get_subscription_count() + self._people_pub.get_subscription_count()
                      + self._people_marker_pub.get_subscription_count())
         if (not listening and self._skeleton_from != "person") or self._people.max_people == 0:

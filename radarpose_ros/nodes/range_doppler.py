@@ -1,6 +1,6 @@
 """range_doppler: /radar/adc -> /radar/detections (CFAR + MVDR snapshots) and /radar/range_doppler (dB image).
 
-Wiring only; the processing is core.pipeline's range-Doppler stage (core.range_doppler, .cfar,
+Wiring only; the processing is core.dsp.pipeline's range-Doppler stage (core.dsp.range_doppler, .cfar,
 .detections), with its parameters. The radar configuration comes with every RadarFrame; a change of
 configuration restarts the processing (and its snapshot history).
 """
@@ -12,10 +12,10 @@ from radarpose_msgs.msg import RadarDetections, RadarFrame
 from rclpy.node import Node
 from sensor_msgs.msg import Image
 
-from radarpose_ros.core.adc import raw_to_cube
-from radarpose_ros.core.calibration import CalibrationError
-from radarpose_ros.core.pipeline import RANGE_DOPPLER_PARAMETERS, PipelineParams, RawChain
-from radarpose_ros.core.range_doppler import power_db
+from radarpose_ros.core.dsp.calibration import CalibrationError
+from radarpose_ros.core.dsp.pipeline import RANGE_DOPPLER_PARAMETERS, PipelineParams, RawChain
+from radarpose_ros.core.dsp.range_doppler import power_db
+from radarpose_ros.core.radar.adc import raw_to_cube
 from radarpose_ros.ros import diagnostics
 from radarpose_ros.ros.conversions import (
     ConversionError,

@@ -17,9 +17,9 @@ from radarpose_msgs.msg import RadarFrame, Skeleton
 from rclpy.node import Node
 from visualization_msgs.msg import MarkerArray
 
-from radarpose_ros.core.body import POSE_NAMES, STUDY_POSES
-from radarpose_ros.core.motion import MotionClipError, load_clips
-from radarpose_ros.core.scene import SceneSpec, SimulatedScene, randomised_spec
+from radarpose_ros.core.sim.body import POSE_NAMES, STUDY_POSES
+from radarpose_ros.core.sim.motion import MotionClipError, load_clips
+from radarpose_ros.core.sim.scene import SceneSpec, SimulatedScene, randomised_spec
 from radarpose_ros.ros import diagnostics
 from radarpose_ros.ros.conversions import ConversionError, radar_config_from_frame, skeleton_from_array
 from radarpose_ros.ros.guard import subscribe

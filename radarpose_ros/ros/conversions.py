@@ -17,14 +17,14 @@ from radarpose_msgs.msg import RadarDetections, RadarFrame, Skeleton
 from sensor_msgs.msg import Image, PointCloud2, PointField
 from std_msgs.msg import Header
 
-from radarpose_ros.core.frame_fields import config_from_frame, radar_frame_fields
-from radarpose_ros.core.pointcloud import pointfield_layout, points_from_cloud_message
-from radarpose_ros.core.radar_config import RadarConfig
-from radarpose_ros.core.skeleton import LAYOUT_STUDY13, NUM_JOINTS
+from radarpose_ros.core.dsp.pointcloud import pointfield_layout, points_from_cloud_message
+from radarpose_ros.core.pose.skeleton import LAYOUT_STUDY13, NUM_JOINTS
+from radarpose_ros.core.radar.config import RadarConfig
+from radarpose_ros.core.radar.frame_fields import config_from_frame, radar_frame_fields
 from radarpose_ros.core.timesync import sec_nanosec
 
-if typing.TYPE_CHECKING:  # core.detections brings SciPy; nodes that never build Detections start faster
-    from radarpose_ros.core.detections import Detections
+if typing.TYPE_CHECKING:  # core.dsp.detections brings SciPy; nodes that never build Detections start faster
+    from radarpose_ros.core.dsp.detections import Detections
 
 
 class ConversionError(ValueError):
@@ -69,7 +69,7 @@ def pointcloud2_from_array(points: np.ndarray, header: Header) -> PointCloud2:
 
 
 def array_from_pointcloud2(msg: PointCloud2, fields: tuple[str, ...] | None = None) -> np.ndarray:
-    """Unpack any PointCloud2 into a flat structured array (core.pointcloud.points_from_cloud_message)."""
+    """Unpack any PointCloud2 into a flat structured array (core.dsp.pointcloud.points_from_cloud_message)."""
     try:
         return points_from_cloud_message(msg, fields)
     except ValueError as error:
@@ -283,7 +283,7 @@ def detections_to_msg(detections: Detections, header: Header) -> RadarDetections
 
 def detections_from_msg(msg: RadarDetections) -> Detections:
     """The Detections a RadarDetections carries; ConversionError when its arrays disagree."""
-    from radarpose_ros.core.detections import Detections
+    from radarpose_ros.core.dsp.detections import Detections
 
     n = len(msg.range_bin)
     m, c = int(msg.snapshots), int(msg.channels)

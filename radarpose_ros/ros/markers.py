@@ -7,7 +7,7 @@ from geometry_msgs.msg import Point
 from std_msgs.msg import ColorRGBA, Header
 from visualization_msgs.msg import Marker, MarkerArray
 
-from radarpose_ros.core.skeleton import BONES
+from radarpose_ros.core.pose.skeleton import BONES
 
 # Distinct colours for track ids (a qualitative palette); id k takes colour k mod its length.
 TRACK_COLOURS = ((0.12, 0.47, 0.71), (1.0, 0.5, 0.05), (0.17, 0.63, 0.17), (0.84, 0.15, 0.16),

@@ -66,7 +66,7 @@ class ParameterSet:
         return value
 
     def declare_stage(self, params) -> dict[str, Any]:
-        """Declare every parameter of a pipeline stage (core.pipeline.Param rows); their values by name."""
+        """Declare every parameter of a pipeline stage (core.dsp.pipeline.Param rows); their values by name."""
         return {param.name: self.declare(param.name, param.default, param.description, range=param.range,
                                          choices=param.choices) for param in params}
 

@@ -17,9 +17,9 @@ from pathlib import Path
 from rclpy.node import Node
 from rclpy.qos import QoSProfile
 
-from radarpose_ros.bags import RELIABLE_QOS as BAG_RELIABLE
-from radarpose_ros.bags import SENSOR_QOS as BAG_SENSOR
-from radarpose_ros.bags import BagError, BagWriter, read_raw
+from radarpose_ros.offline.bags import RELIABLE_QOS as BAG_RELIABLE
+from radarpose_ros.offline.bags import SENSOR_QOS as BAG_SENSOR
+from radarpose_ros.offline.bags import BagError, BagWriter, read_raw
 from radarpose_ros.ros.qos import RECORDER_QOS, RELIABLE_QOS, SENSOR_QOS
 
 RELIABLE_TYPES = {"radarpose_msgs/msg/Skeleton", "radarpose_msgs/msg/SkeletonArray",

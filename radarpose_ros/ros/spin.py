@@ -12,10 +12,10 @@ from rclpy.executors import ExternalShutdownException, MultiThreadedExecutor, Si
 from rclpy.node import Node
 from rclpy.signals import SignalHandlerOptions
 
-from radarpose_ros.core.radar_config import ConfigError
+from radarpose_ros.core.radar.config import ConfigError
+from radarpose_ros.graph.startup import STOP_REQUESTED
 from radarpose_ros.ros.dds import use_graph_dds_profile
 from radarpose_ros.ros.params import ParameterError
-from radarpose_ros.startup import STOP_REQUESTED
 
 
 class NodeStartError(RuntimeError):
@@ -46,7 +46,7 @@ def run_nodes(factories: list[Callable[[], Node]], args: list[str] | None = None
 
     # Installed explicitly: a process started in the background inherits SIGINT ignored.
     previous = {sig: signal.signal(sig, request_stop) for sig in (signal.SIGINT, signal.SIGTERM)}
-    if STOP_REQUESTED.is_set():  # stopped while still importing (radarpose_ros.startup): nothing to stop
+    if STOP_REQUESTED.is_set():  # stopped while still importing (radarpose_ros.graph.startup): nothing to stop
         for sig, handler in previous.items():
             signal.signal(sig, handler)
         return 0

@@ -23,9 +23,9 @@ import dataclasses
 
 import numpy as np
 
-from radarpose_ros.core.skeleton import MIRRORED_JOINTS, NUM_JOINTS
-from radarpose_ros.core.smoothing import check_weight
-from radarpose_ros.pose_model import METADATA_KEY, ModelMetadata
+from radarpose_ros.core.pose.model import METADATA_KEY, ModelMetadata
+from radarpose_ros.core.pose.skeleton import MIRRORED_JOINTS, NUM_JOINTS
+from radarpose_ros.core.pose.smoothing import check_weight
 from radarpose_ros.training.compact import compact
 
 # Metadata fields that define the input and the output frame: members must agree on all of them. Their
@@ -45,7 +45,7 @@ def _metadata(model) -> ModelMetadata:
 
 def _divisor(std) -> np.ndarray:
     std = np.asarray(std, dtype=np.float64)
-    return np.where(std > 0, std, 1.0)  # as core.features.normalise divides
+    return np.where(std > 0, std, 1.0)  # as core.pose.features.normalise divides
 
 
 def _input_layout(metas: list[ModelMetadata]) -> tuple[int, list[list[int] | None],

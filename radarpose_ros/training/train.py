@@ -24,11 +24,11 @@ import numpy as np
 import torch
 from torch import nn
 
-from radarpose_ros.core.features import VIEW_DERIVED, origin_channels
-from radarpose_ros.core.metrics import mae, mae_per_axis, mpjpe, pje
-from radarpose_ros.core.skeleton import JOINT_NAMES, MIRRORED_JOINTS, NUM_JOINTS
-from radarpose_ros.dataset import Dataset
-from radarpose_ros.pose_model import METADATA_KEY, ModelMetadata
+from radarpose_ros.core.pose.features import VIEW_DERIVED, origin_channels
+from radarpose_ros.core.pose.metrics import mae, mae_per_axis, mpjpe, pje
+from radarpose_ros.core.pose.model import METADATA_KEY, ModelMetadata
+from radarpose_ros.core.pose.skeleton import JOINT_NAMES, MIRRORED_JOINTS, NUM_JOINTS
+from radarpose_ros.offline.dataset import Dataset
 from radarpose_ros.training import LR_SCHEDULES
 from radarpose_ros.training.compact import CompactionReport, compact
 
@@ -55,7 +55,7 @@ class StudyCnn(nn.Module):
 
 
 class ViewCnn(nn.Module):
-    """For the front and side views [C, bins, 2 bins] (core.features): three blocks Conv-BN-ReLU-MaxPool
+    """For the front and side views [C, bins, 2 bins] (core.pose.features): three blocks Conv-BN-ReLU-MaxPool
     (24, 48, 96 filters: fewer than StudyCnn's, its input is larger and inference must stay within
     1 ms on one core), then dense 512 and 256 with dropout, 39 outputs, as the study's head. Side by side
     with 16, 32, 64 filters and one dense layer of 256, same data and augmentation: validation MPJPE 8.8
@@ -103,7 +103,7 @@ class TrainParams:
     centre: str = ""  # "xy" / "xyz": those coordinates and the joints relative to each map's mean point
     lr_schedule: str = "plateau"  # "plateau" (the study's) or "cosine": annealed over the run (below)
     lr_final_fraction: float = 0.02  # cosine: the learning rate at the end, as a fraction of the initial one
-    # views: channels computed from each sample's origin (core.features.VIEW_DERIVED, e.g. "range"), after
+    # views: channels computed from each sample's origin (core.pose.features.VIEW_DERIVED, e.g. "range"), after
     # the dataset's own; built per batch, so a large dataset is not copied with one more channel.
     extra_channels: tuple[str, ...] = ()
 
@@ -395,7 +395,7 @@ def export_onnx(model, path: Path, metadata: ModelMetadata, shape: tuple[int, in
 
 def write_plots(report: dict, history: dict, out_prefix: Path) -> list[str]:
     """Loss curves and PJE per joint as PNG; returns the file names."""
-    from radarpose_ros.plots import plot_losses, plot_pje
+    from radarpose_ros.offline.plots import plot_losses, plot_pje
 
     held_out = report.get("test") or report["validation"]
     which = "test" if report.get("test") else "validation"
@@ -407,7 +407,7 @@ def write_plots(report: dict, history: dict, out_prefix: Path) -> list[str]:
 
 def centred_dataset(dataset: Dataset, axes: str = "xyz") -> Dataset:
     """The dataset with every map's coordinates on ``axes`` and its joints taken relative to the map's mean."""
-    from radarpose_ros.core.features import centre_offsets, centred
+    from radarpose_ros.core.pose.features import centre_offsets, centred
 
     if set(axes) - set("xyz") or not axes:
         raise ValueError(f"centre axes must be 'xy' or 'xyz' (any of x, y, z), got '{axes}'")

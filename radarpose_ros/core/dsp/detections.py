@@ -1,0 +1,103 @@
+"""CFAR detections with their MVDR snapshots (radarpose_msgs/RadarDetections), no ROS import.
+
+``RangeDopplerFrontEnd`` runs range-Doppler processing and CFAR on each
+frame, keeps the complex maps of the last ``snapshots`` frames, and returns
+for every detected cell its channel values over those frames, TDM-MIMO
+phase-compensated.
+
+TDM-MIMO compensation: a target in Doppler bin ``d`` turns its phase by
+``2 pi d / D`` per chirp loop (``D`` Doppler bins). Chirp slot ``t`` of a loop
+starts ``t / T`` of a loop later than slot 0 (``T`` slots), so its virtual
+channels carry an extra ``2 pi d t / (D T)``; it is removed so that the
+channels differ only by the angle of arrival.
+"""
+from __future__ import annotations
+
+import dataclasses
+
+import numpy as np
+
+from radarpose_ros.core.dsp.calibration import ChannelCalibration
+from radarpose_ros.core.dsp.cfar import Cfar2D, CfarParams
+from radarpose_ros.core.dsp.range_doppler import RangeDopplerParams, RangeDopplerProcessor
+from radarpose_ros.core.radar.config import RadarConfig
+
+
+@dataclasses.dataclass
+class Detections:
+    """Per-detection arrays of length N; snapshots [N, M, C] complex64 (M = oldest..newest frame)."""
+
+    frame_number: int
+    range_bin: np.ndarray  # uint16
+    doppler_bin: np.ndarray  # int16, 0 = zero velocity
+    range_m: np.ndarray  # float32
+    velocity_m_s: np.ndarray  # float32
+    snr_db: np.ndarray  # float32
+    power_db: np.ndarray  # float32
+    snapshots: np.ndarray  # complex64 [N, M, C]
+    channel_azimuth_index: np.ndarray  # int16 [C], half wavelengths along +y
+    channel_elevation_index: np.ndarray  # int16 [C], half wavelengths along +z
+    wavelength_m: float
+
+    def __len__(self) -> int:
+        return len(self.range_bin)
+
+
+@dataclasses.dataclass(frozen=True)
+class FrontEndParams:
+    snapshots: int = 9  # M, frames of snapshots per detection (the study's 9)
+    min_range_m: float = 0.3  # detections nearer than this are TX-RX leakage
+    max_range_m: float = 0.0  # 0: no limit
+    tdm_compensation: bool = True
+
+
+class RangeDopplerFrontEnd:
+    def __init__(self, config: RadarConfig, rd: RangeDopplerParams = RangeDopplerParams(),
+                 cfar: CfarParams = CfarParams(), params: FrontEndParams = FrontEndParams(),
+                 calibration: ChannelCalibration | None = None):
+        """``calibration``: the board's channel coefficients and range bias (core.dsp.calibration); None: none."""
+        self.config = config
+        self.params = params
+        self.calibration = calibration if calibration is not None and not calibration.is_identity else None
+        self.range_bias_m = self.calibration.range_bias_m if self.calibration else 0.0
+        self.processor = RangeDopplerProcessor(config, rd, self.calibration.for_config(config)
+                                               if self.calibration else None)
+        self.cfar = Cfar2D(cfar, channels=config.num_virtual_channels)
+        p = self.processor
+        first = int(np.ceil(params.min_range_m / p.range_bin_m))
+        last = int(params.max_range_m / p.range_bin_m) + 1 if params.max_range_m > 0 else p.range_fft
+        self.range_slice = slice(first, last)
+        self._history = np.zeros((params.snapshots, p.doppler_bins, config.num_virtual_channels, p.range_fft),
+                                 dtype=np.complex64)
+        self._frames_seen = 0
+        slots = np.repeat(np.arange(config.num_tx_slots), config.rx_count)  # slot of each virtual channel
+        doppler = np.arange(p.doppler_bins) - p.doppler_offset  # Doppler bin of each map row
+        self._tdm_phase = np.exp(-2j * np.pi * np.outer(doppler, slots) / (config.num_tx_slots * p.doppler_bins)
+                                 ).astype(np.complex64)  # [rows, channels]
+        self.azimuth_index, self.elevation_index = config.virtual_array()
+        self.power_map: np.ndarray | None = None
+
+    def process(self, cube: np.ndarray, frame_number: int) -> Detections:
+        # The map goes straight into its slot of the snapshot history (no copy).
+        _, power = self.processor.process(cube, out=self._history[self._frames_seen % self.params.snapshots])
+        self._frames_seen += 1
+        self.power_map = power
+        rows, cols, snr_db = self.cfar.detect(power, self.range_slice)
+        m = self.params.snapshots
+        order = (np.arange(self._frames_seen - m, self._frames_seen) % m)  # oldest .. newest slot
+        # Until M frames were seen the oldest slots hold zeros; MVDR's diagonal loading copes.
+        snapshots = self._history[order[None, :], rows[:, None], :, cols[:, None]]  # [N, M, C]
+        doppler = rows.astype(np.int16) - self.processor.doppler_offset
+        if self.params.tdm_compensation:
+            snapshots = snapshots * self._tdm_phase[rows][:, None, :]
+        p = self.processor
+        return Detections(
+            frame_number=frame_number,
+            range_bin=cols.astype(np.uint16), doppler_bin=doppler,
+            range_m=(cols * p.range_bin_m - self.range_bias_m).astype(np.float32),
+            velocity_m_s=(doppler * p.velocity_bin_m_s).astype(np.float32),
+            snr_db=snr_db, power_db=(10 * np.log10(np.maximum(power[rows, cols], 1e-12))).astype(np.float32),
+            snapshots=np.ascontiguousarray(snapshots, dtype=np.complex64),
+            channel_azimuth_index=self.azimuth_index, channel_elevation_index=self.elevation_index,
+            wavelength_m=self.config.wavelength_m,
+        )

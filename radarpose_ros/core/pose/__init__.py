@@ -1,0 +1,1 @@
+"""Skeletons: the CNN's input features and model, height adaptation, smoothing, metrics, people and tracks. No ROS import."""

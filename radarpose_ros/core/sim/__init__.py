@@ -1,0 +1,1 @@
+"""The FMCW radar simulator: signal model, bodies, motion capture, scenes. No ROS import."""

@@ -1,0 +1,219 @@
+"""The dataset format for the skeleton CNN, and building it from bags. No ROS import.
+
+A dataset is one ``.npz`` file (read with ``allow_pickle=False``):
+
+| array | shape, type | meaning |
+|---|---|---|
+| ``features`` | [N, C, H, W] float32 | the CNN input of each sample (core.pose.features, un-normalised): [C, 8, 8] or [C, 16, 16] point maps, [C, 32, 64] views |
+| ``joints`` | [N, 13, 3] float32 | ground-truth joints in radar_link, m |
+| ``valid`` | [N, 13] bool | ground-truth joint present (confidence > 0) |
+| ``groups`` | [N] int32 | recording / subject of each sample (splits never cut a group) |
+| ``stamps_ns`` | [N] int64 | time of each sample |
+| ``labels`` | [N] str (unicode) | pose label, '' when unknown |
+| ``channels`` | [C] str | the feature channels (x, y, z, intensity[, velocity]; views: count, intensity, velocity) |
+| ``kind`` | [] str | "points" or "views" (core.pose.features); absent in older files: "points" |
+| ``origins`` | [N, 3] float32 | the point each sample's features are relative to (zero for point maps); the model predicts joints relative to it |
+
+A sample pairs a point-cloud message (a window of frames, as /radar/points carries)
+with the ground-truth skeleton nearest in time, within ``max_slop_s``.
+"""
+from __future__ import annotations
+
+import dataclasses
+import zipfile
+from pathlib import Path
+
+import numpy as np
+
+from radarpose_ros.core.dsp.pointcloud import CLOUD_DTYPE, points_from_cloud_message
+from radarpose_ros.core.pose.features import FeatureSpec, encode
+from radarpose_ros.core.pose.skeleton import NUM_JOINTS
+from radarpose_ros.core.timesync import nearest_in_time
+from radarpose_ros.offline.bags import read_messages, stamp_ns
+
+
+@dataclasses.dataclass
+class Dataset:
+    features: np.ndarray
+    joints: np.ndarray
+    valid: np.ndarray
+    groups: np.ndarray
+    stamps_ns: np.ndarray
+    labels: np.ndarray
+    channels: tuple[str, ...]
+    kind: str = "points"
+    origins: np.ndarray | None = None  # [N, 3]; None: all zero
+
+    def __post_init__(self):
+        if self.origins is None:
+            self.origins = np.zeros((len(self.features), 3), dtype=np.float32)
+
+    def __len__(self) -> int:
+        return len(self.features)
+
+    @property
+    def spec(self) -> FeatureSpec:
+        """The feature specification the maps were made with."""
+        if self.kind == "views":
+            return FeatureSpec.views(self.channels, bins=self.features.shape[2])
+        side = self.features.shape[2]
+        return FeatureSpec(points=side * side, side=side, channels=self.channels)
+
+    def save(self, path: str | Path) -> Path:
+        """Write the .npz (``dataset_path`` says where); returns the file written."""
+        path = dataset_path(path)
+        np.savez_compressed(path, features=self.features, joints=self.joints, valid=self.valid, groups=self.groups,
+                            stamps_ns=self.stamps_ns, labels=self.labels.astype(str),
+                            channels=np.array(self.channels, dtype=str), kind=np.array(self.kind),
+                            origins=self.origins.astype(np.float32))
+        return path
+
+    REQUIRED = ("features", "joints", "valid", "groups", "stamps_ns", "labels", "channels")
+
+    @classmethod
+    def load(cls, path: str | Path) -> "Dataset":
+        """A dataset written by ``save``; ValueError naming the file and the cause for anything else."""
+        path = Path(path)
+        if not path.is_file():
+            raise ValueError(f"{path}: no such dataset file" if not path.exists() else f"{path}: not a file")
+        try:
+            with np.load(path, allow_pickle=False) as data:
+                missing = [key for key in cls.REQUIRED if key not in data.files]
+                if missing:
+                    raise ValueError(f"{path}: not a radarpose dataset: no {', '.join(missing)} "
+                                     f"(it has {', '.join(sorted(data.files)) or 'nothing'})")
+                kind = str(data["kind"]) if "kind" in data.files else "points"
+                origins = data["origins"] if "origins" in data.files else None
+                arrays = [data[key] for key in cls.REQUIRED]
+        except (OSError, EOFError, zipfile.BadZipFile) as error:
+            raise ValueError(f"{path}: not a readable .npz ({error})") from None
+        except ValueError as error:
+            if str(error).startswith(str(path)):
+                raise
+            # NumPy's answer to a file that is neither a zip nor .npy data advises loading it as a pickle.
+            raise ValueError(f"{path}: not a .npz file (neither a zip archive nor NumPy data)") from None
+        lengths = {key: len(a) if a.ndim else -1 for key, a in zip(cls.REQUIRED[:6], arrays)}
+        if len(set(lengths.values())) != 1 or arrays[0].ndim != 4 or arrays[1].shape[1:] != (NUM_JOINTS, 3):
+            raise ValueError(f"{path}: a dataset whose arrays do not fit together (samples per array: "
+                             f"{lengths}; features {arrays[0].shape}, joints {arrays[1].shape})")
+        if not len(arrays[0]):
+            raise ValueError(f"{path}: an empty dataset (no samples)")
+        try:
+            return cls(*arrays[:6], tuple(str(c) for c in arrays[6]), kind, origins)
+        except (ValueError, TypeError, IndexError) as error:
+            raise ValueError(f"{path}: a dataset whose arrays do not fit together ({error})") from None
+
+    def subset(self, index: np.ndarray) -> "Dataset":
+        return Dataset(self.features[index], self.joints[index], self.valid[index], self.groups[index],
+                       self.stamps_ns[index], self.labels[index], self.channels, self.kind, self.origins[index])
+
+    @classmethod
+    def concatenate(cls, parts: list["Dataset"]) -> "Dataset":
+        kinds = {(p.kind, p.channels, p.features.shape[1:]) for p in parts}
+        if len(kinds) > 1:
+            raise ValueError(f"datasets of different features cannot be combined: {sorted(map(str, kinds))}")
+        return cls(*(np.concatenate([getattr(p, f) for p in parts]) for f in
+                     ("features", "joints", "valid", "groups", "stamps_ns", "labels")), parts[0].channels,
+                   parts[0].kind, np.concatenate([p.origins for p in parts]))
+
+
+def dataset_path(path: str | Path) -> Path:
+    """Where a dataset named ``path`` is written: with ``.npz`` added when it has no such suffix (as NumPy
+    does). ValueError for a folder, or a folder that does not exist."""
+    path = Path(path)
+    if path.is_dir():
+        raise ValueError(f"{path} is a folder; a dataset is a file (for example {path / 'dataset.npz'})")
+    if path.suffix != ".npz":
+        path = path.with_name(path.name + ".npz")
+    if not path.parent.is_dir():
+        raise ValueError(f"{path.parent} does not exist: the dataset {path.name} cannot be written there")
+    return path
+
+
+def cloud_from_message(msg) -> np.ndarray:
+    """A CLOUD_DTYPE array from a PointCloud2 of any layout that has our fields (ValueError otherwise)."""
+    points = points_from_cloud_message(msg, CLOUD_DTYPE.names)
+    return points.astype(CLOUD_DTYPE) if points.dtype != CLOUD_DTYPE else points
+
+
+def dataset_from_bag(path: str | Path, spec: FeatureSpec = FeatureSpec(), group: int = 0,
+                     points_topic: str = "/radar/points", truth_topic: str = "/ground_truth/skeleton",
+                     max_slop_s: float = 0.05, window: int = 1) -> Dataset:
+    """Pair every cloud with the nearest ground-truth skeleton within ``max_slop_s``.
+
+    ``window`` > 1 superimposes each cloud with the ``window - 1`` clouds before it
+    (for single-frame clouds such as MARS's; our /radar/points already carries 9 frames).
+    """
+    clouds, truths = [], []
+    for topic, _, msg in read_messages(path, (points_topic, truth_topic)):
+        if topic == points_topic:
+            clouds.append((stamp_ns(msg.header), cloud_from_message(msg)))
+        else:
+            joints = np.array([(p.x, p.y, p.z) for p in msg.joints], dtype=np.float32)
+            if joints.shape == (NUM_JOINTS, 3):
+                truths.append((stamp_ns(msg.header), joints, np.asarray(msg.confidence) > 0, msg.pose_label))
+    if not clouds or not truths:
+        raise ValueError(f"{path}: needs both {points_topic} and {truth_topic} messages")
+    if window > 1:
+        clouds = [(stamp, np.concatenate([c for _, c in clouds[max(0, i - window + 1):i + 1]]))
+                  for i, (stamp, _) in enumerate(clouds)]
+    match = nearest_in_time([t[0] for t in truths], [stamp for stamp, _ in clouds], max_slop_s)
+    features, origins, joints, valid, stamps, labels = [], [], [], [], [], []
+    for (stamp, cloud), k in zip(clouds, match):
+        if k < 0:
+            continue
+        _, skeleton, present, label = truths[k]
+        feature, origin = encode(cloud, spec)
+        features.append(feature)
+        origins.append(origin)
+        joints.append(skeleton)
+        valid.append(present)
+        stamps.append(stamp)
+        labels.append(label)
+    n = len(features)
+    return Dataset(np.array(features, dtype=np.float32).reshape(n, *spec.shape), np.array(joints, dtype=np.float32),
+                   np.array(valid, dtype=bool).reshape(n, NUM_JOINTS), np.full(n, group, dtype=np.int32),
+                   np.array(stamps, dtype=np.int64), np.array(labels, dtype=str), spec.channels, spec.kind,
+                   np.array(origins, dtype=np.float32).reshape(n, 3))
+
+
+def dataset_from_simulation(config, scene_spec, spec: FeatureSpec = FeatureSpec(), group: int = 0,
+                            start_ns: int = 0, progress=None, params=None) -> Dataset:
+    """Simulate a session and pair every frame's cloud with its exact ground truth (one subject).
+
+    The cloud is what /radar/points carries: the nodes' pipeline (core.dsp.pipeline.RawChain with ``params``,
+    default the nodes' defaults, for the scene's mounting: range-Doppler, CA-CFAR, MVDR, region of
+    interest, 9-frame window) applied to the simulated raw frames. Features and joints are stored in the
+    canonical frame of the mounting (core.radar.mounting), as the model sees and predicts them. The first
+    frames, whose window is not full yet, are skipped. ``progress(done, total)`` is called now and then.
+    """
+    from radarpose_ros.core.dsp.pipeline import PipelineParams, RawChain
+    from radarpose_ros.core.radar.adc import raw_to_cube
+    from radarpose_ros.core.sim.scene import SimulatedScene
+
+    if scene_spec.subjects != 1:
+        raise ValueError("a training dataset is simulated with exactly one subject")
+    scene = SimulatedScene(config, scene_spec)
+    mounting = scene.mounting
+    chain = RawChain((params or PipelineParams()).with_mounting(mounting))
+    warm_up = chain.clouds.window.frames
+    period_ns = int(round(config.frame_period_s * 1e9))
+    features, origins, joints, stamps, labels = [], [], [], [], []
+    for index in range(scene.frames):
+        words, truths = scene.frame(index)
+        cloud = chain.cloud(raw_to_cube(words, config), config, index)
+        if progress is not None and (index + 1) % 60 == 0:
+            progress(index + 1, scene.frames)
+        if index + 1 < warm_up:
+            continue
+        feature, origin = encode(mounting.cloud_to_canonical(cloud), spec)
+        features.append(feature)
+        origins.append(origin)
+        joints.append(mounting.radar_to_canonical(truths[0].joints))
+        stamps.append(start_ns + index * period_ns)
+        labels.append(truths[0].pose_label)
+    n = len(features)
+    return Dataset(np.array(features, dtype=np.float32).reshape(n, *spec.shape), np.array(joints, dtype=np.float32),
+                   np.ones((n, NUM_JOINTS), dtype=bool), np.full(n, group, dtype=np.int32),
+                   np.array(stamps, dtype=np.int64), np.array(labels, dtype=str), spec.channels, spec.kind,
+                   np.array(origins, dtype=np.float32).reshape(n, 3))
