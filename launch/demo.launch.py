@@ -1,10 +1,11 @@
 """The demo graph on a real ROS 2 install (what `radarpose demo` runs without `launch`).
 
-    ros2 launch radarpose_ros demo.launch.py
+    ros2 launch radarpose_ros demo.launch.py [providers:="[cuda, cpu]"] [model:=/path/to/model.onnx]
 """
 import sys
 
-from launch.actions import ExecuteProcess, Shutdown, TimerAction
+from launch.actions import DeclareLaunchArgument, ExecuteProcess, Shutdown, TimerAction
+from launch.substitutions import LaunchConfiguration
 from launch_ros.actions import Node
 
 from launch import LaunchDescription
@@ -19,6 +20,9 @@ STOP_ALL = [Shutdown(reason="a radarpose node exited")]
 
 def generate_launch_description():
     return LaunchDescription([
+        DeclareLaunchArgument("model", default_value="", description="pose_inference's model ('' = the shipped default)"),
+        DeclareLaunchArgument("providers", default_value="[cpu]",
+                              description="pose_inference's onnxruntime providers in order, e.g. [tensorrt, cuda, cpu]"),
         # The fake card through this Python (the `radarpose` script is not on PATH in a colcon install).
         ExecuteProcess(cmd=[sys.executable, "-m", "radarpose_ros.cli", "fake-dca", "--host-ip", "127.0.0.1", "--bind-ip", "127.0.0.2",
                             "--source", "simulate", "--scene-seed", "1", "--scene-duration", "60"],
@@ -29,7 +33,8 @@ def generate_launch_description():
         ]),
         Node(package="radarpose_ros", additional_env=NODE_ENV, on_exit=STOP_ALL, executable="range_doppler", name="range_doppler", output="screen"),
         Node(package="radarpose_ros", additional_env=NODE_ENV, on_exit=STOP_ALL, executable="mvdr_pointcloud", name="mvdr_pointcloud", output="screen"),
-        Node(package="radarpose_ros", additional_env=NODE_ENV, on_exit=STOP_ALL, executable="pose_inference", name="pose_inference", output="screen"),
+        Node(package="radarpose_ros", additional_env=NODE_ENV, on_exit=STOP_ALL, executable="pose_inference", name="pose_inference", output="screen",
+             parameters=[{"model": LaunchConfiguration("model"), "providers": LaunchConfiguration("providers")}]),
         Node(package="radarpose_ros", additional_env=NODE_ENV, on_exit=STOP_ALL, executable="sim_ground_truth", name="sim_ground_truth", output="screen",
              parameters=[{"scene_seed": 1, "scene_duration_s": 60.0}]),
         Node(package="radarpose_ros", additional_env=NODE_ENV, on_exit=STOP_ALL, executable="adc_monitor", name="adc_monitor", output="screen"),

@@ -1,6 +1,7 @@
 """The radar pipeline on a real ROS 2 install: dca1000_ingest -> range_doppler -> mvdr_pointcloud -> pose_inference.
 
     ros2 launch radarpose_ros pipeline.launch.py uart_port:=/dev/ttyACM0
+    ros2 launch radarpose_ros pipeline.launch.py providers:="[tensorrt, cuda, cpu]" model:=/path/to/model.onnx
 """
 import os
 
@@ -23,6 +24,9 @@ def generate_launch_description():
     config = os.path.join(get_package_share_directory("radarpose_ros"), "config")
     return LaunchDescription([
         DeclareLaunchArgument("uart_port", default_value="", description="AWR1843 CLI port ('' = do not configure)"),
+        DeclareLaunchArgument("model", default_value="", description="pose_inference's model ('' = the shipped default)"),
+        DeclareLaunchArgument("providers", default_value="[cpu]",
+                              description="pose_inference's onnxruntime providers in order, e.g. [tensorrt, cuda, cpu]"),
         Node(package="radarpose_ros", additional_env=NODE_ENV, on_exit=STOP_ALL, executable="dca1000_ingest", name="dca1000_ingest", output="screen",
              parameters=[os.path.join(config, "dca1000_ingest.yaml"), {"uart_port": LaunchConfiguration("uart_port")}]),
         Node(package="radarpose_ros", additional_env=NODE_ENV, on_exit=STOP_ALL, executable="range_doppler", name="range_doppler", output="screen",
@@ -30,5 +34,6 @@ def generate_launch_description():
         Node(package="radarpose_ros", additional_env=NODE_ENV, on_exit=STOP_ALL, executable="mvdr_pointcloud", name="mvdr_pointcloud", output="screen",
              parameters=[os.path.join(config, "mvdr_pointcloud.yaml")]),
         Node(package="radarpose_ros", additional_env=NODE_ENV, on_exit=STOP_ALL, executable="pose_inference", name="pose_inference", output="screen",
-             parameters=[os.path.join(config, "pose_inference.yaml")]),
+             parameters=[os.path.join(config, "pose_inference.yaml"),
+                         {"model": LaunchConfiguration("model"), "providers": LaunchConfiguration("providers")}]),
     ])

@@ -44,8 +44,8 @@ def _ros2(*args: str, timeout: float = 30.0) -> subprocess.CompletedProcess:
     return subprocess.run([str(ROS2), *args], capture_output=True, text=True, timeout=timeout, env=_env())
 
 
-def _launch(name: str) -> subprocess.Popen:
-    return subprocess.Popen([str(ROS2), "launch", "radarpose_ros", name], stdout=subprocess.PIPE,
+def _launch(name: str, *arguments: str) -> subprocess.Popen:
+    return subprocess.Popen([str(ROS2), "launch", "radarpose_ros", name, *arguments], stdout=subprocess.PIPE,
                             stderr=subprocess.STDOUT, text=True, env=_env(), start_new_session=True)
 
 
@@ -84,7 +84,8 @@ def _stop(process: subprocess.Popen) -> str:
 
 
 def test_the_demo_through_ros2_launch_topic_node_and_param():
-    process = _launch("demo.launch.py")
+    # providers as a launch argument: CUDA is not on this machine, so pose_inference says so and runs on the CPU.
+    process = _launch("demo.launch.py", "providers:=[cuda, cpu]")
     try:
         _wait_for_skeletons()
         # Discovery of every node by a new process takes its time on a busy machine: ask until all are there.
@@ -100,6 +101,8 @@ def test_the_demo_through_ros2_launch_topic_node_and_param():
             assert result.returncode == 0 and result.stdout.rstrip().endswith("---"), (topic, result.stderr)
         model = _ros2("param", "get", "/pose_inference", "model").stdout
         assert "pose_sim.onnx" in model and str(REPO) in model, model
+        providers = _ros2("param", "get", "/pose_inference", "providers").stdout
+        assert "cuda" in providers and "cpu" in providers, providers
         pfa = _ros2("param", "get", "/range_doppler", "cfar_pfa").stdout
         assert "0.0001" in pfa, pfa
         described = _ros2("param", "describe", "/mvdr_pointcloud", "mounting_height_m").stdout
@@ -114,6 +117,53 @@ def test_the_demo_through_ros2_launch_topic_node_and_param():
         output = _stop(process)
     assert process.returncode == 0, output[-3000:]
     assert "Traceback" not in output, output[output.find("Traceback") - 500:][:3000]
+    assert "CUDAExecutionProvider" in output and "CPUExecutionProvider" in output, output[-3000:]
+
+
+@pytest.mark.parametrize("name, arguments, cause", [
+    ("pipeline.launch.py", (), "[FATAL] cannot receive on 192.168.33.30:4098"),
+    ("dca1000_ingest.launch.py", (), "[FATAL] cannot receive on 192.168.33.30:4098"),
+    ("labelling.launch.py", ("model:=/nonexistent/yolov8n-pose.onnx",), "/nonexistent/yolov8n-pose.onnx"),
+])
+def test_the_live_launch_files_stop_at_their_clear_hardware_error(name, arguments, cause):
+    """No radar card or camera model here: the launch ends by itself with the node's one-line reason."""
+    process = _launch(name, *arguments)
+    try:
+        output, _ = process.communicate(timeout=90)
+    finally:
+        if process.poll() is None:
+            _stop(process)
+    assert cause in output, output[-3000:]
+    assert "[FATAL]" in output and "Traceback" not in output, output[-3000:]
+    assert "shutting down launched system" in output or "process has died" in output, output[-3000:]
+
+
+RUNNING_NODES = ("adc_test_pattern", "adc_monitor", "range_doppler", "mvdr_pointcloud", "pose_inference",
+                 "sim_ground_truth")
+
+
+def test_ros2_run_starts_every_node():
+    """`ros2 run radarpose_ros <node>` for every node: those that need no hardware come up (ros2 node list)
+    and stop cleanly on Ctrl-C; the card's and the camera's say in one line what they miss."""
+    processes = {name: subprocess.Popen([str(ROS2), "run", "radarpose_ros", name], stdout=subprocess.PIPE,
+                                        stderr=subprocess.STDOUT, text=True, env=_env(), start_new_session=True)
+                 for name in RUNNING_NODES}
+    try:
+        deadline, nodes = time.monotonic() + 60, set()
+        while time.monotonic() < deadline and not {f"/{n}" for n in RUNNING_NODES} <= nodes:
+            nodes = set(_ros2("node", "list", "--no-daemon", "--spin-time", "2").stdout.split())
+        assert {f"/{n}" for n in RUNNING_NODES} <= nodes, nodes
+    finally:
+        outputs = {name: _stop(process) for name, process in processes.items()}
+    for name, process in processes.items():
+        assert process.returncode == 0 and "Traceback" not in outputs[name], (name, outputs[name][-2000:])
+    hardware = {"dca1000_ingest": "cannot receive on 192.168.33.30:4098",
+                "gt_labeller": "model"}
+    for name, cause in hardware.items():
+        result = _ros2("run", "radarpose_ros", name, timeout=60)
+        said = result.stdout + result.stderr
+        assert result.returncode == 1 and "[FATAL]" in said and cause in said, (name, said[-2000:])
+        assert "Traceback" not in said
 
 
 def test_a_node_that_dies_ends_the_launch():
