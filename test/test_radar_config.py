@@ -97,6 +97,12 @@ def test_real_sdk_cfg_file(shared_data):
         ({"profileCfg": "profileCfg 0 60 7 6 56.3 0 0 63.2 1 142 3000 0 0 30"}, 4, "76-81 GHz"),
         ({"profileCfg": "profileCfg 0 80 7 6 56.3 0 0 63.2 1 142 3000 0 0 30"}, 4, "samples up to 83.371 GHz"),
         ({"profileCfg": "profileCfg 0 77 7 6 56.3 0 0 63.2 1 141 3000 0 0 30"}, 4, "even"),
+        # Outside the device's limits (mmwavelink's rlProfileCfg_t): 100 Msps, a slope of 0.01 MHz/us, a ramp
+        # of 6 ms, an ADC start of 50 us.
+        ({"profileCfg": "profileCfg 0 77 7 6 56.3 0 0 63.2 1 142 100000 0 0 30"}, 4, "100000 ksps is outside"),
+        ({"profileCfg": "profileCfg 0 77 7 6 56.3 0 0 0.01 1 142 3000 0 0 30"}, 4, "freqSlopeConst 0.01 MHz/us"),
+        ({"profileCfg": "profileCfg 0 77 7 6 6000 0 0 0.5 1 142 3000 0 0 30"}, 4, "rampEndTime 6000 us"),
+        ({"profileCfg": "profileCfg 0 77 7 50 100 0 0 20 1 142 3000 0 0 30"}, 4, "adcStartTime 50 us"),
     ],
 )
 def test_broken_files_name_the_line_and_the_rule(replace, line_number, words):

@@ -37,6 +37,15 @@ AWR1843_MAX_FREQUENCY_HZ = 81e9
 AWR1843_NUM_TX = 3
 AWR1843_NUM_RX = 4
 AWR1843_MAX_LOOPS = 255
+# The profile's limits in mmwavelink's rlProfileCfg_t (the API every .cfg line ends in): digOutSampleRate
+# 2000-37500 ksps, freqSlopeConst a signed 16-bit count of 48.279 kHz/us, rampEndTime up to 500000 and
+# idleTimeConst up to 524287 counts of 10 ns, adcStartTimeConst up to 4095 counts of 10 ns.
+AWR1843_SAMPLE_RATE_HZ = (2e6, 37.5e6)
+AWR1843_SLOPE_STEP_HZ_PER_S = 48.279e3 / 1e-6  # one count of freqSlopeConst
+AWR1843_MAX_SLOPE_HZ_PER_S = 32767 * AWR1843_SLOPE_STEP_HZ_PER_S
+AWR1843_MAX_RAMP_END_S = 5e-3
+AWR1843_MAX_IDLE_S = 524287 * 10e-9
+AWR1843_MAX_ADC_START_S = 4095 * 10e-9
 BYTES_PER_COMPLEX_SAMPLE = 4  # int16 I + int16 Q
 
 # AWR1843BOOST antenna positions in units of half a wavelength, in radar_link
@@ -504,6 +513,18 @@ def parse_cfg_text(text: str, source: str = "<cfg>", iq_order: IqOrder | None = 
         raise profile_error("numAdcSamples, digOutSampleRate and freqSlopeConst must be positive")
     if profile.samples_per_chirp % 2:
         raise profile_error("numAdcSamples must be even: the LVDS stream carries samples in pairs")
+    low, high = AWR1843_SAMPLE_RATE_HZ
+    if not low <= profile.sample_rate_hz <= high:
+        raise profile_error(f"digOutSampleRate {profile.sample_rate_hz / 1e3:g} ksps is outside the device's "
+                            f"{low / 1e3:g}-{high / 1e3:g} ksps")
+    if not 0.5 * AWR1843_SLOPE_STEP_HZ_PER_S <= profile.slope_hz_per_s <= AWR1843_MAX_SLOPE_HZ_PER_S:
+        raise profile_error(f"freqSlopeConst {profile.slope_hz_per_s / 1e12:g} MHz/us is outside the device's "
+                            f"{AWR1843_SLOPE_STEP_HZ_PER_S / 1e12:g}-{AWR1843_MAX_SLOPE_HZ_PER_S / 1e12:.0f} MHz/us")
+    for name, value, limit in (("rampEndTime", profile.ramp_end_time_s, AWR1843_MAX_RAMP_END_S),
+                               ("idleTime", profile.idle_time_s, AWR1843_MAX_IDLE_S),
+                               ("adcStartTime", profile.adc_start_time_s, AWR1843_MAX_ADC_START_S)):
+        if value > limit + 1e-12:
+            raise profile_error(f"{name} {value * 1e6:g} us is above the device's {limit * 1e6:g} us")
     sampling_end_s = profile.adc_start_time_s + profile.samples_per_chirp / profile.sample_rate_hz
     if sampling_end_s > profile.ramp_end_time_s + 1e-12:
         raise profile_error(

@@ -11,10 +11,16 @@ from typing import Any
 import numpy as np
 
 from radarpose_ros.core.radar.config import (
+    AWR1843_MAX_ADC_START_S,
     AWR1843_MAX_FREQUENCY_HZ,
+    AWR1843_MAX_IDLE_S,
+    AWR1843_MAX_RAMP_END_S,
+    AWR1843_MAX_SLOPE_HZ_PER_S,
     AWR1843_MIN_FREQUENCY_HZ,
     AWR1843_NUM_RX,
     AWR1843_NUM_TX,
+    AWR1843_SAMPLE_RATE_HZ,
+    AWR1843_SLOPE_STEP_HZ_PER_S,
     IqOrder,
     Profile,
     RadarConfig,
@@ -51,6 +57,9 @@ def radar_frame_fields(samples: np.ndarray, config: RadarConfig, frame_number: i
     }
 
 
+MAX_FRAME_PERIOD_S = 60.0  # far beyond any live use; a longer period is a corrupt field
+
+
 def _check_layout(msg: Any) -> None:
     """ValueError naming the first field of a RadarFrame that no radar could have sent."""
     for name in ("sample_rate_hz", "slope_hz_per_s", "frame_period_s", "start_frequency_hz"):
@@ -61,6 +70,13 @@ def _check_layout(msg: Any) -> None:
         value = float(getattr(msg, name))
         if not (math.isfinite(value) and value >= 0):
             raise ValueError(f"RadarFrame {name} is {value}; it must be 0 or more")
+    limits = {"sample_rate_hz": AWR1843_SAMPLE_RATE_HZ, "slope_hz_per_s": (0.5 * AWR1843_SLOPE_STEP_HZ_PER_S, AWR1843_MAX_SLOPE_HZ_PER_S),
+              "idle_time_s": (0.0, AWR1843_MAX_IDLE_S), "adc_start_time_s": (0.0, AWR1843_MAX_ADC_START_S),
+              "ramp_end_time_s": (0.0, AWR1843_MAX_RAMP_END_S), "frame_period_s": (0.0, MAX_FRAME_PERIOD_S)}
+    for name, (low, high) in limits.items():
+        value = float(getattr(msg, name))
+        if not low <= value <= high * (1 + 1e-6):
+            raise ValueError(f"RadarFrame {name} is {value:g}; the AWR1843's is {low:g} to {high:g}")
     if float(msg.idle_time_s) + float(msg.ramp_end_time_s) <= 0:
         raise ValueError("RadarFrame idle_time_s + ramp_end_time_s is 0: a chirp takes no time")
     if not AWR1843_MIN_FREQUENCY_HZ <= float(msg.start_frequency_hz) < AWR1843_MAX_FREQUENCY_HZ:
