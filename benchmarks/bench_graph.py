@@ -34,6 +34,8 @@ import threading
 import time
 from pathlib import Path
 
+from radarpose_ros.topics import Topic
+
 REPO = Path(__file__).resolve().parent.parent
 sys.path.insert(0, str(REPO))
 os.environ.setdefault("ROS_DOMAIN_ID", str(random.randint(120, 200)))
@@ -76,14 +78,14 @@ class Listener:
         self.truths: dict[int, np.ndarray] = {}
         self.errors: list[float] = []
         self.started = time.monotonic()
-        self.node.create_subscription(RadarFrame, "/radar/adc", self._on_frame, RECORDER_QOS)
-        self.node.create_subscription(Skeleton, "/radar/skeleton", self._on_skeleton, RELIABLE_QOS)
-        self.node.create_subscription(Skeleton, "/ground_truth/skeleton", self._on_truth, RELIABLE_QOS)
-        self.node.create_subscription(DiagnosticArray, "/diagnostics", self._on_diagnostics, 10)
+        self.node.create_subscription(RadarFrame, Topic.ADC, self._on_frame, RECORDER_QOS)
+        self.node.create_subscription(Skeleton, Topic.SKELETON, self._on_skeleton, RELIABLE_QOS)
+        self.node.create_subscription(Skeleton, Topic.TRUTH, self._on_truth, RELIABLE_QOS)
+        self.node.create_subscription(DiagnosticArray, Topic.DIAGNOSTICS, self._on_diagnostics, 10)
         if stages:
-            self.node.create_subscription(RadarDetections, "/radar/detections",
+            self.node.create_subscription(RadarDetections, Topic.DETECTIONS,
                                           lambda m: self._arrived("detections", m), RECORDER_QOS)
-            self.node.create_subscription(PointCloud2, "/radar/points", lambda m: self._arrived("points", m),
+            self.node.create_subscription(PointCloud2, Topic.POINTS, lambda m: self._arrived("points", m),
                                           RECORDER_QOS)
         self.pending: dict[int, np.ndarray] = {}
         self.ingest: dict[str, str] = {}

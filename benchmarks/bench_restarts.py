@@ -22,6 +22,8 @@ import sys
 import time
 from pathlib import Path
 
+from radarpose_ros.topics import Topic
+
 sys.path.insert(0, str(Path(__file__).resolve().parent.parent))
 
 NODES = ("dca1000_ingest", "range_doppler", "mvdr_pointcloud", "pose_inference")
@@ -54,7 +56,7 @@ def run_setting(setting: str, trials: int, nodes: list[str], domain: int) -> dic
     executor = SingleThreadedExecutor(context=context)
     executor.add_node(node)
     arrivals: list[float] = []
-    node.create_subscription(Skeleton, "/radar/skeleton", lambda _: arrivals.append(time.monotonic()), RELIABLE_QOS)
+    node.create_subscription(Skeleton, Topic.SKELETON, lambda _: arrivals.append(time.monotonic()), RELIABLE_QOS)
     specs = demo_specs(scene_duration_s=10.0, monitor=False)
     for spec in specs:
         if spec.name in NODES:

@@ -7,6 +7,7 @@ import sys
 from pathlib import Path
 
 from radarpose_ros.core.radar.config import ConfigError, format_summary, load_cfg
+from radarpose_ros.topics import Topic
 from radarpose_ros.training import LR_SCHEDULES
 
 
@@ -677,7 +678,7 @@ def _record(args: argparse.Namespace) -> int:
         return holder[0]
 
     _check_dataset_path(args.dataset)
-    if args.dataset and not {"/radar/points", "/ground_truth/skeleton"} <= set(args.topics):
+    if args.dataset and not {Topic.POINTS, Topic.TRUTH} <= set(args.topics):
         raise CliError("--dataset needs /radar/points and /ground_truth/skeleton among the topics")
     code = run_nodes([make], stop_when=(lambda: time.monotonic() > deadline) if deadline else None)
     if holder:
@@ -942,7 +943,7 @@ def build_parser() -> argparse.ArgumentParser:
     cal.add_argument("--search", type=float, default=0.3,
                      help="look for the reflector within this of --reflector-range, m (default 0.3)")
     cal.add_argument("--out", default="calibration.yaml", help="the file to write (default ./calibration.yaml)")
-    cal.add_argument("--topic", default="/radar/adc", help="the raw-frame topic (default /radar/adc)")
+    cal.add_argument("--topic", default=Topic.ADC, help="the raw-frame topic (default /radar/adc)")
     cal.add_argument("--frames", type=int, default=300, help="whole frames to average (default 300)")
     cal.set_defaults(func=_calibrate)
 

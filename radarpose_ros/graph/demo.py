@@ -17,6 +17,7 @@ from pathlib import Path
 
 from radarpose_ros.graph.launcher import Launcher, NodeFailure, NodeSpec, ProcessSpec
 from radarpose_ros.paths import DEFAULT_RADAR_CFG, config_path
+from radarpose_ros.topics import Topic
 
 FAKE_DCA_IP = "127.0.0.2"
 HOST_IP = "127.0.0.1"
@@ -26,9 +27,9 @@ DEMO_SCENE_SEED = 1
 DEMO_SCENE_DURATION_S = 60.0
 
 
-RECORDED_TOPICS = ("/radar/points", "/radar/detections", "/radar/skeleton", "/ground_truth/skeleton",
-                   "/diagnostics")
-PEOPLE_TOPICS = ("/radar/skeletons", "/radar/people")  # recorded too with several people
+RECORDED_TOPICS = (Topic.POINTS, Topic.DETECTIONS, Topic.SKELETON, Topic.TRUTH,
+                   Topic.DIAGNOSTICS)
+PEOPLE_TOPICS = (Topic.SKELETONS, Topic.PEOPLE)  # recorded too with several people
 MAX_DEMO_SUBJECTS = 3
 # Several people stand up to 1.05 m either side of boresight: the cloud's region of interest is widened to
 # y +-1.6 m (the study's is [-1, 2]).
@@ -66,7 +67,7 @@ def demo_specs(scene_seed: int = DEMO_SCENE_SEED, scene_duration_s: float = DEMO
                               {**({"snapshot_png": str(snapshot)} if snapshot is not None else {}),
                                **({"people": True} if several else {})}))
     if bag is not None:
-        topics = RECORDED_TOPICS + (PEOPLE_TOPICS if several else ()) + (("/radar/adc",) if record_raw else ())
+        topics = RECORDED_TOPICS + (PEOPLE_TOPICS if several else ()) + ((Topic.ADC,) if record_raw else ())
         specs.append(ProcessSpec("recorder", [sys.executable, "-m", "radarpose_ros.cli", "record", *topics,
                                               "--out", str(bag)]))
     return specs

@@ -45,6 +45,7 @@ from radarpose_ros.ros.guard import every, subscribe
 from radarpose_ros.ros.params import ParameterSet
 from radarpose_ros.ros.qos import RELIABLE_QOS, SENSOR_QOS
 from radarpose_ros.ros.spin import run_nodes
+from radarpose_ros.topics import Topic
 
 
 class AdcMonitorNode(Node):
@@ -57,15 +58,15 @@ class AdcMonitorNode(Node):
         snapshot_period = params.declare("snapshot_period_s", 5.0, "seconds between snapshots", range=(0.5, 3600.0))
         people = params.declare("people", False, "also follow /radar/skeletons (one skeleton per tracked person) "
                                 "and score the people against the truth")
-        self._subscription = subscribe(self, RadarFrame, "/radar/adc", self._on_frame, SENSOR_QOS)
-        subscribe(self, PointCloud2, "/radar/points", self._on_cloud, SENSOR_QOS)
-        subscribe(self, Skeleton, "/radar/skeleton", self._on_skeleton, RELIABLE_QOS)
-        subscribe(self, Skeleton, "/ground_truth/skeleton", self._on_truth, RELIABLE_QOS)
+        self._subscription = subscribe(self, RadarFrame, Topic.ADC, self._on_frame, SENSOR_QOS)
+        subscribe(self, PointCloud2, Topic.POINTS, self._on_cloud, SENSOR_QOS)
+        subscribe(self, Skeleton, Topic.SKELETON, self._on_skeleton, RELIABLE_QOS)
+        subscribe(self, Skeleton, Topic.TRUTH, self._on_truth, RELIABLE_QOS)
         self._truths: collections.OrderedDict[int, list[tuple[int, np.ndarray]]] = collections.OrderedDict()
         self.people_score = PeopleScore()
         self.last_people: list[int] = []  # track_ids of the latest /radar/skeletons
         if people:
-            subscribe(self, SkeletonArray, "/radar/skeletons", self._on_people, RELIABLE_QOS)
+            subscribe(self, SkeletonArray, Topic.SKELETONS, self._on_people, RELIABLE_QOS)
         self._window_errors: list[float] = []
         self.scored = 0
         self._error_sum = 0.0

@@ -17,6 +17,7 @@ from radarpose_ros.ros.guard import every
 from radarpose_ros.ros.params import ParameterSet
 from radarpose_ros.ros.qos import SENSOR_QOS
 from radarpose_ros.ros.spin import run_nodes
+from radarpose_ros.topics import Topic
 
 
 class AdcTestPatternNode(Node):
@@ -36,7 +37,7 @@ class AdcTestPatternNode(Node):
         self._config = load_cfg(cfg_path, log=self.get_logger().info)
         rate = params.declare("frame_rate_hz", float(self._config.frame_rate_hz),
                               "frames per second (default: the .cfg's frame period)", range=(0.1, 1000.0))
-        self._publisher = self.create_publisher(RadarFrame, "/radar/adc", SENSOR_QOS)
+        self._publisher = self.create_publisher(RadarFrame, Topic.ADC, SENSOR_QOS)
         self._frame_number = 0
         self._timer = every(self, 1.0 / rate, self._publish_frame)
         self._diagnostics = diagnostics.DiagnosticsPublisher(self, "test pattern", self._status)

@@ -30,6 +30,7 @@ from radarpose_ros.ros.conversions import RadarFrameBuilder
 from radarpose_ros.ros.params import ParameterError, ParameterSet
 from radarpose_ros.ros.qos import SENSOR_QOS
 from radarpose_ros.ros.spin import NodeStartError, run_nodes
+from radarpose_ros.topics import Topic
 
 
 def kernel_udp_drops(sock: socket.socket) -> int | None:
@@ -105,7 +106,7 @@ class Dca1000IngestNode(Node):
                                          reorder_window_bytes=reorder_packets * MAX_PAYLOAD_BYTES,
                                          max_jump_frames=max_jump, confirm_packets=confirm)
         self._implausible_reported = 0
-        self._publisher = self.create_publisher(RadarFrame, "/radar/adc", SENSOR_QOS)
+        self._publisher = self.create_publisher(RadarFrame, Topic.ADC, SENSOR_QOS)
         self._builder = RadarFrameBuilder(self._config, self._frame_id)
         # Frames go out serialised, their bytes copied once on the way; as messages only should the
         # middleware serialise differently (not expected of a CDR one).

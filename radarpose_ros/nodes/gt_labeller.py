@@ -40,6 +40,7 @@ from radarpose_ros.ros.markers import skeleton_markers
 from radarpose_ros.ros.params import ParameterError, ParameterSet
 from radarpose_ros.ros.qos import RELIABLE_QOS, SENSOR_QOS
 from radarpose_ros.ros.spin import NodeStartError, run_nodes
+from radarpose_ros.topics import Topic
 
 # Reliable, a short queue: a 640 x 480 image is bigger than Fast DDS's shared-memory segment and is
 # fragmented over UDP, where best effort loses many.
@@ -51,10 +52,10 @@ class GtLabellerNode(Node):
         super().__init__("gt_labeller", **kwargs)
         p = ParameterSet(self)
         model = p.declare("model", "", "YOLOv8/YOLO11-pose ONNX export (see docs/camera.md for the export)")
-        color = p.declare("color_topic", "/camera/camera/color/image_raw", "color image topic")
-        depth = p.declare("depth_topic", "/camera/camera/aligned_depth_to_color/image_raw",
+        color = p.declare("color_topic", Topic.CAMERA_COLOR, "color image topic")
+        depth = p.declare("depth_topic", Topic.CAMERA_DEPTH,
                           "depth image aligned to the color image")
-        info = p.declare("camera_info_topic", "/camera/camera/color/camera_info", "color CameraInfo topic")
+        info = p.declare("camera_info_topic", Topic.CAMERA_INFO, "color CameraInfo topic")
         self._depth_scale = p.declare("depth_scale", 0.001, "metres per unit of a 16UC1 depth image "
                                       "(0.001 for RealSense)", range=(1e-6, 1.0))
         translation = p.declare("camera_to_radar_translation", [0.0, 0.0, 0.0], "[x, y, z] of the camera optical "
@@ -96,8 +97,8 @@ class GtLabellerNode(Node):
             subscribe(self, Image, color, lambda m: self._add(0, m), qos)
             subscribe(self, Image, depth, lambda m: self._add(1, m), qos)
             subscribe(self, CameraInfo, info, lambda m: self._add(2, m), qos)
-        self._skeleton_pub = self.create_publisher(Skeleton, "/ground_truth/skeleton", RELIABLE_QOS)
-        self._marker_pub = self.create_publisher(MarkerArray, "/ground_truth/skeleton/markers", RELIABLE_QOS)
+        self._skeleton_pub = self.create_publisher(Skeleton, Topic.TRUTH, RELIABLE_QOS)
+        self._marker_pub = self.create_publisher(MarkerArray, Topic.TRUTH_MARKERS, RELIABLE_QOS)
         self.counts = {"sets": 0, "published": 0, "no_person": 0, "bad_images": 0, "rejected": 0,
                        "ankles_rebuilt": 0, "wrists_mirrored": 0}
         self.last_error = ""

@@ -19,6 +19,7 @@ from radarpose_ros.ros.guard import subscribe
 from radarpose_ros.ros.params import ParameterSet
 from radarpose_ros.ros.qos import SENSOR_QOS
 from radarpose_ros.ros.spin import run_nodes
+from radarpose_ros.topics import Topic
 
 
 class MvdrPointCloudNode(Node):
@@ -27,8 +28,8 @@ class MvdrPointCloudNode(Node):
         p = ParameterSet(self)
         params = PipelineParams.from_values({"mvdr_pointcloud": p.declare_stage(MVDR_POINTCLOUD_PARAMETERS)})
         self._builder = params.cloud_builder()
-        self._publisher = self.create_publisher(PointCloud2, "/radar/points", SENSOR_QOS)
-        subscribe(self, RadarDetections, "/radar/detections", self._on_detections, SENSOR_QOS)
+        self._publisher = self.create_publisher(PointCloud2, Topic.POINTS, SENSOR_QOS)
+        subscribe(self, RadarDetections, Topic.DETECTIONS, self._on_detections, SENSOR_QOS)
         self.frames = 0
         self.rejected = 0
         self.last_points = 0

@@ -31,6 +31,7 @@ from radarpose_ros.ros.markers import skeleton_markers, track_colour
 from radarpose_ros.ros.params import ParameterSet
 from radarpose_ros.ros.qos import RELIABLE_QOS, SENSOR_QOS
 from radarpose_ros.ros.spin import NodeStartError, run_nodes
+from radarpose_ros.topics import Topic
 
 
 class PoseInferenceNode(Node):
@@ -57,14 +58,14 @@ class PoseInferenceNode(Node):
         self._stage = PoseStage(self._model, params)
         self._people = PeopleStage(self._model, params)
         self._skeleton_from = params.pose_inference["skeleton_from"]
-        self._skeleton_pub = self.create_publisher(Skeleton, "/radar/skeleton", RELIABLE_QOS)
-        self._marker_pub = self.create_publisher(MarkerArray, "/radar/skeleton/markers", RELIABLE_QOS)
-        self._skeletons_pub = self.create_publisher(SkeletonArray, "/radar/skeletons", RELIABLE_QOS)
-        self._people_pub = self.create_publisher(PoseArray, "/radar/people", RELIABLE_QOS)
-        self._people_marker_pub = self.create_publisher(MarkerArray, "/radar/skeletons/markers", RELIABLE_QOS)
+        self._skeleton_pub = self.create_publisher(Skeleton, Topic.SKELETON, RELIABLE_QOS)
+        self._marker_pub = self.create_publisher(MarkerArray, Topic.SKELETON_MARKERS, RELIABLE_QOS)
+        self._skeletons_pub = self.create_publisher(SkeletonArray, Topic.SKELETONS, RELIABLE_QOS)
+        self._people_pub = self.create_publisher(PoseArray, Topic.PEOPLE, RELIABLE_QOS)
+        self._people_marker_pub = self.create_publisher(MarkerArray, Topic.SKELETONS_MARKERS, RELIABLE_QOS)
         self.people_frames = 0
         self.last_people = 0
-        subscribe(self, PointCloud2, "/radar/points", self._on_cloud, SENSOR_QOS)
+        subscribe(self, PointCloud2, Topic.POINTS, self._on_cloud, SENSOR_QOS)
         self.clouds = 0
         self.skeletons = 0
         self.skipped = 0

@@ -28,6 +28,7 @@ from radarpose_ros.ros.guard import subscribe
 from radarpose_ros.ros.params import ParameterSet
 from radarpose_ros.ros.qos import SENSOR_QOS
 from radarpose_ros.ros.spin import NodeStartError, run_nodes
+from radarpose_ros.topics import Topic
 
 
 class RangeDopplerNode(Node):
@@ -46,9 +47,9 @@ class RangeDopplerNode(Node):
             self.get_logger().info(
                 f"channel calibration {self._params.range_doppler['calibration']}: range bias "
                 f"{c.range_bias_m * 100:.1f} cm, phases {' '.join(f'{v:.0f}' for v in c.phases_deg() + 0)} deg")
-        self._detections_pub = self.create_publisher(RadarDetections, "/radar/detections", SENSOR_QOS)
-        self._image_pub = self.create_publisher(Image, "/radar/range_doppler", SENSOR_QOS)
-        subscribe(self, RadarFrame, "/radar/adc", self._on_frame, SENSOR_QOS)
+        self._detections_pub = self.create_publisher(RadarDetections, Topic.DETECTIONS, SENSOR_QOS)
+        self._image_pub = self.create_publisher(Image, Topic.RANGE_DOPPLER, SENSOR_QOS)
+        subscribe(self, RadarFrame, Topic.ADC, self._on_frame, SENSOR_QOS)
         self.frames = 0
         self.rejected = 0
         self.last_detections = 0

@@ -27,6 +27,7 @@ from radarpose_ros.ros.markers import skeleton_markers
 from radarpose_ros.ros.params import ParameterError, ParameterSet
 from radarpose_ros.ros.qos import RELIABLE_QOS, SENSOR_QOS
 from radarpose_ros.ros.spin import run_nodes
+from radarpose_ros.topics import Topic
 
 
 class SimGroundTruthNode(Node):
@@ -62,9 +63,9 @@ class SimGroundTruthNode(Node):
         self._cycle = 1
         self.published = 0
         self.bad_frames = 0
-        subscribe(self, RadarFrame, "/radar/adc", self._on_frame, SENSOR_QOS)
-        self._skeleton_pub = self.create_publisher(Skeleton, "/ground_truth/skeleton", RELIABLE_QOS)
-        self._marker_pub = self.create_publisher(MarkerArray, "/ground_truth/skeleton/markers", RELIABLE_QOS)
+        subscribe(self, RadarFrame, Topic.ADC, self._on_frame, SENSOR_QOS)
+        self._skeleton_pub = self.create_publisher(Skeleton, Topic.TRUTH, RELIABLE_QOS)
+        self._marker_pub = self.create_publisher(MarkerArray, Topic.TRUTH_MARKERS, RELIABLE_QOS)
         self._diagnostics = diagnostics.DiagnosticsPublisher(self, "simulated ground truth", self._status)
 
     def _on_frame(self, msg: RadarFrame) -> None:

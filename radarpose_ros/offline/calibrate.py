@@ -12,8 +12,9 @@ from radarpose_ros.core.dsp.calibration import CalibrationError, Measurement, me
 from radarpose_ros.core.radar.adc import raw_to_cube
 from radarpose_ros.core.radar.frame_fields import config_from_frame
 from radarpose_ros.offline.bags import read_messages
+from radarpose_ros.topics import Topic
 
-ADC = "/radar/adc"
+ADC = Topic.ADC
 
 
 def calibrate_bag(bag: str, reflector_range_m: float, search_m: float = 0.3, topic: str = ADC,

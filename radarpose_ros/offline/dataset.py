@@ -30,6 +30,7 @@ from radarpose_ros.core.pose.features import FeatureSpec, encode
 from radarpose_ros.core.pose.skeleton import NUM_JOINTS
 from radarpose_ros.core.timesync import nearest_in_time
 from radarpose_ros.offline.bags import read_messages, stamp_ns
+from radarpose_ros.topics import Topic
 
 
 @dataclasses.dataclass
@@ -137,7 +138,7 @@ def cloud_from_message(msg) -> np.ndarray:
 
 
 def dataset_from_bag(path: str | Path, spec: FeatureSpec = FeatureSpec(), group: int = 0,
-                     points_topic: str = "/radar/points", truth_topic: str = "/ground_truth/skeleton",
+                     points_topic: str = Topic.POINTS, truth_topic: str = Topic.TRUTH,
                      max_slop_s: float = 0.05, window: int = 1) -> Dataset:
     """Pair every cloud with the nearest ground-truth skeleton within ``max_slop_s``.
 

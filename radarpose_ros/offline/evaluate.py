@@ -51,8 +51,9 @@ from radarpose_ros.core.timesync import nearest_in_time
 from radarpose_ros.graph.launcher import BLAS_THREAD_VARIABLES
 from radarpose_ros.offline.bags import bag_topics, read_messages, stamp_ns
 from radarpose_ros.offline.dataset import cloud_from_message
+from radarpose_ros.topics import Topic
 
-ADC, POINTS, TRUTH = "/radar/adc", "/radar/points", "/ground_truth/skeleton"
+ADC, POINTS, TRUTH = Topic.ADC, Topic.POINTS, Topic.TRUTH
 EXAMPLES = 4  # example frames drawn in the report
 BATCH = 64  # clouds per network run
 PARALLEL_MIN_FRAMES = 300  # shorter bags run in one process (starting workers costs about a second)

@@ -24,6 +24,7 @@ import numpy as np
 
 from radarpose_ros.core.dsp.pointcloud import CLOUD_DTYPE
 from radarpose_ros.offline.bags import RELIABLE_QOS, SENSOR_QOS, BagWriter, pointcloud2_message, skeleton_message
+from radarpose_ros.topics import Topic
 
 KINECT_JOINTS = ("SpineBase", "SpineMid", "Neck", "Head", "ShoulderLeft", "ElbowLeft", "WristLeft", "HandLeft",
                  "ShoulderRight", "ElbowRight", "WristRight", "HandRight", "HipLeft", "KneeLeft", "AnkleLeft",
@@ -128,14 +129,14 @@ def import_mars(pairs: list[tuple[str | Path, str | Path]], out: str | Path, sta
     count = 0
     offset_ns = start_ns
     with BagWriter(out, storage=storage) as writer:
-        writer.add_topic("/radar/points", "sensor_msgs/msg/PointCloud2", SENSOR_QOS)
-        writer.add_topic("/ground_truth/skeleton", "radarpose_msgs/msg/Skeleton", RELIABLE_QOS)
+        writer.add_topic(Topic.POINTS, "sensor_msgs/msg/PointCloud2", SENSOR_QOS)
+        writer.add_topic(Topic.TRUTH, "radarpose_msgs/msg/Skeleton", RELIABLE_QOS)
         for index, (frames, clouds, joints) in enumerate(recordings):
             first = int(frames[0])
             for frame, cloud, skeleton in zip(frames, clouds, joints):
                 stamp_ns = offset_ns + (int(frame) - first) * period_ns
-                writer.write("/radar/points", stamp_ns, pointcloud2_message(cloud, stamp_ns, frame_id))
-                writer.write("/ground_truth/skeleton", stamp_ns,
+                writer.write(Topic.POINTS, stamp_ns, pointcloud2_message(cloud, stamp_ns, frame_id))
+                writer.write(Topic.TRUTH, stamp_ns,
                              skeleton_message(skeleton, stamp_ns, frame_id, track_id=index))
                 count += 1
             offset_ns += (int(frames[-1]) - first + 10) * period_ns  # the next recording starts 1 s later

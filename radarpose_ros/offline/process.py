@@ -31,9 +31,10 @@ from radarpose_ros.offline.bags import (
     skeleton_message,
     stamp_ns,
 )
+from radarpose_ros.topics import Topic
 
-ADC = "/radar/adc"
-POINTS, SKELETON, DETECTIONS = "/radar/points", "/radar/skeleton", "/radar/detections"
+ADC = Topic.ADC
+POINTS, SKELETON, DETECTIONS = Topic.POINTS, Topic.SKELETON, Topic.DETECTIONS
 
 
 @dataclasses.dataclass

@@ -28,8 +28,9 @@ from radarpose_ros.core.radar.adc_bin import read_bin_frames
 from radarpose_ros.core.radar.config import ConfigError, RadarConfig, load_cfg, parse_cfg_text
 from radarpose_ros.core.radar.frame_fields import radar_frame_fields
 from radarpose_ros.offline.bags import BagWriter, header, message_class, stamp
+from radarpose_ros.topics import Topic
 
-ADC_TOPIC = "/radar/adc"
+ADC_TOPIC = Topic.ADC
 FRAME_TYPE = "radarpose_msgs/msg/RadarFrame"
 DEFAULT_TX_ORDER = {4: (1,), 8: (1, 3), 12: (1, 2, 3)}
 

@@ -14,8 +14,9 @@ from radarpose_ros.core.radar.config import RadarConfig
 from radarpose_ros.core.sim.scene import SceneSpec, SimulatedScene
 from radarpose_ros.offline.bags import RELIABLE_QOS, BagWriter, skeleton_message
 from radarpose_ros.offline.raw_import import ADC_TOPIC, FRAME_TYPE, radar_frame_message
+from radarpose_ros.topics import Topic
 
-TRUTH_TOPIC = "/ground_truth/skeleton"
+TRUTH_TOPIC = Topic.TRUTH
 DEFAULT_START_NS = 1_700_000_000 * 10**9
 
 

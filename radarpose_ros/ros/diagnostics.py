@@ -8,6 +8,7 @@ from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus, KeyValue
 from rclpy.node import Node
 
 from radarpose_ros.ros.guard import guard
+from radarpose_ros.topics import Topic
 
 OK = DiagnosticStatus.OK
 WARN = DiagnosticStatus.WARN
@@ -29,7 +30,7 @@ class DiagnosticsPublisher:
         self._name = f"{node.get_name()}: {task}"
         self._status = status
         self._hardware_id = hardware_id
-        self._publisher = node.create_publisher(DiagnosticArray, "/diagnostics", 10)
+        self._publisher = node.create_publisher(DiagnosticArray, Topic.DIAGNOSTICS, 10)
         self._guard = guard(node)
         self._failures_reported = 0
         self._timer = node.create_timer(period_s, self._guard.wrap(self.publish, "diagnostics"))
