@@ -20,7 +20,7 @@ from rosbags.typesys import Stores, get_types_from_msg, get_typestore
 
 from radarpose_ros.core import timesync
 from radarpose_ros.core.dsp.pointcloud import pointfield_layout
-from radarpose_ros.core.pose.skeleton import JOINT_NAMES, LAYOUT_STUDY13
+from radarpose_ros.core.pose.skeleton import skeleton_fields
 from radarpose_ros.core.timesync import sec_nanosec
 
 # A message header's stamp in ns (core.timesync), for the readers of bags' messages.
@@ -101,14 +101,12 @@ def pointcloud2_message(points: np.ndarray, stamp_ns: int, frame_id: str):
 
 def skeleton_message(joints: np.ndarray, stamp_ns: int, frame_id: str, confidence: np.ndarray | None = None,
                      score: float = 1.0, track_id: int = -1, pose_label: str = ""):
-    """A rosbags radarpose_msgs/Skeleton of a [13, 3] joint array."""
+    """A rosbags radarpose_msgs/Skeleton of a [13, 3] joint array (core.pose.skeleton)."""
     Skeleton = message_class("radarpose_msgs/msg/Skeleton")
     Point = message_class("geometry_msgs/msg/Point")
-    confidence = np.ones(len(JOINT_NAMES), dtype=np.float32) if confidence is None else confidence
-    return Skeleton(header=header(stamp_ns, frame_id), layout=LAYOUT_STUDY13,
-                    joints=[Point(x=float(x), y=float(y), z=float(z)) for x, y, z in joints],
-                    confidence=np.asarray(confidence, dtype=np.float32), score=float(score), track_id=int(track_id),
-                    pose_label=pose_label)
+    fields = skeleton_fields(joints, confidence, score, track_id, pose_label)
+    fields["joints"] = [Point(x=x, y=y, z=z) for x, y, z in fields["joints"]]
+    return Skeleton(header=header(stamp_ns, frame_id), **fields)
 
 
 class BagWriter:

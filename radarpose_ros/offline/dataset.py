@@ -27,7 +27,7 @@ import numpy as np
 
 from radarpose_ros.core.dsp.pointcloud import CLOUD_DTYPE, points_from_cloud_message
 from radarpose_ros.core.pose.features import FeatureSpec, encode
-from radarpose_ros.core.pose.skeleton import NUM_JOINTS
+from radarpose_ros.core.pose.skeleton import NUM_JOINTS, skeleton_arrays
 from radarpose_ros.core.timesync import nearest_in_time
 from radarpose_ros.offline.bags import read_messages, stamp_ns
 from radarpose_ros.topics import Topic
@@ -150,9 +150,11 @@ def dataset_from_bag(path: str | Path, spec: FeatureSpec = FeatureSpec(), group:
         if topic == points_topic:
             clouds.append((stamp_ns(msg.header), cloud_from_message(msg)))
         else:
-            joints = np.array([(p.x, p.y, p.z) for p in msg.joints], dtype=np.float32)
-            if joints.shape == (NUM_JOINTS, 3):
-                truths.append((stamp_ns(msg.header), joints, np.asarray(msg.confidence) > 0, msg.pose_label))
+            try:
+                joints, confidence = skeleton_arrays(msg)
+            except ValueError:
+                continue  # not a skeleton of our layout: nothing to train on
+            truths.append((stamp_ns(msg.header), joints.astype(np.float32), confidence > 0, msg.pose_label))
     if not clouds or not truths:
         raise ValueError(f"{path}: needs both {points_topic} and {truth_topic} messages")
     if window > 1:

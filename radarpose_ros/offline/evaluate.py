@@ -44,7 +44,7 @@ from radarpose_ros.core.dsp.pipeline import PeopleStage, PipelineParams, PoseSta
 from radarpose_ros.core.dsp.range_doppler import power_db
 from radarpose_ros.core.pose.metrics import PeopleScore, mae, mae_per_axis, mpjpe, pje, pje_per_label
 from radarpose_ros.core.pose.model import PoseModel
-from radarpose_ros.core.pose.skeleton import JOINT_NAMES, NUM_JOINTS
+from radarpose_ros.core.pose.skeleton import JOINT_NAMES, NUM_JOINTS, skeleton_arrays
 from radarpose_ros.core.radar.adc import raw_to_cube
 from radarpose_ros.core.radar.frame_fields import config_from_frame
 from radarpose_ros.core.timesync import nearest_in_time
@@ -287,14 +287,15 @@ def _read_truths(bag: str | Path) -> tuple[dict[int, list[_Truth]], int]:
     truths: dict[int, list[_Truth]] = {}
     nonfinite = 0
     for _, _, msg in read_messages(bag, (TRUTH,)):
-        if len(msg.joints) != NUM_JOINTS:
-            continue
-        joints = np.array([(p.x, p.y, p.z) for p in msg.joints], dtype=np.float64)
+        try:
+            joints, confidence = skeleton_arrays(msg)
+        except ValueError:
+            continue  # not a skeleton of our layout
         if not np.all(np.isfinite(joints)):
             nonfinite += 1  # a truth that cannot score anything: counted, left out
             continue
         truths.setdefault(stamp_ns(msg.header), []).append(
-            _Truth(int(msg.track_id), joints, np.asarray(msg.confidence) > 0, msg.pose_label))
+            _Truth(int(msg.track_id), joints, confidence > 0, msg.pose_label))
     return truths, nonfinite
 
 

@@ -18,7 +18,7 @@ from sensor_msgs.msg import Image, PointCloud2, PointField
 from std_msgs.msg import Header
 
 from radarpose_ros.core.dsp.pointcloud import pointfield_layout, points_from_cloud_message
-from radarpose_ros.core.pose.skeleton import LAYOUT_STUDY13, NUM_JOINTS
+from radarpose_ros.core.pose.skeleton import skeleton_arrays, skeleton_fields
 from radarpose_ros.core.radar.config import RadarConfig
 from radarpose_ros.core.radar.frame_fields import config_from_frame, radar_frame_fields
 from radarpose_ros.core.timesync import sec_nanosec
@@ -225,35 +225,26 @@ def array_from_radar_frame(msg: RadarFrame) -> np.ndarray:
 
 def skeleton_from_array(joints: np.ndarray, header: Header, confidence: np.ndarray | None = None,
                         score: float = 1.0, track_id: int = Skeleton.NO_TRACK, pose_label: str = "") -> Skeleton:
-    """A LAYOUT_STUDY13 Skeleton from a (13, 3) array of joint positions in metres."""
-    joints = np.asarray(joints, dtype=np.float64)
-    if joints.shape != (NUM_JOINTS, 3):
-        raise ConversionError(f"joints must have shape ({NUM_JOINTS}, 3), got {joints.shape}")
-    if confidence is None:
-        confidence = np.ones(NUM_JOINTS, dtype=np.float32)
-    confidence = np.asarray(confidence, dtype=np.float32)
-    if confidence.shape != (NUM_JOINTS,):
-        raise ConversionError(f"confidence must have shape ({NUM_JOINTS},), got {confidence.shape}")
+    """A LAYOUT_STUDY13 Skeleton from a (13, 3) array of joint positions in metres (core.pose.skeleton)."""
+    try:
+        fields = skeleton_fields(joints, confidence, score, track_id, pose_label)
+    except ValueError as error:
+        raise ConversionError(str(error)) from None
     msg = Skeleton()
     msg.header = header
-    msg.layout = LAYOUT_STUDY13
-    msg.joints = [Point(x=x, y=y, z=z) for x, y, z in joints.tolist()]
-    msg.confidence = _buffer("f", confidence)
-    msg.score = float(score)
-    msg.track_id = int(track_id)
-    msg.pose_label = pose_label
+    msg.layout = fields["layout"]
+    msg.joints = [Point(x=x, y=y, z=z) for x, y, z in fields["joints"]]
+    msg.confidence = _buffer("f", fields["confidence"])
+    msg.score, msg.track_id, msg.pose_label = fields["score"], fields["track_id"], fields["pose_label"]
     return msg
 
 
 def array_from_skeleton(msg: Skeleton) -> tuple[np.ndarray, np.ndarray]:
-    """(joints (13, 3) float64 m, confidence (13,) float32) of a LAYOUT_STUDY13 Skeleton."""
-    if msg.layout != LAYOUT_STUDY13:
-        raise ConversionError(f"Skeleton layout {msg.layout} is not LAYOUT_STUDY13")
-    if len(msg.joints) != NUM_JOINTS or len(msg.confidence) != NUM_JOINTS:
-        raise ConversionError(
-            f"Skeleton has {len(msg.joints)} joints and {len(msg.confidence)} confidences; LAYOUT_STUDY13 needs {NUM_JOINTS}")
-    joints = np.array([(p.x, p.y, p.z) for p in msg.joints], dtype=np.float64)
-    return joints, np.frombuffer(msg.confidence, dtype=np.float32).copy()
+    """(joints (13, 3) float64 m, confidence (13,) float32) of a LAYOUT_STUDY13 Skeleton (core.pose.skeleton)."""
+    try:
+        return skeleton_arrays(msg)
+    except ValueError as error:
+        raise ConversionError(str(error)) from None
 
 
 # ---------------------------------------------------------------------------
