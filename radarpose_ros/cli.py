@@ -6,6 +6,7 @@ import json
 import sys
 from pathlib import Path
 
+from radarpose_ros.core.errors import RadarposeError
 from radarpose_ros.core.radar.config import ConfigError, format_summary, load_cfg
 from radarpose_ros.topics import Topic
 from radarpose_ros.training import LR_SCHEDULES
@@ -48,7 +49,7 @@ def _positive(text: str) -> float:
     return value
 
 
-class CliError(Exception):
+class CliError(RadarposeError):
     """A user's mistake or an input that cannot be used: ``main`` prints it as one line
     (``radarpose <command>: <message>``) and exits 2."""
 
@@ -1005,7 +1006,7 @@ def main(argv: list[str] | None = None) -> int:
     args = parser.parse_args(argv)
     try:
         return args.func(args)
-    except CliError as error:
+    except RadarposeError as error:  # CliError, and any input error a command did not report itself
         print(f"radarpose {args.command}: {error}", file=sys.stderr)
         return 2
     except KeyboardInterrupt:  # Ctrl-C outside a command's own handling (while starting, say): no traceback

@@ -28,7 +28,7 @@ from radarpose_ros.core.camera.geometry import OPTICAL_TO_RADAR_UPRIGHT, Extrins
 from radarpose_ros.core.camera.yolo_pose import (
     COCO_KEYPOINTS,
     STUDY13_FROM_COCO,
-    PoseModelError,
+    KeypointModelError,
     YoloPoseDetector,
     decode,
     letterbox,
@@ -201,13 +201,13 @@ def test_approximate_sync_with_jitter_and_drops():
 
 
 def test_wrong_models_are_refused(tmp_path):
-    with pytest.raises(PoseModelError, match="file not found"):
+    with pytest.raises(KeypointModelError, match="file not found"):
         YoloPoseDetector(str(tmp_path / "none.onnx"))
     (tmp_path / "junk.onnx").write_bytes(b"not a model")
-    with pytest.raises(PoseModelError, match="not a loadable ONNX model"):
+    with pytest.raises(KeypointModelError, match="not a loadable ONNX model"):
         YoloPoseDetector(str(tmp_path / "junk.onnx"))
     constant_pose_model(tmp_path / "detector.onnx", np.zeros((1, 84, 8400), np.float32))
-    with pytest.raises(PoseModelError, match=r"\(1, 56, 8400\) or \(1, 300, 57\)"):
+    with pytest.raises(KeypointModelError, match=r"\(1, 56, 8400\) or \(1, 300, 57\)"):
         YoloPoseDetector(str(tmp_path / "detector.onnx"))
     result = subprocess.run(node_command("radarpose_ros.nodes.gt_labeller", "-p", f"model:={tmp_path}/detector.onnx"),
                             capture_output=True, text=True, timeout=60)

@@ -15,6 +15,7 @@ import sys
 import time
 from pathlib import Path
 
+from radarpose_ros.core.errors import RadarposeError
 from radarpose_ros.graph.launcher import Launcher, NodeFailure, NodeSpec, ProcessSpec
 from radarpose_ros.paths import DEFAULT_RADAR_CFG, config_path
 from radarpose_ros.topics import Topic
@@ -122,7 +123,7 @@ LIVE_NODES = (("dca1000_ingest", "radarpose_ros.nodes.dca1000_ingest"),
               ("adc_monitor", "radarpose_ros.nodes.adc_monitor"))
 
 
-class RunError(ValueError):
+class RunError(RadarposeError, ValueError):
     """A live-graph parameter file that cannot be used; names the file and the cause."""
 
 

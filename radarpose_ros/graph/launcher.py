@@ -25,6 +25,8 @@ import sys
 import time
 from typing import Callable, Mapping, Sequence
 
+from radarpose_ros.core.errors import RadarposeError
+
 
 @dataclasses.dataclass
 class NodeSpec:
@@ -74,7 +76,7 @@ class ProcessSpec:
 BLAS_THREAD_VARIABLES = ("OPENBLAS_NUM_THREADS", "OMP_NUM_THREADS", "MKL_NUM_THREADS")
 
 
-class NodeFailure(RuntimeError):
+class NodeFailure(RadarposeError, RuntimeError):
     """A node of the graph exited on its own; names it."""
 
 

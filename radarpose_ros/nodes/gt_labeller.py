@@ -31,7 +31,7 @@ from radarpose_ros.core.camera.geometry import (
     quaternion_matrix,
     repair,
 )
-from radarpose_ros.core.camera.yolo_pose import PoseModelError, YoloPoseDetector, study13_keypoints
+from radarpose_ros.core.camera.yolo_pose import KeypointModelError, YoloPoseDetector, study13_keypoints
 from radarpose_ros.core.timesync import ApproximateSync, stamp_ns
 from radarpose_ros.ros import diagnostics
 from radarpose_ros.ros.conversions import ConversionError, depth_from_image, rgb_from_image, skeleton_from_array
@@ -85,7 +85,7 @@ class GtLabellerNode(Node):
         try:
             quaternion_matrix(rotation)
             self._detector = YoloPoseDetector(model, score_threshold=self._score)
-        except (PoseModelError, ValueError) as error:
+        except (KeypointModelError, ValueError) as error:
             raise NodeStartError(f"gt_labeller: {error}") from None
         self._extrinsic = Extrinsic(tuple(translation), tuple(rotation))
         self._sync = ApproximateSync(3, slop)

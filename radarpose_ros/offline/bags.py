@@ -20,6 +20,7 @@ from rosbags.typesys import Stores, get_types_from_msg, get_typestore
 
 from radarpose_ros.core import timesync
 from radarpose_ros.core.dsp.pointcloud import pointfield_layout
+from radarpose_ros.core.errors import RadarposeError
 from radarpose_ros.core.pose.skeleton import skeleton_fields
 from radarpose_ros.core.timesync import sec_nanosec
 
@@ -37,7 +38,7 @@ RELIABLE_QOS = Qos(QosHistory.KEEP_LAST, 10, QosReliability.RELIABLE, QosDurabil
                    QosLiveliness.AUTOMATIC, _DEFAULT_LEASE, False)
 
 
-class BagError(RuntimeError):
+class BagError(RadarposeError, RuntimeError):
     """A bag that cannot be written or read; names the file and the cause."""
 
 

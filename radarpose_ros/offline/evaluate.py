@@ -42,6 +42,7 @@ import numpy as np
 
 from radarpose_ros.core.dsp.pipeline import PeopleStage, PipelineParams, PoseStage, RawChain
 from radarpose_ros.core.dsp.range_doppler import power_db
+from radarpose_ros.core.errors import RadarposeError
 from radarpose_ros.core.pose.metrics import PeopleScore, mae, mae_per_axis, mpjpe, pje, pje_per_label
 from radarpose_ros.core.pose.model import PoseModel
 from radarpose_ros.core.pose.skeleton import JOINT_NAMES, NUM_JOINTS, skeleton_arrays
@@ -59,7 +60,7 @@ BATCH = 64  # clouds per network run
 PARALLEL_MIN_FRAMES = 300  # shorter bags run in one process (starting workers costs about a second)
 
 
-class EvaluationError(RuntimeError):
+class EvaluationError(RadarposeError, RuntimeError):
     """A bag that cannot be evaluated; says why."""
 
 

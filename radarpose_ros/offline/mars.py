@@ -23,6 +23,7 @@ from pathlib import Path
 import numpy as np
 
 from radarpose_ros.core.dsp.pointcloud import CLOUD_DTYPE
+from radarpose_ros.core.errors import RadarposeError
 from radarpose_ros.offline.bags import RELIABLE_QOS, SENSOR_QOS, BagWriter, pointcloud2_message, skeleton_message
 from radarpose_ros.topics import Topic
 
@@ -38,7 +39,7 @@ MARS_FRAME_PERIOD_S = 0.1
 RADAR_COLUMNS = ("Frame #", "# Obj", "X", "Y", "Z", "Doppler", "Intensity", "Abs Time")
 
 
-class MarsError(ValueError):
+class MarsError(RadarposeError, ValueError):
     """A MARS CSV that does not have the documented layout; names the file and the cause."""
 
 

@@ -23,6 +23,7 @@ from pathlib import Path
 
 import numpy as np
 
+from radarpose_ros.core.errors import RadarposeError
 from radarpose_ros.core.radar.adc import cube_to_raw
 from radarpose_ros.core.radar.adc_bin import read_bin_frames
 from radarpose_ros.core.radar.config import ConfigError, RadarConfig, load_cfg, parse_cfg_text
@@ -35,7 +36,7 @@ FRAME_TYPE = "radarpose_msgs/msg/RadarFrame"
 DEFAULT_TX_ORDER = {4: (1,), 8: (1, 3), 12: (1, 2, 3)}
 
 
-class RawImportError(RuntimeError):
+class RawImportError(RadarposeError, RuntimeError):
     """A recording that cannot be imported; names the file and the cause."""
 
 

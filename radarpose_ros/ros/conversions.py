@@ -18,6 +18,7 @@ from sensor_msgs.msg import Image, PointCloud2, PointField
 from std_msgs.msg import Header
 
 from radarpose_ros.core.dsp.pointcloud import pointfield_layout, points_from_cloud_message
+from radarpose_ros.core.errors import RadarposeError
 from radarpose_ros.core.pose.skeleton import skeleton_arrays, skeleton_fields
 from radarpose_ros.core.radar.config import RadarConfig
 from radarpose_ros.core.radar.frame_fields import config_from_frame, radar_frame_fields
@@ -27,7 +28,7 @@ if typing.TYPE_CHECKING:  # core.dsp.detections brings SciPy; nodes that never b
     from radarpose_ros.core.dsp.detections import Detections
 
 
-class ConversionError(ValueError):
+class ConversionError(RadarposeError, ValueError):
     """A message that cannot be converted: says which field is wrong."""
 
 

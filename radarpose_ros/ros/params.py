@@ -11,8 +11,10 @@ from typing import Any, Sequence
 from rcl_interfaces.msg import FloatingPointRange, IntegerRange, ParameterDescriptor, SetParametersResult
 from rclpy.node import Node
 
+from radarpose_ros.core.errors import RadarposeError
 
-class ParameterError(ValueError):
+
+class ParameterError(RadarposeError, ValueError):
     """A parameter value outside its declared range or choices."""
 
 

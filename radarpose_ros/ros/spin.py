@@ -12,13 +12,14 @@ from rclpy.executors import ExternalShutdownException, MultiThreadedExecutor, Si
 from rclpy.node import Node
 from rclpy.signals import SignalHandlerOptions
 
+from radarpose_ros.core.errors import RadarposeError
 from radarpose_ros.core.radar.config import ConfigError
 from radarpose_ros.graph.startup import STOP_REQUESTED
 from radarpose_ros.ros.dds import use_graph_dds_profile
 from radarpose_ros.ros.params import ParameterError
 
 
-class NodeStartError(RuntimeError):
+class NodeStartError(RadarposeError, RuntimeError):
     """A node that cannot start (bad parameter, unreadable file, ...); its message is the whole report."""
 
 

@@ -24,6 +24,7 @@ import dataclasses
 
 import numpy as np
 
+from radarpose_ros.core.errors import RadarposeError
 from radarpose_ros.core.pose.skeleton import JOINT_NAMES
 
 INPUT_SIZE = 640
@@ -35,8 +36,9 @@ COCO_KEYPOINTS = ("nose", "left_eye", "right_eye", "left_ear", "right_ear", "lef
 STUDY13_FROM_COCO = tuple(COCO_KEYPOINTS.index("nose" if name == "head" else name) for name in JOINT_NAMES)
 
 
-class PoseModelError(ValueError):
-    """A keypoint model that cannot be used (missing, not ONNX, wrong input or output shape)."""
+class KeypointModelError(RadarposeError, ValueError):
+    """The camera's keypoint model (YOLO-pose) cannot be used: missing, not ONNX, wrong input or output shape.
+    (The radar skeleton CNN's is ``core.pose.model.ModelError``.)"""
 
 
 @dataclasses.dataclass(frozen=True)
@@ -120,7 +122,7 @@ def decode(output: np.ndarray, box: Letterbox, score_threshold: float = 0.25,
         rows = rows[np.argsort(-rows[:, 4])]
         boxes, scores, keypoints = rows[:, 0:4], rows[:, 4], rows[:, 6:57]
     else:
-        raise PoseModelError(f"model output of shape {output.shape} is neither (1, 56, N) nor (1, N, 57)")
+        raise KeypointModelError(f"model output of shape {output.shape} is neither (1, 56, N) nor (1, N, 57)")
     people = []
     for b, s, k in zip(boxes, scores, keypoints.reshape(-1, 17, 3)):
         x, y = box.to_original(k[:, 0], k[:, 1])
@@ -145,21 +147,21 @@ class YoloPoseDetector:
         import onnxruntime
 
         if not path or not os.path.isfile(path):
-            raise PoseModelError(f"keypoint model {path or '(none)'}: file not found")
+            raise KeypointModelError(f"keypoint model {path or '(none)'}: file not found")
         try:
             options = onnxruntime.SessionOptions()
             options.intra_op_num_threads = 1
             self.session = onnxruntime.InferenceSession(path, options, providers=list(providers))
         except Exception as error:  # onnxruntime raises its own exception types for bad files
-            raise PoseModelError(f"keypoint model {path}: not a loadable ONNX model ({error})") from None
+            raise KeypointModelError(f"keypoint model {path}: not a loadable ONNX model ({error})") from None
         inputs, outputs = self.session.get_inputs(), self.session.get_outputs()
         if len(inputs) != 1 or len(inputs[0].shape) != 4:
-            raise PoseModelError(f"keypoint model {path}: expected one NCHW image input, got "
+            raise KeypointModelError(f"keypoint model {path}: expected one NCHW image input, got "
                                  f"{[(i.name, i.shape) for i in inputs]}")
         shape = outputs[0].shape
         ok = len(shape) == 3 and (shape[1] == 56 or shape[2] == 57)
         if not ok:
-            raise PoseModelError(f"keypoint model {path}: output {outputs[0].name} has shape {tuple(shape)}; a YOLO pose "
+            raise KeypointModelError(f"keypoint model {path}: output {outputs[0].name} has shape {tuple(shape)}; a YOLO pose "
                                  "export gives (1, 56, 8400) or (1, 300, 57)")
         self.input_name = inputs[0].name
         size = inputs[0].shape[2]

@@ -30,6 +30,8 @@ import struct
 
 import numpy as np
 
+from radarpose_ros.core.errors import RadarposeError
+
 HEADER = 0xA55A
 FOOTER = 0xEEAA
 CONFIG_PORT = 4096
@@ -78,7 +80,7 @@ class AsyncStatus(enum.IntFlag):
     PLAYBACK_OUT_OF_SEQUENCE = 0x0800
 
 
-class DcaError(Exception):
+class DcaError(RadarposeError):
     """Base of every DCA1000 error."""
 
 

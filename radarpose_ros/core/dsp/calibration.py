@@ -26,13 +26,14 @@ from pathlib import Path
 
 import numpy as np
 
+from radarpose_ros.core.errors import RadarposeError
 from radarpose_ros.core.radar.config import AWR1843_NUM_RX, AWR1843_NUM_TX, RadarConfig
 
 TI_COMMAND = "compRangeBiasAndRxChanPhase"
 PAIRS = AWR1843_NUM_TX * AWR1843_NUM_RX
 
 
-class CalibrationError(ValueError):
+class CalibrationError(RadarposeError, ValueError):
     """A calibration file, .cfg line or measurement that cannot be used; the message names it."""
 
 

@@ -31,6 +31,7 @@ from radarpose_ros.core.dsp.detections import Detections, FrontEndParams, RangeD
 from radarpose_ros.core.dsp.mvdr import SELECTIONS, MvdrParams
 from radarpose_ros.core.dsp.pointcloud import PointCloudBuilder, RegionOfInterest
 from radarpose_ros.core.dsp.range_doppler import WINDOWS, RangeDopplerParams
+from radarpose_ros.core.errors import RadarposeError
 from radarpose_ros.core.pose.people import SegmentParams
 from radarpose_ros.core.pose.tracking import TrackerParams
 from radarpose_ros.core.radar.config import RadarConfig
@@ -39,7 +40,7 @@ from radarpose_ros.core.radar.mounting import HEIGHT_RANGE_M, NOMINAL_HEIGHT_M, 
 _CFAR, _RD, _FRONT, _MVDR, _ROI = CfarParams(), RangeDopplerParams(), FrontEndParams(), MvdrParams(), RegionOfInterest()
 
 
-class PipelineParamError(ValueError):
+class PipelineParamError(RadarposeError, ValueError):
     """A pipeline parameter (or parameter file) that cannot be used; names the parameter and the rule."""
 
 

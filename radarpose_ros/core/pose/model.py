@@ -16,6 +16,7 @@ from typing import Callable
 
 import numpy as np
 
+from radarpose_ros.core.errors import RadarposeError
 from radarpose_ros.core.pose.features import FeatureSpec, centre_offsets, centred, encode, normalise, origin_channels
 from radarpose_ros.core.pose.height import HeightAdaptation
 from radarpose_ros.core.pose.skeleton import JOINT_NAMES, NUM_JOINTS
@@ -26,8 +27,9 @@ PROVIDER_ALIASES = {"cpu": "CPUExecutionProvider", "cuda": "CUDAExecutionProvide
                     "tensorrt": "TensorrtExecutionProvider"}
 
 
-class ModelError(ValueError):
-    """A model file that cannot be used; names the file and the mismatch."""
+class ModelError(RadarposeError, ValueError):
+    """The radar skeleton CNN (an .onnx with radarpose metadata) cannot be used; names the file and the mismatch.
+    (The camera keypoint model's is ``core.camera.yolo_pose.KeypointModelError``.)"""
 
 
 @dataclasses.dataclass

@@ -11,10 +11,11 @@ from pathlib import Path
 
 import numpy as np
 
+from radarpose_ros.core.errors import RadarposeError
 from radarpose_ros.core.radar.config import RadarConfig
 
 
-class AdcBinError(ValueError):
+class AdcBinError(RadarposeError, ValueError):
     """A .bin file that does not fit its configuration."""
 
 

@@ -29,6 +29,8 @@ from typing import Callable
 
 import numpy as np
 
+from radarpose_ros.core.errors import RadarposeError
+
 LOG = logging.getLogger(__name__)
 
 SPEED_OF_LIGHT_M_S = 299_792_458.0
@@ -72,7 +74,7 @@ DEMO_ONLY_COMMANDS = frozenset(
 )
 
 
-class ConfigError(ValueError):
+class ConfigError(RadarposeError, ValueError):
     """A .cfg file that cannot describe a raw-data capture: names the line and the rule."""
 
     def __init__(self, message: str, source: str = "<cfg>", line_number: int | None = None, line: str = ""):

@@ -10,11 +10,13 @@ import time
 from pathlib import Path
 from typing import Callable
 
+from radarpose_ros.core.errors import RadarposeError
+
 ACCEPTED = ("Done",)
 REJECTED = ("Error", "error", "not recognized", "Invalid", "invalid")
 
 
-class MmwaveCliError(RuntimeError):
+class MmwaveCliError(RadarposeError, RuntimeError):
     """The radar's CLI could not be opened or rejected a line; names the line."""
 
 

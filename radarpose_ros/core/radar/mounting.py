@@ -18,12 +18,14 @@ import dataclasses
 
 import numpy as np
 
+from radarpose_ros.core.errors import RadarposeError
+
 NOMINAL_HEIGHT_M = 1.0
 HEIGHT_RANGE_M = (0.1, 5.0)
 PITCH_RANGE_DEG = (-60.0, 60.0)
 
 
-class MountingError(ValueError):
+class MountingError(RadarposeError, ValueError):
     """A mounting outside its ranges."""
 
 

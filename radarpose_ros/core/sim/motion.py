@@ -23,6 +23,7 @@ from pathlib import Path
 
 import numpy as np
 
+from radarpose_ros.core.errors import RadarposeError
 from radarpose_ros.core.pose.skeleton import JOINT_NAMES
 from radarpose_ros.core.sim.body import (
     BodyShape,
@@ -45,7 +46,7 @@ MAX_CLIP_FRAMES = 1_000_000
 MAX_JOINT_SPEED_M_S = 30.0  # a clip whose joints jump faster than this between frames is not motion capture
 
 
-class MotionClipError(ValueError):
+class MotionClipError(RadarposeError, ValueError):
     """A motion clip that cannot be used; the message names the file and the cause."""
 
 
