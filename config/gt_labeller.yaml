@@ -18,4 +18,5 @@ gt_labeller:
     repair_wrists: true
     reject_implausible: true
     frame_id: radar_link
+    max_people: 1               # [1, 16] people labelled per image (best score first), each with a track_id
     source: topics               # topics | pyrealsense2 (direct capture, when installed)

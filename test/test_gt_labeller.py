@@ -321,3 +321,71 @@ def test_direct_capture_without_pyrealsense2_is_one_clear_error(tmp_path):
                                          "source:=pyrealsense2"), capture_output=True, text=True, timeout=60)
     assert result.returncode == 1 and "[FATAL]" in result.stderr and "pyrealsense2" in result.stderr
     assert "Traceback" not in result.stderr
+
+
+def _person_view(x: float, y: float, pose: str, depth: np.ndarray):
+    """(true joints in radar_link, COCO keypoints in pixels) of a person at (x, y); draws it into ``depth``."""
+    shape = BodyShape.average(1.72)
+    truth = Placement(x=x, y=y, yaw=np.pi, floor_z=-1.0).to_radar(kinematics(shape, POSES[pose].array()).joints)
+    optical = EXTRINSIC.to_optical(truth)
+    pixels = INTRINSICS.project(optical)
+    coco = np.zeros((17, 3))
+    coco[:, 2] = 0.9
+    coco[list(STUDY13_FROM_COCO), :2] = pixels
+    nose = pixels[JOINT_INDEX["head"]]
+    for name, dx in (("left_eye", -8), ("right_eye", 8), ("left_ear", -15), ("right_ear", 15)):
+        coco[COCO_KEYPOINTS.index(name), :2] = nose + [dx, -6]
+    yy, xx = np.mgrid[0:HEIGHT, 0:WIDTH]
+    for (u, v), z in zip(pixels, optical[:, 2]):
+        disc = (xx - u) ** 2 + (yy - v) ** 2 <= 7 ** 2
+        depth[disc & (depth > 0)] = np.uint16(round(z * 1000))
+    return truth, coco
+
+
+class _Detections:
+    """A stand-in for the keypoint model: the people of the current frame, in the order it is given."""
+
+    def __init__(self):
+        self.people = []
+
+    def detect(self, rgb):
+        return self.people
+
+
+def test_the_labeller_labels_every_person_with_a_track_id_kept_over_frames():
+    """Two people walking sideways (2.2 and 3.4 m away, apart in the image), the detector's order swapping
+    at random: every person labelled in every frame, within 2 cm, each keeping one track_id; with the default
+    max_people only the best-scored one. (Where one hides the other, the hidden one's joints take the
+    front one's depth and the plausibility check drops it: that is test_the_study_repairs' matter.)"""
+    from radarpose_ros.core.camera.labeller import CameraLabeller, LabellerParams
+    from radarpose_ros.core.camera.yolo_pose import PersonDetection
+
+    detector = _Detections()
+    labeller = CameraLabeller(detector, EXTRINSIC, LabellerParams(max_people=3))
+    single = CameraLabeller(detector, EXTRINSIC)
+    rng = np.random.default_rng(4)
+    ids = {0: set(), 1: set()}
+    for k in range(40):
+        depth = np.full((HEIGHT, WIDTH), 5200, dtype=np.uint16)
+        depth[::7, ::5] = 0
+        # The farther person is drawn first so that the nearer one hides it where they overlap.
+        far_truth, far_coco = _person_view(3.4, 0.9 - 0.01 * k, "star", depth)
+        near_truth, near_coco = _person_view(2.2, -0.45 + 0.01 * k, "arms_raised", depth)
+        truths = [near_truth, far_truth]
+        detections = [PersonDetection(np.zeros(4), 0.9, near_coco), PersonDetection(np.zeros(4), 0.8, far_coco)]
+        order = rng.permutation(2)
+        detector.people = [detections[i] for i in order]
+        labelled = labeller.label(k / 30, np.zeros((HEIGHT, WIDTH, 3), np.uint8), depth, 0.001, INTRINSICS)
+        assert labelled.detected == 2 and not labelled.rejected and len(labelled.people) == 2
+        for person in labelled.people:
+            hips = person.joints[[JOINT_INDEX["left_hip"], JOINT_INDEX["right_hip"]]].mean(axis=0)
+            which = int(np.argmin([abs(hips[0] - t[:, 0].mean()) for t in truths]))
+            visible = person.confidence > 0
+            assert np.abs(person.joints[visible] - truths[which][visible]).max() < 0.02
+            assert person.track_id >= 1
+            ids[which].add(person.track_id)
+        best = single.label(k / 30, np.zeros((HEIGHT, WIDTH, 3), np.uint8), depth, 0.001, INTRINSICS)
+        assert len(best.people) == 1 and best.people[0].score == pytest.approx(detections[order[0]].score)
+    assert all(len(v) == 1 for v in ids.values()) and ids[0] != ids[1], ids
+    with pytest.raises(ValueError, match="max_people"):
+        CameraLabeller(detector, EXTRINSIC, LabellerParams(max_people=0))

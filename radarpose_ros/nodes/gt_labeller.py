@@ -3,11 +3,13 @@
 Subscribes to a color image, the depth image aligned to it and the color
 CameraInfo (realsense2_camera's topic names by default; remap as needed),
 synchronises them by stamp (core.timesync.ApproximateSync, ``max_slop_s``),
-finds people with a YOLO-pose ONNX model (core.camera.yolo_pose), lifts the best
-person's keypoints to 3D with the depth and intrinsics, moves them into
-``radar_link`` with the camera-to-radar extrinsic (core.camera.geometry),
-applies the study's repairs when enabled, and publishes
-``/ground_truth/skeleton`` and ``/ground_truth/skeleton/markers``.
+and labels them with core.camera.labeller: people found with a YOLO-pose ONNX
+model (core.camera.yolo_pose), the best ``max_people`` (1 by default) lifted
+to 3D with the depth and intrinsics, moved into ``radar_link`` with the
+camera-to-radar extrinsic (core.camera.geometry), repaired as the study does
+when enabled, and tracked over frames; each person is one Skeleton on
+``/ground_truth/skeleton`` with its ``track_id`` (and markers on
+``/ground_truth/skeleton/markers``).
 
 A frame that cannot be used (an image of the wrong encoding or size, no
 person, an implausible skeleton) is counted in /diagnostics and logged,
@@ -23,15 +25,9 @@ from sensor_msgs.msg import CameraInfo, Image
 from std_msgs.msg import Header
 from visualization_msgs.msg import MarkerArray
 
-from radarpose_ros.core.camera.geometry import (
-    OPTICAL_TO_RADAR_UPRIGHT,
-    Extrinsic,
-    Intrinsics,
-    lift_keypoints,
-    quaternion_matrix,
-    repair,
-)
-from radarpose_ros.core.camera.yolo_pose import KeypointModelError, YoloPoseDetector, study13_keypoints
+from radarpose_ros.core.camera.geometry import OPTICAL_TO_RADAR_UPRIGHT, Extrinsic, Intrinsics, quaternion_matrix
+from radarpose_ros.core.camera.labeller import CameraLabeller, LabellerParams
+from radarpose_ros.core.camera.yolo_pose import KeypointModelError, YoloPoseDetector
 from radarpose_ros.core.timesync import ApproximateSync, stamp_ns
 from radarpose_ros.ros import diagnostics
 from radarpose_ros.ros.conversions import ConversionError, depth_from_image, rgb_from_image, skeleton_from_array
@@ -80,6 +76,9 @@ class GtLabellerNode(Node):
         self._repair_wrists = p.declare("repair_wrists", True, "mirror a missing wrist across the mid-plane (study)")
         self._reject = p.declare("reject_implausible", True, "drop skeletons with implausible bones or left/right")
         self._frame_id = p.declare("frame_id", "radar_link", "frame of the published skeletons")
+        max_people = p.declare("max_people", 1, "people labelled per image (the best-scored first), each its own "
+                               "Skeleton on /ground_truth/skeleton with a track_id kept over frames",
+                               range=(1, 16))
         if len(translation) != 3 or len(rotation) != 4:
             raise ParameterError("camera_to_radar_translation needs 3 values and camera_to_radar_rotation 4")
         try:
@@ -88,6 +87,10 @@ class GtLabellerNode(Node):
         except (KeypointModelError, ValueError) as error:
             raise NodeStartError(f"gt_labeller: {error}") from None
         self._extrinsic = Extrinsic(tuple(translation), tuple(rotation))
+        self._labeller = CameraLabeller(self._detector, self._extrinsic, LabellerParams(
+            max_people=max_people, min_keypoint_confidence=self._min_keypoint, depth_window_px=self._window,
+            repair_ankles=self._repair_ankles, repair_wrists=self._repair_wrists, reject_implausible=self._reject))
+        self.last_people = 0
         self._sync = ApproximateSync(3, slop)
         self._camera = None
         if source == "pyrealsense2":
@@ -124,25 +127,23 @@ class GtLabellerNode(Node):
 
     def _label_arrays(self, rgb: np.ndarray, depth_values: np.ndarray, depth_scale: float, intrinsics: Intrinsics,
                       header) -> None:
-        people = self._detector.detect(rgb)
-        if not people:
+        labelled = self._labeller.label(stamp_ns(header) * 1e-9, rgb, depth_values, depth_scale, intrinsics)
+        for why in labelled.rejected:
+            self._skip("rejected", why)
+        if not labelled.detected:
             self._skip("no_person", "no person in the image")
-            return
-        keypoints = study13_keypoints(people[0].keypoints)
-        joints, confidence = lift_keypoints(keypoints, depth_values, depth_scale, intrinsics,
-                                            self._extrinsic, self._min_keypoint, self._window)
-        joints, confidence, report = repair(joints, confidence, ankles=self._repair_ankles,
-                                            wrists=self._repair_wrists, reject=self._reject)
-        self.counts["ankles_rebuilt"] += len(report.ankles_rebuilt)
-        self.counts["wrists_mirrored"] += len(report.wrists_mirrored)
-        if report.rejected:
-            self._skip("rejected", report.rejected)
-            return
         header.frame_id = self._frame_id
-        self._skeleton_pub.publish(skeleton_from_array(joints, header, confidence, score=people[0].score))
-        self._marker_pub.publish(skeleton_markers(joints, confidence, header, namespace="ground_truth",
-                                                  color=(0.9, 0.6, 0.1)))
-        self.counts["published"] += 1
+        for person in labelled.people:
+            self.counts["ankles_rebuilt"] += len(person.report.ankles_rebuilt)
+            self.counts["wrists_mirrored"] += len(person.report.wrists_mirrored)
+            self._skeleton_pub.publish(skeleton_from_array(person.joints, header, person.confidence,
+                                                           score=person.score, track_id=person.track_id))
+            self._marker_pub.publish(skeleton_markers(person.joints, person.confidence, header,
+                                                      namespace=f"ground_truth_{person.track_id}"
+                                                      if self._labeller.params.max_people > 1 else "ground_truth",
+                                                      color=(0.9, 0.6, 0.1)))
+            self.counts["published"] += 1
+        self.last_people = len(labelled.people)
 
     def close(self) -> None:
         if self._camera is not None:
@@ -154,7 +155,8 @@ class GtLabellerNode(Node):
         self.get_logger().warning(f"frame skipped: {why}", throttle_duration_sec=5.0)
 
     def _status(self):
-        values = dict(self.counts, sync_dropped=self._sync.dropped, last_problem=self.last_error)
+        values = dict(self.counts, sync_dropped=self._sync.dropped, last_problem=self.last_error,
+                      people=self.last_people)
         if not self.counts["sets"]:
             return diagnostics.WARN, "no synchronised color/depth/camera_info yet", values
         if self.counts["bad_images"] or self.counts["published"] == 0:
