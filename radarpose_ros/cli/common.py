@@ -1,0 +1,252 @@
+"""What the command groups share: the one CliError, argument types and the options several take."""
+from __future__ import annotations
+
+import argparse
+import sys
+from pathlib import Path
+
+from radarpose_ros.core.errors import RadarposeError
+
+
+def check_dataset_path(path: str | None) -> None:
+    """A --dataset / --save-dataset that cannot be written is one error before any work is done."""
+    if path:
+        from radarpose_ros.offline.dataset import dataset_path
+
+        try:
+            dataset_path(path)
+        except ValueError as error:
+            raise CliError(str(error)) from None
+
+
+def seconds(text: str) -> float:
+    """argparse type: a finite duration in seconds, 0 or more."""
+    import math
+
+    try:
+        value = float(text)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"'{text}' is not a number of seconds") from None
+    if not (math.isfinite(value) and value >= 0):
+        raise argparse.ArgumentTypeError(f"{text} is not a duration: give 0 or more seconds (0 = until Ctrl-C)")
+    return value
+
+
+def positive(text: str) -> float:
+    """argparse type: a finite number above 0."""
+    import math
+
+    try:
+        value = float(text)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"'{text}' is not a number") from None
+    if not (math.isfinite(value) and value > 0):
+        raise argparse.ArgumentTypeError(f"{text} must be a finite number above 0")
+    return value
+
+
+class CliError(RadarposeError):
+    """A user's mistake or an input that cannot be used: ``main`` prints it as one line
+    (``radarpose <command>: <message>``) and exits 2."""
+
+
+def run_reporting(command: str, call, errors: tuple[type[Exception], ...]):
+    """``call()``, with an expected error turned into a CliError (one line, exit 2)."""
+    try:
+        return call()
+    except errors as error:
+        raise CliError(str(error)) from None
+
+
+def writable_folder(path: str, option: str) -> None:
+    """Make the folder ``path`` (an output option's) or say in one line why it cannot be written to."""
+    import tempfile
+
+    folder = Path(path)
+    try:
+        folder.mkdir(parents=True, exist_ok=True)
+        with tempfile.TemporaryFile(dir=folder):
+            pass
+    except FileExistsError:
+        raise CliError(f"{option} {path}: a file, not a folder") from None
+    except OSError as error:
+        raise CliError(f"{option} {path}: cannot write there ({error.strerror})") from None
+
+
+def note(message: str) -> None:
+    print(f"note: {message}", file=sys.stderr)
+
+
+def add_pipeline_arguments(parser: argparse.ArgumentParser) -> None:
+    parser.add_argument("--params", help="ROS parameter file with a section per node (as `radarpose run --params`; "
+                                         "default: the nodes' defaults, config/*.yaml): the pipeline's parameters")
+    parser.add_argument("--mount-height", type=float, default=None,
+                        help="the radar's height above the floor, m (default: the parameter file's, else 1.0)")
+    parser.add_argument("--mount-pitch", type=float, default=None,
+                        help="the radar's pitch, deg, positive up (default: the parameter file's, else 0)")
+    parser.add_argument("--calibration", default=None,
+                        help="the board's channel calibration (a `radarpose calibrate` file or a TI .cfg; default: "
+                             "the parameter file's range_doppler calibration, else none)")
+
+
+def pipeline_params(args: argparse.Namespace):
+    """The PipelineParams of --params, --mount-height, --mount-pitch and --calibration."""
+    import dataclasses
+
+    from radarpose_ros.core.dsp.pipeline import PipelineParams
+    from radarpose_ros.core.radar.mounting import Mounting
+
+    params = PipelineParams.from_file(args.params) if args.params else PipelineParams()
+    if getattr(args, "calibration", None) is not None:
+        params = dataclasses.replace(params, range_doppler={**params.range_doppler, "calibration": args.calibration})
+    if args.mount_height is not None or args.mount_pitch is not None:
+        current = params.pose_mounting
+        params = params.with_mounting(Mounting(
+            args.mount_height if args.mount_height is not None else current.height_m,
+            args.mount_pitch if args.mount_pitch is not None else current.pitch_deg))
+    return params
+
+
+def add_cpu_arguments(parser: argparse.ArgumentParser) -> None:
+    parser.add_argument("--pipeline-cpus", metavar="LIST",
+                        help="run dca1000_ingest, range_doppler, mvdr_pointcloud and pose_inference on these CPUs "
+                             "(1, 0,2 or 2-3), e.g. away from other robot software (docs/benchmarks.md)")
+    parser.add_argument("--other-cpus", metavar="LIST", help="run the graph's other processes on these CPUs")
+
+
+def poses(text: str) -> tuple[str, ...]:
+    from radarpose_ros.core.sim.body import POSE_NAMES
+
+    poses = tuple(p.strip() for p in text.split(",") if p.strip())
+    unknown = [p for p in poses if p not in POSE_NAMES]
+    if unknown or not poses:
+        raise argparse.ArgumentTypeError(f"unknown pose(s) {unknown or text!r}; known: {','.join(sorted(POSE_NAMES))}")
+    return poses
+
+
+def add_scene_arguments(parser: argparse.ArgumentParser, duration_help: str, duration_flag: str = "--duration") -> None:
+    from radarpose_ros.core.sim.body import STUDY_POSES
+
+    parser.add_argument(duration_flag, dest="scene_duration", type=float, default=20.0, help=duration_help)
+    parser.add_argument("--subjects", type=int, default=1, help="people in the scene (0 = an empty room)")
+    parser.add_argument("--poses", type=poses, default=STUDY_POSES,
+                        help=f"poses to cycle through (default the study's: {','.join(STUDY_POSES)})")
+    parser.add_argument("--multipath", action=argparse.BooleanOptionalAction, default=None,
+                        help="first-order floor-bounce multipath (default: on with --randomise, else off)")
+    parser.add_argument("--no-room", action="store_true", help="no walls, floor or furniture (free space)")
+    parser.add_argument("--motion", action="append", default=[], metavar="CLIP",
+                        help="a motion-capture clip (.npz in the format of ../shared/data/mocap) or a folder of "
+                             "them: person k follows clip k (repeatable; replaces --poses)")
+    parser.add_argument("--crossing", action="store_true",
+                        help="with --motion: the people (up to 3) walk across the view in depth bands 0.8 m apart, "
+                             "in alternate directions, passing each other (tracking tests)")
+    parser.add_argument("--mount-height", type=float, default=None, help="the radar's height above the floor, m "
+                                                                          "(default 1.0)")
+    parser.add_argument("--mount-pitch", type=float, default=None, help="the radar's pitch, deg, positive up "
+                                                                         "(default 0)")
+    parser.add_argument("--channel-phase-deg", type=float, default=0.0,
+                        help="rms of a random phase error per virtual channel (an uncalibrated board: 30-180)")
+    parser.add_argument("--channel-gain-db", type=float, default=0.0,
+                        help="rms of a random gain error per virtual channel, dB")
+    parser.add_argument("--reflector-range", type=float, default=0.0,
+                        help="also a corner reflector on boresight this far away, m (a recording for `radarpose "
+                             "calibrate`; default none)")
+    parser.add_argument("--randomise", action="store_true",
+                        help="draw the room, furniture, materials, multipath, mounting, channel errors, noise and "
+                             "clothing from the seed (core.sim.scene.randomised_spec; one subject): training data")
+
+
+MAX_SCENE_DURATION_S = 3600.0
+
+
+def scene_spec(args: argparse.Namespace, seed: int):
+    import dataclasses
+    import math
+
+    from radarpose_ros.core.radar.mounting import Mounting
+    from radarpose_ros.core.sim.motion import load_clips
+    from radarpose_ros.core.sim.scene import MAX_SUBJECTS, Room, SceneSpec, randomised_spec
+
+    if not 0 <= args.subjects <= MAX_SUBJECTS:
+        raise ValueError(f"--subjects must be 0 to {MAX_SUBJECTS}")
+    if not (math.isfinite(args.scene_duration) and 0 < args.scene_duration <= MAX_SCENE_DURATION_S):
+        raise ValueError(f"the session duration must be more than 0 and at most {MAX_SCENE_DURATION_S:g} s")
+    for name in ("channel_phase_deg", "channel_gain_db"):
+        value = getattr(args, name)
+        if not (math.isfinite(value) and value >= 0):
+            raise ValueError(f"--{name.replace('_', '-')} must be 0 or more")
+    motions = tuple(args.motion)
+    load_clips(motions)  # a bad clip is one error before anything is simulated
+    if args.crossing and not motions:
+        raise ValueError("--crossing needs --motion clips for the people to walk")
+    if args.randomise:
+        if args.subjects != 1 or args.no_room:
+            raise ValueError("--randomise simulates one person in a room: no --subjects or --no-room with it")
+        spec = randomised_spec(seed, args.scene_duration, motions, args.poses)
+    else:
+        spec = SceneSpec(duration_s=args.scene_duration, seed=seed, subjects=args.subjects, poses=args.poses,
+                         room=None if args.no_room else Room(), multipath=bool(args.multipath), motions=motions,
+                         channel_phase_deg=args.channel_phase_deg, channel_gain_db=args.channel_gain_db)
+    changes = {}
+    if args.multipath is not None:
+        changes["multipath"] = args.multipath
+    if args.mount_height is not None:
+        changes["mount_height_m"] = args.mount_height
+    if args.mount_pitch is not None:
+        changes["mount_pitch_deg"] = args.mount_pitch
+    if args.crossing:
+        changes["crossing"] = True
+    if args.reflector_range:
+        if not (math.isfinite(args.reflector_range) and 0.3 <= args.reflector_range <= 20.0):
+            raise ValueError("--reflector-range must be 0.3 to 20 m")
+        changes["reflector_range_m"] = args.reflector_range
+    spec = dataclasses.replace(spec, **changes)
+    Mounting(spec.mounting.height_m, spec.mounting.pitch_deg)  # out of range: one error here
+    return spec
+
+
+def add_feature_arguments(parser: argparse.ArgumentParser, what: str) -> None:
+    parser.add_argument("--features", choices=("points", "views"), default="points",
+                        help=f"CNN input {what}: the study's map of the strongest points, or front and side "
+                             "views of the whole cloud (docs/models.md)")
+    parser.add_argument("--channels", default="",
+                        help="feature channels (points: x,y,z,intensity[,velocity], the default without velocity; "
+                             "views: count,intensity,velocity, the default, and range: the centre's distance "
+                             "from the radar, which training adds to stored views datasets)")
+    parser.add_argument("--points", type=int, default=64, help="points maps: strongest points per sample (a "
+                                                                "square: 64 = the study's 8 x 8, 256 = 16 x 16)")
+
+
+def feature_spec(args: argparse.Namespace):
+    """The FeatureSpec of --features/--channels/--points (ValueError when they do not fit)."""
+    from radarpose_ros.core.pose.features import VIEW_CHANNELS, FeatureSpec
+
+    channels = tuple(c.strip() for c in args.channels.split(",") if c.strip())
+    if args.features == "views":
+        return FeatureSpec.views(channels or VIEW_CHANNELS)
+    side = int(round(args.points ** 0.5))
+    return FeatureSpec(points=args.points, side=side, channels=channels or FeatureSpec.channels)
+
+
+def derived_channels(args: argparse.Namespace, spec, dataset) -> tuple[str, ...]:
+    """The channels ``--channels`` asks for beyond a dataset's own that are derived from each sample's
+    origin (views' ``range``): training builds them per batch. ValueError for any other difference."""
+    from radarpose_ros.core.pose.features import VIEW_DERIVED
+
+    if not args.channels or not args.dataset:
+        return ()
+    wanted, stored = tuple(spec.channels), tuple(dataset.channels)
+    extra = wanted[len(stored):]
+    if dataset.kind != spec.kind or wanted[:len(stored)] != stored or any(c not in VIEW_DERIVED for c in extra):
+        raise ValueError(f"--channels {','.join(wanted)} does not fit the datasets' {dataset.kind} channels "
+                         f"{','.join(stored)}: only channels derived from the origin ({', '.join(VIEW_DERIVED)}) "
+                         "can be added, after the stored ones")
+    return extra
+
+
+def add_bag_output_arguments(parser: argparse.ArgumentParser) -> None:
+    parser.add_argument("--out", required=True, help="output bag folder (must not exist)")
+    parser.add_argument("--frame-id", default="radar_link", help="frame_id of the messages")
+    parser.add_argument("--storage", choices=("mcap", "sqlite3"), default="mcap", help="rosbag2 storage")
+
+
