@@ -25,13 +25,14 @@ def cli(*args: str) -> list[str]:
 
 
 def record_while_replaying(record_args: list[str], replay_args: tuple[str, ...] = (), **popen) -> tuple[int, str, str]:
-    """`radarpose record ARGS` running while the sample bag replays at 300 times its rate; once stopped
+    """`radarpose record ARGS` running while the sample bag replays at 300 times its rate, pauses and all; once stopped
     with SIGINT: (exit status, stdout, stderr)."""
     recorder = subprocess.Popen(cli("record", *record_args), stdout=subprocess.PIPE, stderr=subprocess.PIPE,
                                 text=True, **popen)
     time.sleep(3.0)  # let the recorder come up before the data flows
-    replay = subprocess.run(cli("replay", str(SAMPLE), "--rate", "300", *replay_args), capture_output=True,
-                            text=True, timeout=120)
+    # The bag's pauses kept (--max-gap 0): about 13 s of replay, time enough for discovery on a busy machine.
+    replay = subprocess.run(cli("replay", str(SAMPLE), "--rate", "300", "--max-gap", "0", *replay_args),
+                            capture_output=True, text=True, timeout=120)
     assert replay.returncode == 0, replay.stderr
     time.sleep(1.0)
     recorder.send_signal(2)
@@ -190,3 +191,46 @@ def test_a_recording_killed_mid_stream_is_recovered_by_repair(tmp_path):
         assert bytes(frame.samples.tobytes()) == originals[int(frame.frame_number)]
     stamps = [t for _, t, _ in read_messages(repaired)]
     assert stamps == sorted(stamps)
+
+
+def test_bags_say_jazzy_and_carry_the_type_hashes_rosbag2_reads(tmp_path):
+    """Our bags' metadata.yaml names the distribution, and every MCAP channel carries `topic_type_hash`, the
+    RIHS01 hash that rosbag2 Jazzy's MCAP storage reads: the same as the installed types' own."""
+    import json
+
+    import yaml
+    from mcap.reader import make_reader
+
+    bag = tmp_path / "sim"
+    subprocess.run(cli("simulate", "--out", str(bag), "--duration", "0.3", "--no-progress"), check=True,
+                   capture_output=True)
+    assert yaml.safe_load((bag / "metadata.yaml").read_text())["rosbag2_bagfile_information"]["ros_distro"] == "jazzy"
+    with open(next(bag.glob("*.mcap")), "rb") as stream:
+        channels = make_reader(stream).get_summary().channels.values()
+    seen = {}
+    for channel in channels:
+        schema = {"/radar/adc": "radarpose_msgs/msg/RadarFrame", "/ground_truth/skeleton": "radarpose_msgs/msg/Skeleton"}
+        installed = json.loads((REPO / ".venv" / "share" / f"{schema[channel.topic]}.json").read_text())
+        assert channel.metadata["topic_type_hash"] == installed["type_hashes"][0]["hash_string"]
+        assert channel.metadata["offered_qos_profiles"]
+        seen[channel.topic] = True
+    assert set(seen) == {"/radar/adc", "/ground_truth/skeleton"}
+    assert len(list(read_messages(bag))) > 0  # still a bag we read
+
+
+def test_inspect_and_replay_handle_a_bag_with_long_pauses():
+    """The MARS sample bag's clock jumps between movements (8 pauses, up to 1,495 s): inspect lists them with
+    the rate between them, and replay shortens each to --max-gap instead of going silent for minutes."""
+    inspected = subprocess.run(cli("inspect", str(SAMPLE)), capture_output=True, text=True, timeout=60)
+    assert inspected.returncode == 0, inspected.stderr
+    assert "8 pauses longer than 5 s (the longest 1495.4 s" in inspected.stdout, inspected.stdout
+    assert "9.77 Hz between the pauses" in inspected.stdout
+    started = time.monotonic()
+    replay = subprocess.run(cli("replay", str(SAMPLE), "--rate", "20", "--max-gap", "0.5", "--topics",
+                                "/radar/points"), capture_output=True, text=True, timeout=120)
+    assert replay.returncode == 0, replay.stderr
+    assert "replayed 1536 messages" in replay.stdout and "8 pauses longer than 0.5 s shortened" in replay.stdout
+    # 157 s of messages at 20 x and eight 0.5 s pauses at 20 x: seconds, not the hour the clock spans.
+    assert time.monotonic() - started < 40
+    bad = subprocess.run(cli("replay", str(SAMPLE), "--max-gap", "-1"), capture_output=True, text=True, timeout=60)
+    assert bad.returncode == 2 and "--max-gap" in bad.stderr

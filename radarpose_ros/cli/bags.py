@@ -12,6 +12,7 @@ from radarpose_ros.cli.common import (
     add_feature_arguments,
     check_dataset_path,
     feature_spec,
+    non_negative,
     note,
     positive,
     run_reporting,
@@ -24,14 +25,21 @@ from radarpose_ros.topics import Topic
 def _inspect(args: argparse.Namespace) -> int:
 
     if Path(args.file).is_dir() or args.file.endswith((".mcap", ".db3")):
-        from radarpose_ros.offline.bags import BagError, bag_topics
+        from radarpose_ros.offline.bags import BagError, bag_pauses, bag_topics
 
         topics = run_reporting("inspect", lambda: bag_topics(args.file), (BagError,))
+        pauses = run_reporting("inspect", lambda: bag_pauses(args.file, PAUSE_S), (BagError,))
         if args.json:
-            print(json.dumps(topics, indent=2))
-        else:
-            for topic, entry in sorted(topics.items()):
-                print(f"{topic:<28} {entry['type']:<36} {entry['count']:>7} messages {entry['rate_hz']:8.2f} Hz")
+            print(json.dumps({**topics, "_pauses": pauses} if pauses["pauses"] else topics, indent=2))
+            return 0
+        for topic, entry in sorted(topics.items()):
+            print(f"{topic:<28} {entry['type']:<36} {entry['count']:>7} messages {entry['rate_hz']:8.2f} Hz")
+        if pauses["pauses"]:
+            longest = max(length for _, length in pauses["pauses"])
+            print(f"{len(pauses['pauses'])} pauses longer than {PAUSE_S:g} s (the longest {longest:.1f} s; `replay` "
+                  f"shortens them, --max-gap); {pauses['active_s']:.1f} s of messages, at:")
+            for topic, rate in sorted(pauses["rate_hz"].items()):
+                print(f"{topic:<28} {rate:8.2f} Hz between the pauses")
         return 0
     # What the parser notices (unknown commands, a .cfg that streams no LVDS data) is said, not logged away.
     config = run_reporting("inspect", lambda: load_cfg(args.file, log=note), (ConfigError,))
@@ -99,6 +107,9 @@ def _record(args: argparse.Namespace) -> int:
     return code
 
 
+PAUSE_S = 5.0  # inspect lists pauses longer than this (replay's default --max-gap)
+
+
 def _replay(args: argparse.Namespace) -> int:
     from radarpose_ros.offline.bags import BagError, bag_topics
     from radarpose_ros.ros.record_replay import Replayer
@@ -118,12 +129,15 @@ def _replay(args: argparse.Namespace) -> int:
     holder: list = []
 
     def make():
-        holder.append(Replayer(args.bag, args.topics, rate=args.rate, loop=args.loop, remap=remap))
+        holder.append(Replayer(args.bag, args.topics, rate=args.rate, loop=args.loop, remap=remap,
+                               max_gap_s=args.max_gap))
         return holder[0]
 
     code = run_nodes([make], stop_when=lambda: bool(holder) and holder[0].finished.is_set())
     if holder:
-        print(f"replayed {holder[0].published} messages from {args.bag}")
+        shortened = (f"; {holder[0].gaps_shortened} pauses longer than {args.max_gap:g} s shortened, "
+                     f"{holder[0].skipped_s:.1f} s skipped" if holder[0].gaps_shortened else "")
+        print(f"replayed {holder[0].published} messages from {args.bag}{shortened}")
         if holder[0].error:
             print(f"radarpose replay: {holder[0].error}", file=sys.stderr)
             return 1
@@ -239,6 +253,9 @@ def add_commands(commands) -> None:
     rep.add_argument("bag")
     rep.add_argument("--rate", type=positive, default=1.0, help="time factor (2 = twice as fast)")
     rep.add_argument("--loop", action="store_true")
+    rep.add_argument("--max-gap", type=non_negative, default=5.0, metavar="S",
+                     help="a pause longer than S seconds in the bag (a recording stopped and restarted) is "
+                          "shortened to S (default 5; 0 = keep every pause)")
     rep.add_argument("--topics", nargs="+", help="only these topics")
     rep.add_argument("--remap", nargs="+", help="FROM:=TO topic renames")
     rep.set_defaults(func=_replay)

@@ -9,6 +9,7 @@ the standard Jazzy store and our own .msg files, never from a bag's metadata.
 from __future__ import annotations
 
 import functools
+import struct
 import sys
 from pathlib import Path
 from typing import Any, Iterator
@@ -110,8 +111,38 @@ def skeleton_message(joints: np.ndarray, stamp_ns: int, frame_id: str, confidenc
     return Skeleton(header=header(stamp_ns, frame_id), **fields)
 
 
+ROS_DISTRO = "jazzy"
+
+
+def _mcap_string(text: str) -> bytes:
+    data = text.encode()
+    return struct.pack("<I", len(data)) + data
+
+
+try:  # rosbags' MCAP storage; another rosbags version without it writes bags without the hashes
+    from rosbags.rosbag2.storage_mcap import Channel, McapWriter, write_channel
+
+    class _McapWriter(McapWriter):
+        """MCAP channels with the metadata rosbag2 Jazzy's MCAP storage writes and reads: the offered QoS
+        and ``topic_type_hash`` (the type's RIHS01 hash)."""
+
+        def add_connection(self, connection, offered_qos_profiles: str) -> None:
+            metadata = b"".join(_mcap_string(text) for text in (
+                "offered_qos_profiles", offered_qos_profiles, "topic_type_hash", connection.digest or ""))
+            self.channels.append(Channel(connection.id, connection.msgtype, connection.topic,
+                                         connection.ext.serialization_format, metadata))
+            self.channel_stats[connection.id] = 0
+            write_channel(self.chunk.bio, self.channels[-1], self.schemas)
+
+    class _Writer(Writer):
+        STORAGE_PLUGINS = {**Writer.STORAGE_PLUGINS, StoragePlugin.MCAP: _McapWriter}
+except ImportError:  # pragma: no cover
+    _Writer = Writer
+
+
 class BagWriter:
-    """A rosbag2 writer for a fixed set of topics; ``write`` takes rosbags messages or raw CDR."""
+    """A rosbag2 writer for a fixed set of topics; ``write`` takes rosbags messages or raw CDR. Its bags say
+    ``ros_distro: jazzy`` and their MCAP channels carry each type's hash where rosbag2 Jazzy looks for it."""
 
     def __init__(self, path: str | Path, storage: str = "mcap"):
         if storage not in ("mcap", "sqlite3"):
@@ -120,7 +151,7 @@ class BagWriter:
         if self.path.exists():
             raise BagError(f"{self.path} exists already; choose another output")
         plugin = StoragePlugin.MCAP if storage == "mcap" else StoragePlugin.SQLITE3
-        self._writer = Writer(self.path, version=9, storage_plugin=plugin)
+        self._writer = _Writer(self.path, version=9, storage_plugin=plugin)
         self._connections: dict[str, Any] = {}
         self._types: dict[str, str] = {}
         self._writer.open()
@@ -138,6 +169,10 @@ class BagWriter:
 
     def close(self) -> None:
         self._writer.close()
+        metadata = self.path / "metadata.yaml"
+        if metadata.exists():  # rosbags names itself as the distribution
+            text = metadata.read_text()
+            metadata.write_text(text.replace("ros_distro: rosbags", f"ros_distro: {ROS_DISTRO}"))
 
     def __enter__(self) -> "BagWriter":
         return self
@@ -196,6 +231,27 @@ def bag_topics(path: str | Path) -> dict[str, dict[str, Any]]:
         raise BagError(f"{path}: cannot read the bag: {error}") from None
     except Exception as error:  # noqa: BLE001 (a damaged file surfaces as many exception types)
         raise BagError(f"{path}: cannot read the bag: {type(error).__name__}: {error}") from None
+
+
+def bag_pauses(path: str | Path, min_gap_s: float = 5.0) -> dict[str, Any]:
+    """Where a bag's clock jumps (a recording stopped and started again, MARS's movements): ``pauses`` as
+    (seconds from the first message, length s) of every gap between consecutive messages longer than
+    ``min_gap_s``, ``active_s`` (the bag's span without them) and, per topic, ``rate_hz`` over that span
+    (``bag_topics``' rate counts the pauses). Reads every message's stamp, not its data's meaning."""
+    stamps, per_topic = [], {}
+    for topic, _, stamp, _, _ in _iterate(path, None):
+        stamps.append(stamp)
+        per_topic[topic] = per_topic.get(topic, 0) + 1
+    if len(stamps) < 2:
+        return {"pauses": [], "active_s": 0.0, "rate_hz": {topic: 0.0 for topic in per_topic}}
+    times = np.asarray(stamps, dtype=np.int64)
+    steps = np.diff(times) / 1e9
+    gaps = np.flatnonzero(steps > min_gap_s)
+    active_s = float((times[-1] - times[0]) / 1e9 - steps[gaps].sum())
+    return {"pauses": [(float((times[k] - times[0]) / 1e9), float(steps[k])) for k in gaps],
+            "active_s": active_s,
+            "rate_hz": {topic: (count - 1) / active_s if count > 1 and active_s > 0 else 0.0
+                        for topic, count in per_topic.items()}}
 
 
 def read_raw(path: str | Path, topics: tuple[str, ...] | None = None) -> Iterator[tuple[str, str, int, bytes]]:

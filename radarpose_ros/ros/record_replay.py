@@ -136,12 +136,16 @@ class Recorder(Node):
 
 
 class Replayer(Node):
-    """Publishes a bag's messages with their original timing (scaled by ``rate``)."""
+    """Publishes a bag's messages with their original timing (scaled by ``rate``); a pause in the bag longer
+    than ``max_gap_s`` (0: none is) is shortened to it, counted in ``gaps_shortened`` and ``skipped_s``."""
 
     def __init__(self, bag: str | Path, topics: list[str] | None = None, rate: float = 1.0, loop: bool = False,
-                 remap: dict[str, str] | None = None, **kwargs):
+                 remap: dict[str, str] | None = None, max_gap_s: float = 0.0, **kwargs):
         super().__init__("radarpose_replay", **kwargs)
         self._bag, self._topics, self._rate, self._loop = bag, topics, rate, loop
+        self._max_gap_ns = int(max_gap_s * 1e9)
+        self.gaps_shortened = 0
+        self.skipped_s = 0.0
         self._remap = remap or {}
         self._replay_publishers: dict[str, object] = {}
         self.published = 0
@@ -160,13 +164,21 @@ class Replayer(Node):
     def _play(self) -> None:
         try:
             while not self._stop.is_set():
-                start_wall, start_bag = None, None
+                start_wall, start_bag, previous = None, None, None
                 for topic, type_name, stamp, data in read_raw(self._bag, tuple(self._topics) if self._topics else None):
                     if self._stop.is_set():
                         return
                     publisher = self._publisher(topic, type_name)
                     if start_wall is None:
                         start_wall, start_bag = time.monotonic(), stamp
+                    elif self._max_gap_ns and stamp - previous > self._max_gap_ns:
+                        excess = stamp - previous - self._max_gap_ns  # the bag's clock jumps: play on
+                        start_bag += excess
+                        self.gaps_shortened += 1
+                        self.skipped_s += excess / 1e9
+                        self.get_logger().info(f"a pause of {(stamp - previous) / 1e9:.1f} s in the bag shortened "
+                                               f"to {self._max_gap_ns / 1e9:g} s")
+                    previous = stamp
                     due = start_wall + (stamp - start_bag) / 1e9 / self._rate
                     delay = due - time.monotonic()
                     if delay > 0:
