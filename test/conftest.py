@@ -1,19 +1,40 @@
 """Test-wide settings.
 
-DDS isolation: every pytest run gets its own ROS domain id and localhost-only
+DDS isolation: every pytest run gets a ROS domain id of its own and localhost-only
 discovery, set before rclpy is imported so that every node process the tests
-start inherits them. Two test runs on one machine therefore never see each
-other's topics.
+start inherits them. The id is the first of 101-200 that no other run on this
+machine holds (a lock file per id, held for the run), so two test runs never
+share one, and a graph in the usual domains (0 by default) is never seen. The
+tests that start a fake card pick free UDP ports, as `radarpose demo` does.
 """
 from __future__ import annotations
 
+import fcntl
 import os
 import sys
+import tempfile
 from pathlib import Path
 
 import pytest
 
-os.environ["ROS_DOMAIN_ID"] = os.environ.get("RADARPOSE_TEST_DOMAIN_ID", str(1 + os.getpid() % 100))
+_DOMAIN_LOCK = None  # the open lock file of this run's domain, held until the process ends
+
+
+def _free_domain() -> str:
+    global _DOMAIN_LOCK
+    for domain in range(101, 201):
+        lock = open(Path(tempfile.gettempdir()) / f"radarpose_test_domain_{domain}.lock", "w")
+        try:
+            fcntl.flock(lock, fcntl.LOCK_EX | fcntl.LOCK_NB)
+        except OSError:
+            lock.close()
+            continue
+        _DOMAIN_LOCK = lock
+        return str(domain)
+    raise RuntimeError("every test domain 101-200 is held by another test run")
+
+
+os.environ["ROS_DOMAIN_ID"] = os.environ.get("RADARPOSE_TEST_DOMAIN_ID") or _free_domain()
 os.environ["ROS_AUTOMATIC_DISCOVERY_RANGE"] = "LOCALHOST"
 os.environ.pop("ROS_LOCALHOST_ONLY", None)
 os.environ.setdefault("RCUTILS_LOGGING_BUFFERED_STREAM", "0")

@@ -212,3 +212,29 @@ def test_demo_output_under_a_file_is_one_line(tmp_path):
                                 capture_output=True, text=True, timeout=30)
         assert result.returncode == 2 and result.stderr.count("\n") == 1, result.stderr
         assert "--out-dir" in result.stderr and "Traceback" not in result.stderr
+
+
+def test_the_demo_runs_while_the_cards_usual_ports_are_taken():
+    """Something else (a live graph, another demo) holds the DCA1000's ports 4096 and 4098 on loopback: the
+    demo's fake card and ingest node take free ports and stream anyway."""
+    import socket
+
+    held = []
+    try:
+        for ip, port in (("127.0.0.2", 4096), ("127.0.0.1", 4098)):
+            sock = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
+            try:
+                sock.bind((ip, port))
+            except OSError:
+                sock.close()  # already held by something else: the point of the test stands
+                continue
+            held.append(sock)
+        result = subprocess.run([sys.executable, "-m", "radarpose_ros.cli", "demo", "--duration", "8", "--no-output"],
+                                capture_output=True, text=True, timeout=90)
+    finally:
+        for sock in held:
+            sock.close()
+    output = result.stdout + result.stderr
+    assert result.returncode == 0, output[-3000:]
+    frames = [int(n) for n in re.findall(r"frames/s, (\d+) frames", output)]
+    assert frames and frames[-1] >= 30, output[-3000:]

@@ -11,6 +11,7 @@ with the live MPJPE of the estimated skeletons against the truth.
 """
 from __future__ import annotations
 
+import socket
 import sys
 import time
 from pathlib import Path
@@ -37,6 +38,13 @@ MAX_DEMO_SUBJECTS = 3
 PEOPLE_ROI = {"roi_y_min": -1.6, "roi_y_max": 1.6}
 
 
+def free_udp_port(ip: str) -> int:
+    """A UDP port nobody holds on ``ip`` now (the kernel's choice), so that graphs run side by side."""
+    with socket.socket(socket.AF_INET, socket.SOCK_DGRAM) as probe:
+        probe.bind((ip, 0))
+        return probe.getsockname()[1]
+
+
 def demo_specs(scene_seed: int = DEMO_SCENE_SEED, scene_duration_s: float = DEMO_SCENE_DURATION_S,
                bag: Path | None = None, snapshot: Path | None = None, record_raw: bool = False,
                monitor: bool = True, prerender: bool = False, subjects: int = 1) -> list:
@@ -47,14 +55,18 @@ def demo_specs(scene_seed: int = DEMO_SCENE_SEED, scene_duration_s: float = DEMO
     if not 1 <= subjects <= MAX_DEMO_SUBJECTS:
         raise ValueError(f"the demo takes 1 to {MAX_DEMO_SUBJECTS} people, got {subjects}")
     several = subjects > 1
+    # Free ports, not the card's 4096 / 4098: demos (and the tests) run side by side on one machine.
+    data_port, config_port = free_udp_port(HOST_IP), free_udp_port(FAKE_DCA_IP)
     specs = [
         ProcessSpec("fake_dca1000", [sys.executable, "-m", "radarpose_ros.cli", "fake-dca", "--host-ip", HOST_IP,
                                      "--bind-ip", FAKE_DCA_IP, "--source", "simulate", "--scene-seed",
                                      str(scene_seed), "--scene-duration", str(scene_duration_s),
-                                     "--subjects", str(subjects)]
+                                     "--subjects", str(subjects), "--data-port", str(data_port),
+                                     "--config-port", str(config_port)]
                     + (["--prerender"] if prerender else [])),
         NodeSpec("dca1000_ingest", "radarpose_ros.nodes.dca1000_ingest",
-                 {"host_ip": HOST_IP, "dca_ip": FAKE_DCA_IP, "configure_dca": True, "dca_timeout_s": 3.0},
+                 {"host_ip": HOST_IP, "dca_ip": FAKE_DCA_IP, "configure_dca": True, "dca_timeout_s": 3.0,
+                  "data_port": data_port, "config_port": config_port},
                  # The card answers once it is up: after its simulation when it prerenders (~15 ms a frame).
                  delay_s=1.0 + (0.5 * scene_duration_s if prerender else 0.0)),
         NodeSpec("range_doppler", "radarpose_ros.nodes.range_doppler"),
