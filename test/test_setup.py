@@ -75,3 +75,25 @@ def test_every_rosdep_key_of_both_packages_resolves_for_jazzy_on_noble(tmp_path)
     assert result.returncode == 0, result.stdout + result.stderr
     assert "ERROR" not in result.stdout + result.stderr
     assert "ros-jazzy-rclpy" in result.stdout and "onnxruntime" in result.stdout and "rosbags" in result.stdout
+
+
+def test_the_wheels_cmake_paths_are_this_machines_for_numpy_2_and_numpy_1():
+    """The ROS wheels' CMake exports name the build host's Python (/opt/python/cp311-cp311/...) and numpy 2's
+    header folder; setup points them at this machine's, also when its numpy is 1.x (Ubuntu 24.04: 1.26,
+    headers in numpy/core/include)."""
+    import importlib.util
+
+    spec = importlib.util.spec_from_file_location("setup_env", REPO / "tools" / "setup_env.py")
+    setup_env = importlib.util.module_from_spec(spec)
+    spec.loader.exec_module(setup_env)
+    text = ('INTERFACE_INCLUDE_DIRECTORIES "/opt/python/cp311-cp311/include/python3.11;'
+            '/opt/python/cp311-cp311/lib/python3.11/site-packages/numpy/_core/include"\n'
+            'set(_IMPORT_PREFIX "/opt/python/cp311-cp311/lib/python3.11/site-packages/rclpy")')
+    for numpy_include in ("/v/lib/python3.12/site-packages/numpy/_core/include",
+                          "/v/lib/python3.12/site-packages/numpy/core/include"):
+        paths = {"include": "/usr/include/python3.12", "numpy_include": numpy_include,
+                 "purelib": "/v/lib/python3.12/site-packages", "base_prefix": "/usr"}
+        fixed = setup_env.fix_build_host_paths(text, paths)
+        assert "/opt/python" not in fixed
+        assert f"/usr/include/python3.12;{numpy_include}\"" in fixed, fixed
+        assert "/v/lib/python3.12/site-packages/rclpy" in fixed

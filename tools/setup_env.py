@@ -130,26 +130,36 @@ def venv_paths() -> dict[str, str]:
     return json.loads(out.strip().splitlines()[-1])
 
 
-def repair_wheel_cmake_exports() -> None:
-    """Point the wheels' CMake exports at this machine's Python instead of the build host's."""
-    if up_to_date("cmake-fix", "done"):
-        return
-    paths = venv_paths()
+def fix_build_host_paths(text: str, paths: dict[str, str]) -> str:
+    """A CMake export of the wheels with the build host's Python paths (/opt/python/cp3X-cp3X/...) turned
+    into this machine's (``paths``: venv_paths())."""
 
     def replacement(match: re.Match[str]) -> str:
         rest = match.group("rest") or ""
         if rest.startswith("/include/python"):
             return paths["include"]
+        if re.search(r"/site-packages/numpy/_?core/include", rest):
+            # The wheels were built against numpy 2 (numpy/_core/include); numpy 1.x (Ubuntu 24.04's
+            # 1.26) keeps its headers in numpy/core/include: take this machine's numpy's own.
+            return paths["numpy_include"] + rest.split("/include", 1)[1]
         if "/site-packages/" in rest:
             return paths["purelib"] + rest.split("/site-packages", 1)[1]
         return paths["base_prefix"] + rest
 
+    return WHEEL_BUILD_PYTHON.sub(replacement, text)
+
+
+def repair_wheel_cmake_exports() -> None:
+    """Point the wheels' CMake exports at this machine's Python instead of the build host's."""
+    if up_to_date("cmake-fix", "done"):
+        return
+    paths = venv_paths()
     fixed = 0
     for cmake_file in (VENV / "share").glob("*/cmake/*.cmake"):
         text = cmake_file.read_text()
         if "/opt/python/" not in text:
             continue
-        cmake_file.write_text(WHEEL_BUILD_PYTHON.sub(replacement, text))
+        cmake_file.write_text(fix_build_host_paths(text, paths))
         fixed += 1
     if fixed:
         print(f"setup: repaired the build-host Python paths in {fixed} CMake exports inside .venv", flush=True)
