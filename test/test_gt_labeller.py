@@ -66,22 +66,9 @@ EXTRINSIC = Extrinsic(translation=(0.02, 0.12, 0.18), rotation=mounting(np.radia
 
 def scene(pose: str = "star"):
     """(true joints [13, 3] in radar_link, COCO keypoints [17, 3] in pixels, depth image uint16 mm)."""
-    shape = BodyShape.average(1.72)
-    truth = Placement(x=2.6, y=0.1, yaw=np.pi, floor_z=-1.0).to_radar(kinematics(shape, POSES[pose].array()).joints)
-    optical = EXTRINSIC.to_optical(truth)
-    pixels = INTRINSICS.project(optical)
-    coco = np.zeros((17, 3))
-    coco[:, 2] = 0.9
-    coco[list(STUDY13_FROM_COCO), :2] = pixels
-    nose = pixels[JOINT_INDEX["head"]]
-    for name, dx in (("left_eye", -8), ("right_eye", 8), ("left_ear", -15), ("right_ear", 15)):
-        coco[COCO_KEYPOINTS.index(name), :2] = nose + [dx, -6]
     depth = np.full((HEIGHT, WIDTH), 5200, dtype=np.uint16)  # the back wall
     depth[::7, ::5] = 0  # holes, as RealSense has
-    yy, xx = np.mgrid[0:HEIGHT, 0:WIDTH]
-    for (u, v), z in zip(pixels, optical[:, 2]):
-        disc = (xx - u) ** 2 + (yy - v) ** 2 <= 7 ** 2
-        depth[disc & (depth > 0)] = np.uint16(round(z * 1000))
+    truth, coco = _person_view(2.6, 0.1, pose, depth)
     return truth, coco, depth
 
 

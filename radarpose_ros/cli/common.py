@@ -19,43 +19,33 @@ def check_dataset_path(path: str | None) -> None:
             raise CliError(str(error)) from None
 
 
-def seconds(text: str) -> float:
-    """argparse type: a finite duration in seconds, 0 or more."""
+def _finite_number(text: str, low_ok, not_a_number: str, out_of_range: str) -> float:
+    """An argparse value: a finite float for which ``low_ok(value)``, else the messages given."""
     import math
 
     try:
         value = float(text)
     except ValueError:
-        raise argparse.ArgumentTypeError(f"'{text}' is not a number of seconds") from None
-    if not (math.isfinite(value) and value >= 0):
-        raise argparse.ArgumentTypeError(f"{text} is not a duration: give 0 or more seconds (0 = until Ctrl-C)")
+        raise argparse.ArgumentTypeError(not_a_number.format(text=text)) from None
+    if not (math.isfinite(value) and low_ok(value)):
+        raise argparse.ArgumentTypeError(out_of_range.format(text=text))
     return value
+
+
+def seconds(text: str) -> float:
+    """argparse type: a finite duration in seconds, 0 or more."""
+    return _finite_number(text, lambda v: v >= 0, "'{text}' is not a number of seconds",
+                          "{text} is not a duration: give 0 or more seconds (0 = until Ctrl-C)")
 
 
 def non_negative(text: str) -> float:
     """argparse type: a finite number, 0 or more."""
-    import math
-
-    try:
-        value = float(text)
-    except ValueError:
-        raise argparse.ArgumentTypeError(f"'{text}' is not a number") from None
-    if not (math.isfinite(value) and value >= 0):
-        raise argparse.ArgumentTypeError(f"{text} must be a finite number, 0 or more")
-    return value
+    return _finite_number(text, lambda v: v >= 0, "'{text}' is not a number", "{text} must be a finite number, 0 or more")
 
 
 def positive(text: str) -> float:
     """argparse type: a finite number above 0."""
-    import math
-
-    try:
-        value = float(text)
-    except ValueError:
-        raise argparse.ArgumentTypeError(f"'{text}' is not a number") from None
-    if not (math.isfinite(value) and value > 0):
-        raise argparse.ArgumentTypeError(f"{text} must be a finite number above 0")
-    return value
+    return _finite_number(text, lambda v: v > 0, "'{text}' is not a number", "{text} must be a finite number above 0")
 
 
 class CliError(RadarposeError):

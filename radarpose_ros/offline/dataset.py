@@ -20,12 +20,12 @@ with the ground-truth skeleton nearest in time, within ``max_slop_s``.
 from __future__ import annotations
 
 import dataclasses
-import zipfile
 from pathlib import Path
 
 import numpy as np
 
 from radarpose_ros.core.dsp.pointcloud import CLOUD_DTYPE, points_from_cloud_message
+from radarpose_ros.core.npz import read_npz
 from radarpose_ros.core.pose.features import FeatureSpec, encode
 from radarpose_ros.core.pose.skeleton import NUM_JOINTS, skeleton_arrays
 from radarpose_ros.core.timesync import nearest_in_time
@@ -75,24 +75,10 @@ class Dataset:
     def load(cls, path: str | Path) -> "Dataset":
         """A dataset written by ``save``; ValueError naming the file and the cause for anything else."""
         path = Path(path)
-        if not path.is_file():
-            raise ValueError(f"{path}: no such dataset file" if not path.exists() else f"{path}: not a file")
-        try:
-            with np.load(path, allow_pickle=False) as data:
-                missing = [key for key in cls.REQUIRED if key not in data.files]
-                if missing:
-                    raise ValueError(f"{path}: not a radarpose dataset: no {', '.join(missing)} "
-                                     f"(it has {', '.join(sorted(data.files)) or 'nothing'})")
-                kind = str(data["kind"]) if "kind" in data.files else "points"
-                origins = data["origins"] if "origins" in data.files else None
-                arrays = [data[key] for key in cls.REQUIRED]
-        except (OSError, EOFError, zipfile.BadZipFile) as error:
-            raise ValueError(f"{path}: not a readable .npz ({error})") from None
-        except ValueError as error:
-            if str(error).startswith(str(path)):
-                raise
-            # NumPy's answer to a file that is neither a zip nor .npy data advises loading it as a pickle.
-            raise ValueError(f"{path}: not a .npz file (neither a zip archive nor NumPy data)") from None
+        data = read_npz(path, cls.REQUIRED, "radarpose dataset")  # NpzError, a ValueError, for anything else
+        kind = str(data["kind"]) if "kind" in data else "points"
+        origins = data.get("origins")
+        arrays = [data[key] for key in cls.REQUIRED]
         lengths = {key: len(a) if a.ndim else -1 for key, a in zip(cls.REQUIRED[:6], arrays)}
         if len(set(lengths.values())) != 1 or arrays[0].ndim != 4 or arrays[1].shape[1:] != (NUM_JOINTS, 3):
             raise ValueError(f"{path}: a dataset whose arrays do not fit together (samples per array: "

@@ -24,6 +24,7 @@ from pathlib import Path
 import numpy as np
 
 from radarpose_ros.core.errors import RadarposeError
+from radarpose_ros.core.npz import NpzError, read_npz
 from radarpose_ros.core.pose.skeleton import JOINT_NAMES
 from radarpose_ros.core.sim.body import (
     BodyShape,
@@ -63,27 +64,13 @@ class MotionClip:
     @classmethod
     def load(cls, path: str | Path) -> "MotionClip":
         path = Path(path)
-        if not path.is_file():
-            raise MotionClipError(f"{path}: no such file" if not path.exists() else f"{path}: not a file")
         try:
-            with np.load(path, allow_pickle=False) as data:
-                files = set(data.files)
-                missing = {"joints", "fps"} - files
-                if missing:
-                    raise MotionClipError(f"{path}: not a motion clip: no {', '.join(sorted(missing))} array "
-                                          f"(it has {', '.join(sorted(files)) or 'nothing'})")
-                joints = np.asarray(data["joints"])
-                fps = data["fps"]
-                names = [str(n) for n in data["joint_names"]] if "joint_names" in files else list(CLIP_JOINTS)
-                text = {key: str(data[key]) if key in files and data[key].ndim == 0 else ""
-                        for key in ("category", "subject")}
-        except MotionClipError:
-            raise
-        except (OSError, ValueError, EOFError) as error:  # not a zip, a truncated file, an object array
-            # NumPy's answer to a file that is neither a zip nor .npy data advises loading it as a pickle.
-            cause = ("neither a zip archive nor NumPy data" if "pickle" in str(error)
-                     else str(error).splitlines()[0][:120])
-            raise MotionClipError(f"{path}: not a readable .npz ({cause})") from None
+            data = read_npz(path, ("fps", "joints"), "motion clip")
+        except NpzError as error:
+            raise MotionClipError(str(error)) from None
+        joints, fps = np.asarray(data["joints"]), data["fps"]
+        names = [str(n) for n in data["joint_names"]] if "joint_names" in data else list(CLIP_JOINTS)
+        text = {key: str(data[key]) if key in data and data[key].ndim == 0 else "" for key in ("category", "subject")}
         if fps.ndim != 0 or not np.issubdtype(fps.dtype, np.number) or not (0 < float(fps) <= 1000):
             raise MotionClipError(f"{path}: fps must be one number in (0, 1000], got {fps!r}")
         if names != list(CLIP_JOINTS):
