@@ -198,6 +198,13 @@ def test_plain_mistakes_are_one_line_naming_the_cause(tmp_path):
         (["fake-dca", "--data-port", "70000"], "--data-port must be a UDP port"),
         (["fake-dca", "--loss", "nan"], "--loss is a probability"),
         (["evaluate", str(tmp_path / "b"), "--people", "maybe"], "--people"),
+        # Outputs under a file (as root, a read-only folder cannot be shown: root writes anyway).
+        (["simulate", "--out", str(tmp_path / "a_file" / "x"), "--duration", "0.2"], "--out"),
+        (["record", "/radar/points", "--out", str(tmp_path / "a_file" / "x"), "--duration", "1"], "--out"),
+        (["import-mars", "--radar", "r.csv", "--kinect", "k.csv", "--out", str(tmp_path / "a_file" / "x")], "--out"),
+        (["evaluate", str(REPO / "bags" / "mars_subject4_validate"), "--json", str(tmp_path / "a_file" / "x.json")],
+         "--json"),
+        (["repair", str(REPO / "bags" / "mars_subject4_validate"), "--out", str(tmp_path / "a_file" / "r")], "--out"),
     ]
     for args, cause in cases:
         result = _cli(*args)

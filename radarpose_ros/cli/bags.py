@@ -14,6 +14,7 @@ from radarpose_ros.cli.common import (
     feature_spec,
     non_negative,
     note,
+    output_parent,
     positive,
     run_reporting,
     seconds,
@@ -53,6 +54,7 @@ def _repair(args: argparse.Namespace) -> int:
     from radarpose_ros.offline.repair import repair_bag
 
     out = args.out or str(Path(args.bag.rstrip("/")).with_name(Path(args.bag.rstrip("/")).name + "_repaired"))
+    output_parent(out, "--out")
     report = run_reporting("repair", lambda: repair_bag(args.bag, out), (BagError,))
     for cut in report.cut:
         print(f"cut short: {cut}")
@@ -64,6 +66,7 @@ def _repair(args: argparse.Namespace) -> int:
 
 
 def _record(args: argparse.Namespace) -> int:
+    output_parent(args.out, "--out")
     import time
 
     from radarpose_ros.offline.bags import BagError
@@ -145,6 +148,7 @@ def _replay(args: argparse.Namespace) -> int:
 
 
 def _import_bin(args: argparse.Namespace) -> int:
+    output_parent(args.out, "--out")
     from radarpose_ros.core.radar.adc_bin import AdcBinError
     from radarpose_ros.offline.bags import BagError
     from radarpose_ros.offline.raw_import import import_bin
@@ -160,6 +164,7 @@ def _import_bin(args: argparse.Namespace) -> int:
 
 
 def _import_hdf5(args: argparse.Namespace) -> int:
+    output_parent(args.out, "--out")
     from radarpose_ros.offline.bags import BagError
     from radarpose_ros.offline.raw_import import RawImportError, import_hdf5
 
@@ -175,6 +180,7 @@ def _import_hdf5(args: argparse.Namespace) -> int:
 
 
 def _import_mars(args: argparse.Namespace) -> int:
+    output_parent(args.out, "--out")
     from radarpose_ros.offline.bags import BagError
     from radarpose_ros.offline.mars import MarsError, import_mars
 

@@ -76,6 +76,11 @@ def writable_folder(path: str, option: str) -> None:
         raise CliError(f"{option} {path}: cannot write there ({error.strerror})") from None
 
 
+def output_parent(path: str, option: str) -> None:
+    """The folder an output ``path`` goes into is made, or one line says why it cannot be written to."""
+    writable_folder(str(Path(path).expanduser().parent), option)
+
+
 def note(message: str) -> None:
     print(f"note: {message}", file=sys.stderr)
 

@@ -12,6 +12,7 @@ from radarpose_ros.cli.common import (
     add_scene_arguments,
     check_dataset_path,
     feature_spec,
+    output_parent,
     pipeline_params,
     run_reporting,
     scene_spec,
@@ -21,6 +22,8 @@ from radarpose_ros.topics import Topic
 
 
 def _simulate(args: argparse.Namespace) -> int:
+    if args.out:
+        output_parent(args.out, "--out")
     from radarpose_ros.offline.bags import BagError
     from radarpose_ros.offline.simulate import simulate_bag
     from radarpose_ros.paths import DEFAULT_RADAR_CFG, config_path
@@ -60,6 +63,8 @@ def _simulate(args: argparse.Namespace) -> int:
 
 
 def _evaluate(args: argparse.Namespace) -> int:
+    if args.json:
+        output_parent(args.json, "--json")
     from radarpose_ros.core.pose.model import ModelError
     from radarpose_ros.offline.bags import BagError
     from radarpose_ros.offline.evaluate import EvaluationError, evaluate, write_report
@@ -100,6 +105,7 @@ def _evaluate(args: argparse.Namespace) -> int:
 
 
 def _process(args: argparse.Namespace) -> int:
+    output_parent(args.out, "--out")
     from radarpose_ros.core.dsp.calibration import CalibrationError
     from radarpose_ros.core.dsp.pipeline import PipelineParamError
     from radarpose_ros.core.pose.model import ModelError, PoseModel
@@ -138,6 +144,8 @@ def _process(args: argparse.Namespace) -> int:
 
 
 def _calibrate(args: argparse.Namespace) -> int:
+    if args.out:
+        output_parent(args.out, "--out")
 
     from radarpose_ros.core.dsp.calibration import CalibrationError
     from radarpose_ros.offline.bags import BagError
