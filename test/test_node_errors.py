@@ -6,7 +6,7 @@ import subprocess
 import time
 
 import pytest
-from conftest import node_command
+from conftest import REPO, node_command
 
 from radarpose_ros.graph.launcher import Launcher, NodeFailure, NodeSpec
 
