@@ -94,3 +94,43 @@ def pytest_collection_modifyitems(config, items) -> None:
         module = item.module.__name__.rsplit(".", 1)[-1] if getattr(item, "module", None) else ""
         if module in GRAPH_MODULES or GRAPH_FIXTURES & set(getattr(item, "fixturenames", ())):
             item.add_marker(pytest.mark.graph)
+
+
+class NodeProcesses:
+    """The node processes of one test (the fixture ``node_processes``): ``start`` runs a node module as its
+    own process; ``stop`` gives one Ctrl-C and its exit code; whatever the test did, every process still
+    running at its end is stopped (Ctrl-C, then killed after 20 s), so none outlives its test."""
+
+    def __init__(self):
+        self.started: list = []
+
+    def start(self, module: str, *ros_args: str, **popen):
+        import subprocess
+
+        process = subprocess.Popen(node_command(module, *ros_args), **popen)
+        self.started.append(process)
+        return process
+
+    def stop(self, process, timeout_s: float = 20.0) -> int:
+        """SIGINT, then the exit code (a process that does not stop is killed: its code is then negative)."""
+        import signal
+        import subprocess
+
+        if process.poll() is None:
+            process.send_signal(signal.SIGINT)
+        try:
+            return process.wait(timeout_s)
+        except subprocess.TimeoutExpired:
+            process.kill()
+            return process.wait()
+
+    def stop_all(self) -> None:
+        for process in self.started:
+            self.stop(process)
+
+
+@pytest.fixture
+def node_processes():
+    processes = NodeProcesses()
+    yield processes
+    processes.stop_all()

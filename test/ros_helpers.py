@@ -1,14 +1,12 @@
 """Small helpers for tests that talk over real DDS."""
 from __future__ import annotations
 
-import subprocess
 import time
 from typing import Callable
 
 import rclpy
 from radarpose_msgs.msg import Skeleton
 from rclpy.executors import SingleThreadedExecutor
-from rclpy.node import Node
 from sensor_msgs.msg import PointCloud2
 
 from radarpose_ros.ros.qos import RELIABLE_QOS, SENSOR_QOS
@@ -31,11 +29,3 @@ def skeleton_listener(context, name: str):
     skeletons: list[Skeleton] = []
     node.create_subscription(Skeleton, "/radar/skeleton", skeletons.append, RELIABLE_QOS)
     return node, executor, skeletons, node.create_publisher(PointCloud2, "/radar/points", SENSOR_QOS)
-
-
-def stop_node_process(process: subprocess.Popen, listener: Node) -> int:
-    """Ctrl-C to a node's process, wait for it, destroy the test's own node; the process's exit code."""
-    process.send_signal(2)
-    code = process.wait(20)
-    listener.destroy_node()
-    return code

@@ -15,7 +15,7 @@ from conftest import REPO, node_command
 from diagnostic_msgs.msg import DiagnosticArray
 from radarpose_msgs.msg import RadarDetections, RadarFrame
 from rclpy.executors import SingleThreadedExecutor
-from ros_helpers import skeleton_listener, spin_until, stop_node_process
+from ros_helpers import skeleton_listener, spin_until
 from std_msgs.msg import Header, String
 
 from radarpose_ros.core.dsp.pipeline import PipelineParams, PoseStage
@@ -106,7 +106,7 @@ def test_range_doppler_counts_frames_no_radar_could_send_and_goes_on(ros_context
     assert all(np.all(np.isfinite(np.asarray(d.range_m))) for d in detections)
 
 
-def test_pose_inference_never_publishes_a_nonfinite_skeleton(ros_context, shared_data):
+def test_pose_inference_never_publishes_a_nonfinite_skeleton(node_processes, ros_context, shared_data):
     """Real MARS clouds, some with a NaN intensity, an inf velocity or NaN positions: the skeletons stay
     finite and keep coming; /diagnostics counts the dropped points and turns WARN."""
     _, clouds, _ = read_pair(shared_data / "mars" / "subject4_radar_validate.csv",
@@ -114,7 +114,7 @@ def test_pose_inference_never_publishes_a_nonfinite_skeleton(ros_context, shared
     node, executor, skeletons, publisher = skeleton_listener(ros_context, "nan_listener")
     diagnostics = _diagnostics_listener(node)
     model = REPO / "config" / "models" / "pose_sim.onnx"  # with height adaptation and smoothing: state to poison
-    process = subprocess.Popen(node_command("radarpose_ros.nodes.pose_inference", "-p", f"model:={model}"))
+    process = node_processes.start("radarpose_ros.nodes.pose_inference", "-p", f"model:={model}")
     header = Header(frame_id="radar_link")
     try:
         assert spin_until(executor, lambda: node.count_subscribers("/radar/points") > 0, 30.0)
@@ -134,7 +134,8 @@ def test_pose_inference_never_publishes_a_nonfinite_skeleton(ros_context, shared
                           10.0), diagnostics.get(status)
         assert diagnostics[status]["level"] == b"\x01"  # WARN
     finally:
-        code = stop_node_process(process, node)
+        code = node_processes.stop(process)
+        node.destroy_node()
     assert code == 0
     for skeleton in skeletons:
         joints, confidence = array_from_skeleton(skeleton)

@@ -2,13 +2,11 @@
 and the node over DDS with and without it."""
 from __future__ import annotations
 
-import subprocess
-
 import numpy as np
 import onnx
 import pytest
-from conftest import REPO, node_command
-from ros_helpers import skeleton_listener, spin_until, stop_node_process
+from conftest import REPO
+from ros_helpers import skeleton_listener, spin_until
 from std_msgs.msg import Header
 
 from radarpose_ros.core.pose.height import (
@@ -120,7 +118,7 @@ def test_evaluate_applies_the_models_adaptation_unless_told_not_to(tmp_path):
     assert on["mpjpe_m"] != plain["mpjpe_m"]
 
 
-def test_the_node_scales_skeletons_with_the_models_fit(ros_context, shared_data, tmp_path):
+def test_the_node_scales_skeletons_with_the_models_fit(node_processes, ros_context, shared_data, tmp_path):
     """pose_inference in its own process, one cloud sent again and again: the running mean of a constant
     height is that height, so every skeleton must be the network's estimate scaled by the fit's factor
     (whatever best effort loses); with height_adaptation:=false, the estimate itself."""
@@ -134,8 +132,8 @@ def test_the_node_scales_skeletons_with_the_models_fit(ros_context, shared_data,
     expected = {"true": scale_about_ankles(predicted, factor), "false": predicted}
     for setting, want in expected.items():
         node, executor, skeletons, publisher = skeleton_listener(ros_context, "height_listener")
-        process = subprocess.Popen(node_command("radarpose_ros.nodes.pose_inference", "-p", f"model:={path}",
-                                                "-p", f"height_adaptation:={setting}"))
+        process = node_processes.start("radarpose_ros.nodes.pose_inference", "-p", f"model:={path}",
+                                       "-p", f"height_adaptation:={setting}")
         stamp = [0]
 
         def send() -> bool:
@@ -149,7 +147,8 @@ def test_the_node_scales_skeletons_with_the_models_fit(ros_context, shared_data,
             assert spin_until(executor, lambda: node.count_subscribers("/radar/points") > 0, 30.0)
             assert spin_until(executor, send, 30.0)
         finally:
-            code = stop_node_process(process, node)
+            code = node_processes.stop(process)
+        node.destroy_node()
         assert code == 0
         for skeleton in skeletons:
             np.testing.assert_allclose(array_from_skeleton(skeleton)[0], want, atol=2e-5)

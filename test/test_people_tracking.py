@@ -170,16 +170,14 @@ def test_people_stage_gives_each_person_a_tracked_skeleton(config):
     assert np.mean(errors) < 0.25, np.mean(errors)  # on the person (the shipped model, a short session)
 
 
-def test_pose_inference_publishes_one_tracked_skeleton_per_person(ros_context, config):
+def test_pose_inference_publishes_one_tracked_skeleton_per_person(node_processes, ros_context, config):
     """Over DDS: pose_inference fed two people's clouds publishes /radar/skeletons with two skeletons of two
     stable track_ids, /radar/people with their positions, markers in a colour per track; /radar/skeleton
     stays (one skeleton per cloud)."""
-    import subprocess
 
-    from conftest import node_command
     from geometry_msgs.msg import PoseArray
     from radarpose_msgs.msg import SkeletonArray
-    from ros_helpers import skeleton_listener, spin_until, stop_node_process
+    from ros_helpers import skeleton_listener, spin_until
     from std_msgs.msg import Header
     from visualization_msgs.msg import MarkerArray
 
@@ -192,7 +190,7 @@ def test_pose_inference_publishes_one_tracked_skeleton_per_person(ros_context, c
     node.create_subscription(PoseArray, "/radar/people", people.append, RELIABLE_QOS)
     node.create_subscription(MarkerArray, "/radar/skeletons/markers", markers.append, RELIABLE_QOS)
     frames = list(_session_clouds(config, SceneSpec(duration_s=2.5, seed=4, subjects=2), 60))
-    process = subprocess.Popen(node_command("radarpose_ros.nodes.pose_inference"))
+    process = node_processes.start("radarpose_ros.nodes.pose_inference")
     try:
         assert spin_until(executor, lambda: node.count_subscribers("/radar/points") > 0
                           and node.count_publishers("/radar/skeletons") > 0, 30.0)
@@ -204,7 +202,8 @@ def test_pose_inference_publishes_one_tracked_skeleton_per_person(ros_context, c
             spin_until(executor, lambda: False, 0.03)
         assert spin_until(executor, lambda: len(arrays) >= 50, 30.0), len(arrays)
     finally:
-        code = stop_node_process(process, node)
+        code = node_processes.stop(process)
+        node.destroy_node()
     assert code == 0
     late = arrays[-20:]
     assert all(len(a.skeletons) == 2 for a in late), [len(a.skeletons) for a in late]

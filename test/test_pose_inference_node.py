@@ -5,7 +5,7 @@ import subprocess
 
 import numpy as np
 from conftest import REPO, node_command
-from ros_helpers import skeleton_listener, spin_until, stop_node_process
+from ros_helpers import skeleton_listener, spin_until
 from std_msgs.msg import Header
 from visualization_msgs.msg import MarkerArray
 
@@ -14,14 +14,14 @@ from radarpose_ros.ros.conversions import array_from_skeleton, pointcloud2_from_
 from radarpose_ros.ros.qos import RELIABLE_QOS
 
 
-def test_skeletons_from_real_mars_clouds(ros_context, shared_data):
+def test_skeletons_from_real_mars_clouds(node_processes, ros_context, shared_data):
     _, clouds, joints = read_pair(shared_data / "mars" / "subject4_radar_validate.csv",
                                   shared_data / "mars" / "subject4_kinect_validate.csv")
     node, executor, skeletons, publisher = skeleton_listener(ros_context, "pose_listener")
     markers = []
     node.create_subscription(MarkerArray, "/radar/skeleton/markers", markers.append, RELIABLE_QOS)
     model = REPO / "config" / "models" / "pose_mars.onnx"  # MARS clouds: the MARS model
-    process = subprocess.Popen(node_command("radarpose_ros.nodes.pose_inference", "-p", f"model:={model}"))
+    process = node_processes.start("radarpose_ros.nodes.pose_inference", "-p", f"model:={model}")
     try:
         assert spin_until(executor, lambda: node.count_subscribers("/radar/points") > 0, 30.0)
         frame = 1000
@@ -35,7 +35,8 @@ def test_skeletons_from_real_mars_clouds(ros_context, shared_data):
 
         assert spin_until(executor, publish_and_wait, 30.0)
     finally:
-        code = stop_node_process(process, node)
+        code = node_processes.stop(process)
+        node.destroy_node()
     assert code == 0
     predicted, confidence = array_from_skeleton(skeletons[-1])
     assert len(clouds[frame]) >= 10 and np.all(confidence > 0)

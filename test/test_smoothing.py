@@ -1,12 +1,10 @@
 """Skeletons averaged over the stream: the arithmetic, its restarts, offline = live, and the node over DDS."""
 from __future__ import annotations
 
-import subprocess
-
 import numpy as np
 import pytest
-from conftest import REPO, node_command
-from ros_helpers import skeleton_listener, spin_until, stop_node_process
+from conftest import REPO
+from ros_helpers import skeleton_listener, spin_until
 from std_msgs.msg import Header
 
 from radarpose_ros.core.pose.model import PoseModel
@@ -46,7 +44,7 @@ def test_offline_smoothing_is_what_the_node_publishes():
     np.testing.assert_array_equal(smooth_skeletons(stamps, joints, 1.0), joints)
 
 
-def test_the_node_smooths_with_its_parameter(ros_context, shared_data):
+def test_the_node_smooths_with_its_parameter(node_processes, ros_context, shared_data):
     """pose_inference with smoothing 0.5, in its own process: cloud A until a skeleton arrives, then cloud
     B. Each skeleton after the switch must be B's estimate plus 0.5^n of the difference to A's, n the
     B clouds the node received (best effort may lose some, never reorder them); after a 5 s pause the
@@ -60,8 +58,8 @@ def test_the_node_smooths_with_its_parameter(ros_context, shared_data):
     pred_a, pred_b = model.predict(cloud_a), model.predict(cloud_b)
     assert np.linalg.norm(pred_a - pred_b, axis=1).mean() > 0.01
     node, executor, skeletons, publisher = skeleton_listener(ros_context, "smoothing_listener")
-    process = subprocess.Popen(node_command("radarpose_ros.nodes.pose_inference", "-p", f"model:={model_path}",
-                                            "-p", "smoothing:=0.5", "-p", "height_adaptation:=false"))
+    process = node_processes.start("radarpose_ros.nodes.pose_inference", "-p", f"model:={model_path}",
+                                   "-p", "smoothing:=0.5", "-p", "height_adaptation:=false")
     stamp = [0]
 
     def send(cloud) -> None:
@@ -89,7 +87,8 @@ def test_the_node_smooths_with_its_parameter(ros_context, shared_data):
         assert spin_until(executor, sent_until(cloud_a, count + 1), 30.0)
         after_pause = array_from_skeleton(skeletons[count])[0]
     finally:
-        code = stop_node_process(process, node)
+        code = node_processes.stop(process)
+        node.destroy_node()
     assert code == 0
     difference = pred_a - pred_b
     for joints in after_b:
