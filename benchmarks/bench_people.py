@@ -58,6 +58,7 @@ def run_session(config, spec: SceneSpec, model: PoseModel, score: PeopleScore) -
     params = params.with_mounting(scene.mounting)
     chain, people = RawChain(params), PeopleStage(model, params)
     period_ns = int(round(config.frame_period_s * 1e9))
+    score.new_stream()
     for k in range(scene.frames):
         words, truths = scene.frame(k)
         estimates = people.push(k * period_ns, chain.cloud(raw_to_cube(words, config), config, k))

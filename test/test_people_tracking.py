@@ -303,3 +303,17 @@ def test_evaluate_scores_several_people_from_a_simulated_bag(tmp_path):
     single = subprocess.run(run + ["evaluate", str(bag), "--params", str(params), "--people", "no",
                                    "--no-progress"], capture_output=True, text=True)
     assert single.returncode == 0 and "people:" not in single.stdout
+
+
+def test_people_score_counts_no_identity_switch_between_recordings():
+    from radarpose_ros.core.pose.metrics import PeopleScore
+
+    score = PeopleScore()
+    a = _skeleton_at(2.0, 0.0)
+    score.add([(0, a)], [(5, a)])
+    score.new_stream()  # the next session: person 0 is someone else, tracked as 9
+    score.add([(0, a)], [(9, a)])
+    score.add([(0, a)], [(9, a)])
+    assert score.summary(1.0)["id_switches"] == 0
+    score.add([(0, a)], [(11, a)])
+    assert score.summary(1.0)["id_switches"] == 1

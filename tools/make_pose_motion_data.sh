@@ -7,7 +7,7 @@
 #   the study's poses with everyday ones, or random poses.
 # 12 s each; one process per call (run two calls side by side on two cores).
 set -euo pipefail
-out=$1; first=$2; count=$3
+out=$1; first=$2; count=$3; mode=${4:-mixed}
 here=$(cd "$(dirname "$0")/.." && pwd)
 mocap=${MOCAP:-$here/../shared/data/mocap/clips}
 clips=(cmu_01_01 cmu_11_01 cmu_55_01 cmu_55_02_lambada cmu_05_01_retarget cmu_08_02 cmu_zombie cmu_charleston1)
@@ -16,11 +16,13 @@ mkdir -p "$out"
 for ((s = first; s < first + count; s++)); do
   target=$out/sim_$s.npz
   [[ -e $target ]] && continue
-  case $((s % 5)) in
+  if [[ $mode == study ]]; then
+    source=(--poses "star,arms_raised,left_arm_extension,right_arm_extension,freeze,neutral")
+  else case $((s % 5)) in
     0|1|2) source=(--motion "$mocap/${clips[$(( (s / 5 * 3 + s % 5) % ${#clips[@]} ))]}.npz") ;;
     3) source=(--poses "$poses") ;;
     4) source=(--poses "random,neutral,random,sit,random,arms_forward") ;;
-  esac
+  esac; fi
   OPENBLAS_NUM_THREADS=1 OMP_NUM_THREADS=1 "${PYTHON:-$here/.venv/bin/python}" -m radarpose_ros.cli simulate --dataset "$target.part.npz" \
     --duration 12 --seed "$s" --group "$s" --randomise "${source[@]}" --features views --no-progress >/dev/null
   mv "$target.part.npz" "$target"

@@ -92,6 +92,11 @@ class PeopleScore:
         self._errors: list[float] = []
         self._last_track: dict[int, int] = {}
 
+    def new_stream(self) -> None:
+        """The next frames are of another recording: its people and tracks are not the last one's (no
+        identity switch is counted across the boundary); the figures go on adding up."""
+        self._last_track.clear()
+
     def add(self, truths: list[tuple[int, np.ndarray]],
             estimates: list[tuple[int, np.ndarray]]) -> list[tuple[int, int]]:
         """One frame: ``truths`` as (person id, joints [13, 3]), ``estimates`` as (track_id, joints [13, 3]).
