@@ -2,7 +2,7 @@
 
 Simulated held-out sessions (seeds 9500+, people never trained on) of 2 and 3 people, at least 0.8 m
 apart: standing people changing poses (the study's and everyday ones), and people following held-out
-motion-capture clips in lanes 0.5 m apart (walking, dancing), and two walkers crossing the view in depth
+motion-capture clips in lanes 0.8 m apart (walking, dancing), and two walkers crossing the view in depth
 bands 0.8 m apart, passing each other on the same bearing (``SceneSpec.crossing``). Every session runs through the nodes'
 pipeline in-process (core.dsp.pipeline: RawChain with the region of interest widened to y +-1.6 m, then
 PeopleStage) against its exact truth. Per frame, true and estimated people are matched by the Hungarian
@@ -71,6 +71,7 @@ def main() -> int:
     parser.add_argument("--model", default=str(REPO / "config" / "models" / "pose_sim.onnx"))
     parser.add_argument("--seconds", type=float, default=10.0)
     parser.add_argument("--sessions", type=int, default=2, help="sessions (new people) per category")
+    parser.add_argument("--only", help="run only the categories whose name contains this")
     parser.add_argument("--json")
     args = parser.parse_args()
     config = load_cfg(REPO / "config" / "awr1843_pose.cfg", log=lambda _: None)
@@ -78,6 +79,8 @@ def main() -> int:
     started = time.time()
     results = {}
     for name, spec in categories(args.seconds).items():
+        if args.only and args.only not in name:
+            continue
         score = PeopleScore()
         for s in range(args.sessions):
             run_session(config, SceneSpec(seed=9500 + s, **spec), model, score)

@@ -167,6 +167,7 @@ def _placements(subjects: int, rng: np.random.Generator, floor_z: float) -> list
 
 MAX_SUBJECTS = 8
 CROSSING_GAP_M = 0.8  # depth between the bands of crossing people
+LANE_GAP_M = 0.8  # between the lanes of people who follow clips side by side
 MAX_CROSSING = 3  # bands of at least 0.2 m in the floor area's 2.2 m of depth
 
 
@@ -252,9 +253,9 @@ class SimulatedScene:
             self.people = _crossing_people(clips, spec, floor_z)
         elif clips:
             clip_rng = np.random.default_rng([spec.seed, 0x3C4])
-            # One lane of the floor area per person, 0.5 m between lanes.
+            # One lane of the floor area per person, 0.8 m between lanes: people at least 0.8 m apart.
             lanes = np.linspace(FLOOR_AREA_Y[0], FLOOR_AREA_Y[1], spec.subjects + 1)
-            gap = 0.25 if spec.subjects > 1 else 0.0
+            gap = LANE_GAP_M / 2 if spec.subjects > 1 else 0.0
             self.people = [ClipPerson(clips[k % len(clips)], clip_rng, floor_z, spacing_m=spec.spacing_m,
                                       area_x=FLOOR_AREA_X, area_y=(float(lanes[k]) + gap, float(lanes[k + 1]) - gap))
                            for k in range(spec.subjects)]
