@@ -4,7 +4,7 @@ VENV := .venv
 export AMENT_PREFIX_PATH := $(CURDIR)/$(VENV)
 export PATH := $(CURDIR)/$(VENV)/bin:$(PATH)
 
-.PHONY: setup lint test test-fast demo bench clean
+.PHONY: setup lint test test-fast test-apt demo bench clean
 
 setup:
 	@$(PYTHON) tools/setup_env.py
@@ -20,6 +20,14 @@ test: lint
 # Everything but the tests that start node graphs, launch files and colcon builds (marked graph).
 test-fast: lint
 	$(VENV)/bin/python -m pytest -m "not graph" $(PYTEST_ARGS)
+
+# The suite on the Python libraries Ubuntu 24.04 ships (numpy 1.26, scipy 1.11, PyYAML 6.0.1:
+# tools/ubuntu_noble_pins.txt), in a venv of its own (.venv-apt) beside .venv.
+APT_ENV := RADARPOSE_VENV=.venv-apt RADARPOSE_PINS=tools/ubuntu_noble_pins.txt
+test-apt:
+	$(APT_ENV) $(PYTHON) tools/setup_env.py
+	$(APT_ENV) AMENT_PREFIX_PATH=$(CURDIR)/.venv-apt PATH=$(CURDIR)/.venv-apt/bin:$$PATH \
+		.venv-apt/bin/python -m pytest $(PYTEST_ARGS)
 
 demo: setup
 	$(VENV)/bin/radarpose demo $(DEMO_ARGS)
@@ -38,4 +46,4 @@ bench: setup
 	$(VENV)/bin/radarpose evaluate bench_out/eval_bag --json bench_out/evaluate.json --no-progress
 
 clean:
-	rm -rf $(VENV) build install log *.egg-info
+	rm -rf $(VENV) .venv-apt build install log *.egg-info

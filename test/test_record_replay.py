@@ -4,6 +4,7 @@ from __future__ import annotations
 import subprocess
 import sys
 import time
+from pathlib import Path
 
 import numpy as np
 import rclpy
@@ -210,7 +211,7 @@ def test_bags_say_jazzy_and_carry_the_type_hashes_rosbag2_reads(tmp_path):
     seen = {}
     for channel in channels:
         schema = {"/radar/adc": "radarpose_msgs/msg/RadarFrame", "/ground_truth/skeleton": "radarpose_msgs/msg/Skeleton"}
-        installed = json.loads((REPO / ".venv" / "share" / f"{schema[channel.topic]}.json").read_text())
+        installed = json.loads((Path(sys.prefix) / "share" / f"{schema[channel.topic]}.json").read_text())
         assert channel.metadata["topic_type_hash"] == installed["type_hashes"][0]["hash_string"]
         assert channel.metadata["offered_qos_profiles"]
         seen[channel.topic] = True

@@ -7,12 +7,14 @@ from __future__ import annotations
 import os
 import signal
 import subprocess
+import sys
 import time
+from pathlib import Path
 
 import pytest
 from conftest import REPO
 
-VENV = REPO / ".venv"
+VENV = Path(sys.prefix)  # the venv running the tests (make setup's .venv)
 ROS2 = VENV / "bin" / "ros2"
 
 pytestmark = pytest.mark.skipif(not ROS2.exists(), reason="the ROS 2 command-line tools are not installed "
@@ -193,7 +195,7 @@ def test_colcon_build_of_a_workspace_and_nodes_from_its_install_space(tmp_path):
     if not colcon.exists():
         pytest.skip("colcon is not installed (make setup installs it)")
     source = tmp_path / "ws" / "src" / "radarpose_ros"
-    shutil.copytree(REPO, source, ignore=shutil.ignore_patterns(".venv", ".git", "build", "install", "log",
+    shutil.copytree(REPO, source, ignore=shutil.ignore_patterns(".venv", ".venv-*", ".git", "build", "install", "log",
                                                                 "bench_out", "demo_output", "__pycache__",
                                                                 "*.egg-info"))
     env = dict(_env(), CMAKE_PREFIX_PATH=str(VENV))

@@ -36,7 +36,7 @@ def test_missing_compiler_is_one_sentence(tmp_path):
 
 
 def test_second_setup_is_quick_and_changes_nothing():
-    stamps = REPO / ".venv" / ".radarpose-stamps"
+    stamps = Path(sys.prefix) / ".radarpose-stamps"
     before = {p.name: p.read_text() for p in stamps.iterdir()}
     result = subprocess.run([sys.executable, str(REPO / "tools" / "setup_env.py")], capture_output=True,
                             text=True, timeout=120)
@@ -51,7 +51,7 @@ def test_every_rosdep_key_of_both_packages_resolves_for_jazzy_on_noble(tmp_path)
     rules = REPO.parent / "shared" / "vendor" / "rosdistro"
     if not rules.is_dir():  # a clone that is not beside shared/
         rules = Path("/work/shared/vendor/rosdistro")
-    rosdep = REPO / ".venv" / "bin" / "rosdep"
+    rosdep = Path(sys.prefix) / "bin" / "rosdep"
     if not (rules / "index-v4.yaml").exists() or not rosdep.exists():
         pytest.skip("the offline rosdistro rules or rosdep are not installed")
     (tmp_path / "sources").mkdir()

@@ -29,7 +29,10 @@ import sys
 from pathlib import Path
 
 ROOT = Path(__file__).resolve().parent.parent
-VENV = ROOT / ".venv"
+# RADARPOSE_VENV: another venv folder (`make test-apt` sets up .venv-apt), RADARPOSE_PINS: a file of pins
+# that replace requirements.txt's for the same packages (tools/ubuntu_noble_pins.txt: Ubuntu 24.04's).
+VENV = ROOT / os.environ.get("RADARPOSE_VENV", ".venv")
+PIN_OVERRIDES = Path(os.environ["RADARPOSE_PINS"]) if os.environ.get("RADARPOSE_PINS") else None
 STAMPS = VENV / ".radarpose-stamps"
 MSG_BUILD = VENV / "build" / "radarpose_msgs"
 LOG_DIR = VENV / "log"
@@ -100,16 +103,32 @@ def check_prerequisites() -> None:
 def create_venv() -> None:
     if venv_python().exists():
         return
-    print("setup: creating .venv", flush=True)
+    print(f"setup: creating {VENV.name}", flush=True)
     run([sys.executable, "-m", "venv", str(VENV)], "venv")
+
+
+def pinned_requirements(requirements: str, overrides: str) -> str:
+    """requirements.txt's text with the pins of the packages ``overrides`` names replaced by its pins."""
+    def name(line: str) -> str:
+        return re.split(r"[=<>!~\[; ]", line.strip(), maxsplit=1)[0].lower().replace("_", "-")
+
+    pins = {name(line): line.strip() for line in overrides.splitlines() if line.strip() and not line.startswith("#")}
+    lines = [pins.get(name(line), line) if line.strip() and not line.startswith("#") else line
+             for line in requirements.splitlines()]
+    return "\n".join(lines) + "\n"
 
 
 def install_requirements() -> None:
     requirements = ROOT / "requirements.txt"
-    key = digest([requirements])
+    key = digest([requirements] + ([PIN_OVERRIDES] if PIN_OVERRIDES else []))
     if up_to_date("requirements", key):
         return
-    print("setup: installing pinned requirements into .venv (ROS 2 Jazzy wheels, numpy, scipy, ...)", flush=True)
+    if PIN_OVERRIDES:
+        resolved = VENV / "requirements-resolved.txt"
+        resolved.write_text(pinned_requirements(requirements.read_text(), PIN_OVERRIDES.read_text()))
+        requirements = resolved
+    print(f"setup: installing pinned requirements into {VENV.name} (ROS 2 Jazzy wheels, numpy, scipy, ...)",
+          flush=True)
     run([str(venv_python()), "-m", "pip", "install", "--disable-pip-version-check", "-r", str(requirements)], "pip")
     mark_done("requirements", key)
     # New wheels bring new CMake exports to repair and invalidate the message build.
@@ -162,7 +181,7 @@ def repair_wheel_cmake_exports() -> None:
         cmake_file.write_text(fix_build_host_paths(text, paths))
         fixed += 1
     if fixed:
-        print(f"setup: repaired the build-host Python paths in {fixed} CMake exports inside .venv", flush=True)
+        print(f"setup: repaired the build-host Python paths in {fixed} CMake exports inside {VENV.name}", flush=True)
     mark_done("cmake-fix", "done")
 
 
@@ -181,7 +200,7 @@ def build_messages() -> None:
     key = digest(sources)
     if up_to_date("msgs", key):
         return
-    print("setup: generating and building radarpose_msgs (msg_defs/) into .venv", flush=True)
+    print(f"setup: generating and building radarpose_msgs (msg_defs/) into {VENV.name}", flush=True)
     build_interface_package(ROOT / "msg_defs", MSG_BUILD, "msgs")
     mark_done("msgs", key)
 
@@ -274,7 +293,7 @@ def install_ros_tools() -> None:
                                                                  ROOT / "tools" / "setup_env.py"])
     if up_to_date("ros-tools", key):
         return
-    print("setup: building composition_interfaces (launch_ros needs it) into .venv", flush=True)
+    print(f"setup: building composition_interfaces (launch_ros needs it) into {VENV.name}", flush=True)
     build_interface_package(interfaces, VENV / "build" / "composition_interfaces", "composition-interfaces")
     print("setup: installing ros2 launch / topic / param / node / run from ../shared/vendor/ros2-jazzy", flush=True)
     # Built from copies: the vendored sources stay untouched (pip builds local folders in place).
