@@ -47,6 +47,10 @@ def _ros2(*args: str, timeout: float = 30.0) -> subprocess.CompletedProcess:
 
 
 def _launch(name: str, *arguments: str) -> subprocess.Popen:
+    if name == "demo.launch.py":  # free ports for its fake card: the suite runs beside a live graph
+        from radarpose_ros.graph.demo import free_udp_port
+
+        arguments += (f"data_port:={free_udp_port('127.0.0.1')}", f"config_port:={free_udp_port('127.0.0.2')}")
     return subprocess.Popen([str(ROS2), "launch", "radarpose_ros", name, *arguments], stdout=subprocess.PIPE,
                             stderr=subprocess.STDOUT, text=True, env=_env(), start_new_session=True)
 
