@@ -29,6 +29,11 @@ TOPICS = {
     "/radar/skeleton": "radarpose_msgs/msg/Skeleton",
     "/radar/skeleton/markers": "visualization_msgs/msg/MarkerArray",
     "/ground_truth/skeleton": "radarpose_msgs/msg/Skeleton",
+    "/ground_truth/skeleton/markers": "visualization_msgs/msg/MarkerArray",
+    # Built while listened to (ros2 topic echo listens): the tracked people.
+    "/radar/skeletons": "radarpose_msgs/msg/SkeletonArray",
+    "/radar/people": "geometry_msgs/msg/PoseArray",
+    "/radar/skeletons/markers": "visualization_msgs/msg/MarkerArray",
     "/diagnostics": "diagnostic_msgs/msg/DiagnosticArray",
 }
 NODES = {"/dca1000_ingest", "/range_doppler", "/mvdr_pointcloud", "/pose_inference", "/sim_ground_truth",
