@@ -311,7 +311,7 @@ def test_people_score_counts_no_identity_switch_between_recordings():
     score = PeopleScore()
     a = _skeleton_at(2.0, 0.0)
     score.add([(0, a)], [(5, a)])
-    score.new_stream()  # the next session: person 0 is someone else, tracked as 9
+    score.new_stream()  # the next recording: person 0 is someone else, tracked as 9
     score.add([(0, a)], [(9, a)])
     score.add([(0, a)], [(9, a)])
     assert score.summary(1.0)["id_switches"] == 0

@@ -112,6 +112,9 @@ def skeleton_message(joints: np.ndarray, stamp_ns: int, frame_id: str, confidenc
 
 
 ROS_DISTRO = "jazzy"
+# The types our nodes publish reliably (the rest best effort): a bag records them with that QoS.
+RELIABLE_TYPES = {"radarpose_msgs/msg/Skeleton", "radarpose_msgs/msg/SkeletonArray",
+                  "visualization_msgs/msg/MarkerArray", "diagnostic_msgs/msg/DiagnosticArray"}
 
 
 def _mcap_string(text: str) -> bytes:

@@ -16,6 +16,7 @@ import dataclasses
 
 import numpy as np
 
+from radarpose_ros.core.dsp.detections import detection_fields
 from radarpose_ros.core.dsp.pipeline import PipelineParams, PoseStage, RawChain
 from radarpose_ros.core.radar.adc import raw_to_cube
 from radarpose_ros.core.radar.frame_fields import config_from_frame
@@ -50,18 +51,7 @@ class ProcessReport:
 def detections_message(detections, stamp: int, frame_id: str):
     """A rosbags radarpose_msgs/RadarDetections (snapshots row-major [detection][snapshot][channel])."""
     RadarDetections = message_class("radarpose_msgs/msg/RadarDetections")
-    snapshots = np.ascontiguousarray(detections.snapshots, dtype=np.complex64)
-    n, m, c = snapshots.shape if snapshots.ndim == 3 else (0, 0, len(detections.channel_azimuth_index))
-    return RadarDetections(
-        header=header(stamp, frame_id), frame_number=int(detections.frame_number),
-        channel_azimuth_index=detections.channel_azimuth_index.astype(np.int16),
-        channel_elevation_index=detections.channel_elevation_index.astype(np.int16),
-        wavelength_m=float(detections.wavelength_m), range_bin=detections.range_bin.astype(np.uint16),
-        doppler_bin=detections.doppler_bin.astype(np.int16), range_m=detections.range_m.astype(np.float32),
-        velocity_m_s=detections.velocity_m_s.astype(np.float32), snr_db=detections.snr_db.astype(np.float32),
-        power_db=detections.power_db.astype(np.float32), snapshots=m, channels=c,
-        snapshot_real=np.ascontiguousarray(snapshots.real).ravel(),
-        snapshot_imag=np.ascontiguousarray(snapshots.imag).ravel())
+    return RadarDetections(header=header(stamp, frame_id), **detection_fields(detections))
 
 
 def process_bag(bag: str, out: str, model, params: PipelineParams | None = None, storage: str = "mcap",

@@ -12,10 +12,7 @@ from __future__ import annotations
 import dataclasses
 from pathlib import Path
 
-from radarpose_ros.offline.bags import RELIABLE_QOS, SENSOR_QOS, BagError, BagWriter, message_class
-
-RELIABLE_TYPES = {"radarpose_msgs/msg/Skeleton", "radarpose_msgs/msg/SkeletonArray",
-                  "visualization_msgs/msg/MarkerArray", "diagnostic_msgs/msg/DiagnosticArray"}
+from radarpose_ros.offline.bags import RELIABLE_QOS, RELIABLE_TYPES, SENSOR_QOS, BagError, BagWriter, message_class
 
 
 @dataclasses.dataclass

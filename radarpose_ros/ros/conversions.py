@@ -253,23 +253,14 @@ def array_from_skeleton(msg: Skeleton) -> tuple[np.ndarray, np.ndarray]:
 # ---------------------------------------------------------------------------
 
 def detections_to_msg(detections: Detections, header: Header) -> RadarDetections:
-    """RadarDetections with snapshots laid out row-major [detection][snapshot][channel]."""
-    snapshots = np.ascontiguousarray(detections.snapshots, dtype=np.complex64)
-    n, m, c = snapshots.shape if snapshots.ndim == 3 else (0, 0, len(detections.channel_azimuth_index))
+    """RadarDetections with snapshots laid out row-major [detection][snapshot][channel] (core.dsp.detections)."""
+    from radarpose_ros.core.dsp.detections import detection_fields
+
     msg = RadarDetections()
     msg.header = header
-    msg.frame_number = int(detections.frame_number)
-    msg.channel_azimuth_index = _buffer("h", detections.channel_azimuth_index.astype(np.int16))
-    msg.channel_elevation_index = _buffer("h", detections.channel_elevation_index.astype(np.int16))
-    msg.wavelength_m = float(detections.wavelength_m)
-    msg.range_bin = _buffer("H", detections.range_bin.astype(np.uint16))
-    msg.doppler_bin = _buffer("h", detections.doppler_bin.astype(np.int16))
-    for name in ("range_m", "velocity_m_s", "snr_db", "power_db"):
-        setattr(msg, name, _buffer("f", getattr(detections, name).astype(np.float32)))
-    msg.snapshots = m
-    msg.channels = c
-    msg.snapshot_real = _buffer("f", np.ascontiguousarray(snapshots.real).ravel())
-    msg.snapshot_imag = _buffer("f", np.ascontiguousarray(snapshots.imag).ravel())
+    typecodes = {np.dtype(np.int16): "h", np.dtype(np.uint16): "H", np.dtype(np.float32): "f"}
+    for name, value in detection_fields(detections).items():
+        setattr(msg, name, _buffer(typecodes[value.dtype], value) if isinstance(value, np.ndarray) else value)
     return msg
 
 

@@ -18,12 +18,9 @@ from rclpy.node import Node
 from rclpy.qos import QoSProfile
 
 from radarpose_ros.offline.bags import RELIABLE_QOS as BAG_RELIABLE
+from radarpose_ros.offline.bags import RELIABLE_TYPES, BagError, BagWriter, read_raw
 from radarpose_ros.offline.bags import SENSOR_QOS as BAG_SENSOR
-from radarpose_ros.offline.bags import BagError, BagWriter, read_raw
 from radarpose_ros.ros.qos import RECORDER_QOS, RELIABLE_QOS, SENSOR_QOS
-
-RELIABLE_TYPES = {"radarpose_msgs/msg/Skeleton", "radarpose_msgs/msg/SkeletonArray",
-                  "visualization_msgs/msg/MarkerArray", "diagnostic_msgs/msg/DiagnosticArray"}
 
 
 def message_type(name: str):

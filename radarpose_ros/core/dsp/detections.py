@@ -101,3 +101,21 @@ class RangeDopplerFrontEnd:
             channel_azimuth_index=self.azimuth_index, channel_elevation_index=self.elevation_index,
             wavelength_m=self.config.wavelength_m,
         )
+
+
+def detection_fields(detections: Detections) -> dict:
+    """The fields of a radarpose_msgs/RadarDetections (any message class) but the header, as typed NumPy
+    arrays and numbers; snapshots row-major [detection][snapshot][channel] as snapshot_real/_imag."""
+    snapshots = np.ascontiguousarray(detections.snapshots, dtype=np.complex64)
+    _, m, c = snapshots.shape if snapshots.ndim == 3 else (0, 0, len(detections.channel_azimuth_index))
+    return {
+        "frame_number": int(detections.frame_number),
+        "channel_azimuth_index": detections.channel_azimuth_index.astype(np.int16),
+        "channel_elevation_index": detections.channel_elevation_index.astype(np.int16),
+        "wavelength_m": float(detections.wavelength_m), "range_bin": detections.range_bin.astype(np.uint16),
+        "doppler_bin": detections.doppler_bin.astype(np.int16), "range_m": detections.range_m.astype(np.float32),
+        "velocity_m_s": detections.velocity_m_s.astype(np.float32), "snr_db": detections.snr_db.astype(np.float32),
+        "power_db": detections.power_db.astype(np.float32), "snapshots": int(m), "channels": int(c),
+        "snapshot_real": np.ascontiguousarray(snapshots.real).ravel(),
+        "snapshot_imag": np.ascontiguousarray(snapshots.imag).ravel(),
+    }
