@@ -1,10 +1,11 @@
 #!/usr/bin/env bash
 # Training sessions of config/models/pose_motion.onnx (docs/models.md, "Shipped: pose_motion.onnx").
-#   tools/make_pose_motion_data.sh OUT_DIR FIRST_SEED COUNT
+#   tools/make_pose_motion_data.sh OUT_DIR FIRST_SEED COUNT [mixed|study|procedural]
 # Session s (seed s, group s) is randomised (room, furniture, multipath, mounting, channel residue, noise,
 # body, clothing: core.sim.scene.randomised_spec) and drives its person by, in turn:
 #   a training motion-capture clip (never a held-out person's: benchmarks/bench_generalisation.py),
-#   the study's poses with everyday ones, or random poses.
+#   the study's poses with everyday ones, or random poses;
+# 'study': the study's poses and arms down; 'procedural': bending, crouching or all of core.sim.procedural.
 # 12 s each; one process per call (run two calls side by side on two cores).
 set -euo pipefail
 out=$1; first=$2; count=$3; mode=${4:-mixed}
@@ -18,6 +19,9 @@ for ((s = first; s < first + count; s++)); do
   [[ -e $target ]] && continue
   if [[ $mode == study ]]; then
     source=(--poses "star,arms_raised,left_arm_extension,right_arm_extension,freeze,neutral")
+  elif [[ $mode == procedural ]]; then
+    kinds=(bend crouch mixed)
+    source=(--motion "procedural:${kinds[$((s % 3))]}")
   else case $((s % 5)) in
     0|1|2) source=(--motion "$mocap/${clips[$(( (s / 5 * 3 + s % 5) % ${#clips[@]} ))]}.npz") ;;
     3) source=(--poses "$poses") ;;

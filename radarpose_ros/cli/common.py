@@ -143,8 +143,9 @@ def add_scene_arguments(parser: argparse.ArgumentParser, duration_help: str, dur
                         help="first-order floor-bounce multipath (default: on with --randomise, else off)")
     parser.add_argument("--no-room", action="store_true", help="no walls, floor or furniture (free space)")
     parser.add_argument("--motion", action="append", default=[], metavar="CLIP",
-                        help="a motion-capture clip (.npz in the format of ../shared/data/mocap) or a folder of "
-                             "them: person k follows clip k (repeatable; replaces --poses)")
+                        help="a motion-capture clip (.npz in the format of ../shared/data/mocap), a folder of "
+                             "them, or procedural:bend|crouch|turn|mixed (bending, crouching, turning, made for "
+                             "the session): person k follows clip k (repeatable; replaces --poses)")
     parser.add_argument("--crossing", action="store_true",
                         help="with --motion: the people (up to 3) walk across the view in depth bands 0.8 m apart, "
                              "in alternate directions, passing each other (tracking tests)")
@@ -184,7 +185,7 @@ def scene_spec(args: argparse.Namespace, seed: int):
         if not (math.isfinite(value) and value >= 0):
             raise ValueError(f"--{name.replace('_', '-')} must be 0 or more")
     motions = tuple(args.motion)
-    load_clips(motions)  # a bad clip is one error before anything is simulated
+    load_clips(motions, 1.0)  # a bad clip is one error before anything is simulated
     if args.crossing and not motions:
         raise ValueError("--crossing needs --motion clips for the people to walk")
     if args.randomise:

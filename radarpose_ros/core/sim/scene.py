@@ -246,7 +246,7 @@ class SimulatedScene:
         if room is not None and room.radar_height_m != self.mounting.height_m:
             room = dataclasses.replace(room, radar_height_m=self.mounting.height_m)
         floor_z = -self.mounting.height_m
-        clips = load_clips(spec.motions) if spec.motions else []
+        clips = load_clips(spec.motions, spec.duration_s, spec.seed) if spec.motions else []
         if spec.crossing and not clips:
             raise ValueError("crossing needs motion clips (motions) for the people to walk")
         if clips and spec.crossing:
