@@ -13,7 +13,15 @@ from radarpose_ros.core.pose.skeleton import JOINT_INDEX
 from radarpose_ros.core.radar.config import load_cfg
 from radarpose_ros.core.radar.mounting import Mounting, MountingError
 from radarpose_ros.core.sim.body import POSES, RANDOM_POSE, MotionSequence, kinematics, random_pose
-from radarpose_ros.core.sim.motion import STUDY_FROM_CLIP, ClipPerson, MotionClip, MotionClipError, load_clips
+from radarpose_ros.core.sim.motion import (
+    CLIP_JOINTS,
+    STUDY_FROM_CLIP,
+    ClipPerson,
+    MotionClip,
+    MotionClipError,
+    load_clips,
+)
+from radarpose_ros.core.sim.procedural import NOMINAL_STATURE_M, PROCEDURAL_KINDS, procedural_clip
 from radarpose_ros.core.sim.scene import SceneSpec, SimulatedScene, randomised_spec
 
 
@@ -256,3 +264,66 @@ def test_sim_ground_truth_follows_a_clip_as_the_fake_card_does(ros_context, conf
         node.destroy_node()
     joints, _ = array_from_skeleton(received[0])
     np.testing.assert_allclose(joints, truths[0].joints, atol=1e-5)
+
+
+@pytest.mark.parametrize("kind", PROCEDURAL_KINDS)
+def test_procedural_clips_keep_their_bones_and_feet_and_load_like_motion_capture(tmp_path, kind):
+    clip = procedural_clip(f"procedural:{kind}", 20.0, seed=4)
+    joints = clip.joints
+    j = {name: k for k, name in enumerate(CLIP_JOINTS)}
+    for a, b in (("right_hip", "right_knee"), ("left_knee", "left_ankle"), ("right_shoulder", "right_elbow"),
+                 ("left_elbow", "left_wrist"), ("right_hip", "left_hip"), ("pelvis", "neck")):
+        length = np.linalg.norm(joints[:, j[a]] - joints[:, j[b]], axis=1)
+        assert np.ptp(length) < 1e-6, (a, b)
+    ankles = joints[:, [j["right_ankle"], j["left_ankle"]], 2]
+    assert np.allclose(ankles, ankles[0, 0])  # feet stay on the floor
+    assert joints[:, :, 2].min() > 0.0  # nothing goes through it
+    # The clip's stature is the body's (upright stretches alternate with the other postures).
+    assert abs(clip.stature_m - NOMINAL_STATURE_M) < 0.04
+    # Written in the format of ../shared/data/mocap, it loads (speeds, shapes) as motion capture does.
+    np.savez(tmp_path / "clip.npz", joints=joints, fps=np.float64(clip.fps), joint_names=np.array(CLIP_JOINTS),
+             category=np.array(kind))
+    loaded = MotionClip.load(tmp_path / "clip.npz")
+    np.testing.assert_array_equal(loaded.joints, joints)
+    # The same seed gives the same clip; another seed another one.
+    np.testing.assert_array_equal(procedural_clip(f"procedural:{kind}", 20.0, seed=4).joints, joints)
+    assert not np.allclose(procedural_clip(f"procedural:{kind}", 20.0, seed=5).joints, joints)
+    head = joints[:, j["head"], 2]
+    pelvis = joints[:, j["pelvis"], 2]
+    if kind == "bend":
+        assert head.min() < 0.85 and np.ptp(pelvis) < 0.35  # bending at the hips, not squatting
+    if kind == "crouch":
+        assert pelvis.max() - pelvis.min() > 0.3
+    if kind == "turn":
+        assert head.min() > 1.4
+
+
+def test_a_simulated_person_bends_and_the_cloud_follows(config):
+    from radarpose_ros.core.dsp.pipeline import RawChain
+    from radarpose_ros.core.radar.adc import raw_to_cube
+
+    scene = SimulatedScene(config, SceneSpec(duration_s=12.0, seed=2, motions=("procedural:bend",)))
+    person = scene.people[0]
+    assert isinstance(person, ClipPerson) and person.label == "bend"
+    chain = RawChain()
+    heads, tops = [], []
+    for index in range(0, scene.frames, 3):
+        words, truths = scene.frame(index)
+        np.testing.assert_allclose(truths[0].joints, person.placement.apply(
+            person.clip.at(scene.frame_time_s(index))[STUDY_FROM_CLIP], person.clip), atol=1e-9)
+        cloud = chain.cloud(raw_to_cube(words, config), config, index)
+        if index >= 9 and len(cloud) > 50:
+            heads.append(truths[0].joints[JOINT_INDEX["head"], 2])
+            tops.append(np.percentile(cloud["z"], 95))
+    heads, tops = np.array(heads), np.array(tops)
+    assert heads.min() < -0.2 < heads.max()  # the head goes from standing height (0.6 m) to below 0.8 m over the floor
+    upright, bent = heads > np.percentile(heads, 70), heads < np.percentile(heads, 30)
+    assert tops[bent].mean() < tops[upright].mean() - 0.2  # the cloud's top comes down with the head
+
+
+def test_an_unknown_procedural_motion_is_one_line(tmp_path):
+    result = subprocess.run([sys.executable, "-m", "radarpose_ros.cli", "simulate", "--out", str(tmp_path / "b"),
+                             "--motion", "procedural:cartwheel"], capture_output=True, text=True, cwd=REPO)
+    assert result.returncode == 2
+    assert result.stderr.strip().count("\n") == 0 and "procedural:bend" in result.stderr
+    assert "Traceback" not in result.stderr

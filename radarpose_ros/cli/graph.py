@@ -47,8 +47,6 @@ def _run(args: argparse.Namespace) -> int:
 
 
 def _fake_dca(args: argparse.Namespace) -> int:
-    import time
-
     from radarpose_ros.core.dca1000.fake_card import FakeDca1000, Impairments
     from radarpose_ros.core.radar.adc_bin import AdcBinError, bin_file_source
     from radarpose_ros.core.radar.test_pattern import pattern_frame_source
@@ -92,16 +90,21 @@ def _fake_dca(args: argparse.Namespace) -> int:
                            frame_spread_s=config.active_frame_time_s if args.spread == "active" else 0.0)
     except OSError as error:
         raise CliError(f"cannot bind {args.bind_ip}:{args.config_port}: {error.strerror}")
-    # Ctrl-C and SIGTERM stop the card cleanly, also when started in the background (SIGINT ignored then).
-    import signal
+    # Ctrl-C and SIGTERM stop the card cleanly, also when started in the background (SIGINT ignored then);
+    # a second one does not interrupt the clean-up.
+    from radarpose_ros.graph.signals import interrupt_once, on_signals
 
-    def interrupt(signum, frame):
-        for sig in (signal.SIGINT, signal.SIGTERM):  # one stop is enough: a second signal must not
-            signal.signal(sig, signal.SIG_IGN)       # interrupt the clean-up below
-        raise KeyboardInterrupt
+    with on_signals(interrupt_once):
+        _run_fake_card(fake, args, config, period)
+        print(f"fake DCA1000: sent {fake.frames_sent} frames, {fake.packets_sent} packets", flush=True)
+        if args.print_commands:
+            print("commands: " + " ".join(f"0x{code:02X}" for code in fake.commands), flush=True)
+    return 0
 
-    for sig in (signal.SIGINT, signal.SIGTERM):
-        signal.signal(sig, interrupt)
+
+def _run_fake_card(fake, args: argparse.Namespace, config, period: float) -> None:
+    import time
+
     fake.start()
     print(f"fake DCA1000 on {args.bind_ip}:{args.config_port}, streaming {config.bytes_per_frame} bytes/frame at "
           f"{1 / period:.2f} frames/s to {args.host_ip}:{args.data_port} "
@@ -117,10 +120,6 @@ def _fake_dca(args: argparse.Namespace) -> int:
         fake.close()
         if args.ledger:
             fake.write_ledger(args.ledger)
-    print(f"fake DCA1000: sent {fake.frames_sent} frames, {fake.packets_sent} packets", flush=True)
-    if args.print_commands:
-        print("commands: " + " ".join(f"0x{code:02X}" for code in fake.commands), flush=True)
-    return 0
 
 
 

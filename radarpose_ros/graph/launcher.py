@@ -26,6 +26,7 @@ import time
 from typing import Callable, Mapping, Sequence
 
 from radarpose_ros.core.errors import RadarposeError
+from radarpose_ros.graph.signals import ignores_sigint, on_signals
 
 
 @dataclasses.dataclass
@@ -100,21 +101,9 @@ _LIBC = _libc() if sys.platform.startswith("linux") else None
 SIGINT_POLL_S = 0.05  # while stopping: how often a child that still ignores SIGINT is looked at again
 
 
-def _ignores_sigint(pid: int) -> bool:
-    """Whether process ``pid`` ignores SIGINT now (Linux: its SigIgn mask; elsewhere: assumed not)."""
-    try:
-        with open(f"/proc/{pid}/status") as status:
-            for line in status:
-                if line.startswith("SigIgn:"):
-                    return bool(int(line.split()[1], 16) >> (signal.SIGINT - 1) & 1)
-    except (OSError, ValueError):
-        pass
-    return False
-
-
 def _child_setup(cpus: frozenset[int] | None, parent: int) -> Callable[[], None]:
     """What a child runs between fork and exec: SIGTERM when the launcher dies, its CPUs, and SIGINT ignored
-    until the child installs its own handler (run_nodes, startup.catch_stop_signals, the fake card and the
+    until the child installs its own handler (run_nodes, signals.catch_stop_signals, the fake card and the
     recorder all do): a stop that reaches it while the interpreter itself starts (site, .pth files) would
     otherwise end it with a "Fatal Python error" traceback. ``_stop_all`` sends the SIGINT once it listens."""
 
@@ -202,50 +191,26 @@ class Launcher:
         """Start, watch until ``duration_s`` passes (forever when None), stop. Ctrl-C, SIGTERM and SIGHUP
         stop too (from the main thread only: elsewhere the caller's handlers stay)."""
         deadline = None if duration_s is None else time.monotonic() + duration_s
-        previous = self._install_handlers()
-        try:
-            self.start()
-            while deadline is None or time.monotonic() < deadline:
-                time.sleep(poll_s)
-                self.poll()
-                if tick is not None:
-                    tick()
-        except (KeyboardInterrupt, StopRequested) as reason:
-            self.log("interrupted" if isinstance(reason, KeyboardInterrupt) else f"{reason}: stopping the graph")
-        finally:
-            self._stopping()
-            try:
-                self.stop()
-            finally:
-                for sig, handler in previous.items():
-                    signal.signal(sig, handler)
-
-    @staticmethod
-    def _install_handlers() -> dict:
-        import threading
-
-        if threading.current_thread() is not threading.main_thread():
-            return {}
 
         def stop_requested(signum, frame) -> None:
             raise StopRequested(signal.Signals(signum).name)
 
-        previous = {signal.SIGINT: signal.getsignal(signal.SIGINT)}
-        previous.update({sig: signal.signal(sig, stop_requested) for sig in (signal.SIGTERM, signal.SIGHUP)})
-        return previous
-
-    def _stopping(self) -> None:
-        """While the graph stops: a further Ctrl-C or SIGTERM is said, and the stop goes on."""
-        import threading
-
-        if threading.current_thread() is not threading.main_thread():
-            return
-
-        def noted(signum, frame) -> None:
+        def noted(signum, frame) -> None:  # while the graph stops: a further stop is said, and the stop goes on
             self.log(f"{signal.Signals(signum).name} while stopping: the nodes are being stopped already")
 
-        for sig in (signal.SIGINT, signal.SIGTERM, signal.SIGHUP):
-            signal.signal(sig, noted)
+        with on_signals(stop_requested, (signal.SIGTERM, signal.SIGHUP)):  # Ctrl-C: Python's KeyboardInterrupt
+            try:
+                self.start()
+                while deadline is None or time.monotonic() < deadline:
+                    time.sleep(poll_s)
+                    self.poll()
+                    if tick is not None:
+                        tick()
+            except (KeyboardInterrupt, StopRequested) as reason:
+                self.log("interrupted" if isinstance(reason, KeyboardInterrupt) else f"{reason}: stopping the graph")
+            finally:
+                with on_signals(noted, (signal.SIGINT, signal.SIGTERM, signal.SIGHUP)):
+                    self.stop()
 
     def stop(self) -> dict[str, int | None]:
         """Stop the nodes, then the other processes: a fake DCA1000 still answers the ingest node's
@@ -266,7 +231,7 @@ class Launcher:
             for name, process in list(pending.items()):
                 if process.poll() is not None:
                     del pending[name]
-                elif not _ignores_sigint(process.pid):
+                elif not ignores_sigint(process.pid):
                     process.send_signal(signal.SIGINT)
                     del pending[name]
             if not pending or time.monotonic() >= deadline:

@@ -2,13 +2,13 @@
 of that name).
 
 This package is imported before a node module's own imports. When the process was started to run a
-node, stop signals are caught from here on (radarpose_ros.graph.startup): a stop during start-up ends the
+node, stop signals are caught from here on (radarpose_ros.graph.signals): a stop during start-up ends the
 node cleanly instead of with a KeyboardInterrupt traceback.
 """
 import os as _os
 import sys as _sys
 
-from radarpose_ros.graph.startup import catch_stop_signals as _catch_stop_signals
+from radarpose_ros.graph.signals import catch_stop_signals as _catch_stop_signals
 
 _NODE_NAMES = {name[:-3] for name in _os.listdir(_os.path.dirname(__file__))
                if name.endswith(".py") and name != "__init__.py"}

@@ -2,7 +2,6 @@
 from __future__ import annotations
 
 import os
-import signal
 import sys
 import threading
 from typing import Callable
@@ -14,7 +13,7 @@ from rclpy.signals import SignalHandlerOptions
 
 from radarpose_ros.core.errors import RadarposeError
 from radarpose_ros.core.radar.config import ConfigError
-from radarpose_ros.graph.startup import STOP_REQUESTED
+from radarpose_ros.graph.signals import STOP_REQUESTED, on_signals
 from radarpose_ros.ros.dds import use_graph_dds_profile
 from radarpose_ros.ros.params import ParameterError
 
@@ -41,21 +40,23 @@ def run_nodes(factories: list[Callable[[], Node]], args: list[str] | None = None
     """
     stop = threading.Event()
     failure: list[str] = []
+    with on_signals(lambda signum, frame: stop.set()):
+        if STOP_REQUESTED.is_set():  # stopped while still importing (radarpose_ros.graph.signals): nothing to stop
+            return 0
+        try:
+            use_graph_dds_profile()
+        except ValueError as error:
+            print(f"[FATAL] {error}", file=sys.stderr, flush=True)
+            return 1
+        code = _spin_nodes(factories, args, threads, stop_when, stop, failure)
+    if failure:
+        print(f"[FATAL] the executor stopped: {failure[0]}", file=sys.stderr, flush=True)
+        code = 1
+    return code
 
-    def request_stop(signum, frame) -> None:
-        stop.set()
 
-    # Installed explicitly: a process started in the background inherits SIGINT ignored.
-    previous = {sig: signal.signal(sig, request_stop) for sig in (signal.SIGINT, signal.SIGTERM)}
-    if STOP_REQUESTED.is_set():  # stopped while still importing (radarpose_ros.graph.startup): nothing to stop
-        for sig, handler in previous.items():
-            signal.signal(sig, handler)
-        return 0
-    try:
-        use_graph_dds_profile()
-    except ValueError as error:
-        print(f"[FATAL] {error}", file=sys.stderr, flush=True)
-        return 1
+def _spin_nodes(factories, args, threads: int, stop_when, stop: threading.Event, failure: list[str]) -> int:
+    """run_nodes's part between rclpy.init and rclpy.try_shutdown; returns its exit code so far."""
     rclpy.init(args=args, signal_handler_options=SignalHandlerOptions.NO)
     nodes: list[Node] = []
     code = 0
@@ -104,12 +105,8 @@ def run_nodes(factories: list[Callable[[], Node]], args: list[str] | None = None
         for node in nodes:
             node.destroy_node()
         rclpy.try_shutdown()
-        for sig, handler in previous.items():
-            signal.signal(sig, handler)
-    if failure:
-        print(f"[FATAL] the executor stopped: {failure[0]}", file=sys.stderr, flush=True)
-        code = 1
     return code
+
 
 
 EXECUTOR_ENV = "RADARPOSE_EXECUTOR"
