@@ -25,11 +25,11 @@ import threading
 import time
 
 import numpy as np
-import scipy.fft
 from radarpose_msgs.msg import RadarFrame, Skeleton, SkeletonArray
 from rclpy.node import Node
 from sensor_msgs.msg import PointCloud2
 
+from radarpose_ros.core.dsp.range_doppler import strongest_range_m
 from radarpose_ros.core.pose.metrics import PeopleScore, joint_errors
 from radarpose_ros.core.radar.adc import raw_to_cube
 from radarpose_ros.core.timesync import stamp_ns, time_ns
@@ -106,8 +106,7 @@ class AdcMonitorNode(Node):
             self.bad_frames += 1
             self.get_logger().warning(f"frame {msg.frame_number} rejected: {error}", throttle_duration_sec=5.0)
             return
-        profile = np.abs(scipy.fft.fft(cube, axis=-1)).sum(axis=(0, 1))
-        self.last_range_m = float(np.argmax(profile[1:]) + 1) * config.range_resolution_m
+        self.last_range_m = strongest_range_m(cube, config)
         self.frames += 1
         self._window_frames += 1
         self.lost_bytes += msg.lost_bytes

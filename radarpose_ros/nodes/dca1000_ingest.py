@@ -9,8 +9,6 @@ are counted and ignored, as are malformed ones.
 """
 from __future__ import annotations
 
-import os
-import socket
 import threading
 import time
 import traceback
@@ -21,7 +19,7 @@ from rclpy.node import Node
 from radarpose_ros.core.dca1000.assembler import AssembledFrame, FrameAssembler
 from radarpose_ros.core.dca1000.client import Dca1000Client
 from radarpose_ros.core.dca1000.protocol import CONFIG_PORT, DATA_PORT, MAX_PAYLOAD_BYTES, DcaError
-from radarpose_ros.core.dca1000.receiver import StreamReceiver
+from radarpose_ros.core.dca1000.receiver import StreamReceiver, is_ipv4, kernel_udp_drops, open_data_socket
 from radarpose_ros.core.dca1000.udp_batch import ipv4_word, name_this_thread
 from radarpose_ros.core.radar.config import IqOrder, load_cfg
 from radarpose_ros.paths import DEFAULT_RADAR_CFG, config_path
@@ -33,29 +31,6 @@ from radarpose_ros.ros.spin import NodeStartError, run_nodes
 from radarpose_ros.topics import Topic
 
 
-def kernel_udp_drops(sock: socket.socket) -> int | None:
-    """Datagrams the kernel dropped for this socket (receive buffer full), from /proc/net/udp."""
-    try:
-        inode = os.fstat(sock.fileno()).st_ino
-        with open("/proc/net/udp") as table:
-            next(table)
-            for line in table:
-                fields = line.split()
-                if len(fields) >= 13 and int(fields[9]) == inode:
-                    return int(fields[12])
-    except (OSError, ValueError, StopIteration):
-        return None
-    return None
-
-
-def _is_ipv4(text: str) -> bool:
-    """A dotted-quad IPv4 address (no host names: the node binds and filters by address)."""
-    try:
-        return socket.inet_aton(text) is not None and text.count(".") == 3
-    except OSError:
-        return False
-
-
 class Dca1000IngestNode(Node):
     def __init__(self, **kwargs):
         super().__init__("dca1000_ingest", **kwargs)
@@ -65,7 +40,7 @@ class Dca1000IngestNode(Node):
         self._host_ip = p.declare("host_ip", "192.168.33.30", "local address to receive on (the host's DCA1000 NIC)")
         self._dca_ip = p.declare("dca_ip", "192.168.33.180", "the DCA1000's address; data from others is ignored")
         for name, value in (("host_ip", self._host_ip), ("dca_ip", self._dca_ip)):
-            if not _is_ipv4(value):
+            if not is_ipv4(value):
                 raise ParameterError(f"parameter '{name}': {value!r} is not an IPv4 address such as 192.168.33.30 "
                                      "(the DCA1000 speaks IPv4 only)")
         data_port = p.declare("data_port", DATA_PORT, "UDP port of the ADC data stream", range=(1, 65535))
@@ -121,21 +96,16 @@ class Dca1000IngestNode(Node):
         self.dropped_frames = 0
         self._rate_window: list[tuple[float, int, int]] = [(time.monotonic(), 0, 0)]
 
-        self._socket = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
-        self._socket.setsockopt(socket.SOL_SOCKET, socket.SO_RCVBUF, receive_buffer)
-        granted = self._socket.getsockopt(socket.SOL_SOCKET, socket.SO_RCVBUF) // 2  # Linux reports double
+        try:
+            self._socket, granted = open_data_socket(self._host_ip, data_port, receive_buffer)
+        except OSError as error:
+            raise NodeStartError(f"cannot receive on {self._host_ip}:{data_port}: {error.strerror} "
+                                 "(set host_ip to an address of this machine, or free the port)") from None
         self.receive_buffer_bytes = granted
         if granted < receive_buffer:
             self.get_logger().warning(
                 f"the kernel capped the UDP receive buffer at {granted} bytes (asked {receive_buffer}); "
                 f"raise net.core.rmem_max (sysctl -w net.core.rmem_max={receive_buffer}) to avoid drops")
-        try:
-            self._socket.bind((self._host_ip, data_port))
-        except OSError as error:
-            self._socket.close()
-            raise NodeStartError(f"cannot receive on {self._host_ip}:{data_port}: {error.strerror} "
-                                 "(set host_ip to an address of this machine, or free the port)") from None
-        self._socket.setblocking(False)
         self._receiver = StreamReceiver(self._socket, ipv4_word(self._dca_ip), self._assembler, gather=gather,
                                         stale_timeout_s=stale_s)
 

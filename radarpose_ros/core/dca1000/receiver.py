@@ -23,6 +23,7 @@ wrong estimate costs only wake-ups or a little time.
 """
 from __future__ import annotations
 
+import os
 import socket
 import time
 
@@ -36,6 +37,45 @@ from radarpose_ros.core.dca1000.protocol import (
     data_packet_headers,
 )
 from radarpose_ros.core.dca1000.udp_batch import BatchReceiver
+
+
+def open_data_socket(host_ip: str, port: int, receive_buffer_bytes: int) -> tuple[socket.socket, int]:
+    """(A non-blocking UDP socket bound to host_ip:port, the receive buffer the kernel granted, bytes).
+    Raises OSError (closed socket) when it cannot bind."""
+    sock = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
+    try:
+        sock.setsockopt(socket.SOL_SOCKET, socket.SO_RCVBUF, receive_buffer_bytes)
+        granted = sock.getsockopt(socket.SOL_SOCKET, socket.SO_RCVBUF) // 2  # Linux reports double
+        sock.bind((host_ip, port))
+    except OSError:
+        sock.close()
+        raise
+    sock.setblocking(False)
+    return sock, granted
+
+
+def kernel_udp_drops(sock: socket.socket) -> int | None:
+    """Datagrams the kernel dropped for this socket (receive buffer full), from /proc/net/udp; None where
+    that table is not readable (not Linux) or does not list the socket."""
+    try:
+        inode = os.fstat(sock.fileno()).st_ino
+        with open("/proc/net/udp") as table:
+            next(table)
+            for line in table:
+                fields = line.split()
+                if len(fields) >= 13 and int(fields[9]) == inode:
+                    return int(fields[12])
+    except (OSError, ValueError, StopIteration):
+        return None
+    return None
+
+
+def is_ipv4(text: str) -> bool:
+    """A dotted-quad IPv4 address (no host names: the ingest binds and filters by address)."""
+    try:
+        return socket.inet_aton(text) is not None and text.count(".") == 3
+    except OSError:
+        return False
 
 
 def next_wake_s(now_s: float, newest: tuple[int, float] | None, last_frame_start_s: float | None,

@@ -149,6 +149,13 @@ def _fft_in_place(x: np.ndarray, axis: int) -> None:
         x[...] = result
 
 
+def strongest_range_m(cube: np.ndarray, config: RadarConfig) -> float:
+    """The range (m) of the strongest return of a raw cube [chirps, channels, samples], the zero bin left
+    out: the magnitude of every chirp's and channel's range FFT, summed (a quick check of a stream)."""
+    profile = np.abs(scipy.fft.fft(cube, axis=-1)).sum(axis=tuple(range(cube.ndim - 1)))
+    return float(np.argmax(profile[1:]) + 1) * config.range_resolution_m
+
+
 def power_db(power: np.ndarray) -> np.ndarray:
     """10 log10 of a power map, with a floor instead of -inf."""
     return (10.0 * np.log10(np.maximum(power, 1e-12))).astype(np.float32)
