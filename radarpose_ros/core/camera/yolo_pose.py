@@ -50,6 +50,7 @@ class Letterbox:
     pad_y: float
 
     def to_original(self, x: np.ndarray, y: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        """Pixel coordinates in the letterboxed network input -> in the original image (same shapes)."""
         return (x - self.pad_x) / self.scale, (y - self.pad_y) / self.scale
 
 
@@ -170,6 +171,8 @@ class YoloPoseDetector:
         self.iou_threshold = iou_threshold
 
     def detect(self, rgb: np.ndarray) -> list[PersonDetection]:
+        """The people in one RGB image [H, W, 3] uint8: boxes and 17 COCO keypoints in its pixels, after
+        the score threshold and non-maximum suppression."""
         tensor, box = letterbox(rgb, self.size)
         output = self.session.run(None, {self.input_name: tensor})[0]
         return decode(output, box, self.score_threshold, self.iou_threshold)

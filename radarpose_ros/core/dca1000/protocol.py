@@ -107,6 +107,7 @@ class DcaCommandFailed(DcaError):
 # ---------------------------------------------------------------------------
 
 def encode_command(code: Command | int, payload: bytes = b"") -> bytes:
+    """A configuration-port command datagram: header, code, payload length, payload, footer (little endian)."""
     if len(payload) > 0xFFFF:
         raise ValueError("command payload too long")
     return _COMMAND_HEAD.pack(HEADER, int(code), len(payload)) + payload + struct.pack("<H", FOOTER)
@@ -128,6 +129,7 @@ def decode_command(data: bytes) -> tuple[int, bytes]:
 
 
 def encode_response(code: Command | int, status: int = 0) -> bytes:
+    """The card's answer to a command (``status`` 0 = success), as the fake card sends it."""
     return _RESPONSE.pack(HEADER, int(code), status & 0xFFFF, FOOTER)
 
 
@@ -238,6 +240,8 @@ def data_packet_headers(packets: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
 
 
 def encode_data_packet(sequence: int, byte_count: int, payload: bytes | memoryview) -> bytes:
+    """A data-port datagram: 4-byte sequence number, 6-byte count of the stream's bytes before this
+    payload, the payload."""
     return _SEQUENCE.pack(sequence) + byte_count.to_bytes(6, "little") + bytes(payload)
 
 

@@ -76,6 +76,8 @@ class ChannelCalibration:
     # --- TI's .cfg line ---
     @classmethod
     def from_ti_args(cls, args: list[str], where: str = TI_COMMAND) -> "ChannelCalibration":
+        """The arguments of a .cfg's compRangeBiasAndRxChanPhase line (the range bias in m, then a re/im
+        pair per virtual channel, TX1's RX1-RX4 first: TI's order) as a calibration; CalibrationError names a bad one."""
         if len(args) != 1 + 2 * PAIRS:
             raise CalibrationError(f"{where}: {TI_COMMAND} takes the range bias and {PAIRS} re/im pairs "
                                    f"({1 + 2 * PAIRS} numbers), got {len(args)}")

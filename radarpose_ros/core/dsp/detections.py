@@ -78,6 +78,8 @@ class RangeDopplerFrontEnd:
         self.power_map: np.ndarray | None = None
 
     def process(self, cube: np.ndarray, frame_number: int) -> Detections:
+        """One raw cube [chirp loops, virtual channels, samples] complex -> its CFAR detections with their
+        snapshots over the last frames (``power_map`` keeps the frame's summed power map)."""
         # The map goes straight into its slot of the snapshot history (no copy).
         _, power = self.processor.process(cube, out=self._history[self._frames_seen % self.params.snapshots])
         self._frames_seen += 1

@@ -321,10 +321,13 @@ class RawChain:
         return list(self.front.processor.warnings) if self.front is not None else []
 
     def detections(self, cube: np.ndarray, config: RadarConfig, frame_number: int) -> Detections:
+        """A raw cube [loops, channels, samples] of a frame made with ``config`` -> its detections (what
+        range_doppler publishes); a new config starts a new front end."""
         front, _ = self.front_end_for(config)
         return front.process(cube, frame_number)
 
     def cloud(self, cube: np.ndarray, config: RadarConfig, frame_number: int) -> np.ndarray:
+        """A raw cube -> the window's cloud (CLOUD_DTYPE points in radar_link, what mvdr_pointcloud publishes)."""
         return self.clouds.push(self.detections(cube, config, frame_number))
 
 
@@ -469,6 +472,8 @@ class PeopleStage:
         return self._whole.dropped_points
 
     def push(self, stamp_ns: int, cloud: np.ndarray) -> list[PersonEstimate]:
+        """One window's cloud (radar_link) -> the tracked people measured in this frame (at most
+        ``max_people``, in the tracker's order), each with its track and its skeleton from its own points."""
         from radarpose_ros.core.pose.people import segment
 
         if self.max_people == 0:

@@ -51,6 +51,7 @@ class RegionOfInterest:
     z: tuple[float, float] = (-1.0, 2.0)
 
     def contains(self, points: np.ndarray) -> np.ndarray:
+        """[N] bool: which points (fields x, y, z, m) are inside the box, bounds included."""
         return ((points["x"] >= self.x[0]) & (points["x"] <= self.x[1]) & (points["y"] >= self.y[0])
                 & (points["y"] <= self.y[1]) & (points["z"] >= self.z[0]) & (points["z"] <= self.z[1]))
 

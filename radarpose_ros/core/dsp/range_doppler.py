@@ -100,10 +100,12 @@ class RangeDopplerProcessor:
 
     @property
     def range_m(self) -> np.ndarray:
+        """[range bins] the range of every bin of the map, m."""
         return np.arange(self.range_fft) * self.range_bin_m
 
     @property
     def velocity_m_s(self) -> np.ndarray:
+        """[Doppler bins] the radial velocity of every bin of the map (zero in the middle), m/s, positive away."""
         return (np.arange(self.doppler_bins) - self.doppler_offset) * self.velocity_bin_m_s
 
     def process(self, cube: np.ndarray, out: np.ndarray | None = None) -> tuple[np.ndarray, np.ndarray]:

@@ -32,11 +32,13 @@ def joint_errors(predicted, truth) -> np.ndarray:
 
 
 def mpjpe(predicted, truth, valid=None) -> float:
+    """Mean per-joint position error, m (thesis eq. 3.9): [frames, 13, 3] each, ``valid`` [frames, 13]."""
     predicted, truth, valid = _check(predicted, truth, valid)
     return float(joint_errors(predicted, truth)[valid].mean())
 
 
 def mae(predicted, truth, valid=None) -> float:
+    """Mean absolute error over the valid joints' coordinates, m (thesis eq. 3.11)."""
     predicted, truth, valid = _check(predicted, truth, valid)
     return float(np.abs(predicted - truth)[valid].mean())
 

@@ -46,10 +46,12 @@ class Track:
 
     @property
     def position(self) -> np.ndarray:
+        """[2] the filtered floor-plane position (x, y), m."""
         return self.state[:2].copy()
 
     @property
     def velocity(self) -> np.ndarray:
+        """[2] the filtered floor-plane velocity, m/s."""
         return self.state[2:].copy()
 
 

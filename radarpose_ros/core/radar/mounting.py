@@ -57,9 +57,11 @@ class Mounting:
         return self.level_from_radar.T @ np.array([0.0, 0.0, 1.0])
 
     def radar_to_level(self, xyz: np.ndarray) -> np.ndarray:
+        """[..., 3] points in radar_link -> the level frame (the board's pitch removed; same origin)."""
         return np.asarray(xyz) @ self.level_from_radar.T
 
     def level_to_radar(self, xyz: np.ndarray) -> np.ndarray:
+        """[..., 3] points in the level frame -> radar_link."""
         return np.asarray(xyz) @ self.level_from_radar
 
     @property
@@ -68,11 +70,13 @@ class Mounting:
         return self.height_m - NOMINAL_HEIGHT_M
 
     def radar_to_canonical(self, xyz: np.ndarray) -> np.ndarray:
+        """[..., 3] points in radar_link -> the canonical frame (level, the floor 1 m below the origin)."""
         out = self.radar_to_level(xyz)
         out[..., 2] += self.canonical_shift_m
         return out
 
     def canonical_to_radar(self, xyz: np.ndarray) -> np.ndarray:
+        """[..., 3] points in the canonical frame -> radar_link (a new array)."""
         level = np.array(xyz, dtype=np.float64, copy=True)
         level[..., 2] -= self.canonical_shift_m
         return self.level_to_radar(level)

@@ -119,6 +119,7 @@ class Scatterers:
 
     @classmethod
     def concatenate(cls, parts: list["Scatterers"]) -> "Scatterers":
+        """All of ``parts`` in one (empty ones left out; none: an empty set)."""
         parts = [p for p in parts if len(p)]
         if not parts:
             return cls(np.zeros((0, 3)), np.zeros((0, 3)), np.zeros(0))
@@ -142,6 +143,7 @@ class Paths:
 
     @classmethod
     def concatenate(cls, parts: list["Paths"]) -> "Paths":
+        """All of ``parts`` in one (empty ones left out; none: no path)."""
         parts = [p for p in parts if len(p)]
         if not parts:
             return cls(np.zeros(0), np.zeros(0), np.zeros((0, 3)), np.zeros((0, 3)), np.zeros(0, complex))

@@ -298,6 +298,8 @@ class SimulatedScene:
         return index * self.config.frame_period_s + 0.5 * self.config.active_frame_time_s
 
     def paths(self, index: int) -> tuple[Paths, list[FrameTruth]]:
+        """The propagation paths of frame ``index`` (people, their floor bounces; the room's static paths
+        are added by the simulator) and every person's ground truth at the frame's time."""
         t = self.frame_time_s(index)
         paths, truths = [], []
         for track, person in enumerate(self.people):
