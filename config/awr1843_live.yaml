@@ -20,6 +20,7 @@ dca1000_ingest:
     stale_timeout_s: 0.5           # [0.01, 60]
     gather_packets: true           # sleep while a frame arrives: ~3 wake-ups per frame, not 15
     dca_timeout_s: 1.0             # [0.01, 30]
+    dca_connect_wait_s: 5.0        # [0, 600]
     packet_delay_us: 25.0          # [0, 500]
     max_jump_frames: 64            # [1, 1000000] a byte count further ahead waits for confirmation
     confirm_packets: 8             # [1, 1000] continuing packets that confirm a jump or restart

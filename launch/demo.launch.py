@@ -33,7 +33,7 @@ def generate_launch_description():
                        output="screen", on_exit=STOP_ALL),
         TimerAction(period=1.0, actions=[
             Node(package="radarpose_ros", additional_env=NODE_ENV, on_exit=STOP_ALL, executable="dca1000_ingest", name="dca1000_ingest", output="screen",
-                 parameters=[{"host_ip": "127.0.0.1", "dca_ip": "127.0.0.2", "dca_timeout_s": 3.0,
+                 parameters=[{"host_ip": "127.0.0.1", "dca_ip": "127.0.0.2", "dca_timeout_s": 3.0, "dca_connect_wait_s": 30.0,
                               "data_port": LaunchConfiguration("data_port"),
                               "config_port": LaunchConfiguration("config_port")}]),
         ]),

@@ -7,6 +7,7 @@ fake card's ledger says it sent.
 from __future__ import annotations
 
 import json
+import re
 import socket
 import subprocess
 import sys
@@ -149,17 +150,23 @@ def test_lossy_stream_frames_are_exact(graph, tmp_path, study_cfg_path, loss):
 
 
 def test_node_configures_the_card_and_stops_it(graph, tmp_path):
-    """configure_dca:=true: connect, version, FPGA and packet config, record start; record stop at shutdown."""
+    """configure_dca:=true: connect, version, FPGA and packet config, record start; record stop at shutdown.
+    The node starts before the card listens (a card that boots after the host): it says so once and keeps
+    trying to connect (dca_connect_wait_s) until the card answers."""
     data_port, config_port = free_port(HOST_IP), free_port(FAKE_IP)
+    node = graph.start(ingest_command(data_port, config_port, "-p", "dca_connect_wait_s:=30.0"))
+    time.sleep(2.0)  # the node is trying to reach a card that is not there yet
+    assert node.poll() is None
     fake = graph.start(fake_command(data_port, config_port, 300, tmp_path / "l.json", "--print-commands"))
-    time.sleep(1.0)  # the fake card must listen before the node configures it
-    node = graph.start(ingest_command(data_port, config_port))
     assert graph.spin_until(lambda: len(graph.frames) >= 5, 30.0), node.stderr.read() if node.poll() else ""
     node.send_signal(2)
     assert node.wait(15) == 0
     fake.send_signal(2)
     out, _ = fake.communicate(timeout=15)
-    assert "commands: 0x09 0x0E 0x03 0x0B 0x05 0x06" in out
+    # SYSTEM_CONNECT (0x09) once or more (attempts queued while the card started), then the rest once.
+    assert re.search(r"commands: (0x09 )+0x0E 0x03 0x0B 0x05 0x06$", out.strip()), out
+    log = node.stderr.read()
+    assert log.count("trying again for up to 30 s") == 1 and "SYSTEM_CONNECT" in log, log
 
 def test_drop_policy_publishes_only_complete_frames(graph, tmp_path):
     data_port, config_port = free_port(HOST_IP), free_port(FAKE_IP)
@@ -205,10 +212,11 @@ def test_unreachable_dca_is_one_clear_error(tmp_path):
     result = subprocess.run(
         node_command("radarpose_ros.nodes.dca1000_ingest", "-p", f"host_ip:={HOST_IP}", "-p", "dca_ip:=127.0.0.9",
                      "-p", f"data_port:={free_port(HOST_IP)}", "-p", f"config_port:={free_port(HOST_IP)}",
-                     "-p", "dca_timeout_s:=0.3"),
+                     "-p", "dca_timeout_s:=0.3", "-p", "dca_connect_wait_s:=1.0"),
         capture_output=True, text=True, timeout=60)
     assert result.returncode == 1
     assert "[FATAL] DCA1000 configuration failed: DCA1000 at 127.0.0.9" in result.stderr
+    assert result.stderr.count("trying again for up to 1 s") == 1
     assert "SYSTEM_CONNECT" in result.stderr and "Traceback" not in result.stderr
 
 

@@ -83,7 +83,8 @@ def test_run_starts_the_live_graph_from_one_parameter_file(tmp_path):
     data_port, config_port = free_port("127.0.0.1"), free_port("127.0.0.2")
     params = yaml.safe_load((REPO / "config" / "awr1843_live.yaml").read_text())
     params["dca1000_ingest"]["ros__parameters"].update(host_ip="127.0.0.1", dca_ip="127.0.0.2", data_port=data_port,
-                                                       config_port=config_port, dca_timeout_s=3.0)
+                                                       config_port=config_port, dca_timeout_s=3.0,
+                                                       dca_connect_wait_s=30.0)
     live = tmp_path / "live.yaml"
     live.write_text(yaml.safe_dump(params))
     fake = subprocess.Popen([sys.executable, "-m", "radarpose_ros.cli", "fake-dca", "--host-ip", "127.0.0.1",

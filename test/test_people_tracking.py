@@ -78,6 +78,9 @@ def test_clutter_and_a_floor_patch_are_not_people():
     # A cabinet: tall and large enough, but still (no point moves).
     cabinet = np.column_stack([rng.uniform(3.6, 4.0, 300), rng.uniform(1.0, 1.4, 300), rng.uniform(-0.7, 0.0, 300)])
     assert len(segment(cabinet)) == 1 and segment(cabinet, velocity=np.zeros(300)) == []
+    # Where a person is tracked, a still candidate is that person holding still; elsewhere still is not a person.
+    assert len(segment(cabinet, velocity=np.zeros(300), known=np.array([[3.8, 1.25]]))) == 1
+    assert segment(cabinet, velocity=np.zeros(300), known=np.array([[2.0, -1.0]])) == []
 
 
 def _walkers(frames: int, rng):
@@ -317,3 +320,29 @@ def test_people_score_counts_no_identity_switch_between_recordings():
     assert score.summary(1.0)["id_switches"] == 0
     score.add([(0, a)], [(11, a)])
     assert score.summary(1.0)["id_switches"] == 1
+
+
+def test_tracked_people_who_hold_still_stay_found_and_still_clutter_is_never_born(config):
+    """Two people tracked for a second, then clouds in which not one point moves (people holding a pose:
+    breathing is below the Doppler resolution, as the demo showed for a person holding still for 0.3 s):
+    both stay measured with their ids. A stage that only ever sees still clouds finds nobody."""
+    from radarpose_ros.core.dsp.pipeline import PeopleStage
+    from radarpose_ros.core.pose.model import PoseModel
+
+    model = PoseModel(str(REPO / "config" / "models" / "pose_sim.onnx"))
+    clouds = [(stamp, cloud) for stamp, cloud, _ in _session_clouds(config, SceneSpec(duration_s=2.5, seed=4,
+                                                                                      subjects=2), 70)]
+    stage, fresh = PeopleStage(model, PipelineParams()), PeopleStage(model, PipelineParams())
+    ids_moving, ids_still = set(), []
+    for k, (stamp, cloud) in enumerate(clouds):
+        if k >= 40:
+            cloud = cloud.copy()
+            cloud["velocity"] = 0.0
+            ids_still.append({p.track_id for p in stage.push(stamp, cloud)})
+            assert fresh.push(stamp, cloud) == []
+        else:
+            people = stage.push(stamp, cloud)
+            if k >= 30:
+                ids_moving |= {p.track_id for p in people}
+    assert len(ids_moving) == 2
+    assert all(ids == ids_moving for ids in ids_still), ids_still

@@ -65,7 +65,7 @@ def demo_specs(scene_seed: int = DEMO_SCENE_SEED, scene_duration_s: float = DEMO
                                      "--config-port", str(config_port)]
                     + (["--prerender"] if prerender else [])),
         NodeSpec("dca1000_ingest", "radarpose_ros.nodes.dca1000_ingest",
-                 {"host_ip": HOST_IP, "dca_ip": FAKE_DCA_IP, "configure_dca": True, "dca_timeout_s": 3.0,
+                 {"host_ip": HOST_IP, "dca_ip": FAKE_DCA_IP, "configure_dca": True, "dca_timeout_s": 3.0, "dca_connect_wait_s": 30.0,
                   "data_port": data_port, "config_port": config_port},
                  # The card answers once it is up: after its simulation when it prerenders (~15 ms a frame).
                  delay_s=1.0 + (0.5 * scene_duration_s if prerender else 0.0)),

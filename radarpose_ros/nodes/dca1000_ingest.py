@@ -66,6 +66,9 @@ class Dca1000IngestNode(Node):
                             range=(0.01, 60.0))
         dca_timeout = p.declare("dca_timeout_s", 1.0, "seconds to wait for each DCA1000 command response",
                                 range=(0.01, 30.0))
+        connect_wait = p.declare("dca_connect_wait_s", 5.0, "seconds to keep trying to reach a DCA1000 that does "
+                                                            "not answer yet (booting, or started after this node)",
+                                 range=(0.0, 600.0))
         gather = p.declare("gather_packets", True, "while most of a frame is still missing, sleep part of the time "
                                                    "the rest needs (fewer wake-ups; no added latency)")
         packet_delay = p.declare("packet_delay_us", 25.0, "DCA1000 inter-packet delay", range=(0.0, 500.0))
@@ -116,7 +119,7 @@ class Dca1000IngestNode(Node):
         self._diagnostics = diagnostics.DiagnosticsPublisher(self, "dca1000 stream", self._status,
                                                              hardware_id=f"DCA1000 {self._dca_ip}")
         if configure_dca:
-            self._start_dca(config_port, dca_timeout, packet_delay)
+            self._start_dca(config_port, dca_timeout, packet_delay, connect_wait)
         if uart_port:
             self._configure_radar(uart_port, uart_baud, cfg_path)
         self.get_logger().info(
@@ -125,10 +128,10 @@ class Dca1000IngestNode(Node):
 
     # -- start and stop -------------------------------------------------
 
-    def _start_dca(self, config_port: int, timeout_s: float, packet_delay_us: float) -> None:
+    def _start_dca(self, config_port: int, timeout_s: float, packet_delay_us: float, connect_wait_s: float) -> None:
         try:
             self._dca = Dca1000Client(self._host_ip, self._dca_ip, config_port, timeout_s)
-            major, minor = self._dca.start_raw_capture(packet_delay_us)
+            major, minor = self._dca.start_raw_capture(packet_delay_us, connect_wait_s, self.get_logger().warning)
         except DcaError as error:
             self.close()
             raise NodeStartError(f"DCA1000 configuration failed: {error}") from None

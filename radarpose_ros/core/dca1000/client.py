@@ -3,6 +3,7 @@ from __future__ import annotations
 
 import socket
 import time
+from typing import Callable
 
 from radarpose_ros.core.dca1000.protocol import (
     CONFIG_PORT,
@@ -20,6 +21,7 @@ from radarpose_ros.core.dca1000.protocol import (
 )
 
 MIN_FPGA_VERSION = (2, 0)
+CONNECT_RETRY_S = 0.25  # between connection attempts while waiting for a card to answer
 
 
 class Dca1000Client:
@@ -83,12 +85,32 @@ class Dca1000Client:
                 raise DcaCommandFailed(code, response.status)
             return response
 
-    def start_raw_capture(self, packet_delay_us: float = 25.0) -> tuple[int, int]:
-        """Connect, check the FPGA, configure the AWR1843's 2-lane 16-bit raw mode, start recording.
+    def connect(self, wait_s: float = 0.0, on_wait: Callable[[str], None] | None = None) -> None:
+        """SYSTEM_CONNECT, sent again until the card answers or ``wait_s`` seconds have passed (a card that
+        is still booting, or started after the host, does not answer yet: its port refuses or stays silent).
+        ``on_wait`` is told once, with the reason, when the first attempt fails; the last failure is raised."""
+        deadline = time.monotonic() + wait_s
+        told = False
+        while True:
+            try:
+                self.command(Command.SYSTEM_CONNECT)
+                return
+            except DcaTimeout as error:
+                if time.monotonic() + CONNECT_RETRY_S > deadline:
+                    raise
+                if on_wait is not None and not told:
+                    on_wait(f"{error}; trying again for up to {wait_s:g} s")
+                    told = True
+                time.sleep(CONNECT_RETRY_S)
+
+    def start_raw_capture(self, packet_delay_us: float = 25.0, connect_wait_s: float = 0.0,
+                          on_wait: Callable[[str], None] | None = None) -> tuple[int, int]:
+        """Connect (waiting up to ``connect_wait_s`` for the card to answer: ``connect``), check the FPGA,
+        configure the AWR1843's 2-lane 16-bit raw mode, start recording.
 
         Returns the FPGA version (major, minor).
         """
-        self.command(Command.SYSTEM_CONNECT)
+        self.connect(connect_wait_s, on_wait)
         major, minor, playback = fpga_version(self.command(Command.READ_FPGA_VERSION).status)
         if (major, minor) < MIN_FPGA_VERSION:
             raise DcaError(f"DCA1000 FPGA version {major}.{minor} is older than "

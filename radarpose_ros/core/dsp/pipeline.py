@@ -482,8 +482,9 @@ class PeopleStage:
         xyz = self.mounting.cloud_to_canonical(cloud)
         xyz = np.stack([xyz["x"], xyz["y"], xyz["z"]], axis=1) if xyz.dtype.names else xyz
         names = cloud.dtype.names or ()
+        known = np.array([t.position for t in self.tracker.tracks if t.confirmed]).reshape(-1, 2)
         candidates = segment(xyz, cloud["intensity"] if "intensity" in names else None, self.segment_params,
-                             cloud["velocity"] if "velocity" in names else None)
+                             cloud["velocity"] if "velocity" in names else None, known)
         tracks = self.tracker.update(stamp_ns * 1e-9, np.array([c.centre for c in candidates]).reshape(-1, 2))
         seen = [(t, t.measurement) for t in tracks if t.measurement is not None][:self.max_people]
         live = {track.track_id for track in self.tracker.tracks}

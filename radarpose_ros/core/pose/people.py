@@ -11,7 +11,10 @@ x along the floor away from the radar), where people stand upright on the floor 
 2. a candidate needs ``min_points`` points, a height extent (top minus bottom of its points) of
    ``min_height_m`` and ``min_moving_fraction`` of its points with a radial velocity of at least
    ``moving_m_s`` (a person is never quite still; furniture and walls are): clutter, a lone
-   reflection or a patch of the floor is not a person;
+   reflection or a patch of the floor is not a person. The moving test is for new people only: a
+   candidate within ``still_radius_m`` of a person already tracked (``known``: the tracks'
+   positions) is that person holding still, which a person may do for seconds (the Doppler
+   resolution cannot see breathing);
 3. a floor-bounce ghost of a person (core.sim.fmcw: the path via the floor is longer, so its
    points lie farther along the same bearing, and weaker) is dropped: a candidate behind a stronger
    one within ``ghost_bearing_deg``, farther by at most ``ghost_max_gap_m``, with less than
@@ -40,6 +43,7 @@ class SegmentParams:
     ghost_power_ratio: float = 0.35
     split_min_separation_m: float = 0.6  # two torsos this far apart in one component are two people
     split_min_density: float = 0.3  # a second torso's density, relative to the component's densest
+    still_radius_m: float = 0.5  # a candidate this close to a tracked person needs no moving points
 
 
 @dataclasses.dataclass
@@ -57,9 +61,11 @@ class Candidate:
 
 
 def segment(xyz: np.ndarray, intensity: np.ndarray | None = None, params: SegmentParams = SegmentParams(),
-            velocity: np.ndarray | None = None) -> list[Candidate]:
+            velocity: np.ndarray | None = None, known: np.ndarray | None = None) -> list[Candidate]:
     """Person candidates of a cloud (``xyz`` [N, 3] in the canonical frame), strongest first. Without
-    ``velocity`` (radial, m/s) the moving-points test is left out."""
+    ``velocity`` (radial, m/s) the moving-points test is left out; ``known`` [K, 2] (floor-plane x, y of
+    the people tracked so far, m) exempts the candidates near them from it."""
+    known = np.zeros((0, 2)) if known is None else np.asarray(known, dtype=np.float64).reshape(-1, 2)
     xyz = np.asarray(xyz, dtype=np.float64).reshape(-1, 3)
     power_of = np.ones(len(xyz)) if intensity is None else np.asarray(intensity, dtype=np.float64)
     moving = None if velocity is None else np.abs(np.asarray(velocity, dtype=np.float64)) >= params.moving_m_s
@@ -96,10 +102,11 @@ def segment(xyz: np.ndarray, intensity: np.ndarray | None = None, params: Segmen
         extent = float(np.percentile(z, 98) - np.percentile(z, 2))
         if extent < params.min_height_m:
             continue
-        if moving is not None and moving[indices].mean() < params.min_moving_fraction:
+        centre = np.median(xyz[indices, :2], axis=0)
+        if moving is not None and moving[indices].mean() < params.min_moving_fraction and not (
+                len(known) and np.min(np.hypot(*(known - centre).T)) <= params.still_radius_m):
             continue
-        candidates.append(Candidate(indices, np.median(xyz[indices, :2], axis=0), extent,
-                                    float(power_of[indices].sum())))
+        candidates.append(Candidate(indices, centre, extent, float(power_of[indices].sum())))
     candidates.sort(key=lambda c: -c.power)
     return _without_ghosts(candidates, params)
 
