@@ -12,7 +12,7 @@ pose_inference:
     mounting_height_m: 1.0      # [0.1, 5] height of the radar above the floor, m
     mounting_pitch_deg: 0.0     # [-60, 60] boresight pitch, deg: positive up, negative down
     max_people: 4                # [0, 8] people tracked (/radar/skeletons, /radar/people); 0 = none
-    people_min_points: 60        # [1, 100000] points a person candidate needs
+    people_min_points: 150       # [1, 100000] points a person candidate needs
     people_cluster_radius_m: 0.25  # [0.05, 2] points this close on the floor plane are one person
     people_min_height_m: 0.5     # [0, 3] height extent a person candidate needs
     track_confirm_frames: 5      # [1, 100] frames before a new person is published

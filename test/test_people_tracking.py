@@ -76,7 +76,7 @@ def test_clutter_and_a_floor_patch_are_not_people():
     floor = np.column_stack([rng.uniform(3, 3.6, 300), rng.uniform(-1, -0.4, 300), rng.normal(-1, 0.02, 300)])
     assert segment(np.concatenate([lone, floor])) == []
     # A cabinet: tall and large enough, but still (no point moves).
-    cabinet = np.column_stack([rng.uniform(3.6, 4.0, 300), rng.uniform(1.0, 1.4, 300), rng.uniform(-0.7, 0.0, 300)])
+    cabinet = np.column_stack([rng.uniform(3.6, 4.0, 300), rng.uniform(1.0, 1.4, 300), rng.uniform(-0.9, 0.1, 300)])
     assert len(segment(cabinet)) == 1 and segment(cabinet, velocity=np.zeros(300)) == []
     # Where a person is tracked, a still candidate is that person holding still; elsewhere still is not a person.
     assert len(segment(cabinet, velocity=np.zeros(300), known=np.array([[3.8, 1.25]]))) == 1

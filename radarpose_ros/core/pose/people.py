@@ -34,7 +34,7 @@ from scipy import ndimage
 class SegmentParams:
     cell_m: float = 0.1
     cluster_radius_m: float = 0.25
-    min_points: int = 60
+    min_points: int = 150
     min_height_m: float = 0.5
     min_moving_fraction: float = 0.05
     moving_m_s: float = 0.02
