@@ -171,6 +171,10 @@ def main() -> int:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--duration", type=float, default=60.0, help="seconds of streaming")
     parser.add_argument("--json", help="also write the results here")
+    parser.add_argument("--subjects", type=int, default=1,
+                        help="simulated people (1-3; with more than one, pose_inference tracks each and "
+                             "/radar/skeleton carries the person with the most points, as `radarpose demo "
+                             "--subjects N`; no MPJPE then: bench_people.py scores several people)")
     parser.add_argument("--stages", action="store_true",
                         help="also subscribe to /radar/detections and /radar/points and report when each stage's "
                              "output arrives (two more subscribers: they add some load)")
@@ -198,7 +202,7 @@ def main() -> int:
 
     # Only the pipeline runs: the fake card simulates its 10 s loop before it streams, and adc_monitor is left
     # out (this process does the accounting).
-    specs = demo_specs(scene_duration_s=10.0, monitor=False, prerender=True)
+    specs = demo_specs(scene_duration_s=10.0, monitor=False, prerender=True, subjects=args.subjects)
     launcher = Launcher(specs, log=lambda _: None, affinity=affinity_map(specs, pipeline_cpus, other_cpus))
     # --duration counts streaming: add the start-up (the card simulating its loop before it answers).
     startup_s = sum(spec.delay_s for spec in specs)
@@ -260,7 +264,7 @@ def main() -> int:
         "latency_to_publication": percentiles(published),
         # From the first skeleton on (the graph is connected): frames seen here and their skeletons.
         "frames_since_first_skeleton": frames_since, "skeletons_since_first_skeleton": skeletons_since,
-        "mpjpe_m": float(np.mean(listener.errors)) if listener.errors else float("nan"),
+        "mpjpe_m": float(np.mean(listener.errors)) if listener.errors and args.subjects == 1 else float("nan"),
         "scored_skeletons": len(listener.errors), "nodes": nodes,
         "mean_processing_ms": listener.processing_ms,
         "stage_arrival_from_last_packet": {stage: percentiles(values) for stage, values in

@@ -67,8 +67,8 @@ def demo_specs(scene_seed: int = DEMO_SCENE_SEED, scene_duration_s: float = DEMO
         NodeSpec("dca1000_ingest", "radarpose_ros.nodes.dca1000_ingest",
                  {"host_ip": HOST_IP, "dca_ip": FAKE_DCA_IP, "configure_dca": True, "dca_timeout_s": 3.0, "dca_connect_wait_s": 30.0,
                   "data_port": data_port, "config_port": config_port},
-                 # The card answers once it is up: after its simulation when it prerenders (~15 ms a frame).
-                 delay_s=1.0 + (0.5 * scene_duration_s if prerender else 0.0)),
+                 # The card answers once it is up: after its simulation when it prerenders (~15 ms a frame a person).
+                 delay_s=1.0 + (0.5 * scene_duration_s * subjects if prerender else 0.0)),
         NodeSpec("range_doppler", "radarpose_ros.nodes.range_doppler"),
         NodeSpec("mvdr_pointcloud", "radarpose_ros.nodes.mvdr_pointcloud", PEOPLE_ROI if several else {}),
         NodeSpec("pose_inference", "radarpose_ros.nodes.pose_inference", {"skeleton_from": "person"} if several else {}),
