@@ -9,10 +9,10 @@ export PATH := $(CURDIR)/$(VENV)/bin:$(PATH)
 setup:
 	@$(PYTHON) tools/setup_env.py
 
-# Lint and import order over the project (ruff.toml), types of the ROS-free core (setup.cfg [mypy]).
+# Lint and import order over the project (ruff.toml), types of the ROS-free core and the launcher (setup.cfg [mypy]).
 lint: setup
 	$(VENV)/bin/ruff check radarpose_ros test benchmarks tools launch
-	$(VENV)/bin/mypy radarpose_ros/core
+	$(VENV)/bin/mypy radarpose_ros/core radarpose_ros/graph
 
 test: lint
 	$(VENV)/bin/python -m pytest $(PYTEST_ARGS)

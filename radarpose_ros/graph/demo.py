@@ -123,7 +123,8 @@ def run_demo(duration_s: float = 10.0, out_dir: str | Path | None = "demo_output
     if _run_graph(launcher, duration_s, "demo"):
         return 1
     if bag is not None:
-        drawn = f"snapshot {snapshot}" if snapshot.exists() else "no snapshot (no skeleton to draw yet)"
+        drawn = f"snapshot {snapshot}" if snapshot is not None and snapshot.exists() else \
+            "no snapshot (no skeleton to draw yet)"
         print(f"radarpose demo: recorded {bag} (MCAP), {drawn}", flush=True)
     return 0
 
