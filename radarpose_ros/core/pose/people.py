@@ -13,7 +13,7 @@ x along the floor away from the radar), where people stand upright on the floor 
    ``moving_m_s`` (a person is never quite still; furniture and walls are): clutter, a lone
    reflection or a patch of the floor is not a person. The moving test is for new people only: a
    candidate within ``still_radius_m`` of a person already tracked (``known``: the tracks'
-   positions) is that person holding still, which a person may do for seconds (the Doppler
+   positions; the nearest such candidate of each) is that person holding still, which a person may do for seconds (the Doppler
    resolution cannot see breathing);
 3. a floor-bounce ghost of a person (core.sim.fmcw: the path via the floor is longer, so its
    points lie farther along the same bearing, and weaker) is dropped: a candidate behind a stronger
@@ -95,6 +95,7 @@ def segment(xyz: np.ndarray, intensity: np.ndarray | None = None, params: Segmen
         if len(indices) >= params.min_points:
             groups.extend(_split(indices, cells, xyz[:, 2], density, labels == k + 1, params))
     candidates = []
+    still: dict[int, tuple[float, Candidate]] = {}  # known person -> (distance, its nearest still candidate)
     for indices in groups:
         if len(indices) < params.min_points:
             continue
@@ -103,10 +104,18 @@ def segment(xyz: np.ndarray, intensity: np.ndarray | None = None, params: Segmen
         if extent < params.min_height_m:
             continue
         centre = np.median(xyz[indices, :2], axis=0)
-        if moving is not None and moving[indices].mean() < params.min_moving_fraction and not (
-                len(known) and np.min(np.hypot(*(known - centre).T)) <= params.still_radius_m):
+        candidate = Candidate(indices, centre, extent, float(power_of[indices].sum()))
+        if moving is not None and moving[indices].mean() < params.min_moving_fraction:
+            # Still: only as a tracked person holding still, the nearest such candidate of that person.
+            if len(known):
+                distances = np.hypot(*(known - centre).T)
+                nearest = int(np.argmin(distances))
+                if distances[nearest] <= params.still_radius_m and (
+                        nearest not in still or distances[nearest] < still[nearest][0]):
+                    still[nearest] = (float(distances[nearest]), candidate)
             continue
-        candidates.append(Candidate(indices, centre, extent, float(power_of[indices].sum())))
+        candidates.append(candidate)
+    candidates.extend(candidate for _, candidate in still.values())
     candidates.sort(key=lambda c: -c.power)
     return _without_ghosts(candidates, params)
 
