@@ -392,7 +392,8 @@ def part_reflectivity() -> np.ndarray:
 
 # --- motion -----------------------------------------------------------------
 
-def _smoothstep(x: np.ndarray | float) -> np.ndarray | float:
+def smoothstep(x: np.ndarray | float) -> np.ndarray | float:
+    """3x^2 - 2x^3 of x clipped to [0, 1]: the ease-in, ease-out blend of every transition."""
     x = np.clip(x, 0.0, 1.0)
     return x * x * (3 - 2 * x)
 
@@ -457,7 +458,7 @@ class MotionSequence:
         seg = self.segments[index]
         if index % 2 == 0 or (seg.pose_from == seg.pose_to and seg.pose_from != RANDOM_POSE):
             return seg.angles_from.copy(), seg.pose_from
-        w = _smoothstep((t_s - seg.start_s) / (seg.end_s - seg.start_s))
+        w = smoothstep((t_s - seg.start_s) / (seg.end_s - seg.start_s))
         angles = (1 - w) * seg.angles_from + w * seg.angles_to
         return angles, TRANSITION_LABEL
 
@@ -535,7 +536,7 @@ class SimulatedPerson:
         if index % 2 == 0 or hold + 1 >= len(self.placements):
             return self.placements[min(hold, len(self.placements) - 1)]
         seg = self.sequence.segments[index]
-        w = float(_smoothstep((t_s - seg.start_s) / (seg.end_s - seg.start_s)))
+        w = float(smoothstep((t_s - seg.start_s) / (seg.end_s - seg.start_s)))
         a, b = self.placements[hold], self.placements[hold + 1]
         return Placement(x=(1 - w) * a.x + w * b.x, y=(1 - w) * a.y + w * b.y, yaw=(1 - w) * a.yaw + w * b.yaw,
                          floor_z=a.floor_z)

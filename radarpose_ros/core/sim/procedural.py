@@ -25,8 +25,16 @@ Use: ``radarpose simulate --motion procedural:bend`` (any KIND of PROCEDURAL_KIN
 from __future__ import annotations
 
 import numpy as np
+from scipy.spatial.transform import Rotation
 
-from radarpose_ros.core.sim.body import ELBOW_BEND, SHOULDER_ABDUCTION, SHOULDER_FLEXION, BodyShape
+from radarpose_ros.core.sim.body import (
+    ELBOW_BEND,
+    SHOULDER_ABDUCTION,
+    SHOULDER_FLEXION,
+    BodyShape,
+    segment_directions,
+    smoothstep,
+)
 from radarpose_ros.core.sim.motion import CLIP_JOINTS, MotionClip
 
 PREFIX = "procedural:"
@@ -108,31 +116,11 @@ def _keyframes(kind: str, duration_s: float, rng: np.random.Generator) -> tuple[
     return np.array(times), np.array(frames)
 
 
-def _smoothstep(x: np.ndarray) -> np.ndarray:
-    x = np.clip(x, 0.0, 1.0)
-    return x * x * (3 - 2 * x)
-
-
 def _interpolate(times: np.ndarray, frames: np.ndarray, t: np.ndarray) -> np.ndarray:
     """The postures [len(t), len(PARAMS)] at times t: smoothstep between keyframes."""
     k = np.clip(np.searchsorted(times, t, side="right") - 1, 0, len(times) - 2)
-    w = _smoothstep((t - times[k]) / np.maximum(times[k + 1] - times[k], 1e-9))[:, None]
+    w = np.asarray(smoothstep((t - times[k]) / np.maximum(times[k + 1] - times[k], 1e-9)))[:, None]
     return (1 - w) * frames[k] + w * frames[k + 1]
-
-
-def _rot_z(a: np.ndarray) -> np.ndarray:
-    c, s, o, i = np.cos(a), np.sin(a), np.zeros_like(a), np.ones_like(a)
-    return np.stack([np.stack([c, -s, o], -1), np.stack([s, c, o], -1), np.stack([o, o, i], -1)], -2)
-
-
-def _rot_y(a: np.ndarray) -> np.ndarray:
-    c, s, o, i = np.cos(a), np.sin(a), np.zeros_like(a), np.ones_like(a)
-    return np.stack([np.stack([c, o, s], -1), np.stack([o, i, o], -1), np.stack([-s, o, c], -1)], -2)
-
-
-def _rot_x(a: np.ndarray) -> np.ndarray:
-    c, s, o, i = np.cos(a), np.sin(a), np.zeros_like(a), np.ones_like(a)
-    return np.stack([np.stack([i, o, o], -1), np.stack([o, c, -s], -1), np.stack([o, s, c], -1)], -2)
 
 
 def joints_of(postures: np.ndarray, shape: BodyShape) -> np.ndarray:
@@ -159,7 +147,7 @@ def joints_of(postures: np.ndarray, shape: BodyShape) -> np.ndarray:
         knee_pos = ankle + shape.shin * np.stack([np.sin(shin_tilt), np.zeros(n), np.cos(shin_tilt)], -1)
         hip = knee_pos + shape.thigh * np.stack([-np.sin(thigh_tilt), np.zeros(n), np.cos(thigh_tilt)], -1)
         name = "right" if side == "r" else "left"
-        out[:, _J[f"{name}_ankle"]], out[:, _J[f"{name}_knee"]] = ankle, knee_pos
+        out[:, _J[f"{name}_ankle"]] = ankle  # the knee follows from the hips below
         out[:, _J[f"{name}_toe"]] = ankle + np.array([0.075 * shape.height, 0.0, 0.02 - ankle_z])
         hips[side] = hip
     # The pelvis: between the hip joints at the lower hip's height (the legs are of equal length), the hip
@@ -178,23 +166,26 @@ def joints_of(postures: np.ndarray, shape: BodyShape) -> np.ndarray:
         hip, ankle = out[:, _J[f"{name}_hip"]], out[:, _J[f"{name}_ankle"]]
         out[:, _J[f"{name}_knee"]] = _knee(hip, ankle, shape.thigh, shape.shin)
     out[:, _J["pelvis"]] = pelvis
-    trunk = _rot_y(p[:, _P["flex"]]) @ _rot_x(p[:, _P["lean"]]) @ _rot_z(p[:, _P["twist"]])  # columns: f, l, u
+    # Columns: the trunk's forward, left and up axes (flexed about y, leaned about x, twisted about its axis).
+    trunk = Rotation.from_euler("YXZ", p[:, [_P["flex"], _P["lean"], _P["twist"]]]).as_matrix()
     forward, left, up = trunk[:, :, 0], trunk[:, :, 1], trunk[:, :, 2]
     neck = pelvis + shape.torso * up
     out[:, _J["neck"]] = neck
     out[:, _J["chest"]] = pelvis + 0.7 * shape.torso * up
-    head_up = (_rot_y(0.3 * p[:, _P["flex"]]) @ trunk)[:, :, 2]  # the head bends a little further
+    head_up = (Rotation.from_euler("y", 0.3 * p[:, [_P["flex"]]]).as_matrix() @ trunk)[:, :, 2]  # bends further
     out[:, _J["head"]] = neck + shape.head_above_shoulders * head_up + 0.01 * shape.height * forward
-    for name, side, sign in (("right", "r", -1.0), ("left", "l", 1.0)):
+    # The arms' directions as core.sim.body's poses give them, in the trunk's frame (segments 0-3: right
+    # upper arm, forearm, left upper arm, forearm; the forearm's angles follow the elbow bend as there).
+    angles = np.zeros((n, 8, 2))
+    for upper_index, side in ((0, "r"), (2, "l")):
+        abduction, flexion = postures[:, _P[f"abd_{side}"]], postures[:, _P[f"armflex_{side}"]]
+        bend = postures[:, _P[f"elbow_{side}"]]
+        angles[:, upper_index] = np.stack([abduction, flexion], -1)
+        angles[:, upper_index + 1] = np.stack([abduction * (1 - bend / 180.0), flexion + bend], -1)
+    arm_directions = np.einsum("tij,tkj->tki", trunk, segment_directions(angles)[:, :4])
+    for name, upper_index, sign in (("right", 0, -1.0), ("left", 2, 1.0)):
         shoulder = neck + sign * shape.shoulder_width / 2 * left
-        a, b = p[:, _P[f"abd_{side}"]], p[:, _P[f"armflex_{side}"]]
-        upper = (np.cos(a) * np.sin(b))[:, None] * forward + (sign * np.sin(a))[:, None] * left \
-            - (np.cos(a) * np.cos(b))[:, None] * up
-        bend = p[:, _P[f"elbow_{side}"]]
-        b2 = b + bend
-        a2 = a * (1 - bend / np.pi)
-        fore = (np.cos(a2) * np.sin(b2))[:, None] * forward + (sign * np.sin(a2))[:, None] * left \
-            - (np.cos(a2) * np.cos(b2))[:, None] * up
+        upper, fore = arm_directions[:, upper_index], arm_directions[:, upper_index + 1]
         elbow = shoulder + shape.upper_arm * upper
         wrist = elbow + shape.forearm * fore
         # A hand does not go through the floor: the arm is lifted about the shoulder until it is above it.
@@ -203,7 +194,7 @@ def joints_of(postures: np.ndarray, shape: BodyShape) -> np.ndarray:
             elbow[low], wrist[low] = _lift(shoulder[low], elbow[low], wrist[low])
         out[:, _J[f"{name}_shoulder"]], out[:, _J[f"{name}_elbow"]], out[:, _J[f"{name}_wrist"]] = \
             shoulder, elbow, wrist
-    heading = _rot_z(p[:, _P["heading"]])
+    heading = Rotation.from_euler("z", p[:, [_P["heading"]]]).as_matrix()
     return np.einsum("tij,tkj->tki", heading, out)
 
 
