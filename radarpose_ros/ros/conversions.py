@@ -252,15 +252,17 @@ def array_from_skeleton(msg: Skeleton) -> tuple[np.ndarray, np.ndarray]:
 # RadarDetections
 # ---------------------------------------------------------------------------
 
+_TYPECODES = {np.dtype(np.int16): "h", np.dtype(np.uint16): "H", np.dtype(np.float32): "f"}  # array.array's
+
+
 def detections_to_msg(detections: Detections, header: Header) -> RadarDetections:
     """RadarDetections with snapshots laid out row-major [detection][snapshot][channel] (core.dsp.detections)."""
     from radarpose_ros.core.dsp.detections import detection_fields
 
     msg = RadarDetections()
     msg.header = header
-    typecodes = {np.dtype(np.int16): "h", np.dtype(np.uint16): "H", np.dtype(np.float32): "f"}
     for name, value in detection_fields(detections).items():
-        setattr(msg, name, _buffer(typecodes[value.dtype], value) if isinstance(value, np.ndarray) else value)
+        setattr(msg, name, _buffer(_TYPECODES[value.dtype], value) if isinstance(value, np.ndarray) else value)
     return msg
 
 
