@@ -1,11 +1,13 @@
 #!/usr/bin/env bash
 # Training sessions of config/models/pose_motion.onnx (docs/models.md, "Shipped: pose_motion.onnx").
-#   tools/make_pose_motion_data.sh OUT_DIR FIRST_SEED COUNT [mixed|study|procedural]
+#   tools/make_pose_motion_data.sh OUT_DIR FIRST_SEED COUNT [mixed|study|procedural|poses]
 # Session s (seed s, group s) is randomised (room, furniture, multipath, mounting, channel residue, noise,
 # body, clothing: core.sim.scene.randomised_spec) and drives its person by, in turn:
 #   a training motion-capture clip (never a held-out person's: benchmarks/bench_generalisation.py),
 #   the study's poses with everyday ones, or random poses;
-# 'study': the study's poses and arms down; 'procedural': bending, crouching or all of core.sim.procedural.
+# 'study': the study's poses and arms down; 'procedural': bending, crouching or all of core.sim.procedural;
+# 'poses' (config/models/pose_sim.onnx): in turn the study's poses with arms down (two sessions in four),
+#   everyday poses with two of the study's, random poses with sitting and the freeze.
 # 12 s each; one process per call (run two calls side by side on two cores).
 set -euo pipefail
 out=$1; first=$2; count=$3; mode=${4:-mixed}
@@ -19,6 +21,12 @@ for ((s = first; s < first + count; s++)); do
   [[ -e $target ]] && continue
   if [[ $mode == study ]]; then
     source=(--poses "star,arms_raised,left_arm_extension,right_arm_extension,freeze,neutral")
+  elif [[ $mode == poses ]]; then
+    case $((s % 4)) in
+      0|1) source=(--poses "star,arms_raised,left_arm_extension,right_arm_extension,freeze,neutral") ;;
+      2) source=(--poses "neutral,t_pose,arms_forward,squat,star_leg_raised,sit,star,arms_raised") ;;
+      3) source=(--poses "random,neutral,random,sit,random,freeze") ;;
+    esac
   elif [[ $mode == procedural ]]; then
     kinds=(bend crouch mixed)
     source=(--motion "procedural:${kinds[$((s % 3))]}")
