@@ -10,7 +10,10 @@ method on pelvis distance within 0.5 m (core.pose.metrics.PeopleScore, as `radar
 ``found_rate`` (true person-frames with a match), ``false_people_rate`` (frames with an unmatched
 estimate), ``id_switches`` (a true person's matched track_id changing) and their rate per minute,
 ``mpjpe_m`` over the matched people; after a warm-up of 25 frames (the snapshot history, the cloud
-window and the track confirmation).
+window and the track confirmation). A new person is only reported once they have moved (a still person
+and a table look alike; core.pose.tracking), so ``found_once_moved_rate`` scores each true person from the
+first frame in which one of their joints moved at 0.5 m/s or faster (people holding their first pose
+from the start are not found until then).
 
     PYTHONPATH=. .venv/bin/python benchmarks/bench_people.py --seconds 10 --sessions 2 --json people.json
 """
@@ -22,11 +25,13 @@ import sys
 import time
 from pathlib import Path
 
+import numpy as np
+
 REPO = Path(__file__).resolve().parent.parent
 sys.path.insert(0, str(REPO))
 
 from radarpose_ros.core.dsp.pipeline import PeopleStage, PipelineParams, RawChain  # noqa: E402
-from radarpose_ros.core.pose.metrics import PeopleScore  # noqa: E402
+from radarpose_ros.core.pose.metrics import PeopleScore, pelvis_xy  # noqa: E402
 from radarpose_ros.core.pose.model import PoseModel  # noqa: E402
 from radarpose_ros.core.radar.adc import raw_to_cube  # noqa: E402
 from radarpose_ros.core.radar.config import load_cfg  # noqa: E402
@@ -37,6 +42,7 @@ MOCAP = REPO.parent / "shared" / "data" / "mocap" / "clips"
 HELD_OUT = ("cmu_07_01", "cmu_131_02", "cmu_pirouette")
 EVERYDAY = ("neutral", "t_pose", "arms_forward", "squat", "sit")
 WARM_UP = 25
+MOVED_M_S = 0.5  # a true person has moved once one of their joints was this fast
 
 
 def categories(seconds: float) -> dict[str, list[dict]]:
@@ -51,19 +57,33 @@ def categories(seconds: float) -> dict[str, list[dict]]:
     }
 
 
-def run_session(config, spec: SceneSpec, model: PoseModel, score: PeopleScore) -> None:
-    """Run one session through the pipeline, scoring every frame after the warm-up into ``score``."""
+def run_session(config, spec: SceneSpec, model: PoseModel, score: PeopleScore, moved_score: PeopleScore) -> None:
+    """Run one session through the pipeline, scoring every frame after the warm-up into ``score``, and into
+    ``moved_score`` the true people who have moved by then (with the estimates not on someone who has not)."""
     scene = SimulatedScene(config, spec)
     params = PipelineParams.from_values({"mvdr_pointcloud": {"roi_y_min": -1.6, "roi_y_max": 1.6}})
     params = params.with_mounting(scene.mounting)
     chain, people = RawChain(params), PeopleStage(model, params)
     period_ns = int(round(config.frame_period_s * 1e9))
     score.new_stream()
+    moved_score.new_stream()
+    last: dict[int, object] = {}
+    moved: set[int] = set()
     for k in range(scene.frames):
         words, truths = scene.frame(k)
         estimates = people.push(k * period_ns, chain.cloud(raw_to_cube(words, config), config, k))
+        for t in truths:
+            if t.track_id in last and (np.linalg.norm(t.joints - last[t.track_id], axis=1).max()
+                                       >= MOVED_M_S * config.frame_period_s):
+                moved.add(t.track_id)
+            last[t.track_id] = t.joints
         if k >= WARM_UP:
             score.add([(t.track_id, t.joints) for t in truths], [(e.track_id, e.joints) for e in estimates])
+            still = [pelvis_xy(t.joints) for t in truths if t.track_id not in moved]
+            moved_score.add([(t.track_id, t.joints) for t in truths if t.track_id in moved],
+                            [(e.track_id, e.joints) for e in estimates
+                             if all(np.linalg.norm(pelvis_xy(e.joints) - p) > score.gate_m for p in still)])
+
 
 
 def main() -> int:
@@ -81,12 +101,13 @@ def main() -> int:
     for name, spec in categories(args.seconds).items():
         if args.only and args.only not in name:
             continue
-        score = PeopleScore()
+        score, moved_score = PeopleScore(), PeopleScore()
         for s in range(args.sessions):
-            run_session(config, SceneSpec(seed=9500 + s, **spec), model, score)
+            run_session(config, SceneSpec(seed=9500 + s, **spec), model, score, moved_score)
         results[name] = score.summary(config.frame_period_s)
+        results[name]["found_once_moved_rate"] = moved_score.summary(config.frame_period_s)["found_rate"]
         r = results[name]
-        print(f"{name:<30} found {r['found_rate'] * 100:5.1f} %  false {r['false_people_rate'] * 100:5.1f} % of "
+        print(f"{name:<30} found {r['found_rate'] * 100:5.1f} % (once moved {r['found_once_moved_rate'] * 100:5.1f} %)  false {r['false_people_rate'] * 100:5.1f} % of "
               f"frames  id switches {r['id_switches']} ({r['id_switches_per_min']:.1f}/min)  MPJPE "
               f"{r['mpjpe_m'] * 100:5.1f} cm  ({r['frames']} frames)", flush=True)
     print(f"{time.time() - started:.0f} s")

@@ -15,5 +15,8 @@ pose_inference:
     people_min_points: 150       # [1, 100000] points a person candidate needs
     people_cluster_radius_m: 0.25  # [0.05, 2] points this close on the floor plane are one person
     people_min_height_m: 0.5     # [0, 3] height extent a person candidate needs
+    people_moving_m_s: 0.4       # [0, 20] radial speed of a moving point: beyond one velocity bin of the .cfg
+    people_min_moving_points: 40  # [0, 100000] moving points that make a candidate's frame moving
     track_confirm_frames: 5      # [1, 100] frames before a new person is published
+    track_confirm_moving_frames: 2  # [0, 100] of those, frames in which the new person moved (furniture never does)
     track_max_missed_frames: 30  # [0, 1000] frames a person may go unseen and keep its track_id

@@ -3,6 +3,8 @@ on simulated clouds of two and three people through the nodes' pipeline, a real 
 synthetic walkers that cross and hide."""
 from __future__ import annotations
 
+import dataclasses
+
 import numpy as np
 import pytest
 from conftest import REPO
@@ -75,12 +77,43 @@ def test_clutter_and_a_floor_patch_are_not_people():
     lone = rng.normal([2.0, 0.5, 0.0], 0.02, (20, 3))  # a small reflector: too few points
     floor = np.column_stack([rng.uniform(3, 3.6, 300), rng.uniform(-1, -0.4, 300), rng.normal(-1, 0.02, 300)])
     assert segment(np.concatenate([lone, floor])) == []
-    # A cabinet: tall and large enough, but still (no point moves).
+    # A cabinet: tall and large enough, a candidate, but still: its points in the Doppler bins next to zero (a
+    # still target's leakage, +-0.27 m/s for this .cfg) are not moving; whether it is a person the tracker says.
     cabinet = np.column_stack([rng.uniform(3.6, 4.0, 300), rng.uniform(1.0, 1.4, 300), rng.uniform(-0.9, 0.1, 300)])
-    assert len(segment(cabinet)) == 1 and segment(cabinet, velocity=np.zeros(300)) == []
-    # Where a person is tracked, a still candidate is that person holding still; elsewhere still is not a person.
-    assert len(segment(cabinet, velocity=np.zeros(300), known=np.array([[3.8, 1.25]]))) == 1
-    assert segment(cabinet, velocity=np.zeros(300), known=np.array([[2.0, -1.0]])) == []
+    (without_velocity,) = segment(cabinet)
+    assert without_velocity.moving
+    leakage = rng.choice([-0.27, 0.0, 0.27], 300)
+    (still,) = segment(cabinet, velocity=leakage)
+    assert not still.moving and still.moving_points == 0 and still.points == 300
+    # Moving: min_moving_points (40) at 0.4 m/s or faster; a person's range sidelobes give a table fewer.
+    sidelobes = np.where(np.arange(300) < 30, 1.2, leakage)
+    arms = np.where(np.arange(300) < 40, -1.2, leakage)
+    assert [segment(cabinet, velocity=v)[0].moving_points for v in (sidelobes, arms)] == [30, 40]
+    assert [segment(cabinet, velocity=v)[0].moving for v in (sidelobes, arms)] == [False, True]
+
+
+def test_a_new_person_must_have_moved_and_a_person_once_tracked_may_hold_still():
+    """A still candidate (furniture) stays tentative for as long as it is seen, so it is never published;
+    one that moves in confirm_moving_hits of its frames is confirmed and then keeps its track while still."""
+    params = TrackerParams(confirm_hits=5, confirm_moving_hits=3)
+    tracker = PersonTracker(params)
+    table, person = [3.8, 1.3], [2.0, -0.5]
+    for k in range(300):  # ten seconds of a still table
+        assert tracker.update(k / 30, [table], [False]) == []
+    assert len(tracker.tracks) == 1 and not tracker.tracks[0].confirmed
+    moving = [False, True, False, True, False, False, True] + [False] * 300  # moves in three frames, then holds
+    ids = []
+    for k, moves in enumerate(moving, start=300):
+        confirmed = tracker.update(k / 30, [table, person], [False, moves])
+        ids.append([t.track_id for t in confirmed])
+    assert ids[:6] == [[]] * 6  # five hits, but only two moving ones
+    assert all(len(i) == 1 for i in ids[6:]) and len({i[0] for i in ids[6:]}) == 1
+    assert np.allclose(tracker.tracks[[t.confirmed for t in tracker.tracks].index(True)].position, person, atol=0.01)
+    # Without shares (or with confirm_moving_hits 0) every measurement counts as moving, as before.
+    tracker = PersonTracker(params)
+    assert [len(tracker.update(k / 30, [table])) for k in range(6)] == [0, 0, 0, 0, 1, 1]
+    tracker = PersonTracker(dataclasses.replace(params, confirm_moving_hits=0))
+    assert [len(tracker.update(k / 30, [table], [False])) for k in range(6)] == [0, 0, 0, 0, 1, 1]
 
 
 def _walkers(frames: int, rng):
@@ -144,18 +177,28 @@ def _session_clouds(config, spec, frames, roi=1.6):
         yield k * period, chain.cloud(raw_to_cube(words, config), config, k), truths
 
 
-def test_people_stage_gives_each_person_a_tracked_skeleton(config):
+MOVERS = ("cmu_02_05_retarget", "cmu_55_02_lambada")
+
+
+def _two_movers(shared_data, duration_s: float = 2.5) -> SceneSpec:
+    """Two people in a furnished room who move from the start (real motion capture in lanes 0.8 m or more
+    apart, boxing and dancing about where they stand): a new person is only reported once it has moved
+    (core.pose.tracking)."""
+    clips = tuple(str(shared_data / "mocap" / "clips" / f"{c}.npz") for c in MOVERS)
+    return SceneSpec(duration_s=duration_s, seed=4, subjects=2, motions=clips)
+
+
+def test_people_stage_gives_each_person_a_tracked_skeleton(config, shared_data):
     """Two people in a furnished room, 2 s through the nodes' pipeline and PeopleStage: from the time a track
     is confirmed, both people have a skeleton on them in every frame, with two stable track_ids."""
     from radarpose_ros.core.dsp.pipeline import PeopleStage
     from radarpose_ros.core.pose.model import PoseModel
 
-    model = PoseModel(str(REPO / "config" / "models" / "pose_sim.onnx"))
+    model = PoseModel(str(REPO / "config" / "models" / "pose_motion.onnx"))  # the model for people who move
     stage = PeopleStage(model, PipelineParams())
     ids: dict[int, set] = {0: set(), 1: set()}
     errors, found, frames = [], 0, 0
-    for k, (stamp, cloud, truths) in enumerate(_session_clouds(config, SceneSpec(duration_s=2.5, seed=4,
-                                                                                 subjects=2), 60)):
+    for k, (stamp, cloud, truths) in enumerate(_session_clouds(config, _two_movers(shared_data), 60)):
         people = stage.push(stamp, cloud)
         if k < 20:  # the snapshot history, the cloud window and the confirmation fill
             continue
@@ -173,7 +216,7 @@ def test_people_stage_gives_each_person_a_tracked_skeleton(config):
     assert np.mean(errors) < 0.25, np.mean(errors)  # on the person (the shipped model, a short session)
 
 
-def test_pose_inference_publishes_one_tracked_skeleton_per_person(node_processes, ros_context, config):
+def test_pose_inference_publishes_one_tracked_skeleton_per_person(node_processes, ros_context, config, shared_data):
     """Over DDS: pose_inference fed two people's clouds publishes /radar/skeletons with two skeletons of two
     stable track_ids, /radar/people with their positions, markers in a colour per track; /radar/skeleton
     stays (one skeleton per cloud)."""
@@ -192,7 +235,7 @@ def test_pose_inference_publishes_one_tracked_skeleton_per_person(node_processes
     node.create_subscription(SkeletonArray, "/radar/skeletons", arrays.append, RELIABLE_QOS)
     node.create_subscription(PoseArray, "/radar/people", people.append, RELIABLE_QOS)
     node.create_subscription(MarkerArray, "/radar/skeletons/markers", markers.append, RELIABLE_QOS)
-    frames = list(_session_clouds(config, SceneSpec(duration_s=2.5, seed=4, subjects=2), 60))
+    frames = list(_session_clouds(config, _two_movers(shared_data), 60))
     process = node_processes.start("radarpose_ros.nodes.pose_inference")
     try:
         assert spin_until(executor, lambda: node.count_subscribers("/radar/points") > 0
@@ -280,7 +323,7 @@ def test_crossing_people_walk_across_in_their_own_depth_bands_and_pass_each_othe
         SimulatedScene(config, SceneSpec(duration_s=1.0, subjects=4, motions=clips, crossing=True))
 
 
-def test_evaluate_scores_several_people_from_a_simulated_bag(tmp_path):
+def test_evaluate_scores_several_people_from_a_simulated_bag(tmp_path, shared_data):
     """`radarpose simulate --subjects 2` then `radarpose evaluate`: the bag's two people are scored as two
     (found, false people, identity switches in --json), not as one skeleton against a mix of both."""
     import json
@@ -291,10 +334,12 @@ def test_evaluate_scores_several_people_from_a_simulated_bag(tmp_path):
     params = tmp_path / "wide.yaml"
     params.write_text("mvdr_pointcloud:\n  ros__parameters:\n    roi_y_min: -1.6\n    roi_y_max: 1.6\n")
     run = [sys.executable, "-m", "radarpose_ros.cli"]
+    clips = [str(shared_data / "mocap" / "clips" / f"{c}.npz") for c in MOVERS]
     subprocess.run(run + ["simulate", "--out", str(bag), "--duration", "3", "--subjects", "2", "--seed", "4",
-                          "--no-progress"], check=True, capture_output=True)
+                          "--motion", clips[0], "--motion", clips[1], "--no-progress"], check=True, capture_output=True)
+    model = str(REPO / "config" / "models" / "pose_motion.onnx")
     done = subprocess.run(run + ["evaluate", str(bag), "--params", str(params), "--json", str(report),
-                                 "--no-progress"], capture_output=True, text=True)
+                                 "--model", model, "--no-progress"], capture_output=True, text=True)
     assert done.returncode == 0, done.stderr
     assert "people:" in done.stdout and "identity switches" in done.stdout
     r = json.loads(report.read_text())
@@ -322,22 +367,22 @@ def test_people_score_counts_no_identity_switch_between_recordings():
     assert score.summary(1.0)["id_switches"] == 1
 
 
-def test_tracked_people_who_hold_still_stay_found_and_still_clutter_is_never_born(config):
-    """Two people tracked for a second, then clouds in which not one point moves (people holding a pose:
-    breathing is below the Doppler resolution, as the demo showed for a person holding still for 0.3 s):
-    both stay measured with their ids. A stage that only ever sees still clouds finds nobody."""
+def test_tracked_people_who_hold_still_stay_found_and_still_clutter_is_never_born(config, shared_data):
+    """Two people tracked for a second, then clouds in which nothing moves faster than one Doppler bin (people
+    holding a pose: breathing is below the Doppler resolution, and a still body leaks into the bins next to
+    zero as a table does): both stay measured with their ids. A stage that only ever sees such clouds finds
+    nobody."""
     from radarpose_ros.core.dsp.pipeline import PeopleStage
     from radarpose_ros.core.pose.model import PoseModel
 
     model = PoseModel(str(REPO / "config" / "models" / "pose_sim.onnx"))
-    clouds = [(stamp, cloud) for stamp, cloud, _ in _session_clouds(config, SceneSpec(duration_s=2.5, seed=4,
-                                                                                      subjects=2), 70)]
+    clouds = [(stamp, cloud) for stamp, cloud, _ in _session_clouds(config, _two_movers(shared_data), 70)]
     stage, fresh = PeopleStage(model, PipelineParams()), PeopleStage(model, PipelineParams())
     ids_moving, ids_still = set(), []
     for k, (stamp, cloud) in enumerate(clouds):
         if k >= 40:
             cloud = cloud.copy()
-            cloud["velocity"] = 0.0
+            cloud["velocity"] = np.clip(cloud["velocity"], -0.27, 0.27)  # at most the bins next to zero
             ids_still.append({p.track_id for p in stage.push(stamp, cloud)})
             assert fresh.push(stamp, cloud) == []
         else:

@@ -145,8 +145,15 @@ PEOPLE_PARAMETERS: tuple[Param, ...] = (
     Param("people_cluster_radius_m", _SEG.cluster_radius_m, "points this close on the floor plane are one person",
           range=(0.05, 2.0)),
     Param("people_min_height_m", _SEG.min_height_m, "height extent a person candidate needs, m", range=(0.0, 3.0)),
+    Param("people_moving_m_s", _SEG.moving_m_s, "radial speed of a moving point, m/s: beyond one velocity bin of "
+                                                 "the .cfg (a still target leaks into the bins next to zero)",
+          range=(0.0, 20.0)),
+    Param("people_min_moving_points", _SEG.min_moving_points, "moving points that make a candidate's frame moving",
+          range=(0, 100000)),
     Param("track_confirm_frames", _TRACK.confirm_hits, "frames a new person must be seen before it is published",
           range=(1, 100)),
+    Param("track_confirm_moving_frames", _TRACK.confirm_moving_hits, "of those, frames in which the new person "
+          "moved (a table never does); 0: no motion needed", range=(0, 100)),
     Param("track_max_missed_frames", _TRACK.max_missed, "frames a person may go unseen and keep its track_id",
           range=(0, 1000)),
 )
@@ -458,9 +465,12 @@ class PeopleStage:
         self.mounting = params.pose_mounting
         self.segment_params = dataclasses.replace(SegmentParams(), min_points=int(v["people_min_points"]),
                                                   cluster_radius_m=float(v["people_cluster_radius_m"]),
-                                                  min_height_m=float(v["people_min_height_m"]))
-        self.tracker = PersonTracker(dataclasses.replace(TrackerParams(), confirm_hits=int(v["track_confirm_frames"]),
-                                                         max_missed=int(v["track_max_missed_frames"])))
+                                                  min_height_m=float(v["people_min_height_m"]),
+                                                  moving_m_s=float(v["people_moving_m_s"]),
+                                                  min_moving_points=int(v["people_min_moving_points"]))
+        self.tracker = PersonTracker(dataclasses.replace(
+            TrackerParams(), confirm_hits=int(v["track_confirm_frames"]), max_missed=int(v["track_max_missed_frames"]),
+            confirm_moving_hits=int(v["track_confirm_moving_frames"])))
         self._stages: dict[int, PoseStage] = {}  # per track: its post-processing over the stream
         self._whole = PoseStage(model, params)  # drops and counts non-finite points
         self.weight, self.adaptation = self._whole.weight, self._whole.adaptation
@@ -482,10 +492,10 @@ class PeopleStage:
         xyz = self.mounting.cloud_to_canonical(cloud)
         xyz = np.stack([xyz["x"], xyz["y"], xyz["z"]], axis=1) if xyz.dtype.names else xyz
         names = cloud.dtype.names or ()
-        known = np.array([t.position for t in self.tracker.tracks if t.confirmed]).reshape(-1, 2)
         candidates = segment(xyz, cloud["intensity"] if "intensity" in names else None, self.segment_params,
-                             cloud["velocity"] if "velocity" in names else None, known)
-        tracks = self.tracker.update(stamp_ns * 1e-9, np.array([c.centre for c in candidates]).reshape(-1, 2))
+                             cloud["velocity"] if "velocity" in names else None)
+        tracks = self.tracker.update(stamp_ns * 1e-9, np.array([c.centre for c in candidates]).reshape(-1, 2),
+                                     np.array([c.moving for c in candidates]))
         seen = [(t, t.measurement) for t in tracks if t.measurement is not None][:self.max_people]
         live = {track.track_id for track in self.tracker.tracks}
         for gone in set(self._stages) - live:

@@ -8,13 +8,16 @@ x along the floor away from the radar), where people stand upright on the floor 
    a person's arms and legs stay with the body; a component holding two torsos (people whose arms
    touch) is split: its smoothed point density has two peaks at least ``split_min_separation_m``
    apart, the second at least ``split_min_density`` of the first, and each point goes to the nearer;
-2. a candidate needs ``min_points`` points, a height extent (top minus bottom of its points) of
-   ``min_height_m`` and ``min_moving_fraction`` of its points with a radial velocity of at least
-   ``moving_m_s`` (a person is never quite still; furniture and walls are): clutter, a lone
-   reflection or a patch of the floor is not a person. The moving test is for new people only: a
-   candidate within ``still_radius_m`` of a person already tracked (``known``: the tracks'
-   positions; the nearest such candidate of each) is that person holding still, which a person may do for seconds (the Doppler
-   resolution cannot see breathing);
+2. a candidate needs ``min_points`` points and a height extent (top minus bottom of its points) of
+   ``min_height_m``: a lone reflection or a patch of the floor is not a person. Each candidate says
+   whether it moves (``Candidate.moving``: at least ``min_moving_points`` of its points with a radial
+   velocity of at least ``moving_m_s``); whether it is a person is for the tracker to say
+   (core.pose.tracking: a new person must have moved), since a still person and a table look alike in
+   one window: a still target spreads into the Doppler bins next to zero (the Hann window's main lobe),
+   so ``moving_m_s`` must lie beyond one velocity bin of the .cfg (0.27 m/s for
+   config/awr1843_pose.cfg), and the Doppler resolution cannot see breathing. A count, not a share: a
+   table or a floor patch next to a moving person gets a few tens of moving points from the person's
+   range sidelobes;
 3. a floor-bounce ghost of a person (core.sim.fmcw: the path via the floor is longer, so its
    points lie farther along the same bearing, and weaker) is dropped: a candidate behind a stronger
    one within ``ghost_bearing_deg``, farther by at most ``ghost_max_gap_m``, with less than
@@ -36,14 +39,13 @@ class SegmentParams:
     cluster_radius_m: float = 0.25
     min_points: int = 150
     min_height_m: float = 0.5
-    min_moving_fraction: float = 0.05
-    moving_m_s: float = 0.02
+    moving_m_s: float = 0.4  # beyond the zero Doppler bin's neighbours (a still target's leakage)
+    min_moving_points: int = 40  # points at moving_m_s or faster that make a candidate moving
     ghost_bearing_deg: float = 12.0
     ghost_max_gap_m: float = 3.0
     ghost_power_ratio: float = 0.35
     split_min_separation_m: float = 0.6  # two torsos this far apart in one component are two people
     split_min_density: float = 0.3  # a second torso's density, relative to the component's densest
-    still_radius_m: float = 0.5  # a candidate this close to a tracked person needs no moving points
 
 
 @dataclasses.dataclass
@@ -54,6 +56,8 @@ class Candidate:
     centre: np.ndarray  # [2] x, y on the floor plane (median of its points), m
     height_extent_m: float
     power: float  # sum of the points' intensity
+    moving_points: int = 0  # its points with a radial velocity of at least moving_m_s
+    moving: bool = True  # at least min_moving_points of them (True when the cloud has no velocity)
 
     @property
     def points(self) -> int:
@@ -61,11 +65,9 @@ class Candidate:
 
 
 def segment(xyz: np.ndarray, intensity: np.ndarray | None = None, params: SegmentParams = SegmentParams(),
-            velocity: np.ndarray | None = None, known: np.ndarray | None = None) -> list[Candidate]:
-    """Person candidates of a cloud (``xyz`` [N, 3] in the canonical frame), strongest first. Without
-    ``velocity`` (radial, m/s) the moving-points test is left out; ``known`` [K, 2] (floor-plane x, y of
-    the people tracked so far, m) exempts the candidates near them from it."""
-    known = np.zeros((0, 2)) if known is None else np.asarray(known, dtype=np.float64).reshape(-1, 2)
+            velocity: np.ndarray | None = None) -> list[Candidate]:
+    """Person candidates of a cloud (``xyz`` [N, 3] in the canonical frame), strongest first, each saying
+    whether it moves (``velocity``: radial, m/s; without it every candidate counts as moving)."""
     xyz = np.asarray(xyz, dtype=np.float64).reshape(-1, 3)
     power_of = np.ones(len(xyz)) if intensity is None else np.asarray(intensity, dtype=np.float64)
     moving = None if velocity is None else np.abs(np.asarray(velocity, dtype=np.float64)) >= params.moving_m_s
@@ -95,7 +97,6 @@ def segment(xyz: np.ndarray, intensity: np.ndarray | None = None, params: Segmen
         if len(indices) >= params.min_points:
             groups.extend(_split(indices, cells, xyz[:, 2], density, labels == k + 1, params))
     candidates = []
-    still: dict[int, tuple[float, Candidate]] = {}  # known person -> (distance, its nearest still candidate)
     for indices in groups:
         if len(indices) < params.min_points:
             continue
@@ -103,19 +104,10 @@ def segment(xyz: np.ndarray, intensity: np.ndarray | None = None, params: Segmen
         extent = float(np.percentile(z, 98) - np.percentile(z, 2))
         if extent < params.min_height_m:
             continue
-        centre = np.median(xyz[indices, :2], axis=0)
-        candidate = Candidate(indices, centre, extent, float(power_of[indices].sum()))
-        if moving is not None and moving[indices].mean() < params.min_moving_fraction:
-            # Still: only as a tracked person holding still, the nearest such candidate of that person.
-            if len(known):
-                distances = np.hypot(*(known - centre).T)
-                nearest = int(np.argmin(distances))
-                if distances[nearest] <= params.still_radius_m and (
-                        nearest not in still or distances[nearest] < still[nearest][0]):
-                    still[nearest] = (float(distances[nearest]), candidate)
-            continue
-        candidates.append(candidate)
-    candidates.extend(candidate for _, candidate in still.values())
+        count = len(indices) if moving is None else int(moving[indices].sum())
+        candidates.append(Candidate(indices, np.median(xyz[indices, :2], axis=0), extent,
+                                    float(power_of[indices].sum()), count,
+                                    moving is None or count >= params.min_moving_points))
     candidates.sort(key=lambda c: -c.power)
     return _without_ghosts(candidates, params)
 

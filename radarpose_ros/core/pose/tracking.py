@@ -8,7 +8,10 @@ mounting, measurements the candidates' centres (core.pose.people). Every frame:
    Mahalanobis distance, within a gate (``gate``: chi-square of 2 degrees of freedom, 99 % by default)
    and ``max_distance_m``;
 3. a paired track is updated; an unpaired measurement starts a tentative track; a tentative track is
-   confirmed after ``confirm_hits`` hits and dropped at its first miss before that; a confirmed track
+   confirmed after ``confirm_hits`` hits of which ``confirm_moving_hits`` were moving (core.pose.people
+   ``Candidate.moving``: a new person must have moved; a table or a cabinet stays tentative, unpublished,
+   for as long as it is seen) and dropped at its first miss before that; once confirmed a person may hold still for any time (a person's breathing is below the
+   Doppler resolution); a confirmed track
    coasts on its prediction and is dropped after ``max_missed`` frames without a measurement (30: a
    second at 30 frames/s), so a person hidden for up to that long keeps the same ``track_id``.
 
@@ -26,6 +29,7 @@ from scipy.optimize import linear_sum_assignment
 @dataclasses.dataclass(frozen=True)
 class TrackerParams:
     confirm_hits: int = 5
+    confirm_moving_hits: int = 2  # of those hits, how many must have been moving
     max_missed: int = 30
     gate: float = 9.21  # chi-square, 2 dof, 99 %
     max_distance_m: float = 1.0
@@ -40,6 +44,7 @@ class Track:
     state: np.ndarray  # [4] x, y, vx, vy
     covariance: np.ndarray  # [4, 4]
     hits: int = 1
+    moving_hits: int = 0
     missed: int = 0
     confirmed: bool = False
     measurement: int | None = None  # index of this frame's measurement, None while coasting
@@ -69,9 +74,12 @@ class PersonTracker:
         self.tracks = []
         self._time_s = None
 
-    def update(self, time_s: float, measurements: np.ndarray) -> list[Track]:
-        """Advance to ``time_s`` with this frame's measurements ([K, 2] x, y); the confirmed tracks."""
+    def update(self, time_s: float, measurements: np.ndarray, moving: np.ndarray | None = None) -> list[Track]:
+        """Advance to ``time_s`` with this frame's measurements ([K, 2] x, y) and whether each one moves ([K]
+        bool; core.pose.people.Candidate.moving; None: all do); the confirmed tracks."""
         measurements = np.asarray(measurements, dtype=np.float64).reshape(-1, 2)
+        moves = (np.ones(len(measurements), dtype=bool) if moving is None
+                 else np.asarray(moving, dtype=bool).reshape(-1))
         dt = 0.0 if self._time_s is None else time_s - self._time_s
         if dt < 0 or dt > 2.0:  # time went backwards, or a long gap: nothing carries over
             self.reset()
@@ -87,9 +95,10 @@ class PersonTracker:
             track = self.tracks[t]
             self._correct(track, measurements[m])
             track.hits += 1
+            track.moving_hits += int(moves[m])
             track.missed = 0
             track.measurement = m
-            track.confirmed = track.confirmed or track.hits >= self.params.confirm_hits
+            track.confirmed = track.confirmed or self._confirms(track)
             paired_tracks.add(t)
             paired_measurements.add(m)
         kept = []
@@ -101,7 +110,7 @@ class PersonTracker:
             kept.append(track)
         for m in range(len(measurements)):
             if m not in paired_measurements:
-                kept.append(self._birth(measurements[m], m))
+                kept.append(self._birth(measurements[m], m, bool(moves[m])))
         self.tracks = kept
         return [track for track in self.tracks if track.confirmed]
 
@@ -138,10 +147,14 @@ class PersonTracker:
         rows, cols = linear_sum_assignment(cost)
         return [(int(r), int(c)) for r, c in zip(rows, cols) if cost[r, c] < 1e6]
 
-    def _birth(self, z: np.ndarray, index: int) -> Track:
+    def _confirms(self, track: Track) -> bool:
+        return track.hits >= self.params.confirm_hits and track.moving_hits >= self.params.confirm_moving_hits
+
+    def _birth(self, z: np.ndarray, index: int, moving: bool) -> Track:
         p = self.params
         covariance = np.diag([p.measurement_std_m ** 2] * 2 + [p.initial_speed_std_m_s ** 2] * 2)
         track = Track(self._next_id, np.array([z[0], z[1], 0.0, 0.0]), covariance, measurement=index,
-                      confirmed=p.confirm_hits <= 1)
+                      moving_hits=int(moving))
+        track.confirmed = self._confirms(track)
         self._next_id += 1
         return track
