@@ -36,6 +36,10 @@ MAX_DEMO_SUBJECTS = 3
 # Several people stand up to 1.05 m either side of boresight: the cloud's region of interest is widened to
 # y +-1.6 m (the study's is [-1, 2]).
 PEOPLE_ROI = {"roi_y_min": -1.6, "roi_y_max": 1.6}
+# Several people move about where they stand (core.sim.procedural; a new person is only reported once it has
+# moved: core.pose.tracking), followed by the model for people who move.
+PEOPLE_MOTIONS = ("procedural:mixed", "procedural:turn")
+PEOPLE_MODEL = "models/pose_motion.onnx"
 
 
 def free_udp_port(ip: str) -> int:
@@ -50,11 +54,12 @@ def demo_specs(scene_seed: int = DEMO_SCENE_SEED, scene_duration_s: float = DEMO
                monitor: bool = True, prerender: bool = False, subjects: int = 1) -> list:
     """The demo graph; ``monitor`` False leaves adc_monitor out, ``prerender`` makes the fake card simulate
     its whole (looping) session before it streams (the benchmarks use both: only the pipeline runs then).
-    ``subjects`` people in the scene: with more than one, the cloud's region is widened (PEOPLE_ROI), and
-    /radar/skeletons and /radar/people are recorded and scored by adc_monitor."""
+    ``subjects`` people in the scene: with more than one, they move (PEOPLE_MOTIONS, PEOPLE_MODEL), the cloud's
+    region is widened (PEOPLE_ROI), and /radar/skeletons and /radar/people are recorded and scored by adc_monitor."""
     if not 1 <= subjects <= MAX_DEMO_SUBJECTS:
         raise ValueError(f"the demo takes 1 to {MAX_DEMO_SUBJECTS} people, got {subjects}")
     several = subjects > 1
+    motions = [a for m in PEOPLE_MOTIONS for a in ("--motion", m)] if several else []
     # Free ports, not the card's 4096 / 4098: demos (and the tests) run side by side on one machine.
     data_port, config_port = free_udp_port(HOST_IP), free_udp_port(FAKE_DCA_IP)
     specs = [
@@ -63,7 +68,7 @@ def demo_specs(scene_seed: int = DEMO_SCENE_SEED, scene_duration_s: float = DEMO
                                      str(scene_seed), "--scene-duration", str(scene_duration_s),
                                      "--subjects", str(subjects), "--data-port", str(data_port),
                                      "--config-port", str(config_port)]
-                    + (["--prerender"] if prerender else [])),
+                    + motions + (["--prerender"] if prerender else [])),
         NodeSpec("dca1000_ingest", "radarpose_ros.nodes.dca1000_ingest",
                  {"host_ip": HOST_IP, "dca_ip": FAKE_DCA_IP, "configure_dca": True, "dca_timeout_s": 3.0, "dca_connect_wait_s": 30.0,
                   "data_port": data_port, "config_port": config_port},
@@ -71,9 +76,11 @@ def demo_specs(scene_seed: int = DEMO_SCENE_SEED, scene_duration_s: float = DEMO
                  delay_s=1.0 + (0.5 * scene_duration_s * subjects if prerender else 0.0)),
         NodeSpec("range_doppler", "radarpose_ros.nodes.range_doppler"),
         NodeSpec("mvdr_pointcloud", "radarpose_ros.nodes.mvdr_pointcloud", PEOPLE_ROI if several else {}),
-        NodeSpec("pose_inference", "radarpose_ros.nodes.pose_inference", {"skeleton_from": "person"} if several else {}),
+        NodeSpec("pose_inference", "radarpose_ros.nodes.pose_inference",
+                 {"skeleton_from": "person", "model": str(config_path(PEOPLE_MODEL))} if several else {}),
         NodeSpec("sim_ground_truth", "radarpose_ros.nodes.sim_ground_truth",
-                 {"scene_seed": scene_seed, "scene_duration_s": scene_duration_s, "subjects": subjects}),
+                 {"scene_seed": scene_seed, "scene_duration_s": scene_duration_s, "subjects": subjects,
+                  **({"motions": list(PEOPLE_MOTIONS)} if several else {})}),
     ]
     if monitor:
         specs.append(NodeSpec("adc_monitor", "radarpose_ros.nodes.adc_monitor",

@@ -18,6 +18,7 @@ from __future__ import annotations
 import ctypes
 import ctypes.util
 import dataclasses
+import json
 import os
 import signal
 import subprocess
@@ -52,11 +53,15 @@ class NodeSpec:
         return cmd
 
 
-def _ros_arg(value: object) -> str:
+def _ros_arg(value: object, in_list: bool = False) -> str:
+    """A parameter value as rcl reads ``-p name:=VALUE`` (YAML): strings in a list quoted, since YAML's
+    flow sequences end a plain string at ': ' or ',' and rcl refuses 'procedural:mixed' unquoted there."""
     if isinstance(value, bool):
         return "true" if value else "false"
     if isinstance(value, (list, tuple)):
-        return "[" + ", ".join(_ros_arg(v) for v in value) + "]"
+        return "[" + ", ".join(_ros_arg(v, in_list=True) for v in value) + "]"
+    if in_list and isinstance(value, str):
+        return json.dumps(value)
     return str(value)
 
 
