@@ -56,7 +56,7 @@ class Candidate:
     centre: np.ndarray  # [2] x, y on the floor plane (median of its points), m
     height_extent_m: float
     power: float  # sum of the points' intensity
-    moving_points: int = 0  # its points with a radial velocity of at least moving_m_s
+    moving_points: int = 0  # its points with a radial velocity of at least moving_m_s (0 when not known)
     moving: bool = True  # at least min_moving_points of them (True when the cloud has no velocity)
 
     @property
@@ -104,7 +104,7 @@ def segment(xyz: np.ndarray, intensity: np.ndarray | None = None, params: Segmen
         extent = float(np.percentile(z, 98) - np.percentile(z, 2))
         if extent < params.min_height_m:
             continue
-        count = len(indices) if moving is None else int(moving[indices].sum())
+        count = 0 if moving is None else int(moving[indices].sum())
         candidates.append(Candidate(indices, np.median(xyz[indices, :2], axis=0), extent,
                                     float(power_of[indices].sum()), count,
                                     moving is None or count >= params.min_moving_points))

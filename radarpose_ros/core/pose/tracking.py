@@ -10,9 +10,9 @@ mounting, measurements the candidates' centres (core.pose.people). Every frame:
 3. a paired track is updated; an unpaired measurement starts a tentative track; a tentative track is
    confirmed after ``confirm_hits`` hits of which ``confirm_moving_hits`` were moving (core.pose.people
    ``Candidate.moving``: a new person must have moved; a table or a cabinet stays tentative, unpublished,
-   for as long as it is seen) and dropped at its first miss before that; once confirmed a person may hold still for any time (a person's breathing is below the
-   Doppler resolution); a confirmed track
-   coasts on its prediction and is dropped after ``max_missed`` frames without a measurement (30: a
+   for as long as it is seen) and dropped at its first miss before that; once confirmed, a person may
+   hold still for any time (breathing is below the Doppler resolution); a confirmed track coasts on
+   its prediction and is dropped after ``max_missed`` frames without a measurement (30: a
    second at 30 frames/s), so a person hidden for up to that long keeps the same ``track_id``.
 
 ``update`` returns the confirmed tracks, each with the index of its measurement of this frame (None
