@@ -53,6 +53,12 @@ def test_bin_errors(tmp_path, config):
         read_bin_frames(tiny, config)
     with pytest.raises(AdcBinError, match="file not found"):
         read_bin_frames(tmp_path / "none.bin", config)
+    # A capture folder (what mmWave Studio writes into) is named as one, with the .bin files it holds.
+    capture = tmp_path / "capture"
+    capture.mkdir()
+    (capture / "adc_data_Raw_0.bin").write_bytes(bytes(100))
+    with pytest.raises(AdcBinError, match=r"a folder, not a \.bin file \(it holds adc_data_Raw_0\.bin\)"):
+        read_bin_frames(capture, config)
 
 
 def write_study_hdf5(path, config, frames: int, layout: str = "complex", break_frame: int | None = None):

@@ -22,6 +22,10 @@ class AdcBinError(RadarposeError, ValueError):
 def read_bin_frames(path: str | Path, config: RadarConfig) -> np.ndarray:
     """Memory-mapped int16 words of every whole frame: shape [frames, words_per_frame]."""
     path = Path(path)
+    if path.is_dir():
+        inside = sorted(p.name for p in path.glob("*.bin"))
+        hint = f" (it holds {', '.join(inside[:4])}{', ...' if len(inside) > 4 else ''})" if inside else ""
+        raise AdcBinError(f"{path}: a folder, not a .bin file{hint}; give the capture's adc_data.bin itself")
     if not path.is_file():
         raise AdcBinError(f"{path}: file not found")
     size = path.stat().st_size
