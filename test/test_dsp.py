@@ -229,6 +229,28 @@ def test_a_simulated_persons_cloud_lies_on_the_person(study_cfg_path, seed):
     # Points from the legs to the shoulders, not only the torso.
     assert np.percentile(on_body[:, 2], 5) < joints[:, 2].mean() - 0.3
     assert np.percentile(on_body[:, 2], 95) > joints[:, 2].mean() + 0.3
+    # micro_motion: the still body's echoes move in phase (breathing, sway); the room's (walls, furniture)
+    # do not; points off the zero Doppler bin carry none.
+    still = cloud["velocity"] == 0
+    assert np.median(cloud["micro_motion"][still & (distance < 0.15)]) > 0.3
+    assert np.median(cloud["micro_motion"][still & (distance > 0.5)]) < 0.05
+    assert np.all(cloud["micro_motion"][~still] == 0)
+
+
+def test_micro_motion_is_the_phase_incoherence_of_a_still_cell_over_its_snapshot_frames():
+    from radarpose_ros.core.dsp.pointcloud import micro_motion
+
+    rng = np.random.default_rng(5)
+    steady = np.broadcast_to(np.exp(1j * rng.uniform(0, 2 * np.pi, 8)), (9, 8))  # [frames, channels]
+    drifting = steady * np.exp(1j * np.linspace(0, 3 * np.pi, 9))[:, None]  # 1.5 turns over the frames
+    filling = steady.copy()
+    filling[:5] = 0  # the first frames of a stream: no snapshots there yet
+    snapshots = np.stack([steady, drifting, filling, drifting]).astype(np.complex64)
+    micro = micro_motion(snapshots, np.array([True, True, True, False]))
+    assert micro.dtype == np.float32 and micro[0] == pytest.approx(0, abs=1e-6)
+    assert micro[1] > 0.8  # the phase turned: a moving echo
+    assert micro[2] == pytest.approx(0, abs=1e-6) and micro[3] == 0  # unseen frames count for nothing; not still
+    assert np.all(micro_motion(snapshots[:, :1], np.ones(4, bool)) == 0)  # one frame says nothing
 
 
 def test_batched_inverse_matches_lapack():

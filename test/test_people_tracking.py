@@ -6,6 +6,7 @@ from __future__ import annotations
 import dataclasses
 
 import numpy as np
+import numpy.lib.recfunctions as rfn
 import pytest
 from conftest import REPO
 
@@ -368,10 +369,9 @@ def test_people_score_counts_no_identity_switch_between_recordings():
 
 
 def test_tracked_people_who_hold_still_stay_found_and_still_clutter_is_never_born(config, shared_data):
-    """Two people tracked for a second, then clouds in which nothing moves faster than one Doppler bin (people
-    holding a pose: breathing is below the Doppler resolution, and a still body leaks into the bins next to
-    zero as a table does): both stay measured with their ids. A stage that only ever sees such clouds finds
-    nobody."""
+    """Two people tracked for a second, then clouds in which nothing moves faster than one Doppler bin and no
+    echo's phase moves (people as still as furniture: a still body leaks into the bins next to zero as a
+    table does): both stay measured with their ids. A stage that only ever sees such clouds finds nobody."""
     from radarpose_ros.core.dsp.pipeline import PeopleStage
     from radarpose_ros.core.pose.model import PoseModel
 
@@ -383,6 +383,7 @@ def test_tracked_people_who_hold_still_stay_found_and_still_clutter_is_never_bor
         if k >= 40:
             cloud = cloud.copy()
             cloud["velocity"] = np.clip(cloud["velocity"], -0.27, 0.27)  # at most the bins next to zero
+            cloud["micro_motion"] = 0.0
             ids_still.append({p.track_id for p in stage.push(stamp, cloud)})
             assert fresh.push(stamp, cloud) == []
         else:
@@ -391,3 +392,36 @@ def test_tracked_people_who_hold_still_stay_found_and_still_clutter_is_never_bor
                 ids_moving |= {p.track_id for p in people}
     assert len(ids_moving) == 2
     assert all(ids == ids_moving for ids in ids_still), ids_still
+
+
+def test_people_holding_their_first_pose_are_found_by_their_breathing_and_the_table_never(config):
+    """Two people who hold their first pose from the start (no Doppler motion for 2.5 s or more) in the
+    furnished room with floor multipath: their still points' echoes move in phase (breathing, sway:
+    micro_motion, core.dsp.pointcloud), the still clutter's never (a patch of floor near the radar makes a
+    candidate of hundreds of points), so both people are found within the window and the confirmation,
+    and nothing else. Without micro_motion (the Doppler bins alone) they are found later, if at all."""
+    from radarpose_ros.core.dsp.pipeline import PeopleStage
+    from radarpose_ros.core.pose.model import PoseModel
+
+    model = PoseModel(str(REPO / "config" / "models" / "pose_sim.onnx"))
+    params = PipelineParams.from_values({"mvdr_pointcloud": {"roi_y_min": -1.6, "roi_y_max": 1.6}})
+    stage, doppler_only = PeopleStage(model, params), PeopleStage(model, params)
+    spec = SceneSpec(duration_s=2.0, seed=9500, subjects=2, multipath=True, channel_phase_deg=3.0,
+                     poses=("star", "arms_raised", "neutral", "t_pose"))
+    found, found_by_doppler = [], []
+    for k, (stamp, cloud, truths) in enumerate(_session_clouds(config, spec, 45)):
+        people = stage.push(stamp, cloud)
+        found_by_doppler.append(len(doppler_only.push(stamp, rfn.drop_fields(cloud, "micro_motion", usemask=False))))
+        pelvises = [truth.joints[[JOINT_INDEX["left_hip"], JOINT_INDEX["right_hip"]]].mean(axis=0)[:2]
+                    for truth in truths]
+        for person in people:  # every person published stands on a true person, none on the table
+            assert min(np.linalg.norm(person.position[:2] - p) for p in pelvises) < 0.4
+        if k >= 20:
+            found.append(len(people))
+    assert found and all(n == 2 for n in found), found
+    assert sum(found_by_doppler[20:]) < sum(found), found_by_doppler
+    xyz = np.stack([cloud["x"], cloud["y"], cloud["z"]], axis=1)
+    candidates = segment(xyz, cloud["intensity"], velocity=cloud["velocity"], micro_motion=cloud["micro_motion"])
+    clutter = [c for c in candidates if min(np.linalg.norm(c.centre - p) for p in pelvises) > 0.5]
+    assert clutter and not any(c.moving for c in clutter), [(c.centre, c.points, c.moving_points) for c in clutter]
+    assert all(np.median(cloud["micro_motion"][c.indices]) < 0.05 for c in clutter)

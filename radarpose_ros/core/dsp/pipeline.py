@@ -29,7 +29,7 @@ from radarpose_ros.core.dsp.calibration import ChannelCalibration
 from radarpose_ros.core.dsp.cfar import METHODS, CfarParams
 from radarpose_ros.core.dsp.detections import Detections, FrontEndParams, RangeDopplerFrontEnd
 from radarpose_ros.core.dsp.mvdr import SELECTIONS, MvdrParams
-from radarpose_ros.core.dsp.pointcloud import PointCloudBuilder, RegionOfInterest
+from radarpose_ros.core.dsp.pointcloud import MICRO_MOTION, PointCloudBuilder, RegionOfInterest
 from radarpose_ros.core.dsp.range_doppler import WINDOWS, RangeDopplerParams
 from radarpose_ros.core.errors import RadarposeError
 from radarpose_ros.core.pose.people import SegmentParams
@@ -148,6 +148,9 @@ PEOPLE_PARAMETERS: tuple[Param, ...] = (
     Param("people_moving_m_s", _SEG.moving_m_s, "radial speed of a moving point, m/s: beyond one velocity bin of "
                                                  "the .cfg (a still target leaks into the bins next to zero)",
           range=(0.0, 20.0)),
+    Param("people_min_micro_motion", _SEG.min_micro_motion, "phase incoherence of a still point (its micro_motion "
+          "field) that counts it as moving: a breathing, swaying person 0.55-0.7, furniture 0; above 1: not used",
+          range=(0.0, 2.0)),
     Param("people_min_moving_points", _SEG.min_moving_points, "moving points that make a candidate's frame moving",
           range=(0, 100000)),
     Param("track_confirm_frames", _TRACK.confirm_hits, "frames a new person must be seen before it is published",
@@ -467,7 +470,8 @@ class PeopleStage:
                                                   cluster_radius_m=float(v["people_cluster_radius_m"]),
                                                   min_height_m=float(v["people_min_height_m"]),
                                                   moving_m_s=float(v["people_moving_m_s"]),
-                                                  min_moving_points=int(v["people_min_moving_points"]))
+                                                  min_moving_points=int(v["people_min_moving_points"]),
+                                                  min_micro_motion=float(v["people_min_micro_motion"]))
         self.tracker = PersonTracker(dataclasses.replace(
             TrackerParams(), confirm_hits=int(v["track_confirm_frames"]), max_missed=int(v["track_max_missed_frames"]),
             confirm_moving_hits=int(v["track_confirm_moving_frames"])))
@@ -493,7 +497,8 @@ class PeopleStage:
         xyz = np.stack([xyz["x"], xyz["y"], xyz["z"]], axis=1) if xyz.dtype.names else xyz
         names = cloud.dtype.names or ()
         candidates = segment(xyz, cloud["intensity"] if "intensity" in names else None, self.segment_params,
-                             cloud["velocity"] if "velocity" in names else None)
+                             cloud["velocity"] if "velocity" in names else None,
+                             cloud[MICRO_MOTION] if MICRO_MOTION in names else None)
         tracks = self.tracker.update(stamp_ns * 1e-9, np.array([c.centre for c in candidates]).reshape(-1, 2),
                                      np.array([c.moving for c in candidates]))
         seen = [(t, t.measurement) for t in tracks if t.measurement is not None][:self.max_people]

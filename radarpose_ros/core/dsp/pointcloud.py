@@ -15,10 +15,34 @@ import numpy as np
 from radarpose_ros.core.dsp.mvdr import MvdrEstimator, MvdrParams
 from radarpose_ros.core.radar.mounting import Mounting
 
-# Point fields of /radar/points: x, y, z (m, radar_link), radial velocity (m/s,
-# positive away), intensity (dB, the MVDR power of the point's angle), range (m).
+# Point fields every cloud has: x, y, z (m, radar_link), radial velocity (m/s, positive away), intensity
+# (dB, the MVDR power of the point's angle), range (m).
 CLOUD_FIELDS = ("x", "y", "z", "velocity", "intensity", "range")
 CLOUD_DTYPE = np.dtype([(name, "<f4") for name in CLOUD_FIELDS])
+# /radar/points (PointCloudBuilder) adds ``micro_motion`` (``micro_motion``): how much the phase of a still
+# point's echo moved over the detection's snapshot frames; clouds without it (MARS's, older bags) are read too.
+MICRO_MOTION = "micro_motion"
+BUILT_CLOUD_DTYPE = np.dtype(CLOUD_DTYPE.descr + [(MICRO_MOTION, "<f4")])
+
+
+def micro_motion(snapshots: np.ndarray, still: np.ndarray) -> np.ndarray:
+    """[N] float32 in [0, 1]: 1 - the slow-time phase coherence of each still detection's cell, 0 for the others.
+
+    ``snapshots`` [N, M, C] (core.dsp.detections: the cell's complex value in each of the last M frames,
+    per virtual channel), ``still`` [N] bool (the zero-Doppler detections). The coherence |mean z| / mean
+    |z| over the M frames, averaged over the channels, is 1 for a reflector whose phase does not move
+    (furniture, walls) and falls as it moves by fractions of a wavelength (3.9 mm at 77 GHz): a standing
+    person's breathing and sway give 0.3-0.45 over 9 frames (tools/slow_time_coherence.py), which the
+    Doppler bins cannot see. 0 with fewer than two frames of snapshots.
+    """
+    out = np.zeros(len(still), dtype=np.float32)
+    if snapshots.ndim != 3 or snapshots.shape[1] < 2 or not np.any(still):
+        return out
+    z = snapshots[still]
+    # |sum z| / sum |z|: the frames not yet seen (zeros, core.dsp.detections) add to neither sum.
+    coherence = (np.abs(z.sum(axis=1)) / np.maximum(np.abs(z).sum(axis=1), 1e-30)).mean(axis=1)
+    out[still] = np.clip(1.0 - coherence, 0.0, 1.0)
+    return out
 
 # sensor_msgs/PointField datatype constants.
 POINTFIELD_TYPES = {1: "i1", 2: "u1", 3: "i2", 4: "u2", 5: "i4", 6: "u4", 7: "f4", 8: "f8"}
@@ -107,9 +131,11 @@ def points_from_cloud_message(msg, fields: tuple[str, ...] | None = None) -> np.
 
 
 def points_from_angles(range_m: np.ndarray, velocity_m_s: np.ndarray, u: np.ndarray, w: np.ndarray,
-                       power: np.ndarray) -> np.ndarray:
-    """A CLOUD_DTYPE array, one point per (range, u, w)."""
-    points = np.empty(len(range_m), dtype=CLOUD_DTYPE)
+                       power: np.ndarray, micro: np.ndarray | None = None) -> np.ndarray:
+    """A CLOUD_DTYPE array, one point per (range, u, w); BUILT_CLOUD_DTYPE with ``micro`` (``micro_motion``)."""
+    points = np.empty(len(range_m), dtype=CLOUD_DTYPE if micro is None else BUILT_CLOUD_DTYPE)
+    if micro is not None:
+        points[MICRO_MOTION] = micro
     cos_x = np.sqrt(np.maximum(1.0 - u ** 2 - w ** 2, 0.0))
     points["x"] = range_m * cos_x
     points["y"] = range_m * u
@@ -159,7 +185,7 @@ class PointCloudBuilder:
         self.dropped_detections = 0  # detections with a non-finite range, velocity or snapshot
 
     def push(self, detections) -> np.ndarray:
-        """The cloud (CLOUD_DTYPE) after adding one frame's Detections (core.dsp.detections). Detections
+        """The cloud (BUILT_CLOUD_DTYPE) after adding one frame's Detections (core.dsp.detections). Detections
         with a non-finite value are dropped (counted in ``dropped_detections``): no point is ever NaN."""
         detections = self._finite(detections)
         layout = (detections.channel_azimuth_index.tobytes(), detections.channel_elevation_index.tobytes())
@@ -170,8 +196,9 @@ class PointCloudBuilder:
             self.window.clear()
         assert self._estimator is not None  # made for the first layout above
         angles = self._estimator.estimate(detections.snapshots)
+        micro = micro_motion(detections.snapshots, detections.velocity_m_s == 0)
         points = points_from_angles(detections.range_m[angles.detection], detections.velocity_m_s[angles.detection],
-                                    angles.u, angles.w, angles.power)
+                                    angles.u, angles.w, angles.power, micro[angles.detection])
         return self.window.push(points[self.roi.contains(self.mounting.cloud_to_canonical(points))])
 
     def _finite(self, detections):

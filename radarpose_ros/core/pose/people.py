@@ -11,7 +11,9 @@ x along the floor away from the radar), where people stand upright on the floor 
 2. a candidate needs ``min_points`` points and a height extent (top minus bottom of its points) of
    ``min_height_m``: a lone reflection or a patch of the floor is not a person. Each candidate says
    whether it moves (``Candidate.moving``: at least ``min_moving_points`` of its points with a radial
-   velocity of at least ``moving_m_s``); whether it is a person is for the tracker to say
+   velocity of at least ``moving_m_s``, or a ``micro_motion`` of at least ``min_micro_motion``: a still
+   point whose echo's phase moved, as a breathing, swaying person's does and furniture's never,
+   core.dsp.pointcloud); whether it is a person is for the tracker to say
    (core.pose.tracking: a new person must have moved), since a still person and a table look alike in
    one window: a still target spreads into the Doppler bins next to zero (the Hann window's main lobe),
    so ``moving_m_s`` must lie beyond one velocity bin of the .cfg (0.27 m/s for
@@ -40,7 +42,8 @@ class SegmentParams:
     min_points: int = 150
     min_height_m: float = 0.5
     moving_m_s: float = 0.4  # beyond the zero Doppler bin's neighbours (a still target's leakage)
-    min_moving_points: int = 40  # points at moving_m_s or faster that make a candidate moving
+    min_moving_points: int = 40  # moving points (moving_m_s or faster, or min_micro_motion) that make it moving
+    min_micro_motion: float = 0.3  # a still point's phase incoherence that counts as moving (a person 0.55-0.7)
     ghost_bearing_deg: float = 12.0
     ghost_max_gap_m: float = 3.0
     ghost_power_ratio: float = 0.35
@@ -56,7 +59,7 @@ class Candidate:
     centre: np.ndarray  # [2] x, y on the floor plane (median of its points), m
     height_extent_m: float
     power: float  # sum of the points' intensity
-    moving_points: int = 0  # its points with a radial velocity of at least moving_m_s (0 when not known)
+    moving_points: int = 0  # its moving points (0 when the cloud says nothing of motion)
     moving: bool = True  # at least min_moving_points of them (True when the cloud has no velocity)
 
     @property
@@ -65,12 +68,15 @@ class Candidate:
 
 
 def segment(xyz: np.ndarray, intensity: np.ndarray | None = None, params: SegmentParams = SegmentParams(),
-            velocity: np.ndarray | None = None) -> list[Candidate]:
+            velocity: np.ndarray | None = None, micro_motion: np.ndarray | None = None) -> list[Candidate]:
     """Person candidates of a cloud (``xyz`` [N, 3] in the canonical frame), strongest first, each saying
-    whether it moves (``velocity``: radial, m/s; without it every candidate counts as moving)."""
+    whether it moves (``velocity``: radial, m/s, and ``micro_motion``, core.dsp.pointcloud, where the cloud
+    has it; without velocity every candidate counts as moving)."""
     xyz = np.asarray(xyz, dtype=np.float64).reshape(-1, 3)
     power_of = np.ones(len(xyz)) if intensity is None else np.asarray(intensity, dtype=np.float64)
     moving = None if velocity is None else np.abs(np.asarray(velocity, dtype=np.float64)) >= params.moving_m_s
+    if moving is not None and micro_motion is not None:
+        moving |= np.asarray(micro_motion, dtype=np.float64) >= params.min_micro_motion
     if len(xyz) < params.min_points:
         return []
     lo = xyz[:, :2].min(axis=0)
