@@ -16,7 +16,7 @@ pose_inference:
     people_cluster_radius_m: 0.25  # [0.05, 2] points this close on the floor plane are one person
     people_min_height_m: 0.5     # [0, 3] height extent a person candidate needs
     people_moving_m_s: 0.4       # [0, 20] radial speed of a moving point: beyond one velocity bin of the .cfg
-    people_min_micro_motion: 0.3  # [0, 2] phase incoherence of a still point that counts as moving (a person 0.55-0.7)
+    people_min_micro_motion: 0.3  # [0, 2] phase incoherence of a still point that counts as moving (a person ~0.6-0.8)
     people_min_moving_points: 40  # [0, 100000] moving points that make a candidate's frame moving
     track_confirm_frames: 5      # [1, 100] frames before a new person is published
     track_confirm_moving_frames: 2  # [0, 100] of those, frames in which the new person moved (furniture never does)

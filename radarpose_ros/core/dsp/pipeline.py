@@ -149,7 +149,7 @@ PEOPLE_PARAMETERS: tuple[Param, ...] = (
                                                  "the .cfg (a still target leaks into the bins next to zero)",
           range=(0.0, 20.0)),
     Param("people_min_micro_motion", _SEG.min_micro_motion, "phase incoherence of a still point (its micro_motion "
-          "field) that counts it as moving: a breathing, swaying person 0.55-0.7, furniture 0; above 1: not used",
+          "field) that counts it as moving: a person holding a pose about 0.6-0.8, furniture 0; above 1: not used",
           range=(0.0, 2.0)),
     Param("people_min_moving_points", _SEG.min_moving_points, "moving points that make a candidate's frame moving",
           range=(0, 100000)),

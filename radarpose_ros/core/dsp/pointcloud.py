@@ -32,7 +32,7 @@ def micro_motion(snapshots: np.ndarray, still: np.ndarray) -> np.ndarray:
     per virtual channel), ``still`` [N] bool (the zero-Doppler detections). The coherence |mean z| / mean
     |z| over the M frames, averaged over the channels, is 1 for a reflector whose phase does not move
     (furniture, walls) and falls as it moves by fractions of a wavelength (3.9 mm at 77 GHz): a standing
-    person's breathing and sway give 0.3-0.45 over 9 frames (tools/slow_time_coherence.py), which the
+    person's breathing and sway give a coherence of 0.3-0.45 over 9 frames (tools/slow_time_coherence.py), which the
     Doppler bins cannot see. 0 with fewer than two frames of snapshots.
     """
     out = np.zeros(len(still), dtype=np.float32)

@@ -43,7 +43,7 @@ class SegmentParams:
     min_height_m: float = 0.5
     moving_m_s: float = 0.4  # beyond the zero Doppler bin's neighbours (a still target's leakage)
     min_moving_points: int = 40  # moving points (moving_m_s or faster, or min_micro_motion) that make it moving
-    min_micro_motion: float = 0.3  # a still point's phase incoherence that counts as moving (a person 0.55-0.7)
+    min_micro_motion: float = 0.3  # a still point's phase incoherence that counts as moving (a person ~0.6-0.8)
     ghost_bearing_deg: float = 12.0
     ghost_max_gap_m: float = 3.0
     ghost_power_ratio: float = 0.35
