@@ -80,7 +80,7 @@ def test_a_graph_that_is_not_a_plain_chain_is_refused():
         compact(chain(weights))
 
 
-@pytest.mark.parametrize("name", ["pose_sim.onnx", "pose_mars.onnx", "pose_motion.onnx"])
+@pytest.mark.parametrize("name", ["pose_sim.onnx", "pose_mars.onnx", "pose_motion.onnx", "pose_varied.onnx"])
 def test_the_shipped_models_are_compact(name):
     """A model shipped without compaction runs its dead units (and subnormal products) every frame. An
     ensemble (training.ensemble) is not a chain itself: its members were compacted when it was made."""
