@@ -10,10 +10,11 @@ method on pelvis distance within 0.5 m (core.pose.metrics.PeopleScore, as `radar
 ``found_rate`` (true person-frames with a match), ``false_people_rate`` (frames with an unmatched
 estimate), ``id_switches`` (a true person's matched track_id changing) and their rate per minute,
 ``mpjpe_m`` over the matched people; after a warm-up of 25 frames (the snapshot history, the cloud
-window and the track confirmation). A new person is only reported once they have moved (a still person
-and a table look alike; core.pose.tracking), so ``found_once_moved_rate`` scores each true person from the
-first frame in which one of their joints moved at 0.5 m/s or faster (people holding their first pose
-from the start are not found until then).
+window and the track confirmation). A new person is only reported once they have moved, in Doppler or in
+the phase of their echo (core.pose.tracking, core.dsp.pointcloud ``micro_motion``), so
+``found_once_moved_rate`` also scores each true person only from the first frame in which one of their
+joints moved at 0.5 m/s or faster (for clouds whose points do not say what moved in phase, people who
+hold their first pose from the start are not found until then).
 
     PYTHONPATH=. .venv/bin/python benchmarks/bench_people.py --seconds 10 --sessions 2 --json people.json
 """
@@ -67,7 +68,7 @@ def run_session(config, spec: SceneSpec, model: PoseModel, score: PeopleScore, m
     period_ns = int(round(config.frame_period_s * 1e9))
     score.new_stream()
     moved_score.new_stream()
-    last: dict[int, object] = {}
+    last: dict[int, np.ndarray] = {}
     moved: set[int] = set()
     for k in range(scene.frames):
         words, truths = scene.frame(k)
@@ -83,7 +84,6 @@ def run_session(config, spec: SceneSpec, model: PoseModel, score: PeopleScore, m
             moved_score.add([(t.track_id, t.joints) for t in truths if t.track_id in moved],
                             [(e.track_id, e.joints) for e in estimates
                              if all(np.linalg.norm(pelvis_xy(e.joints) - p) > score.gate_m for p in still)])
-
 
 
 def main() -> int:
