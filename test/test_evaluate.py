@@ -89,7 +89,9 @@ def test_evaluate_the_simulated_sample_bag_with_the_default_model(tmp_path):
 
 def test_parallel_evaluation_gives_the_numbers_of_one_pass(tmp_path):
     """Three workers over a 60-frame simulated session: each part warms the chain up on the frames before
-    it, so every estimate equals the single pass's; the report has its per-pose table and pictures."""
+    it, so every estimate equals the single pass's to float precision (the network runs in batches of other
+    sizes: on some CPUs onnxruntime's float32 sums then differ in the last bits); the report has its
+    per-pose table and pictures."""
     from radarpose_ros.offline.evaluate import write_report
 
     bag = tmp_path / "sim"
@@ -100,14 +102,14 @@ def test_parallel_evaluation_gives_the_numbers_of_one_pass(tmp_path):
     one = evaluate(bag, model, progress=False, workers=1)
     three = evaluate(bag, model, progress=False, workers=3)
     assert one["workers"] == 1 and three["workers"] == 3 and one["frames"] == three["frames"] == 60
-    assert three["mpjpe_m"] == pytest.approx(one["mpjpe_m"], rel=1e-9, abs=0)
-    np.testing.assert_allclose(three["pje_m"], one["pje_m"], rtol=1e-9)
+    assert three["mpjpe_m"] == pytest.approx(one["mpjpe_m"], rel=1e-6, abs=0)
+    np.testing.assert_allclose(three["pje_m"], one["pje_m"], rtol=1e-6)
     # Smoothing over the stream runs on the joined parts: the same numbers for any number of workers.
     assert one["smoothing"] == 1.0  # the model's own: none
     smooth_one = evaluate(bag, model, progress=False, workers=1, smoothing=0.5)
     smooth_three = evaluate(bag, model, progress=False, workers=3, smoothing=0.5)
     assert smooth_one["smoothing"] == 0.5 and smooth_one["mpjpe_m"] != one["mpjpe_m"]
-    assert smooth_three["mpjpe_m"] == pytest.approx(smooth_one["mpjpe_m"], rel=1e-9, abs=0)
+    assert smooth_three["mpjpe_m"] == pytest.approx(smooth_one["mpjpe_m"], rel=1e-6, abs=0)
     files = write_report(three, tmp_path / "report.json")
     names = {f.name for f in files}
     assert {"report.json", "report.md", "report.png", "report_examples.png", "report_range_doppler.png"} <= names
