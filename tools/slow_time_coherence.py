@@ -26,6 +26,7 @@ sys.path.insert(0, str(REPO))
 
 from benchmarks.bench_people import categories  # noqa: E402
 from radarpose_ros.core.dsp.pipeline import PipelineParams, RawChain  # noqa: E402
+from radarpose_ros.core.dsp.pointcloud import micro_motion  # noqa: E402
 from radarpose_ros.core.dsp.range_doppler import RangeDopplerProcessor  # noqa: E402
 from radarpose_ros.core.pose.metrics import pelvis_xy  # noqa: E402
 from radarpose_ros.core.pose.people import segment  # noqa: E402
@@ -35,8 +36,10 @@ from radarpose_ros.core.sim.scene import SceneSpec, SimulatedScene  # noqa: E402
 
 
 def coherence(values: np.ndarray) -> np.ndarray:
-    """[range] |mean z| / mean |z| over the frames of ``values`` [frames, channels, range], channel-averaged."""
-    return (np.abs(values.mean(axis=0)) / np.maximum(np.abs(values).mean(axis=0), 1e-30)).mean(axis=0)
+    """[range] |mean z| / mean |z| over the frames of ``values`` [frames, channels, range], channel-averaged:
+    1 - the clouds' micro_motion of every range bin's zero-Doppler cell."""
+    cells = values.transpose(2, 0, 1)  # [range, frames, channels], as a detection's snapshots
+    return 1.0 - micro_motion(cells, np.ones(len(cells), dtype=bool))
 
 
 def main() -> int:

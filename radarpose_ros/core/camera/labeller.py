@@ -57,9 +57,7 @@ class CameraLabeller:
         self.detector = detector
         self.extrinsic = extrinsic
         self.params = params
-        # A person the camera's detector finds is one at once: no confirmation, no motion needed.
-        self.tracker = PersonTracker(TrackerParams(confirm_hits=1, confirm_moving_hits=0,
-                                                   max_missed=params.track_max_missed_frames))
+        self.tracker = PersonTracker(TrackerParams(confirm_hits=1, max_missed=params.track_max_missed_frames))
 
     def label(self, time_s: float, rgb: np.ndarray, depth: np.ndarray, depth_scale: float,
               intrinsics: Intrinsics) -> LabelledImage:

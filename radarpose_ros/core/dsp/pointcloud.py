@@ -19,7 +19,7 @@ from radarpose_ros.core.radar.mounting import Mounting
 # (dB, the MVDR power of the point's angle), range (m).
 CLOUD_FIELDS = ("x", "y", "z", "velocity", "intensity", "range")
 CLOUD_DTYPE = np.dtype([(name, "<f4") for name in CLOUD_FIELDS])
-# /radar/points (PointCloudBuilder) adds ``micro_motion`` (``micro_motion``): how much the phase of a still
+# /radar/points (PointCloudBuilder) adds ``micro_motion`` (function ``micro_motion``): how much the phase of a still
 # point's echo moved over the detection's snapshot frames; clouds without it (MARS's, older bags) are read too.
 MICRO_MOTION = "micro_motion"
 BUILT_CLOUD_DTYPE = np.dtype(CLOUD_DTYPE.descr + [(MICRO_MOTION, "<f4")])

@@ -10,8 +10,8 @@ mounting, measurements the candidates' centres (core.pose.people). Every frame:
 3. a paired track is updated; an unpaired measurement starts a tentative track; a tentative track is
    confirmed after ``confirm_hits`` hits of which ``confirm_moving_hits`` were moving (core.pose.people
    ``Candidate.moving``: a new person must have moved; a table or a cabinet stays tentative, unpublished,
-   for as long as it is seen) and dropped at its first miss before that; once confirmed, a person may
-   hold still for any time (breathing is below the Doppler resolution); a confirmed track coasts on
+   for as long as it is seen) and dropped at its first miss before that; without motion information
+   every hit moves; once confirmed, a person may hold still for any time; a confirmed track coasts on
    its prediction and is dropped after ``max_missed`` frames without a measurement (30: a
    second at 30 frames/s), so a person hidden for up to that long keeps the same ``track_id``.
 
@@ -148,7 +148,9 @@ class PersonTracker:
         return [(int(r), int(c)) for r, c in zip(rows, cols) if cost[r, c] < 1e6]
 
     def _confirms(self, track: Track) -> bool:
-        return track.hits >= self.params.confirm_hits and track.moving_hits >= self.params.confirm_moving_hits
+        # Moving hits are some of the hits: never more needed than confirm_hits.
+        moving = min(self.params.confirm_moving_hits, self.params.confirm_hits)
+        return track.hits >= self.params.confirm_hits and track.moving_hits >= moving
 
     def _birth(self, z: np.ndarray, index: int, moving: bool) -> Track:
         p = self.params
