@@ -36,6 +36,7 @@ for ((s = first; s < first + count; s++)); do
     4) source=(--poses "random,neutral,random,sit,random,arms_forward") ;;
   esac; fi
   OPENBLAS_NUM_THREADS=1 OMP_NUM_THREADS=1 "${PYTHON:-$here/.venv/bin/python}" -m radarpose_ros.cli simulate --dataset "$target.part.npz" \
-    --duration 12 --seed "$s" --group "$s" --randomise "${source[@]}" --features views --no-progress >/dev/null
+    --duration 12 --seed "$s" --group "$s" --randomise "${source[@]}" --features views ${CHANNELS:+--channels "$CHANNELS"} \
+    --no-progress >/dev/null
   mv "$target.part.npz" "$target"
 done

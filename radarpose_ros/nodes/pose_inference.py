@@ -21,6 +21,7 @@ from sensor_msgs.msg import PointCloud2
 from visualization_msgs.msg import MarkerArray
 
 from radarpose_ros.core.dsp.pipeline import POSE_INFERENCE_PARAMETERS, PeopleStage, PipelineParams, PoseStage
+from radarpose_ros.core.dsp.pointcloud import OPTIONAL_FIELDS
 from radarpose_ros.core.pose.model import ModelError, PoseModel
 from radarpose_ros.core.timesync import stamp_ns
 from radarpose_ros.paths import DEFAULT_POSE_MODEL, config_path
@@ -82,7 +83,8 @@ class PoseInferenceNode(Node):
         start = time.perf_counter()
         self.clouds += 1
         try:
-            cloud = array_from_pointcloud2(msg, fields=self._model.spec.cloud_fields)
+            # The optional fields where the cloud has them: micro_motion tells the people tracker who moved.
+            cloud = array_from_pointcloud2(msg, fields=self._model.spec.cloud_fields, optional=OPTIONAL_FIELDS)
         except ConversionError as error:
             self.rejected += 1
             self.get_logger().warning(f"cloud rejected: {error}", throttle_duration_sec=5.0)

@@ -24,7 +24,7 @@ from pathlib import Path
 
 import numpy as np
 
-from radarpose_ros.core.dsp.pointcloud import CLOUD_DTYPE, points_from_cloud_message
+from radarpose_ros.core.dsp.pointcloud import CLOUD_DTYPE, OPTIONAL_FIELDS, points_from_cloud_message
 from radarpose_ros.core.npz import read_npz
 from radarpose_ros.core.pose.features import FeatureSpec, encode
 from radarpose_ros.core.pose.skeleton import NUM_JOINTS, skeleton_arrays
@@ -118,9 +118,11 @@ def dataset_path(path: str | Path) -> Path:
 
 
 def cloud_from_message(msg) -> np.ndarray:
-    """A CLOUD_DTYPE array from a PointCloud2 of any layout that has our fields (ValueError otherwise)."""
-    points = points_from_cloud_message(msg, CLOUD_DTYPE.names)
-    return points.astype(CLOUD_DTYPE) if points.dtype != CLOUD_DTYPE else points
+    """A float32 array of CLOUD_DTYPE's fields, then the OPTIONAL_FIELDS the message has (micro_motion,
+    frame_age), from a PointCloud2 of any layout that has our fields (ValueError otherwise)."""
+    points = points_from_cloud_message(msg, CLOUD_DTYPE.names, optional=OPTIONAL_FIELDS)
+    dtype = np.dtype([(name, "<f4") for name in points.dtype.names])
+    return points.astype(dtype) if points.dtype != dtype else points
 
 
 def dataset_from_bag(path: str | Path, spec: FeatureSpec = FeatureSpec(), group: int = 0,

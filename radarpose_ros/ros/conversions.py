@@ -69,10 +69,11 @@ def pointcloud2_from_array(points: np.ndarray, header: Header) -> PointCloud2:
     return msg
 
 
-def array_from_pointcloud2(msg: PointCloud2, fields: tuple[str, ...] | None = None) -> np.ndarray:
+def array_from_pointcloud2(msg: PointCloud2, fields: tuple[str, ...] | None = None,
+                           optional: tuple[str, ...] = ()) -> np.ndarray:
     """Unpack any PointCloud2 into a flat structured array (core.dsp.pointcloud.points_from_cloud_message)."""
     try:
-        return points_from_cloud_message(msg, fields)
+        return points_from_cloud_message(msg, fields, optional)
     except ValueError as error:
         raise ConversionError(str(error)) from None
 

@@ -22,7 +22,12 @@ CLOUD_DTYPE = np.dtype([(name, "<f4") for name in CLOUD_FIELDS])
 # /radar/points (PointCloudBuilder) adds ``micro_motion`` (function ``micro_motion``): how much the phase of a still
 # point's echo moved over the detection's snapshot frames; clouds without it (MARS's, older bags) are read too.
 MICRO_MOTION = "micro_motion"
-BUILT_CLOUD_DTYPE = np.dtype(CLOUD_DTYPE.descr + [(MICRO_MOTION, "<f4")])
+# ... and ``frame_age``: how many frames before the newest of the window the point's frame was (0 for the
+# newest frame's points, window_frames - 1 for the oldest), so that a reader can tell where a mover is now.
+FRAME_AGE = "frame_age"
+BUILT_CLOUD_DTYPE = np.dtype(CLOUD_DTYPE.descr + [(MICRO_MOTION, "<f4"), (FRAME_AGE, "<f4")])
+# Fields a reader takes when a cloud has them (``points_from_cloud_message``'s ``optional``).
+OPTIONAL_FIELDS = (MICRO_MOTION, FRAME_AGE)
 
 
 def micro_motion(snapshots: np.ndarray, still: np.ndarray) -> np.ndarray:
@@ -97,17 +102,21 @@ def cloud_message_dtype(msg) -> np.dtype:
         raise ValueError(f"inconsistent PointCloud2 fields for point_step {msg.point_step}: {error}") from None
 
 
-def points_from_cloud_message(msg, fields: tuple[str, ...] | None = None) -> np.ndarray:
+def points_from_cloud_message(msg, fields: tuple[str, ...] | None = None,
+                              optional: tuple[str, ...] = ()) -> np.ndarray:
     """Unpack any sensor_msgs/PointCloud2 (an rclpy or a rosbags message) into a flat structured
     array in native byte order, packed.
 
     ``fields`` selects and orders fields (all when None); a missing field is a
-    ValueError. Organised clouds (height > 1) and row padding are handled.
+    ValueError. ``optional`` fields follow them where the message has them (e.g.
+    OPTIONAL_FIELDS, which older clouds lack). Organised clouds (height > 1) and
+    row padding are handled.
     """
     dtype = cloud_message_dtype(msg)
     names = dtype.names or ()
     layout: dict = dict(dtype.fields or {})
     wanted = tuple(fields) if fields is not None else names
+    wanted += tuple(name for name in optional if name in names and name not in wanted)
     missing = [name for name in wanted if name not in names]
     if missing:
         raise ValueError(f"PointCloud2 has no field(s) {missing}; it has {list(names)}")
@@ -132,10 +141,12 @@ def points_from_cloud_message(msg, fields: tuple[str, ...] | None = None) -> np.
 
 def points_from_angles(range_m: np.ndarray, velocity_m_s: np.ndarray, u: np.ndarray, w: np.ndarray,
                        power: np.ndarray, micro: np.ndarray | None = None) -> np.ndarray:
-    """A CLOUD_DTYPE array, one point per (range, u, w); BUILT_CLOUD_DTYPE with ``micro`` (``micro_motion``)."""
+    """A CLOUD_DTYPE array, one point per (range, u, w); BUILT_CLOUD_DTYPE with ``micro`` (``micro_motion``;
+    ``frame_age`` 0)."""
     points = np.empty(len(range_m), dtype=CLOUD_DTYPE if micro is None else BUILT_CLOUD_DTYPE)
     if micro is not None:
         points[MICRO_MOTION] = micro
+        points[FRAME_AGE] = 0.0
     cos_x = np.sqrt(np.maximum(1.0 - u ** 2 - w ** 2, 0.0))
     points["x"] = range_m * cos_x
     points["y"] = range_m * u
@@ -147,12 +158,14 @@ def points_from_angles(range_m: np.ndarray, velocity_m_s: np.ndarray, u: np.ndar
 
 
 class SlidingWindow:
-    """The points of the last ``frames`` frames, superimposed (the study superimposes 9)."""
+    """The points of the last ``frames`` frames, superimposed (the study superimposes 9). With ``stamp_age``,
+    the window's points get their ``frame_age`` (FRAME_AGE, where the points have that field)."""
 
-    def __init__(self, frames: int = 9):
+    def __init__(self, frames: int = 9, stamp_age: bool = False):
         if frames < 1:
             raise ValueError("the window needs at least one frame")
         self._frames: collections.deque[np.ndarray] = collections.deque(maxlen=frames)
+        self.stamp_age = stamp_age
 
     @property
     def frames(self) -> int:
@@ -160,7 +173,11 @@ class SlidingWindow:
 
     def push(self, points: np.ndarray) -> np.ndarray:
         self._frames.append(points)
-        return np.concatenate(self._frames) if len(self._frames) > 1 else points.copy()
+        cloud = np.concatenate(self._frames) if len(self._frames) > 1 else points.copy()
+        if self.stamp_age and FRAME_AGE in (points.dtype.names or ()):
+            ages = np.arange(len(self._frames) - 1, -1, -1, dtype=np.float32)
+            cloud[FRAME_AGE] = np.repeat(ages, [len(frame) for frame in self._frames])
+        return cloud
 
     def clear(self) -> None:
         self._frames.clear()
@@ -179,7 +196,7 @@ class PointCloudBuilder:
         self.mvdr_params = mvdr or MvdrParams()
         self.roi = roi
         self.mounting = mounting  # the region of interest is tested in its canonical frame (core.radar.mounting)
-        self.window = SlidingWindow(window_frames)
+        self.window = SlidingWindow(window_frames, stamp_age=True)
         self._estimator: MvdrEstimator | None = None
         self._layout: tuple[bytes, bytes] | None = None
         self.dropped_detections = 0  # detections with a non-finite range, velocity or snapshot

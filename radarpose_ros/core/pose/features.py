@@ -25,7 +25,12 @@ torso, whose RCS is largest, and loses the arms (docs/models.md). An optional
 channel ``range`` holds, in every cell, the centre's horizontal distance from
 the radar (m): the views are relative in depth, so without it a network cannot
 tell how far the person is, and a cloud's vertical spread grows with range (the
-elevation beam is wide).
+elevation beam is wide). Two optional channels tell where a moving person is now
+within the window's smear (the cloud's ``frame_age`` field, core.dsp.pointcloud):
+``recent``, log(1 + points per cell of the newest ``RECENT_FRAMES`` frames), and
+``age``, the mean frame age of the cell's points (frames). A cloud without the
+field (MARS's, bags recorded before it) counts as all new: ``recent`` equals
+``count`` and ``age`` is zero.
 """
 from __future__ import annotations
 
@@ -35,6 +40,9 @@ import numpy as np
 
 CHANNELS = ("x", "y", "z", "intensity", "velocity")
 VIEW_CHANNELS = ("count", "intensity", "velocity")  # the default
+VIEW_AGE_CHANNELS = ("recent", "age")  # from the points' frame_age
+RECENT_FRAMES = 3  # the newest frames of a window that ``recent`` counts (0.1 s at 30 frames/s)
+_FRAME_AGE = "frame_age"  # core.dsp.pointcloud.FRAME_AGE (no import: features stays independent of the DSP)
 # Channels that are one constant per sample, computed from its origin [N, 3] (``origin_channels``).
 _FROM_ORIGIN = {"range": lambda origins: np.hypot(origins[:, 0], origins[:, 1])}  # horizontal distance, m
 VIEW_DERIVED = tuple(_FROM_ORIGIN)
@@ -59,7 +67,7 @@ class FeatureSpec:
     def __post_init__(self):
         if self.kind not in KINDS:
             raise ValueError(f"unknown feature kind '{self.kind}'; one of {KINDS}")
-        known = CHANNELS if self.kind == "points" else VIEW_CHANNELS + VIEW_DERIVED
+        known = CHANNELS if self.kind == "points" else VIEW_CHANNELS + VIEW_AGE_CHANNELS + VIEW_DERIVED
         unknown = set(self.channels) - set(known)
         if unknown or not self.channels:
             raise ValueError(f"unknown feature channels {sorted(unknown)} for '{self.kind}'; known: {known}")
@@ -134,6 +142,7 @@ def view_maps(cloud: np.ndarray, spec: FeatureSpec, origin: np.ndarray) -> np.nd
     flat = rows[inside] * (2 * b) + columns[inside]
     cells = b * 2 * b
     counts = np.bincount(flat, minlength=cells)
+    has_age = _FRAME_AGE in (cloud.dtype.names or ())
     for c, name in enumerate(spec.channels):
         if name in VIEW_DERIVED:
             out[c] = origin_channels(origin[None], (name,))[0, 0]
@@ -144,6 +153,17 @@ def view_maps(cloud: np.ndarray, spec: FeatureSpec, origin: np.ndarray) -> np.nd
             values = (np.concatenate([cloud["intensity"], cloud["intensity"]])[inside] - _INTENSITY_OFFSET_DB)
             np.maximum.at(strongest, flat, np.maximum(values / _INTENSITY_SCALE_DB, 0.0))
             out[c].flat[:] = strongest
+        elif name == "recent":
+            if has_age:
+                new = np.concatenate([cloud[_FRAME_AGE], cloud[_FRAME_AGE]])[inside] < RECENT_FRAMES
+                out[c].flat[:] = np.log1p(np.bincount(flat[new], minlength=cells))
+            else:
+                out[c].flat[:] = np.log1p(counts)
+        elif name == "age":
+            if has_age:
+                total = np.bincount(flat, weights=np.concatenate([cloud[_FRAME_AGE], cloud[_FRAME_AGE]])[inside],
+                                    minlength=cells)
+                out[c].flat[:] = total / np.maximum(counts, 1)
         else:  # velocity
             total = np.bincount(flat, weights=np.concatenate([cloud["velocity"], cloud["velocity"]])[inside],
                                 minlength=cells)
