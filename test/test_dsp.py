@@ -235,6 +235,22 @@ def test_a_simulated_persons_cloud_lies_on_the_person(study_cfg_path, seed):
     assert np.median(cloud["micro_motion"][still & (distance < 0.15)]) > 0.3
     assert np.median(cloud["micro_motion"][still & (distance > 0.5)]) < 0.05
     assert np.all(cloud["micro_motion"][~still] == 0)
+    # frame_age: the newest frame's points are 0, the window's oldest 8 (9 frames); every frame gave points.
+    assert set(np.unique(cloud["frame_age"])) == set(range(9))
+    assert np.all(np.diff(cloud["frame_age"]) <= 0)  # superimposed oldest first
+
+
+def test_the_window_stamps_each_points_frame_age_and_a_plain_window_leaves_it():
+    from radarpose_ros.core.dsp.pointcloud import BUILT_CLOUD_DTYPE, SlidingWindow
+
+    stamped, plain = SlidingWindow(3, stamp_age=True), SlidingWindow(3)
+    for size in (2, 3, 1, 4):
+        frame = np.zeros(size, dtype=BUILT_CLOUD_DTYPE)
+        frame["frame_age"] = 7.0  # whatever a frame brings is replaced by its age in the window
+        cloud, unchanged = stamped.push(frame), plain.push(frame)
+    np.testing.assert_array_equal(cloud["frame_age"], [2, 2, 2, 1, 0, 0, 0, 0])  # sizes 3, 1, 4: the first left
+    assert np.all(unchanged["frame_age"] == 7.0)
+    assert np.all(frame["frame_age"] == 7.0)  # the pushed frame itself is not written
 
 
 def test_micro_motion_is_the_phase_incoherence_of_a_still_cell_over_its_snapshot_frames():

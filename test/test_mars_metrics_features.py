@@ -153,6 +153,28 @@ def test_views_put_every_point_in_its_cells():
         FeatureSpec.views(("x", "count"))
 
 
+def test_recent_and_age_channels_tell_the_newest_frames_points():
+    """``recent`` counts a cell's points of the newest 3 frames, ``age`` is the mean frame age of its points;
+    a cloud without frame_age (MARS's) counts as all new."""
+    from radarpose_ros.core.dsp.pointcloud import BUILT_CLOUD_DTYPE
+
+    cloud = np.zeros(5, dtype=BUILT_CLOUD_DTYPE)
+    cloud["x"] = 2.0
+    cloud["y"] = [0.0, 0.0, 0.0, 0.5, 0.5]
+    cloud["frame_age"] = [0, 2, 8, 3, 6]  # the cell at y = 0: two new points, one old; at y = 0.5: none new
+    spec = FeatureSpec.views(("count", "intensity", "velocity", "recent", "age"))
+    origin = np.array([2.0, 0.0, 0.0], dtype=np.float32)
+    count, _, _, recent, age = view_maps(cloud, spec, origin)
+    row, front0, front1, side = int(1.0 / 2.3 * 32), 16, 24, 48
+    assert recent[row, front0] == pytest.approx(np.log1p(2)) and recent[row, front1] == 0
+    assert recent[row, side] == pytest.approx(np.log1p(2))  # the side view holds all five points
+    assert age[row, front0] == pytest.approx(10 / 3) and age[row, front1] == pytest.approx(4.5)
+    assert age[row, side] == pytest.approx(19 / 5) and np.count_nonzero(age) == 3
+    old = view_maps(cloud[list(CLOUD_DTYPE.names)].astype(CLOUD_DTYPE), spec, origin)
+    np.testing.assert_array_equal(old[3], count)
+    assert not old[4].any()
+
+
 def test_the_range_channel_is_the_centres_distance(subject4):
     """Every cell of the views' optional range channel holds the centre's horizontal distance from the radar,
     exactly what training derives per batch from a stored dataset's origins."""

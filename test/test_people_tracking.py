@@ -266,6 +266,42 @@ def test_pose_inference_publishes_one_tracked_skeleton_per_person(node_processes
     assert skeletons  # the single-person topic is still there
 
 
+def test_pose_inference_finds_people_who_hold_still_by_the_clouds_micro_motion(node_processes, ros_context, config):
+    """Over DDS: two people who hold their first pose from the start have no Doppler motion; the node must
+    read the clouds' micro_motion (an optional field that its model does not need) to confirm them, as the
+    offline pipeline does (test below: without the field they are never found in these frames)."""
+    from geometry_msgs.msg import PoseArray
+    from ros_helpers import skeleton_listener, spin_until
+    from std_msgs.msg import Header
+
+    from radarpose_ros.ros.conversions import pointcloud2_from_array
+    from radarpose_ros.ros.qos import RELIABLE_QOS
+
+    node, executor, _, publisher = skeleton_listener(ros_context, "still_people_listener")
+    people: list = []
+    node.create_subscription(PoseArray, "/radar/people", people.append, RELIABLE_QOS)
+    spec = SceneSpec(duration_s=1.5, seed=9500, subjects=2, multipath=True, channel_phase_deg=3.0,
+                     poses=("star", "arms_raised", "neutral", "t_pose"))
+    frames = list(_session_clouds(config, spec, 30))
+    assert "micro_motion" in frames[0][1].dtype.names
+    process = node_processes.start("radarpose_ros.nodes.pose_inference")
+    try:
+        assert spin_until(executor, lambda: node.count_subscribers("/radar/points") > 0
+                          and node.count_publishers("/radar/people") > 0, 30.0)
+        spin_until(executor, lambda: False, 1.0)  # the node sees its subscriber
+        for stamp, cloud, _ in frames:
+            header = Header(frame_id="radar_link")
+            header.stamp.sec, header.stamp.nanosec = 1000 + stamp // 10**9, stamp % 10**9
+            publisher.publish(pointcloud2_from_array(cloud, header))
+            spin_until(executor, lambda: False, 0.03)
+        assert spin_until(executor, lambda: len(people) >= 25, 30.0), len(people)
+    finally:
+        code = node_processes.stop(process)
+        node.destroy_node()
+    assert code == 0
+    assert [len(p.poses) for p in people[-10:]] == [2] * 10, [len(p.poses) for p in people]
+
+
 def _skeleton_at(x: float, y: float) -> np.ndarray:
     joints = np.zeros((13, 3))
     joints[:, 0], joints[:, 1] = x, y

@@ -311,6 +311,33 @@ def test_a_derived_range_channel_trains_as_inference_computes_it(mars_bag, tmp_p
         train(plain, tmp_path / "again.onnx", TrainParams(epochs=1, progress=False, extra_channels=("count",)))
 
 
+def test_training_takes_the_stored_channels_it_is_asked_for(mars_bag, tmp_path):
+    """`radarpose train --channels` on a stored 5-channel views dataset trains on the named stored channels
+    (here without recent and age, to measure what they bring on the same data) plus derived ones; a channel
+    neither stored nor derived, or derived ones before stored ones, is one line of error."""
+    import subprocess
+    import sys
+
+    five = ("count", "intensity", "velocity", "recent", "age")
+    stored = dataset_from_bag(mars_bag, FeatureSpec.views(five)).subset(np.arange(200))
+    path = stored.save(tmp_path / "five.npz")
+    chosen = Dataset.load(path).with_channels(("count", "velocity"))
+    np.testing.assert_array_equal(chosen.features, stored.features[:, [0, 2]])
+
+    def run(channels, out):
+        return subprocess.run([sys.executable, "-m", "radarpose_ros.cli", "train", "--dataset", str(path),
+                               "--features", "views", "--channels", channels, "--epochs", "1", "--no-progress",
+                               "--out", str(tmp_path / out)], capture_output=True, text=True, timeout=300)
+
+    result = run("count,velocity,range", "some.onnx")
+    assert result.returncode == 0, result.stderr
+    assert PoseModel(tmp_path / "some.onnx").metadata.channels == ["count", "velocity", "range"]
+    for bad, cause in (("count,range,velocity", "does not fit"), ("count,x", "unknown feature channels")):
+        result = run(bad, "bad.onnx")
+        assert result.returncode == 2 and cause in result.stderr and "Traceback" not in result.stderr, result.stderr
+        assert len(result.stderr.strip().splitlines()) == 1
+
+
 def test_an_unwritable_out_fails_before_training(tmp_path):
     """`radarpose train --out` in a folder that cannot exist fails at once with one line, not after the
     training; a folder that does not exist yet is made."""

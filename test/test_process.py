@@ -43,6 +43,8 @@ def test_process_the_sample_bag(tmp_path):
     for _, _, cloud in read_messages(out, ("/radar/points",)):
         points = cloud_from_message(cloud)
         assert cloud.header.frame_id == "radar_link" and np.all(np.isfinite(points["x"]))
+        # The cloud's optional fields come back from the bag: who moved in phase, and each point's frame.
+        assert points.dtype.names[-2:] == ("micro_motion", "frame_age") and points["frame_age"].max() <= 8
 
 
 def _real_frame_config():

@@ -220,8 +220,9 @@ def add_feature_arguments(parser: argparse.ArgumentParser, what: str) -> None:
                              "views of the whole cloud (docs/models.md)")
     parser.add_argument("--channels", default="",
                         help="feature channels (points: x,y,z,intensity[,velocity], the default without velocity; "
-                             "views: count,intensity,velocity, the default, and range: the centre's distance "
-                             "from the radar, which training adds to stored views datasets)")
+                             "views: count,intensity,velocity, the default; recent,age: where the points of the newest "
+                             "frames are; and range: the centre's distance from the radar, which training adds to "
+                             "stored views datasets; training takes the named stored channels of its datasets)")
     parser.add_argument("--points", type=int, default=64, help="points maps: strongest points per sample (a "
                                                                 "square: 64 = the study's 8 x 8, 256 = 16 x 16)")
 
@@ -237,20 +238,34 @@ def feature_spec(args: argparse.Namespace):
     return FeatureSpec(points=args.points, side=side, channels=channels or FeatureSpec.channels)
 
 
-def derived_channels(args: argparse.Namespace, spec, dataset) -> tuple[str, ...]:
-    """The channels ``--channels`` asks for beyond a dataset's own that are derived from each sample's
-    origin (views' ``range``): training builds them per batch. ValueError for any other difference."""
+def stored_channels(args: argparse.Namespace, spec, kind: str, stored: tuple[str, ...]) -> tuple[str, ...]:
+    """The stored channels of the datasets that ``--channels`` asks for, in its order (all of them without
+    --channels): training can leave stored channels out (e.g. views' ``recent`` and ``age``, to measure what
+    they bring on the same data). ValueError for a channel neither stored nor derivable."""
     from radarpose_ros.core.pose.features import VIEW_DERIVED
 
+    if not args.channels:
+        return stored
+    wanted = tuple(spec.channels)
+    chosen = tuple(c for c in wanted if c in stored)
+    derived = wanted[len(chosen):]
+    if kind != spec.kind or wanted[:len(chosen)] != chosen or any(c not in VIEW_DERIVED for c in derived):
+        raise ValueError(f"--channels {','.join(wanted)} does not fit the datasets' {kind} channels "
+                         f"{','.join(stored)}: give stored ones, then any derived from the origin "
+                         f"({', '.join(VIEW_DERIVED)})")
+    return chosen
+
+
+def derived_channels(args: argparse.Namespace, spec, dataset) -> tuple[str, ...]:
+    """The channels ``--channels`` asks for beyond the dataset's own that are derived from each sample's
+    origin (views' ``range``): training builds them per batch. ValueError for any other difference
+    (``stored_channels`` first selects the stored ones)."""
     if not args.channels or not args.dataset:
         return ()
-    wanted, stored = tuple(spec.channels), tuple(dataset.channels)
-    extra = wanted[len(stored):]
-    if dataset.kind != spec.kind or wanted[:len(stored)] != stored or any(c not in VIEW_DERIVED for c in extra):
-        raise ValueError(f"--channels {','.join(wanted)} does not fit the datasets' {dataset.kind} channels "
-                         f"{','.join(stored)}: only channels derived from the origin ({', '.join(VIEW_DERIVED)}) "
-                         "can be added, after the stored ones")
-    return extra
+    chosen = stored_channels(args, spec, dataset.kind, tuple(dataset.channels))
+    if chosen != tuple(dataset.channels):
+        raise ValueError(f"the datasets' channels are {','.join(dataset.channels)}; select {','.join(chosen)} first")
+    return tuple(spec.channels)[len(chosen):]
 
 
 def add_bag_output_arguments(parser: argparse.ArgumentParser) -> None:

@@ -10,6 +10,7 @@ from radarpose_ros.cli.common import (
     check_dataset_path,
     derived_channels,
     feature_spec,
+    stored_channels,
     writable_folder,
 )
 from radarpose_ros.training import LR_SCHEDULES
@@ -30,7 +31,9 @@ def _train(args: argparse.Namespace) -> int:
         spec = feature_spec(args)
         parts = [dataset_from_bag(bag, spec, group=i, max_slop_s=args.max_slop, window=args.window)
                  for i, bag in enumerate(args.bag or [])]
-        parts += [Dataset.load(path) for path in args.dataset or []]
+        for path in args.dataset or []:  # only the channels asked for, before the parts are combined
+            part = Dataset.load(path)
+            parts.append(part.with_channels(stored_channels(args, spec, part.kind, part.channels)))
         if not parts:
             raise ValueError("give at least one --bag or --dataset")
         dataset = Dataset.concatenate(parts)

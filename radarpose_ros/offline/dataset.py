@@ -94,6 +94,17 @@ class Dataset:
         return Dataset(self.features[index], self.joints[index], self.valid[index], self.groups[index],
                        self.stamps_ns[index], self.labels[index], self.channels, self.kind, self.origins[index])
 
+    def with_channels(self, channels: tuple[str, ...]) -> "Dataset":
+        """The dataset with only these of its stored channels, in this order (ValueError for one it lacks)."""
+        channels = tuple(channels)
+        if channels == self.channels:
+            return self
+        missing = [c for c in channels if c not in self.channels]
+        if missing or not channels:
+            raise ValueError(f"the dataset has channels {','.join(self.channels)}, not {','.join(missing)}")
+        index = [self.channels.index(c) for c in channels]
+        return dataclasses.replace(self, features=np.ascontiguousarray(self.features[:, index]), channels=channels)
+
     @classmethod
     def concatenate(cls, parts: list["Dataset"]) -> "Dataset":
         kinds = {(p.kind, p.channels, p.features.shape[1:]) for p in parts}
