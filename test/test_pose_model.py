@@ -313,8 +313,8 @@ def test_a_derived_range_channel_trains_as_inference_computes_it(mars_bag, tmp_p
 
 def test_training_takes_the_stored_channels_it_is_asked_for(mars_bag, tmp_path):
     """`radarpose train --channels` on a stored 5-channel views dataset trains on the named stored channels
-    (here without recent and age, to measure what they bring on the same data) plus derived ones; a channel
-    neither stored nor derived, or derived ones before stored ones, is one line of error."""
+    (here without recent and age, to measure what they bring on the same data) plus derived ones; derived
+    ones before stored ones are one line of error."""
     import subprocess
     import sys
 
@@ -332,10 +332,9 @@ def test_training_takes_the_stored_channels_it_is_asked_for(mars_bag, tmp_path):
     result = run("count,velocity,range", "some.onnx")
     assert result.returncode == 0, result.stderr
     assert PoseModel(tmp_path / "some.onnx").metadata.channels == ["count", "velocity", "range"]
-    for bad, cause in (("count,range,velocity", "does not fit"), ("count,x", "unknown feature channels")):
-        result = run(bad, "bad.onnx")
-        assert result.returncode == 2 and cause in result.stderr and "Traceback" not in result.stderr, result.stderr
-        assert len(result.stderr.strip().splitlines()) == 1
+    result = run("count,range,velocity", "bad.onnx")  # derived before stored (unknown ones: test_views_...)
+    assert result.returncode == 2 and "does not fit" in result.stderr and "Traceback" not in result.stderr
+    assert len(result.stderr.strip().splitlines()) == 1, result.stderr
 
 
 def test_an_unwritable_out_fails_before_training(tmp_path):
