@@ -217,6 +217,31 @@ def test_people_stage_gives_each_person_a_tracked_skeleton(config, shared_data):
     assert np.mean(errors) < 0.25, np.mean(errors)  # on the person (the shipped model, a short session)
 
 
+def _feed_pose_inference(node_processes, node, executor, publisher, frames, output: str, enough) -> None:
+    """Start pose_inference, publish the (stamp, cloud, truths) frames to it on /radar/points at about 30
+    a second, spin until ``enough()`` and stop it (it must exit cleanly)."""
+    from ros_helpers import spin_until
+    from std_msgs.msg import Header
+
+    from radarpose_ros.ros.conversions import pointcloud2_from_array
+
+    process = node_processes.start("radarpose_ros.nodes.pose_inference")
+    try:
+        assert spin_until(executor, lambda: node.count_subscribers("/radar/points") > 0
+                          and node.count_publishers(output) > 0, 30.0)
+        spin_until(executor, lambda: False, 1.0)  # the node sees its subscribers
+        for stamp, cloud, _ in frames:
+            header = Header(frame_id="radar_link")
+            header.stamp.sec, header.stamp.nanosec = 1000 + stamp // 10**9, stamp % 10**9
+            publisher.publish(pointcloud2_from_array(cloud, header))
+            spin_until(executor, lambda: False, 0.03)
+        assert spin_until(executor, enough, 30.0)
+    finally:
+        code = node_processes.stop(process)
+        node.destroy_node()
+    assert code == 0
+
+
 def test_pose_inference_publishes_one_tracked_skeleton_per_person(node_processes, ros_context, config, shared_data):
     """Over DDS: pose_inference fed two people's clouds publishes /radar/skeletons with two skeletons of two
     stable track_ids, /radar/people with their positions, markers in a colour per track; /radar/skeleton
@@ -224,11 +249,9 @@ def test_pose_inference_publishes_one_tracked_skeleton_per_person(node_processes
 
     from geometry_msgs.msg import PoseArray
     from radarpose_msgs.msg import SkeletonArray
-    from ros_helpers import skeleton_listener, spin_until
-    from std_msgs.msg import Header
+    from ros_helpers import skeleton_listener
     from visualization_msgs.msg import MarkerArray
 
-    from radarpose_ros.ros.conversions import pointcloud2_from_array
     from radarpose_ros.ros.qos import RELIABLE_QOS
 
     node, executor, skeletons, publisher = skeleton_listener(ros_context, "people_listener")
@@ -237,21 +260,8 @@ def test_pose_inference_publishes_one_tracked_skeleton_per_person(node_processes
     node.create_subscription(PoseArray, "/radar/people", people.append, RELIABLE_QOS)
     node.create_subscription(MarkerArray, "/radar/skeletons/markers", markers.append, RELIABLE_QOS)
     frames = list(_session_clouds(config, _two_movers(shared_data), 60))
-    process = node_processes.start("radarpose_ros.nodes.pose_inference")
-    try:
-        assert spin_until(executor, lambda: node.count_subscribers("/radar/points") > 0
-                          and node.count_publishers("/radar/skeletons") > 0, 30.0)
-        spin_until(executor, lambda: False, 1.0)  # the node sees its subscribers
-        for stamp, cloud, _ in frames:
-            header = Header(frame_id="radar_link")
-            header.stamp.sec, header.stamp.nanosec = 1000 + stamp // 10**9, stamp % 10**9
-            publisher.publish(pointcloud2_from_array(cloud, header))
-            spin_until(executor, lambda: False, 0.03)
-        assert spin_until(executor, lambda: len(arrays) >= 50, 30.0), len(arrays)
-    finally:
-        code = node_processes.stop(process)
-        node.destroy_node()
-    assert code == 0
+    _feed_pose_inference(node_processes, node, executor, publisher, frames, "/radar/skeletons",
+                         lambda: len(arrays) >= 50)
     late = arrays[-20:]
     assert all(len(a.skeletons) == 2 for a in late), [len(a.skeletons) for a in late]
     ids = {s.track_id for a in late for s in a.skeletons}
@@ -271,10 +281,8 @@ def test_pose_inference_finds_people_who_hold_still_by_the_clouds_micro_motion(n
     read the clouds' micro_motion (an optional field that its model does not need) to confirm them, as the
     offline pipeline does (test below: without the field they are never found in these frames)."""
     from geometry_msgs.msg import PoseArray
-    from ros_helpers import skeleton_listener, spin_until
-    from std_msgs.msg import Header
+    from ros_helpers import skeleton_listener
 
-    from radarpose_ros.ros.conversions import pointcloud2_from_array
     from radarpose_ros.ros.qos import RELIABLE_QOS
 
     node, executor, _, publisher = skeleton_listener(ros_context, "still_people_listener")
@@ -284,21 +292,8 @@ def test_pose_inference_finds_people_who_hold_still_by_the_clouds_micro_motion(n
                      poses=("star", "arms_raised", "neutral", "t_pose"))
     frames = list(_session_clouds(config, spec, 30))
     assert "micro_motion" in frames[0][1].dtype.names
-    process = node_processes.start("radarpose_ros.nodes.pose_inference")
-    try:
-        assert spin_until(executor, lambda: node.count_subscribers("/radar/points") > 0
-                          and node.count_publishers("/radar/people") > 0, 30.0)
-        spin_until(executor, lambda: False, 1.0)  # the node sees its subscriber
-        for stamp, cloud, _ in frames:
-            header = Header(frame_id="radar_link")
-            header.stamp.sec, header.stamp.nanosec = 1000 + stamp // 10**9, stamp % 10**9
-            publisher.publish(pointcloud2_from_array(cloud, header))
-            spin_until(executor, lambda: False, 0.03)
-        assert spin_until(executor, lambda: len(people) >= 25, 30.0), len(people)
-    finally:
-        code = node_processes.stop(process)
-        node.destroy_node()
-    assert code == 0
+    _feed_pose_inference(node_processes, node, executor, publisher, frames, "/radar/people",
+                         lambda: len(people) >= 25)
     assert [len(p.poses) for p in people[-10:]] == [2] * 10, [len(p.poses) for p in people]
 
 
