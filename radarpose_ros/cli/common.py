@@ -257,15 +257,12 @@ def stored_channels(args: argparse.Namespace, spec, kind: str, stored: tuple[str
 
 
 def derived_channels(args: argparse.Namespace, spec, dataset) -> tuple[str, ...]:
-    """The channels ``--channels`` asks for beyond the dataset's own that are derived from each sample's
-    origin (views' ``range``): training builds them per batch. ValueError for any other difference
-    (``stored_channels`` first selects the stored ones)."""
+    """The channels ``--channels`` asks for beyond the dataset's own (its parts selected by
+    ``stored_channels``, which checked the rest): those derived from each sample's origin (views' ``range``),
+    which training builds per batch."""
     if not args.channels or not args.dataset:
         return ()
-    chosen = stored_channels(args, spec, dataset.kind, tuple(dataset.channels))
-    if chosen != tuple(dataset.channels):
-        raise ValueError(f"the datasets' channels are {','.join(dataset.channels)}; select {','.join(chosen)} first")
-    return tuple(spec.channels)[len(chosen):]
+    return tuple(spec.channels)[len(dataset.channels):]
 
 
 def add_bag_output_arguments(parser: argparse.ArgumentParser) -> None:

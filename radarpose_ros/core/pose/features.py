@@ -38,11 +38,12 @@ import dataclasses
 
 import numpy as np
 
+from radarpose_ros.core.dsp.pointcloud import FRAME_AGE
+
 CHANNELS = ("x", "y", "z", "intensity", "velocity")
 VIEW_CHANNELS = ("count", "intensity", "velocity")  # the default
 VIEW_AGE_CHANNELS = ("recent", "age")  # from the points' frame_age
 RECENT_FRAMES = 3  # the newest frames of a window that ``recent`` counts (0.1 s at 30 frames/s)
-_FRAME_AGE = "frame_age"  # core.dsp.pointcloud.FRAME_AGE (no import: features stays independent of the DSP)
 # Channels that are one constant per sample, computed from its origin [N, 3] (``origin_channels``).
 _FROM_ORIGIN = {"range": lambda origins: np.hypot(origins[:, 0], origins[:, 1])}  # horizontal distance, m
 VIEW_DERIVED = tuple(_FROM_ORIGIN)
@@ -142,32 +143,33 @@ def view_maps(cloud: np.ndarray, spec: FeatureSpec, origin: np.ndarray) -> np.nd
     flat = rows[inside] * (2 * b) + columns[inside]
     cells = b * 2 * b
     counts = np.bincount(flat, minlength=cells)
-    has_age = _FRAME_AGE in (cloud.dtype.names or ())
+
+    def in_views(field: str) -> np.ndarray:
+        """A point field's value for each (point, view) in a cell, in the order of ``flat``."""
+        return np.concatenate([cloud[field], cloud[field]])[inside]
+
+    def cell_mean(field: str) -> np.ndarray:
+        return np.bincount(flat, weights=in_views(field), minlength=cells) / np.maximum(counts, 1)
+
+    # Without frame ages (MARS's clouds, older bags) every point counts as new: recent = count, age = 0.
+    has_age = FRAME_AGE in (cloud.dtype.names or ())
     for c, name in enumerate(spec.channels):
         if name in VIEW_DERIVED:
             out[c] = origin_channels(origin[None], (name,))[0, 0]
-        elif name == "count":
+        elif name == "count" or (name == "recent" and not has_age):
             out[c].flat[:] = np.log1p(counts)
         elif name == "intensity":
             strongest = np.zeros(cells, dtype=np.float32)
-            values = (np.concatenate([cloud["intensity"], cloud["intensity"]])[inside] - _INTENSITY_OFFSET_DB)
-            np.maximum.at(strongest, flat, np.maximum(values / _INTENSITY_SCALE_DB, 0.0))
+            np.maximum.at(strongest, flat, np.maximum((in_views("intensity") - _INTENSITY_OFFSET_DB)
+                                                      / _INTENSITY_SCALE_DB, 0.0))
             out[c].flat[:] = strongest
         elif name == "recent":
-            if has_age:
-                new = np.concatenate([cloud[_FRAME_AGE], cloud[_FRAME_AGE]])[inside] < RECENT_FRAMES
-                out[c].flat[:] = np.log1p(np.bincount(flat[new], minlength=cells))
-            else:
-                out[c].flat[:] = np.log1p(counts)
+            out[c].flat[:] = np.log1p(np.bincount(flat[in_views(FRAME_AGE) < RECENT_FRAMES], minlength=cells))
         elif name == "age":
             if has_age:
-                total = np.bincount(flat, weights=np.concatenate([cloud[_FRAME_AGE], cloud[_FRAME_AGE]])[inside],
-                                    minlength=cells)
-                out[c].flat[:] = total / np.maximum(counts, 1)
+                out[c].flat[:] = cell_mean(FRAME_AGE)
         else:  # velocity
-            total = np.bincount(flat, weights=np.concatenate([cloud["velocity"], cloud["velocity"]])[inside],
-                                minlength=cells)
-            out[c].flat[:] = total / np.maximum(counts, 1)
+            out[c].flat[:] = cell_mean("velocity")
     return out
 
 
