@@ -14,7 +14,9 @@ truth. Categories:
 Every session but the multipath-off one has floor multipath and a calibrated board's residual channel
 error (3 deg, 0.3 dB rms). Each category is run for ``--people`` held-out people (new body sizes: seeds
 9000+, never used for training data). Reports MPJPE and MAE per category, the mean over categories and
-the worst, per model, side by side; ``--json`` writes them.
+the worst, per model, side by side; and where each MPJPE comes from: the centre error (how far the
+skeleton's centre is from the person's) and the centred MPJPE (its posture once put on the true centre;
+core.pose.metrics). ``--json`` writes them.
 
     PYTHONPATH=. .venv/bin/python benchmarks/bench_generalisation.py --model config/models/pose_sim.onnx \\
         --people 2 --seconds 8 --json gen.json
@@ -33,7 +35,7 @@ REPO = Path(__file__).resolve().parent.parent
 sys.path.insert(0, str(REPO))
 
 from radarpose_ros.core.dsp.pipeline import PipelineParams, PoseStage, RawChain  # noqa: E402
-from radarpose_ros.core.pose.metrics import mae, mpjpe  # noqa: E402
+from radarpose_ros.core.pose.metrics import centre_error, centred_mpjpe, mae, mpjpe  # noqa: E402
 from radarpose_ros.core.pose.model import PoseModel  # noqa: E402
 from radarpose_ros.core.radar.adc import raw_to_cube  # noqa: E402
 from radarpose_ros.core.radar.config import load_cfg  # noqa: E402
@@ -115,8 +117,12 @@ def main() -> None:
                     collected[path][1].append(truth)
         for path in paths:
             est, truth = np.concatenate(collected[path][0]), np.concatenate(collected[path][1])
-            results[path][name] = {"mpjpe_m": mpjpe(est, truth), "mae_m": mae(est, truth), "frames": len(est)}
-        print(f"{name:<34}" + "".join(f" {results[p][name]['mpjpe_m'] * 100:6.2f} cm" for p in paths), flush=True)
+            results[path][name] = {"mpjpe_m": mpjpe(est, truth), "mae_m": mae(est, truth), "frames": len(est),
+                                   "centre_error_m": centre_error(est, truth),
+                                   "centred_mpjpe_m": centred_mpjpe(est, truth)}
+        print(f"{name:<34}" + "".join(f" {r['mpjpe_m'] * 100:6.2f} cm (centre {r['centre_error_m'] * 100:5.2f},"
+                                      f" centred {r['centred_mpjpe_m'] * 100:5.2f})"
+                                      for r in (results[p][name] for p in paths)), flush=True)
     summary = {}
     for path in paths:
         rows = results[path]

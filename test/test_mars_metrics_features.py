@@ -17,7 +17,7 @@ from radarpose_ros.core.pose.features import (
     view_maps,
     views_centre,
 )
-from radarpose_ros.core.pose.metrics import mae, mae_per_axis, mpjpe, pje, pje_per_label
+from radarpose_ros.core.pose.metrics import centre_error, centred_mpjpe, mae, mae_per_axis, mpjpe, pje, pje_per_label
 from radarpose_ros.core.pose.skeleton import JOINT_INDEX
 from radarpose_ros.offline.bags import read_messages
 from radarpose_ros.offline.mars import MarsError, read_pair
@@ -96,6 +96,25 @@ def test_metrics_against_hand_computed_values():
     assert per_label["star"][0] == pytest.approx(5.0) and per_label["freeze"][5] == pytest.approx(2.0)
     with pytest.raises(ValueError, match="frames, joints, 3"):
         mpjpe(np.zeros((2, 13, 2)), np.zeros((2, 13, 2)))
+
+
+def test_centre_error_and_centred_mpjpe_split_where_from_what_shape(subject4):
+    _, _, joints = subject4
+    truth = joints[:50].astype(np.float64)
+    moved = truth + np.array([0.3, -0.4, 0.0])  # the right skeleton 0.5 m away
+    assert centre_error(moved, truth) == pytest.approx(0.5)
+    assert centred_mpjpe(moved, truth) == pytest.approx(0.0, abs=1e-12)
+    assert mpjpe(moved, truth) == pytest.approx(0.5)
+    # A wrong posture at the right place: an arm raised 0.26 m moves the centre by 0.02 m.
+    raised = truth.copy()
+    raised[:, JOINT_INDEX["left_wrist"], 2] += 0.26
+    assert centre_error(raised, truth) == pytest.approx(0.02)
+    assert centred_mpjpe(raised, truth) == pytest.approx((0.24 + 12 * 0.02) / 13)
+    # Missing true joints are left out of both centres.
+    valid = np.ones(truth.shape[:2], dtype=bool)
+    valid[:, JOINT_INDEX["left_wrist"]] = False
+    assert centre_error(raised, truth, valid) == pytest.approx(0.0, abs=1e-12)
+    assert centred_mpjpe(raised, truth, valid) == pytest.approx(0.0, abs=1e-12)
 
 
 def test_feature_map_is_the_studys_mapping():

@@ -7,6 +7,10 @@ For N frames of J joints, predictions P and ground truth G in metres ([N, J, 3])
 - MPJPE: the mean of the Euclidean distance over all frames and joints;
 - MAE: the mean absolute coordinate error over frames, joints and axes; also per axis.
 
+Not the study's, for telling where an error comes from: the *centre error* is the distance between the
+two skeletons' centres (the mean of their joints), the *centred MPJPE* the MPJPE once each estimate is
+moved onto the true centre (its shape and posture alone).
+
 Joints whose ground truth is missing (``valid`` False, e.g. confidence 0) are left
 out of every mean.
 """
@@ -64,6 +68,27 @@ def pje_per_label(predicted, truth, labels, valid=None) -> dict[str, np.ndarray]
     labels = np.asarray(labels)
     return {str(label): pje(predicted[labels == label], truth[labels == label], valid[labels == label])
             for label in np.unique(labels)}
+
+
+def _centres(joints: np.ndarray, valid: np.ndarray) -> np.ndarray:
+    """[frames, 3] mean of each frame's valid joints (NaN for a frame with none)."""
+    counts = valid.sum(axis=1, keepdims=True)
+    with np.errstate(invalid="ignore", divide="ignore"):
+        return np.where(valid[..., None], joints, 0.0).sum(axis=1) / counts
+
+
+def centre_error(predicted, truth, valid=None) -> float:
+    """Mean distance between the estimated and the true skeleton's centre (mean of the valid joints), m."""
+    predicted, truth, valid = _check(predicted, truth, valid)
+    distances = np.linalg.norm(_centres(predicted, valid) - _centres(truth, valid), axis=-1)
+    return float(distances[valid.any(axis=1)].mean())
+
+
+def centred_mpjpe(predicted, truth, valid=None) -> float:
+    """MPJPE after moving every estimate onto the true centre: the error of shape and posture alone, m."""
+    predicted, truth, valid = _check(predicted, truth, valid)
+    shift = _centres(truth, valid) - _centres(predicted, valid)
+    return mpjpe(predicted + np.nan_to_num(shift)[:, None, :], truth, valid)
 
 
 # Several people (the multi-person issue): estimated and true people matched frame by frame.
