@@ -75,20 +75,24 @@ def categories(seconds: float) -> dict[str, list[dict]]:
     return out
 
 
-def run_session(config, spec: SceneSpec, model: PoseModel) -> tuple[np.ndarray, np.ndarray]:
-    """(estimates [n, 13, 3], truths [n, 13, 3]) of one session, through the nodes' pipeline."""
+def run_session(config, spec: SceneSpec, models: dict[str, PoseModel]) -> dict[str, tuple[np.ndarray, np.ndarray]]:
+    """{model: (estimates [n, 13, 3], truths [n, 13, 3])} of one session, through the nodes' pipeline: the
+    session is simulated and its clouds made once, and every model sees the same clouds."""
     scene = SimulatedScene(config, spec)
     params = PipelineParams().with_mounting(scene.mounting)
-    chain, stage = RawChain(params), PoseStage(model, params)
+    chain = RawChain(params)
+    stages = {path: PoseStage(model, params) for path, model in models.items()}
     period_ns = int(round(config.frame_period_s * 1e9))
-    estimates, truths = [], []
+    out: dict[str, tuple[list, list]] = {path: ([], []) for path in models}
     for index in range(scene.frames):
         words, truth = scene.frame(index)
-        joints, _ = stage.push(index * period_ns, chain.cloud(raw_to_cube(words, config), config, index))
-        if joints is not None and index >= params.warm_up_frames:
-            estimates.append(joints)
-            truths.append(truth[0].joints)
-    return np.array(estimates), np.array(truths)
+        cloud = chain.cloud(raw_to_cube(words, config), config, index)
+        for path, stage in stages.items():
+            joints, _ = stage.push(index * period_ns, cloud)
+            if joints is not None and index >= params.warm_up_frames:
+                out[path][0].append(joints)
+                out[path][1].append(truth[0].joints)
+    return {path: (np.array(est), np.array(truths)) for path, (est, truths) in out.items()}
 
 
 def main() -> None:
@@ -111,8 +115,7 @@ def main() -> None:
         for person in range(args.people):
             for k, spec_args in enumerate(sessions):
                 spec = SceneSpec(seed=9000 + 100 * person + k, **spec_args)
-                for path, model in models.items():
-                    est, truth = run_session(config, spec, model)
+                for path, (est, truth) in run_session(config, spec, models).items():
                     collected[path][0].append(est)
                     collected[path][1].append(truth)
         for path in paths:
