@@ -90,6 +90,8 @@ def _evaluate(args: argparse.Namespace) -> int:
                                               MountingError, CalibrationError))
     if args.json:
         write_report(report, args.json)
+    for warning in report["warnings"]:
+        print(f"warning: {warning}")
     print(f"{report['bag']}: MPJPE {report['mpjpe_m'] * 100:.1f} cm, MAE {report['mae_m'] * 100:.1f} cm over "
           f"{report['frames']} {'people found' if report.get('people') else 'frames'} ({report['source_topic']}, "
           f"{report['frames_per_s']:.0f} frames/s)")

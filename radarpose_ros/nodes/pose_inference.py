@@ -21,7 +21,7 @@ from sensor_msgs.msg import PointCloud2
 from visualization_msgs.msg import MarkerArray
 
 from radarpose_ros.core.dsp.pipeline import POSE_INFERENCE_PARAMETERS, PeopleStage, PipelineParams, PoseStage
-from radarpose_ros.core.dsp.pointcloud import OPTIONAL_FIELDS
+from radarpose_ros.core.dsp.pointcloud import FRAME_AGE, OPTIONAL_FIELDS
 from radarpose_ros.core.pose.model import ModelError, PoseModel
 from radarpose_ros.core.timesync import stamp_ns
 from radarpose_ros.paths import DEFAULT_POSE_MODEL, config_path
@@ -71,6 +71,7 @@ class PoseInferenceNode(Node):
         self.skeletons = 0
         self.skipped = 0
         self.rejected = 0
+        self.without_frame_age = 0  # clouds without the field that the model's recent/age channels read
         self._busy_s = 0.0
         self._diagnostics = diagnostics.DiagnosticsPublisher(self, "pose inference", self._status)
         self.get_logger().info(f"model {model_path} on {self._model.providers}, input {self._model.spec.shape}, "
@@ -89,6 +90,13 @@ class PoseInferenceNode(Node):
             self.rejected += 1
             self.get_logger().warning(f"cloud rejected: {error}", throttle_duration_sec=5.0)
             return
+        if self._model.spec.uses_frame_age and FRAME_AGE not in cloud.dtype.names:
+            self.without_frame_age += 1
+            self.get_logger().warning(
+                f"/radar/points has no '{FRAME_AGE}' field (a cloud from before it, or from another driver): "
+                f"the model's {', '.join(self._model.spec.channels)} input counts every point as new and its "
+                "skeletons are less accurate; record clouds with mvdr_pointcloud, or use a model without the "
+                "recent/age channels", once=True)
         people = self._publish_people(msg.header, cloud)
         track = Skeleton.NO_TRACK
         if self._skeleton_from == "person":  # the most confident person: the one with the most points
@@ -146,7 +154,8 @@ class PoseInferenceNode(Node):
 
     def _status(self):
         values = {"clouds": self.clouds, "skeletons": self.skeletons, "skipped_small_clouds": self.skipped,
-                  "rejected_clouds": self.rejected, "dropped_nonfinite_points": self._stage.dropped_points,
+                  "rejected_clouds": self.rejected, "clouds_without_frame_age": self.without_frame_age,
+                  "dropped_nonfinite_points": self._stage.dropped_points,
                   "nonfinite_skeletons_withheld": self._stage.nonfinite_outputs,
                   "mean_inference_ms": 1e3 * self._busy_s / max(self.skeletons, 1),
                   "providers": ",".join(self._model.providers)}
@@ -158,6 +167,8 @@ class PoseInferenceNode(Node):
             return diagnostics.WARN, "no skeleton yet", values
         if self._stage.nonfinite_outputs or self._stage.dropped_points:
             return diagnostics.WARN, "estimating; non-finite input or output was dropped", values
+        if self.without_frame_age:
+            return diagnostics.WARN, f"estimating; clouds without {FRAME_AGE}, which the model's input needs", values
         return diagnostics.OK, "estimating", values
 
 

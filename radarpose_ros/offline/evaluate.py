@@ -40,6 +40,7 @@ from pathlib import Path
 
 import numpy as np
 
+from radarpose_ros.core.dsp.pointcloud import FRAME_AGE
 from radarpose_ros.core.dsp.pipeline import PeopleStage, PipelineParams, PoseStage, RawChain
 from radarpose_ros.core.dsp.range_doppler import power_db
 from radarpose_ros.core.errors import RadarposeError
@@ -161,6 +162,18 @@ def default_workers() -> int:
     return max(1, min(len(os.sched_getaffinity(0)), 4))
 
 
+def input_warnings(bag: str | Path, source: str, model: PoseModel) -> list[str]:
+    """What in the recording the model cannot use as it was trained to (one line each)."""
+    if source != POINTS or not model.spec.uses_frame_age:
+        return []
+    first = next(iter(read_messages(bag, (POINTS,), stop=1)), None)
+    if first is None or FRAME_AGE in {field.name for field in first[2].fields}:
+        return []
+    return [f"{bag}: {POINTS} has no '{FRAME_AGE}' field (recorded before it, or by another driver): the "
+            f"model's {', '.join(model.spec.channels)} input counts every point as new, so its figures are "
+            f"worse than on clouds with the field"]
+
+
 def evaluate(bag: str | Path, model_path: str | Path, max_slop_s: float = 0.05, progress: bool = True,
              workers: int = 0, smoothing: float = 0.0, height_adaptation: bool = True,
              params: PipelineParams | None = None, people: bool | None = None) -> dict:
@@ -190,11 +203,13 @@ def evaluate(bag: str | Path, model_path: str | Path, max_slop_s: float = 0.05, 
     if TRUTH not in topics:
         raise EvaluationError(f"{bag}: no ground truth on {TRUTH}")
     truths, nonfinite_truths = _read_truths(bag)
+    warnings = input_warnings(bag, source, stage.model)
     if people is None:
         people = any(len(frame) > 1 for frame in truths.values())
     if people:
-        return _evaluate_people(bag, model_path, params, source, truths, nonfinite_truths, max_slop_s, progress,
-                                int(topics[source]["count"]))
+        report = _evaluate_people(bag, model_path, params, source, truths, nonfinite_truths, max_slop_s, progress,
+                                  int(topics[source]["count"]))
+        return {**report, "warnings": warnings}
     total = int(topics[source]["count"])
     if not workers:
         workers = default_workers() if total >= PARALLEL_MIN_FRAMES else 1
@@ -247,7 +262,7 @@ def evaluate(bag: str | Path, model_path: str | Path, max_slop_s: float = 0.05, 
                                  "predicted": by_stamp.get(stamp), "truth": truth_joints[k] if k >= 0 else None})
     rd = next((p for p in parts if p.range_doppler_db is not None), None)
     return {
-        "bag": str(bag), "model": str(model_path), "smoothing": weight,
+        "bag": str(bag), "model": str(model_path), "smoothing": weight, "warnings": warnings,
         "mounting": {"height_m": stage.mounting.height_m, "pitch_deg": stage.mounting.pitch_deg},
         "height_adaptation": adaptation.to_dict() if adaptation else None, "source_topic": source,
         "frames_processed": processed, "frames_per_s": processed / max(elapsed, 1e-9), "workers": workers,

@@ -96,6 +96,11 @@ class FeatureSpec:
         return tuple(dict.fromkeys(("x", "y", "z", "intensity") + self.channels))
 
     @property
+    def uses_frame_age(self) -> bool:
+        """Whether the input has channels from the points' frame_age (``recent``, ``age``)."""
+        return self.kind == "views" and any(name in VIEW_AGE_CHANNELS for name in self.channels)
+
+    @property
     def full_cloud(self) -> int:
         """Points from which a cloud fills the input: the map's points, or the views' centre points."""
         return VIEW_CENTRE_POINTS if self.kind == "views" else self.points
