@@ -116,3 +116,17 @@ def test_parallel_evaluation_gives_the_numbers_of_one_pass(tmp_path):
     markdown = (tmp_path / "report.md").read_text()
     assert "| pose | frames | MPJPE |" in markdown
     assert "_examples" not in json.loads((tmp_path / "report.json").read_text())
+
+
+def test_a_model_reading_frame_ages_is_warned_of_clouds_without_them(tmp_path):
+    """The MARS sample's clouds have no frame_age; a model with the recent/age channels still runs on them
+    (every point counts as new), and evaluate says once why its figures are worse. The CLI prints it."""
+    model = REPO / "config" / "models" / "pose_motion.onnx"  # views with recent and age
+    report = evaluate(SAMPLE, model, progress=False)
+    assert len(report["warnings"]) == 1 and "no 'frame_age' field" in report["warnings"][0]
+    assert np.isfinite(report["mpjpe_m"]) and report["frames"] > 1000
+    assert evaluate(SAMPLE, MODEL, progress=False)["warnings"] == []  # the MARS model reads no frame ages
+    result = subprocess.run([sys.executable, "-m", "radarpose_ros.cli", "evaluate", str(SAMPLE), "--model", str(model),
+                             "--no-progress"], capture_output=True, text=True, timeout=300)
+    assert result.returncode == 0, result.stderr
+    assert result.stdout.count("warning: ") == 1 and "frame_age" in result.stdout and "Traceback" not in result.stderr

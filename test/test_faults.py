@@ -142,6 +142,39 @@ def test_pose_inference_never_publishes_a_nonfinite_skeleton(node_processes, ros
         assert np.all(np.isfinite(joints)) and np.all(np.isfinite(confidence))
 
 
+def test_pose_inference_counts_clouds_without_the_frame_ages_its_model_reads(node_processes, ros_context,
+                                                                           shared_data):
+    """Real MARS clouds have no frame_age field; a model with the recent/age channels gets skeletons from them
+    all the same, the node logs why they are worse once (not per cloud), and /diagnostics counts them, WARN."""
+    import subprocess
+
+    _, clouds, _ = read_pair(shared_data / "mars" / "subject4_radar_validate.csv",
+                             shared_data / "mars" / "subject4_kinect_validate.csv")
+    node, executor, skeletons, publisher = skeleton_listener(ros_context, "age_listener")
+    diagnostics = _diagnostics_listener(node)
+    model = REPO / "config" / "models" / "pose_motion.onnx"
+    process = node_processes.start("radarpose_ros.nodes.pose_inference", "-p", f"model:={model}",
+                                   stderr=subprocess.PIPE, text=True)
+    header = Header(frame_id="radar_link")
+    status = "pose_inference: pose inference"
+    try:
+        assert spin_until(executor, lambda: node.count_subscribers("/radar/points") > 0, 30.0)
+        for k in range(30):
+            publisher.publish(pointcloud2_from_array(clouds[1000 + k], header))
+            spin_until(executor, lambda: False, 0.02)
+        assert spin_until(executor, lambda: len(skeletons) >= 20, 30.0), len(skeletons)
+        assert spin_until(executor, lambda: int(diagnostics.get(status, {}).get("clouds_without_frame_age", 0))
+                          >= 20, 10.0), diagnostics.get(status)
+        assert diagnostics[status]["level"] == b"\x01" and "frame_age" in diagnostics[status]["message"]
+    finally:
+        code = node_processes.stop(process)
+        stderr = process.stderr.read()
+        node.destroy_node()
+    assert code == 0, stderr
+    assert stderr.count("has no 'frame_age' field") == 1, stderr
+    assert "Traceback" not in stderr
+
+
 def test_pose_stage_drops_nonfinite_points_and_withholds_nonfinite_outputs(shared_data):
     _, clouds, _ = read_pair(shared_data / "mars" / "subject4_radar_validate.csv",
                              shared_data / "mars" / "subject4_kinect_validate.csv")

@@ -8,9 +8,11 @@
 # 'study': the study's poses and arms down; 'procedural': bending, crouching or all of core.sim.procedural;
 # 'poses' (config/models/pose_sim.onnx): in turn the study's poses with arms down (two sessions in four),
 #   everyday poses with two of the study's, random poses with sitting and the freeze.
-# 12 s each; one process per call (run two calls side by side on two cores).
+# 12 s each; one process per call (run two calls side by side on two cores). The views channels stored are
+# pose_motion.onnx's (count, intensity, velocity and the frame-age channels recent, age); CHANNELS=... for others.
 set -euo pipefail
 out=$1; first=$2; count=$3; mode=${4:-mixed}
+channels=${CHANNELS:-count,intensity,velocity,recent,age}
 here=$(cd "$(dirname "$0")/.." && pwd)
 mocap=${MOCAP:-$here/../shared/data/mocap/clips}
 clips=(cmu_01_01 cmu_11_01 cmu_55_01 cmu_55_02_lambada cmu_05_01_retarget cmu_08_02 cmu_zombie cmu_charleston1)
@@ -36,7 +38,7 @@ for ((s = first; s < first + count; s++)); do
     4) source=(--poses "random,neutral,random,sit,random,arms_forward") ;;
   esac; fi
   OPENBLAS_NUM_THREADS=1 OMP_NUM_THREADS=1 "${PYTHON:-$here/.venv/bin/python}" -m radarpose_ros.cli simulate --dataset "$target.part.npz" \
-    --duration 12 --seed "$s" --group "$s" --randomise "${source[@]}" --features views ${CHANNELS:+--channels "$CHANNELS"} \
+    --duration 12 --seed "$s" --group "$s" --randomise "${source[@]}" --features views --channels "$channels" \
     --no-progress >/dev/null
   mv "$target.part.npz" "$target"
 done
