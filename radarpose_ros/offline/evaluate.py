@@ -40,8 +40,8 @@ from pathlib import Path
 
 import numpy as np
 
-from radarpose_ros.core.dsp.pointcloud import FRAME_AGE
 from radarpose_ros.core.dsp.pipeline import PeopleStage, PipelineParams, PoseStage, RawChain
+from radarpose_ros.core.dsp.pointcloud import FRAME_AGE
 from radarpose_ros.core.dsp.range_doppler import power_db
 from radarpose_ros.core.errors import RadarposeError
 from radarpose_ros.core.pose.metrics import PeopleScore, mae, mae_per_axis, mpjpe, pje, pje_per_label
