@@ -22,6 +22,7 @@ from visualization_msgs.msg import MarkerArray
 
 from radarpose_ros.core.dsp.pipeline import POSE_INFERENCE_PARAMETERS, PeopleStage, PipelineParams, PoseStage
 from radarpose_ros.core.dsp.pointcloud import FRAME_AGE, OPTIONAL_FIELDS
+from radarpose_ros.core.pose.features import missing_frame_age
 from radarpose_ros.core.pose.model import ModelError, PoseModel
 from radarpose_ros.core.timesync import stamp_ns
 from radarpose_ros.paths import DEFAULT_POSE_MODEL, config_path
@@ -90,13 +91,10 @@ class PoseInferenceNode(Node):
             self.rejected += 1
             self.get_logger().warning(f"cloud rejected: {error}", throttle_duration_sec=5.0)
             return
-        if self._model.spec.uses_frame_age and FRAME_AGE not in cloud.dtype.names:
+        missing = missing_frame_age(self._model.spec, cloud.dtype.names)
+        if missing:
             self.without_frame_age += 1
-            self.get_logger().warning(
-                f"/radar/points has no '{FRAME_AGE}' field (a cloud from before it, or from another driver): "
-                f"the model's {', '.join(self._model.spec.channels)} input counts every point as new and its "
-                "skeletons are less accurate; record clouds with mvdr_pointcloud, or use a model without the "
-                "recent/age channels", once=True)
+            self.get_logger().warning(f"{Topic.POINTS} {missing}", once=True)
         people = self._publish_people(msg.header, cloud)
         track = Skeleton.NO_TRACK
         if self._skeleton_from == "person":  # the most confident person: the one with the most points

@@ -41,9 +41,9 @@ from pathlib import Path
 import numpy as np
 
 from radarpose_ros.core.dsp.pipeline import PeopleStage, PipelineParams, PoseStage, RawChain
-from radarpose_ros.core.dsp.pointcloud import FRAME_AGE
 from radarpose_ros.core.dsp.range_doppler import power_db
 from radarpose_ros.core.errors import RadarposeError
+from radarpose_ros.core.pose.features import missing_frame_age
 from radarpose_ros.core.pose.metrics import PeopleScore, mae, mae_per_axis, mpjpe, pje, pje_per_label
 from radarpose_ros.core.pose.model import PoseModel
 from radarpose_ros.core.pose.skeleton import JOINT_NAMES, NUM_JOINTS, skeleton_arrays
@@ -167,11 +167,10 @@ def input_warnings(bag: str | Path, source: str, model: PoseModel) -> list[str]:
     if source != POINTS or not model.spec.uses_frame_age:
         return []
     first = next(iter(read_messages(bag, (POINTS,), stop=1)), None)
-    if first is None or FRAME_AGE in {field.name for field in first[2].fields}:
+    if first is None:
         return []
-    return [f"{bag}: {POINTS} has no '{FRAME_AGE}' field (recorded before it, or by another driver): the "
-            f"model's {', '.join(model.spec.channels)} input counts every point as new, so its figures are "
-            f"worse than on clouds with the field"]
+    missing = missing_frame_age(model.spec, {field.name for field in first[2].fields})
+    return [f"{bag}: {POINTS} {missing}"] if missing else []
 
 
 def evaluate(bag: str | Path, model_path: str | Path, max_slop_s: float = 0.05, progress: bool = True,

@@ -111,6 +111,16 @@ class FeatureSpec:
         return {"points": self.points, "side": self.side, "channels": list(self.channels)}
 
 
+def missing_frame_age(spec: FeatureSpec, fields) -> str | None:
+    """Why clouds with these point ``fields`` serve ``spec`` worse than its training data did (a model with
+    the frame-age channels, clouds without ``frame_age``: every point counts as new), or None."""
+    if not spec.uses_frame_age or FRAME_AGE in fields:
+        return None
+    return (f"has no '{FRAME_AGE}' field (recorded before it, or by another driver): the model's "
+            f"{', '.join(spec.channels)} input counts every point as new, so its skeletons are less accurate; "
+            "use clouds from mvdr_pointcloud, or a model without the recent/age channels")
+
+
 def encode(cloud: np.ndarray, spec: FeatureSpec) -> tuple[np.ndarray, np.ndarray]:
     """(input map [spec.shape] float32, origin [3] float32 it is relative to) of one cloud, either kind.
     The origin is zero for ``points`` maps (their optional centring is ``centre_offsets``)."""
