@@ -122,6 +122,73 @@ def test_the_ground_truth_is_the_clip_after_placement_and_the_body_follows_it(co
         assert abs(min(joints[11, 2], joints[12, 2]) + 1.0) < 0.15
 
 
+def test_a_clip_with_another_clips_arms_keeps_its_trunk_legs_and_bones(clips_dir):
+    walk = MotionClip.load(clips_dir / "cmu_05_01_retarget.npz")
+    boxer = MotionClip.load(clips_dir / "cmu_02_05_retarget.npz")
+    mixed = walk.with_arms_of(boxer)
+    arms = [CLIP_JOINTS.index(f"{side}_{j}") for side in ("right", "left") for j in ("elbow", "wrist")]
+    rest = [k for k in range(len(CLIP_JOINTS)) if k not in arms]
+    np.testing.assert_array_equal(mixed.joints[:, rest], walk.joints[:, rest])
+    assert np.abs(mixed.joints[:, arms] - walk.joints[:, arms]).max() > 0.3  # the arms did change
+
+    def bone(joints, side, a, b):
+        return joints[:, CLIP_JOINTS.index(f"{side}_{b}")] - joints[:, CLIP_JOINTS.index(f"{side}_{a}")]
+
+    def torso_axes(joints):  # forward, left, up of the trunk, as the simulator's body builds them
+        j = {n: k for k, n in enumerate(CLIP_JOINTS)}
+        up = joints[:, j["right_shoulder"]] + joints[:, j["left_shoulder"]] - joints[:, j["right_hip"]] - joints[:, j["left_hip"]]
+        up /= np.linalg.norm(up, axis=1, keepdims=True)
+        left = joints[:, j["left_hip"]] - joints[:, j["right_hip"]] + joints[:, j["left_shoulder"]] - joints[:, j["right_shoulder"]]
+        left -= np.sum(left * up, axis=1, keepdims=True) * up
+        left /= np.linalg.norm(left, axis=1, keepdims=True)
+        return np.cross(left, up), left, up
+
+    frames = np.arange(len(walk.joints))
+    boxer_now = boxer.frames_at(frames / walk.fps)
+    for side in ("right", "left"):
+        for a, b in (("shoulder", "elbow"), ("elbow", "wrist")):
+            # every bone keeps the walker's length, frame by frame
+            np.testing.assert_allclose(np.linalg.norm(bone(mixed.joints, side, a, b), axis=1),
+                                       np.linalg.norm(bone(walk.joints, side, a, b), axis=1), atol=1e-12)
+            # and points where the boxer's does, relative to each one's trunk
+            for own, donor in zip(torso_axes(mixed.joints), torso_axes(boxer_now)):
+                ours, theirs = bone(mixed.joints, side, a, b), bone(boxer_now, side, a, b)
+                np.testing.assert_allclose(np.sum(ours * own, axis=1) / np.linalg.norm(ours, axis=1),
+                                           np.sum(theirs * donor, axis=1) / np.linalg.norm(theirs, axis=1), atol=1e-9)
+    # its own arms give the clip back
+    np.testing.assert_allclose(walk.with_arms_of(walk).joints, walk.joints, atol=1e-12)
+
+
+def test_a_retimed_clip_plays_the_same_postures_faster_in_the_scene(config, clips_dir):
+    path = str(clips_dir / "cmu_07_01.npz")
+    normal = SimulatedScene(config, SceneSpec(duration_s=4.0, seed=5, motions=(path,)))
+    fast = SimulatedScene(config, SceneSpec(duration_s=4.0, seed=5, motions=(path,), motion_rate=1.5))
+    for t in (0.0, 0.4, 1.0, 2.2):
+        np.testing.assert_allclose(fast.people[0].joints(t)[0], normal.people[0].joints(1.5 * t)[0], atol=1e-9)
+    with pytest.raises(MotionClipError, match="playback rate must be 0.25 to 4"):
+        MotionClip.load(path).retimed(9.0)
+    # arms of procedural turning (arms anywhere in their ranges) on a walk, through the scene
+    scene = SimulatedScene(config, SceneSpec(duration_s=2.0, seed=5, motions=(path,), motion_arms=("procedural:turn",)))
+    assert scene.people[0].clip.name.endswith("+arms:procedural_turn")
+    with pytest.raises(ValueError, match="motion_arms needs motion clips"):
+        SimulatedScene(config, SceneSpec(duration_s=2.0, seed=5, motion_arms=(path,)))
+
+
+@pytest.mark.parametrize("args, message", [
+    (["--motion-rate", "9"], "--motion-rate must be 0.25 to 4"),
+    (["--motion-arms", "nowhere.npz"], "nowhere.npz: no such file"),
+    (["--motion-rate", "1.5", "--no-motion"], "--motion-rate and --motion-arms change --motion clips: give --motion"),
+])
+def test_simulate_with_bad_motion_options_says_so_in_one_line(tmp_path, clips_dir, args, message):
+    motion = [] if "--no-motion" in args else ["--motion", str(clips_dir / "cmu_07_01.npz")]
+    args = [a for a in args if a != "--no-motion"]
+    result = subprocess.run([sys.executable, "-m", "radarpose_ros.cli", "simulate", "--out", str(tmp_path / "b"),
+                             "--duration", "1", *motion, *args], capture_output=True, text=True, timeout=120, cwd=tmp_path)
+    assert result.returncode == 2
+    assert message in result.stderr and "Traceback" not in result.stderr
+    assert len(result.stderr.strip().splitlines()) == 1
+
+
 def test_a_clip_plays_forwards_then_backwards_without_a_jump(clips_dir):
     clip = MotionClip.load(clips_dir / "cmu_07_01.npz")
     d = clip.duration_s

@@ -1,10 +1,11 @@
 #!/usr/bin/env bash
 # Training sessions of config/models/pose_motion.onnx (docs/models.md, "Shipped: pose_motion.onnx").
-#   tools/make_pose_motion_data.sh OUT_DIR FIRST_SEED COUNT [mixed|study|procedural|poses]
+#   tools/make_pose_motion_data.sh OUT_DIR FIRST_SEED COUNT [mixed|augmented|study|procedural|poses]
 # Session s (seed s, group s) is randomised (room, furniture, multipath, mounting, channel residue, noise,
 # body, clothing: core.sim.scene.randomised_spec) and drives its person by, in turn:
 #   a training motion-capture clip (never a held-out person's: benchmarks/bench_generalisation.py),
 #   the study's poses with everyday ones, or random poses;
+# 'augmented': a training clip with another's arms (or procedural arms), played 0.7-1.4 times as fast;
 # 'study': the study's poses and arms down; 'procedural': bending, crouching or all of core.sim.procedural;
 # 'poses' (config/models/pose_sim.onnx): in turn the study's poses with arms down (two sessions in four),
 #   everyday poses with two of the study's, random poses with sitting and the freeze.
@@ -29,6 +30,14 @@ for ((s = first; s < first + count; s++)); do
       2) source=(--poses "neutral,t_pose,arms_forward,squat,star_leg_raised,sit,star,arms_raised") ;;
       3) source=(--poses "random,neutral,random,sit,random,freeze") ;;
     esac
+  elif [[ $mode == augmented ]]; then
+    # A training clip with the arms of another (or of procedural turning: arms anywhere in their ranges),
+    # played 0.7-1.4 times as fast; clip, donor and rate drawn from the seed.
+    donors=("${clips[@]}" procedural:turn)
+    clip=$((s % ${#clips[@]})); donor=$(( (clip + 1 + (s / ${#clips[@]}) % (${#donors[@]} - 1)) % ${#donors[@]} ))
+    [[ ${donors[$donor]} == procedural:* ]] && arms=${donors[$donor]} || arms=$mocap/${donors[$donor]}.npz
+    rate=$(awk -v s="$s" 'BEGIN { srand(s); printf "%.2f", 0.7 + 0.7 * rand() }')
+    source=(--motion "$mocap/${clips[$clip]}.npz" --motion-arms "$arms" --motion-rate "$rate")
   elif [[ $mode == procedural ]]; then
     kinds=(bend crouch mixed)
     source=(--motion "procedural:${kinds[$((s % 3))]}")

@@ -146,6 +146,12 @@ def add_scene_arguments(parser: argparse.ArgumentParser, duration_help: str, dur
                         help="a motion-capture clip (.npz in the format of ../shared/data/mocap), a folder of "
                              "them, or procedural:bend|crouch|turn|mixed (bending, crouching, turning, made for "
                              "the session): person k follows clip k (repeatable; replaces --poses)")
+    parser.add_argument("--motion-rate", type=float, default=1.0,
+                        help="with --motion: play every clip this many times as fast (0.25-4; the same postures, "
+                             "other speeds)")
+    parser.add_argument("--motion-arms", action="append", default=[], metavar="CLIP",
+                        help="with --motion: person k moves its arms (relative to its torso) as this clip k does, "
+                             "its trunk, head and legs as its own clip (repeatable; clips as --motion)")
     parser.add_argument("--crossing", action="store_true",
                         help="with --motion: the people (up to 3) walk across the view in depth bands 0.8 m apart, "
                              "in alternate directions, passing each other (tracking tests)")
@@ -173,7 +179,7 @@ def scene_spec(args: argparse.Namespace, seed: int):
     import math
 
     from radarpose_ros.core.radar.mounting import Mounting
-    from radarpose_ros.core.sim.motion import load_clips
+    from radarpose_ros.core.sim.motion import MAX_MOTION_RATE, MIN_MOTION_RATE, load_clips
     from radarpose_ros.core.sim.scene import MAX_SUBJECTS, Room, SceneSpec, randomised_spec
 
     if not 0 <= args.subjects <= MAX_SUBJECTS:
@@ -188,6 +194,11 @@ def scene_spec(args: argparse.Namespace, seed: int):
     load_clips(motions, 1.0)  # a bad clip is one error before anything is simulated
     if args.crossing and not motions:
         raise ValueError("--crossing needs --motion clips for the people to walk")
+    if (args.motion_arms or args.motion_rate != 1.0) and not motions:
+        raise ValueError("--motion-rate and --motion-arms change --motion clips: give --motion")
+    if not (math.isfinite(args.motion_rate) and MIN_MOTION_RATE <= args.motion_rate <= MAX_MOTION_RATE):
+        raise ValueError(f"--motion-rate must be {MIN_MOTION_RATE:g} to {MAX_MOTION_RATE:g}")
+    load_clips(tuple(args.motion_arms), 1.0)
     if args.randomise:
         if args.subjects != 1 or args.no_room:
             raise ValueError("--randomise simulates one person in a room: no --subjects or --no-room with it")
@@ -205,6 +216,10 @@ def scene_spec(args: argparse.Namespace, seed: int):
         changes["mount_pitch_deg"] = args.mount_pitch
     if args.crossing:
         changes["crossing"] = True
+    if args.motion_rate != 1.0:
+        changes["motion_rate"] = float(args.motion_rate)
+    if args.motion_arms:
+        changes["motion_arms"] = tuple(args.motion_arms)
     if args.reflector_range:
         if not (math.isfinite(args.reflector_range) and 0.3 <= args.reflector_range <= 20.0):
             raise ValueError("--reflector-range must be 0.3 to 20 m")

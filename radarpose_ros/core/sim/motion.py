@@ -44,6 +44,7 @@ STUDY_FROM_CLIP = np.array([CLIP_JOINTS.index(name) for name in JOINT_NAMES])
 # Our head joint sits at about 0.94 of the stature (core.sim.body; the clips' head point: their index.csv).
 HEAD_HEIGHT_FRACTION = 0.94
 MAX_CLIP_FRAMES = 1_000_000
+MIN_MOTION_RATE, MAX_MOTION_RATE = 0.25, 4.0  # playback rates of MotionClip.retimed
 MAX_JOINT_SPEED_M_S = 30.0  # a clip whose joints jump faster than this between frames is not motion capture
 
 
@@ -108,6 +109,41 @@ class MotionClip:
         """Frames first..last (inclusive) as a clip of their own."""
         return dataclasses.replace(self, joints=self.joints[first:last + 1])
 
+    def retimed(self, rate: float) -> "MotionClip":
+        """The clip played ``rate`` times as fast (the same postures; speeds and the Doppler scale with it)."""
+        if not (np.isfinite(rate) and MIN_MOTION_RATE <= rate <= MAX_MOTION_RATE):
+            raise MotionClipError(f"{self.name}: a playback rate must be {MIN_MOTION_RATE:g} to {MAX_MOTION_RATE:g}, "
+                                  f"got {rate}")
+        return dataclasses.replace(self, fps=self.fps * float(rate))
+
+    def with_arms_of(self, donor: "MotionClip") -> "MotionClip":
+        """This clip with the arms of ``donor``: at every frame the directions of donor's upper arms and
+        forearms in its torso's frame, put into this clip's torso frame with this clip's bone lengths (so
+        every bone keeps its length and the arms stay where a shoulder can put them); the donor plays in
+        its own time (forwards, then backwards), the trunk, head and legs are this clip's. New
+        combinations of real motion: a walk with a dancer's or a boxer's arms."""
+        times = np.arange(len(self.joints)) / self.fps
+        other = donor.frames_at(times)
+        own_frame, donor_frame = _torso_frames(self.joints), _torso_frames(other)
+        joints = self.joints.copy()
+        for shoulder, elbow, wrist in _ARMS:
+            parent = joints[:, shoulder]
+            for start, end in ((shoulder, elbow), (elbow, wrist)):
+                direction = other[:, end] - other[:, start]
+                direction /= np.maximum(np.linalg.norm(direction, axis=1, keepdims=True), 1e-9)
+                local = np.einsum("tij,ti->tj", donor_frame, direction)  # in donor's torso axes
+                length = np.linalg.norm(self.joints[:, end] - self.joints[:, start], axis=1, keepdims=True)
+                joints[:, end] = parent + length * np.einsum("tij,tj->ti", own_frame, local)
+                parent = joints[:, end]
+        return dataclasses.replace(self, name=f"{self.name}+arms:{donor.name}", joints=joints)
+
+    def frames_at(self, t_s: np.ndarray) -> np.ndarray:
+        """All 18 joints [len(t), 18, 3] at session times t (as ``at``, for many times at once)."""
+        position = self.clip_time(t_s) * self.fps
+        k = np.minimum(position.astype(np.int64), len(self.joints) - 2)
+        w = (position - k)[:, None, None]
+        return (1 - w) * self.joints[k] + w * self.joints[k + 1]
+
     def clip_time(self, t_s: float | np.ndarray) -> np.ndarray:
         """Clip time of session time t: forwards, then backwards, and so on."""
         d = self.duration_s
@@ -120,6 +156,25 @@ class MotionClip:
         k = min(int(position), len(self.joints) - 2)
         w = position - k
         return (1 - w) * self.joints[k] + w * self.joints[k + 1]
+
+
+_ARMS = [tuple(CLIP_JOINTS.index(f"{side}_{joint}") for joint in ("shoulder", "elbow", "wrist"))
+         for side in ("right", "left")]
+
+
+def _torso_frames(joints: np.ndarray) -> np.ndarray:
+    """[T, 3, 3] the torso's axes (columns forward, left, up) of clip joints [T, 18, 3]: up from the hips'
+    middle to the shoulders' middle, left along the hip and shoulder lines (as core.sim.body's
+    kinematics_from_joints builds the torso)."""
+    j = {name: k for k, name in enumerate(CLIP_JOINTS)}
+    up = (joints[:, j["right_shoulder"]] + joints[:, j["left_shoulder"]] - joints[:, j["right_hip"]]
+          - joints[:, j["left_hip"]])
+    up /= np.maximum(np.linalg.norm(up, axis=1, keepdims=True), 1e-9)
+    left = (joints[:, j["left_hip"]] - joints[:, j["right_hip"]] + joints[:, j["left_shoulder"]]
+            - joints[:, j["right_shoulder"]])
+    left -= np.sum(left * up, axis=1, keepdims=True) * up
+    left /= np.maximum(np.linalg.norm(left, axis=1, keepdims=True), 1e-9)
+    return np.stack([np.cross(left, up), left, up], axis=2)
 
 
 def load_clips(paths, duration_s: float = 20.0, seed: int | None = 0) -> list[MotionClip]:

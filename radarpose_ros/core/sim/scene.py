@@ -134,6 +134,8 @@ class SceneSpec:
     wander_m: float = 0.3  # a step of up to this (x and y) between two held poses; 0 = stand still
     motions: tuple[str, ...] = ()  # motion-capture clips (files or folders): person k follows clip k mod len
     crossing: bool = False  # with motions: people walk across the view in depth bands 0.8 m apart, passing
+    motion_rate: float = 1.0  # with motions: every clip played this many times as fast (MotionClip.retimed)
+    motion_arms: tuple[str, ...] = ()  # with motions: clip k moves its arms as clip k mod len of these does
     mount_height_m: float | None = None  # None: the room's radar_height_m (1 m without a room)
     mount_pitch_deg: float = 0.0
     channel_gains: tuple[complex, ...] | None = None  # per virtual channel; None: drawn (below) or none
@@ -247,6 +249,11 @@ class SimulatedScene:
             room = dataclasses.replace(room, radar_height_m=self.mounting.height_m)
         floor_z = -self.mounting.height_m
         clips = load_clips(spec.motions, spec.duration_s, spec.seed) if spec.motions else []
+        if spec.motion_arms and not clips:
+            raise ValueError("motion_arms needs motion clips (motions) whose arms they replace")
+        donors = load_clips(spec.motion_arms, spec.duration_s, spec.seed + 1) if spec.motion_arms else []
+        clips = [(clip.with_arms_of(donors[k % len(donors)]) if donors else clip).retimed(spec.motion_rate)
+                 if donors or spec.motion_rate != 1.0 else clip for k, clip in enumerate(clips)]
         if spec.crossing and not clips:
             raise ValueError("crossing needs motion clips (motions) for the people to walk")
         if clips and spec.crossing:
