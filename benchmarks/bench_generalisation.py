@@ -15,8 +15,9 @@ Every session but the multipath-off one has floor multipath and a calibrated boa
 error (3 deg, 0.3 dB rms). Each category is run for ``--people`` held-out people (new body sizes: seeds
 9000+, never used for training data). Reports MPJPE and MAE per category, the mean over categories and
 the worst, per model, side by side; and where each MPJPE comes from: the centre error (how far the
-skeleton's centre is from the person's) and the centred MPJPE (its posture once put on the true centre;
-core.pose.metrics). ``--json`` writes them.
+skeleton's centre is from the person's; and its rms along x, y, z) and the centred MPJPE (its posture once
+put on the true centre; core.pose.metrics). ``--json`` writes them. ``--seen`` adds clips that
+pose_motion.onnx was trained on (new people and placements; not in the mean or the worst).
 
     PYTHONPATH=. .venv/bin/python benchmarks/bench_generalisation.py --model config/models/pose_sim.onnx \\
         --people 2 --seconds 8 --json gen.json
@@ -35,7 +36,7 @@ REPO = Path(__file__).resolve().parent.parent
 sys.path.insert(0, str(REPO))
 
 from radarpose_ros.core.dsp.pipeline import PipelineParams, PoseStage, RawChain  # noqa: E402
-from radarpose_ros.core.pose.metrics import centre_error, centred_mpjpe, mae, mpjpe  # noqa: E402
+from radarpose_ros.core.pose.metrics import centre_error, centre_error_per_axis, centred_mpjpe, mae, mpjpe  # noqa: E402
 from radarpose_ros.core.pose.model import PoseModel  # noqa: E402
 from radarpose_ros.core.radar.adc import raw_to_cube  # noqa: E402
 from radarpose_ros.core.radar.config import load_cfg  # noqa: E402
@@ -53,16 +54,23 @@ HELD_OUT_CLIPS = {
     "punch_boxing": ("cmu_02_05_retarget",),
     "jump": ("cmu_02_04_retarget",),
 }
+# With --seen, also clips the shipped pose_motion.onnx was trained on (tools/make_pose_motion_data.sh), for new
+# people and placements: how much of the error is there for motion a model has seen. Not in the mean or worst.
+SEEN_CLIPS = {"jump": ("cmu_01_01",), "dance": ("cmu_55_01",), "walk_stylized": ("cmu_zombie",)}
+SEEN = "seen clip: "
 EVERYDAY_POSES = ("neutral", "t_pose", "arms_forward", "squat", "star_leg_raised", "sit")
 MOUNTINGS = {"mount 0.6 m": (0.6, 0.0), "mount 1.0 m": (1.0, 0.0), "mount 1.5 m, pitch -10": (1.5, -10.0)}
 RESIDUAL = {"channel_phase_deg": 3.0, "channel_gain_db": 0.3}
 
 
-def categories(seconds: float) -> dict[str, list[dict]]:
+def categories(seconds: float, seen: bool = False) -> dict[str, list[dict]]:
     """Category -> SceneSpec keyword sets (one per session, before the person's seed)."""
     base = {"duration_s": seconds, "multipath": True, **RESIDUAL}
     out = {f"mocap: {name}": [{**base, "motions": (str(MOCAP / f"{clip}.npz"),)} for clip in clips]
            for name, clips in HELD_OUT_CLIPS.items()}
+    if seen:
+        out.update({f"{SEEN}{name}": [{**base, "motions": (str(MOCAP / f"{clip}.npz"),)} for clip in clips]
+                    for name, clips in SEEN_CLIPS.items()})
     out["study poses"] = [{**base, "poses": STUDY_POSES}]
     out["everyday poses"] = [{**base, "poses": EVERYDAY_POSES}]
     out["study poses, multipath off"] = [{**base, "poses": STUDY_POSES, "multipath": False, "channel_phase_deg": 0.0,
@@ -101,6 +109,8 @@ def main() -> None:
     parser.add_argument("--people", type=int, default=2, help="held-out people per category")
     parser.add_argument("--seconds", type=float, default=8.0, help="length of each session")
     parser.add_argument("--only", action="append", help="run only categories whose name contains this")
+    parser.add_argument("--seen", action="store_true", help="also clips pose_motion.onnx was trained on (SEEN_CLIPS), "
+                                                             "for new people; left out of the mean and the worst")
     parser.add_argument("--json", help="write the results here")
     args = parser.parse_args()
     config = load_cfg(REPO / "config" / "awr1843_pose.cfg")
@@ -108,7 +118,7 @@ def main() -> None:
     models = {path: PoseModel(path) for path in paths}
     results: dict[str, dict] = {path: {} for path in paths}
     started = time.perf_counter()
-    for name, sessions in categories(args.seconds).items():
+    for name, sessions in categories(args.seconds, args.seen).items():
         if args.only and not any(word in name for word in args.only):
             continue
         collected = {path: ([], []) for path in paths}
@@ -122,13 +132,15 @@ def main() -> None:
             est, truth = np.concatenate(collected[path][0]), np.concatenate(collected[path][1])
             results[path][name] = {"mpjpe_m": mpjpe(est, truth), "mae_m": mae(est, truth), "frames": len(est),
                                    "centre_error_m": centre_error(est, truth),
-                                   "centred_mpjpe_m": centred_mpjpe(est, truth)}
-        print(f"{name:<34}" + "".join(f" {r['mpjpe_m'] * 100:6.2f} cm (centre {r['centre_error_m'] * 100:5.2f},"
+                                   "centred_mpjpe_m": centred_mpjpe(est, truth),
+                                   "centre_rms_xyz_m": centre_error_per_axis(est, truth).tolist()}
+        print(f"{name:<34}" + "".join(f" {r['mpjpe_m'] * 100:6.2f} cm (centre {r['centre_error_m'] * 100:5.2f} = "
+                                      + "/".join(f"{v * 100:.1f}" for v in r["centre_rms_xyz_m"]) + " xyz,"
                                       f" centred {r['centred_mpjpe_m'] * 100:5.2f})"
                                       for r in (results[p][name] for p in paths)), flush=True)
     summary = {}
     for path in paths:
-        rows = results[path]
+        rows = {name: row for name, row in results[path].items() if not name.startswith(SEEN)}
         worst = max(rows, key=lambda n: rows[n]["mpjpe_m"])
         summary[path] = {"mean_over_categories_m": float(np.mean([r["mpjpe_m"] for r in rows.values()])),
                          "worst_category": worst, "worst_mpjpe_m": rows[worst]["mpjpe_m"]}

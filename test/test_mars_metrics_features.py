@@ -17,7 +17,16 @@ from radarpose_ros.core.pose.features import (
     view_maps,
     views_centre,
 )
-from radarpose_ros.core.pose.metrics import centre_error, centred_mpjpe, mae, mae_per_axis, mpjpe, pje, pje_per_label
+from radarpose_ros.core.pose.metrics import (
+    centre_error,
+    centre_error_per_axis,
+    centred_mpjpe,
+    mae,
+    mae_per_axis,
+    mpjpe,
+    pje,
+    pje_per_label,
+)
 from radarpose_ros.core.pose.skeleton import JOINT_INDEX
 from radarpose_ros.offline.bags import read_messages
 from radarpose_ros.offline.mars import MarsError, read_pair
@@ -103,7 +112,12 @@ def test_centre_error_and_centred_mpjpe_split_where_from_what_shape(subject4):
     truth = joints[:50].astype(np.float64)
     moved = truth + np.array([0.3, -0.4, 0.0])  # the right skeleton 0.5 m away
     assert centre_error(moved, truth) == pytest.approx(0.5)
+    np.testing.assert_allclose(centre_error_per_axis(moved, truth), [0.3, 0.4, 0.0], atol=1e-12)
     assert centred_mpjpe(moved, truth) == pytest.approx(0.0, abs=1e-12)
+    # Half the frames 0.2 m too high, half right: 0.2 / sqrt(2) rms in height.
+    lifted = truth.copy()
+    lifted[::2, :, 2] += 0.2
+    np.testing.assert_allclose(centre_error_per_axis(lifted, truth), [0.0, 0.0, 0.2 / np.sqrt(2)], atol=1e-12)
     assert mpjpe(moved, truth) == pytest.approx(0.5)
     # A wrong posture at the right place: an arm raised 0.26 m moves the centre by 0.02 m.
     raised = truth.copy()

@@ -84,6 +84,13 @@ def centre_error(predicted, truth, valid=None) -> float:
     return float(distances[valid.any(axis=1)].mean())
 
 
+def centre_error_per_axis(predicted, truth, valid=None) -> np.ndarray:
+    """[3] root-mean-square of the centre's error along x, y and z (m): which way the skeleton sits wrong."""
+    predicted, truth, valid = _check(predicted, truth, valid)
+    errors = (_centres(predicted, valid) - _centres(truth, valid))[valid.any(axis=1)]
+    return np.sqrt(np.mean(errors ** 2, axis=0))
+
+
 def centred_mpjpe(predicted, truth, valid=None) -> float:
     """MPJPE after moving every estimate onto the true centre: the error of shape and posture alone, m."""
     predicted, truth, valid = _check(predicted, truth, valid)
