@@ -138,7 +138,7 @@ class MotionClip:
         return dataclasses.replace(self, name=f"{self.name}+arms:{donor.name}", joints=joints)
 
     def frames_at(self, t_s: np.ndarray) -> np.ndarray:
-        """All 18 joints [len(t), 18, 3] at session times t (as ``at``, for many times at once)."""
+        """All 18 joints [len(t), 18, 3] at session times t (linear between frames)."""
         position = self.clip_time(t_s) * self.fps
         k = np.minimum(position.astype(np.int64), len(self.joints) - 2)
         w = (position - k)[:, None, None]
@@ -152,10 +152,7 @@ class MotionClip:
 
     def at(self, t_s: float) -> np.ndarray:
         """All 18 joints [18, 3] at session time t (linear between frames)."""
-        position = float(self.clip_time(t_s)) * self.fps
-        k = min(int(position), len(self.joints) - 2)
-        w = position - k
-        return (1 - w) * self.joints[k] + w * self.joints[k + 1]
+        return self.frames_at(np.array([t_s], dtype=np.float64))[0]
 
 
 _ARMS = [tuple(CLIP_JOINTS.index(f"{side}_{joint}") for joint in ("shoulder", "elbow", "wrist"))
