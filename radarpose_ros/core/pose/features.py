@@ -134,10 +134,11 @@ def views_centre(cloud: np.ndarray) -> np.ndarray:
     """(x, y, 0): the mean x and y of the cloud's 256 strongest points (zero for an empty cloud)."""
     if len(cloud) == 0:
         return np.zeros(3, dtype=np.float32)
-    strongest = cloud
+    x, y = cloud["x"], cloud["y"]
     if len(cloud) > VIEW_CENTRE_POINTS:
-        strongest = cloud[np.argpartition(-cloud["intensity"], VIEW_CENTRE_POINTS - 1)[:VIEW_CENTRE_POINTS]]
-    return np.array([strongest["x"].mean(), strongest["y"].mean(), 0.0], dtype=np.float32)
+        strongest = np.argpartition(-cloud["intensity"], VIEW_CENTRE_POINTS - 1)[:VIEW_CENTRE_POINTS]
+        x, y = x[strongest], y[strongest]  # two float gathers, not a copy of whole records
+    return np.array([x.mean(), y.mean(), 0.0], dtype=np.float32)
 
 
 def view_maps(cloud: np.ndarray, spec: FeatureSpec, origin: np.ndarray) -> np.ndarray:
@@ -146,25 +147,23 @@ def view_maps(cloud: np.ndarray, spec: FeatureSpec, origin: np.ndarray) -> np.nd
     out = np.zeros((len(spec.channels), b, 2 * b), dtype=np.float32)
     if len(cloud) == 0:
         return out
-    row = np.floor((cloud["z"] - VIEW_Z_RANGE[0]) * (b / (VIEW_Z_RANGE[1] - VIEW_Z_RANGE[0]))).astype(np.int64)
+    row = np.floor((cloud["z"] - VIEW_Z_RANGE[0]) * (b / (VIEW_Z_RANGE[1] - VIEW_Z_RANGE[0])))
     front = np.floor((cloud["y"] - origin[1] - VIEW_Y_RANGE[0]) * (b / (VIEW_Y_RANGE[1] - VIEW_Y_RANGE[0])))
     side = np.floor((cloud["x"] - origin[0] - VIEW_X_RANGE[0]) * (b / (VIEW_X_RANGE[1] - VIEW_X_RANGE[0])))
-    # One flat index per (point, view) into the [rows, 2 b] image; points outside a view are dropped.
-    rows = np.concatenate([row, row])
-    columns = np.concatenate([front, side + b]).astype(np.int64)
-    inside = (rows >= 0) & (rows < b) & (columns >= 0) & (columns < 2 * b)
-    inside[:len(row)] &= front < b
-    inside[len(row):] &= side >= 0
-    flat = rows[inside] * (2 * b) + columns[inside]
+    # One flat index per (point, view) into the [rows, 2 b] image, the front view's entries first; ``pick``
+    # says which point each entry is. Points outside a view are not in it.
+    in_rows = (row >= 0) & (row < b)
+    in_front = np.flatnonzero(in_rows & (front >= 0) & (front < b))
+    in_side = np.flatnonzero(in_rows & (side >= 0) & (side < b))
+    pick = np.concatenate([in_front, in_side])
+    cell_row = row.astype(np.int64) * (2 * b)
+    flat = np.concatenate([cell_row[in_front] + front[in_front].astype(np.int64),
+                           cell_row[in_side] + side[in_side].astype(np.int64) + b])
     cells = b * 2 * b
     counts = np.bincount(flat, minlength=cells)
 
-    def in_views(field: str) -> np.ndarray:
-        """A point field's value for each (point, view) in a cell, in the order of ``flat``."""
-        return np.concatenate([cloud[field], cloud[field]])[inside]
-
     def cell_mean(field: str) -> np.ndarray:
-        return np.bincount(flat, weights=in_views(field), minlength=cells) / np.maximum(counts, 1)
+        return np.bincount(flat, weights=cloud[field][pick], minlength=cells) / np.maximum(counts, 1)
 
     # Without frame ages (MARS's clouds, older bags) every point counts as new: recent = count, age = 0.
     has_age = FRAME_AGE in (cloud.dtype.names or ())
@@ -175,11 +174,13 @@ def view_maps(cloud: np.ndarray, spec: FeatureSpec, origin: np.ndarray) -> np.nd
             out[c].flat[:] = np.log1p(counts)
         elif name == "intensity":
             strongest = np.zeros(cells, dtype=np.float32)
-            np.maximum.at(strongest, flat, np.maximum((in_views("intensity") - _INTENSITY_OFFSET_DB)
-                                                      / _INTENSITY_SCALE_DB, 0.0))
+            scaled = np.maximum((cloud["intensity"][pick] - _INTENSITY_OFFSET_DB) / _INTENSITY_SCALE_DB, 0.0)
+            # astype: values that keep a structured field's dtype object send ufunc.at down its slow
+            # generic loop (20-40 times slower here, numpy 2.4)
+            np.maximum.at(strongest, flat, scaled.astype(np.float32))
             out[c].flat[:] = strongest
         elif name == "recent":
-            out[c].flat[:] = np.log1p(np.bincount(flat[in_views(FRAME_AGE) < RECENT_FRAMES], minlength=cells))
+            out[c].flat[:] = np.log1p(np.bincount(flat[cloud[FRAME_AGE][pick] < RECENT_FRAMES], minlength=cells))
         elif name == "age":
             if has_age:
                 out[c].flat[:] = cell_mean(FRAME_AGE)
