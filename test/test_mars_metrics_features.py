@@ -208,6 +208,41 @@ def test_recent_and_age_channels_tell_the_newest_frames_points():
     assert not old[4].any()
 
 
+def test_views_equal_a_point_by_point_reference_on_real_clouds(subject4):
+    """The vectorised views against the plain definition, one point at a time, on 9-frame windows of real MARS
+    clouds with frame ages stamped on (every cell of every channel)."""
+    from radarpose_ros.core.dsp.pointcloud import BUILT_CLOUD_DTYPE, SlidingWindow
+
+    _, clouds, _ = subject4
+    window = SlidingWindow(9, stamp_age=True)
+    spec = FeatureSpec.views(("count", "intensity", "velocity", "recent", "age"))
+    for k, frame in enumerate(clouds[:60]):
+        built = np.zeros(len(frame), dtype=BUILT_CLOUD_DTYPE)
+        for name in CLOUD_DTYPE.names:
+            built[name] = frame[name]
+        cloud = window.push(built)
+        if k % 10 != 9:
+            continue
+        origin = views_centre(cloud)
+        count, strongest, speed, recent, age = (np.zeros((32, 64)) for _ in range(5))
+        for point in cloud:
+            row = int(np.floor((point["z"] + 1.0) * 32 / 2.3))
+            front = int(np.floor((point["y"] - origin[1] + 1.0) * 32 / 2.0))
+            side = int(np.floor((point["x"] - origin[0] + 0.8) * 32 / 1.6))
+            for column, inside in ((front, 0 <= front < 32), (32 + side, 0 <= side < 32)):
+                if not (inside and 0 <= row < 32):
+                    continue
+                count[row, column] += 1
+                strongest[row, column] = max(strongest[row, column], (point["intensity"] - 20.0) / 80.0)
+                speed[row, column] += point["velocity"]
+                age[row, column] += point["frame_age"]
+                recent[row, column] += point["frame_age"] < 3
+        cells = np.maximum(count, 1)
+        expected = np.stack([np.log1p(count), strongest, speed / cells, np.log1p(recent), age / cells])
+        np.testing.assert_allclose(view_maps(cloud, spec, origin), expected, rtol=1e-5, atol=1e-6)
+        assert count.sum() > 100  # the window's points are in the views
+
+
 def test_the_range_channel_is_the_centres_distance(subject4):
     """Every cell of the views' optional range channel holds the centre's horizontal distance from the radar,
     exactly what training derives per batch from a stored dataset's origins."""
