@@ -160,18 +160,14 @@ _ARMS = [tuple(CLIP_JOINTS.index(f"{side}_{joint}") for joint in ("shoulder", "e
 
 
 def _torso_frames(joints: np.ndarray) -> np.ndarray:
-    """[T, 3, 3] the torso's axes (columns forward, left, up) of clip joints [T, 18, 3]: up from the hips'
-    middle to the shoulders' middle, left along the hip and shoulder lines (as core.sim.body's
-    kinematics_from_joints builds the torso)."""
-    j = {name: k for k, name in enumerate(CLIP_JOINTS)}
-    up = (joints[:, j["right_shoulder"]] + joints[:, j["left_shoulder"]] - joints[:, j["right_hip"]]
-          - joints[:, j["left_hip"]])
-    up /= np.maximum(np.linalg.norm(up, axis=1, keepdims=True), 1e-9)
-    left = (joints[:, j["left_hip"]] - joints[:, j["right_hip"]] + joints[:, j["left_shoulder"]]
-            - joints[:, j["right_shoulder"]])
-    left -= np.sum(left * up, axis=1, keepdims=True) * up
-    left /= np.maximum(np.linalg.norm(left, axis=1, keepdims=True), 1e-9)
-    return np.stack([np.cross(left, up), left, up], axis=2)
+    """[T, 3, 3] the torso's axes (columns forward, left, up) of clip joints [T, 18, 3], frame by frame as the
+    simulated body builds its torso (core.sim.body.kinematics_from_joints)."""
+    frames = []
+    for study_joints in joints[:, STUDY_FROM_CLIP]:
+        torso = kinematics_from_joints(study_joints).torso_frame
+        assert torso is not None  # a body built from joints always has one
+        frames.append(torso)
+    return np.stack(frames)
 
 
 def load_clips(paths, duration_s: float = 20.0, seed: int | None = 0) -> list[MotionClip]:

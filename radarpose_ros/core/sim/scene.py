@@ -252,8 +252,10 @@ class SimulatedScene:
         if spec.motion_arms and not clips:
             raise ValueError("motion_arms needs motion clips (motions) whose arms they replace")
         donors = load_clips(spec.motion_arms, spec.duration_s, spec.seed + 1) if spec.motion_arms else []
-        clips = [(clip.with_arms_of(donors[k % len(donors)]) if donors else clip).retimed(spec.motion_rate)
-                 if donors or spec.motion_rate != 1.0 else clip for k, clip in enumerate(clips)]
+        if donors:
+            clips = [clip.with_arms_of(donors[k % len(donors)]) for k, clip in enumerate(clips)]
+        if spec.motion_rate != 1.0:
+            clips = [clip.retimed(spec.motion_rate) for clip in clips]
         if spec.crossing and not clips:
             raise ValueError("crossing needs motion clips (motions) for the people to walk")
         if clips and spec.crossing:
