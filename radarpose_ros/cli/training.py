@@ -45,7 +45,8 @@ def _train(args: argparse.Namespace) -> int:
         dataset.save(args.save_dataset)
     params = TrainParams(epochs=args.epochs, seed=args.seed, progress=not args.no_progress,
                          augment_shift_m=args.augment_shift, augment_mirror=args.augment_mirror, centre=args.centre,
-                         time_limit_s=args.time_limit * 60.0, lr_schedule=args.lr_schedule, extra_channels=extra)
+                         time_limit_s=args.time_limit * 60.0, lr_schedule=args.lr_schedule, extra_channels=extra,
+                         context_s=args.context)
     try:
         report = train(dataset, args.out, params, test_groups=tuple(args.test_group or ()),
                        description=args.description, window=args.window, k_folds=args.folds,
@@ -121,6 +122,10 @@ def add_commands(commands) -> None:
     tr.add_argument("--lr-schedule", default="plateau", choices=LR_SCHEDULES,
                     help="plateau: the study's (halve the rate when validation stops improving); cosine: anneal "
                          "it to 2 %% over --epochs or --time-limit, whichever ends first")
+    tr.add_argument("--context", type=float, default=0.0, metavar="SECONDS",
+                    help="views: also give the network the views of the window that ended this long before each "
+                         "sample's, from the same recording (e.g. 0.3: the 9 frames before a 9-frame window); "
+                         "inference keeps the stream's recent windows for it")
     tr.add_argument("--augment-mirror", action="store_true",
                     help="views: mirror half of every batch left-right (front view, joints y -> -y, left <-> right)")
     tr.add_argument("--centre", default="", choices=("", "xy", "xyz"),

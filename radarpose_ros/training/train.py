@@ -24,7 +24,7 @@ import numpy as np
 import torch
 from torch import nn
 
-from radarpose_ros.core.pose.features import VIEW_DERIVED, origin_channels
+from radarpose_ros.core.pose.features import VIEW_DERIVED, context_indices, origin_channels, stack_context
 from radarpose_ros.core.pose.metrics import mae, mae_per_axis, mpjpe, pje
 from radarpose_ros.core.pose.model import METADATA_KEY, ModelMetadata
 from radarpose_ros.core.pose.skeleton import JOINT_NAMES, MIRRORED_JOINTS, NUM_JOINTS
@@ -76,11 +76,11 @@ class ViewCnn(nn.Module):
         return self.head(self.features(x)).view(-1, NUM_JOINTS, 3)
 
 
-def build_model(dataset: Dataset, dropout: float, extra_channels: int = 0) -> nn.Module:
-    """The network for the dataset's features (and ``extra_channels`` derived ones): StudyCnn for point
-    maps, ViewCnn for views."""
+def build_model(dataset: Dataset, dropout: float, extra_channels: int = 0, context: bool = False) -> nn.Module:
+    """The network for the dataset's features (and ``extra_channels`` derived ones, and as many again for an
+    earlier window with ``context``): StudyCnn for point maps, ViewCnn for views."""
     channels, rows, columns = dataset.features.shape[1:]
-    channels += extra_channels
+    channels = (channels + extra_channels) * (2 if context else 1)
     if dataset.kind == "views":
         return ViewCnn(channels, rows, columns, dropout)
     return StudyCnn(channels, rows, dropout)
@@ -106,6 +106,9 @@ class TrainParams:
     # views: channels computed from each sample's origin (core.pose.features.VIEW_DERIVED, e.g. "range"), after
     # the dataset's own; built per batch, so a large dataset is not copied with one more channel.
     extra_channels: tuple[str, ...] = ()
+    # views: also the views of the window that ended this long before each sample's (core.pose.features,
+    # "temporal context"; 0: none), from the same recording, shifted to the sample's centre.
+    context_s: float = 0.0
 
 
 def stretches(stamps_ns: np.ndarray, gap_s: float) -> list[np.ndarray]:
@@ -172,8 +175,8 @@ def cross_validate(dataset: Dataset, k: int, params: TrainParams) -> dict:
         sub = dataset.subset(rest)
         train_idx, val_idx, _ = split(sub)
         model, mean, std, _ = train_model(sub, train_idx, val_idx, dataclasses.replace(params, progress=False))
-        results.append(evaluation(predict(model, dataset, held_out, mean, std, params.extra_channels), dataset,
-                                  held_out))
+        inputs_of = InputAssembler(dataset, mean, std, params.extra_channels, params.context_s)
+        results.append(evaluation(predict(model, inputs_of, held_out), dataset, held_out))
         if params.progress:
             sys.stderr.write(f"fold {i + 1}/{k}: MPJPE {results[-1]['mpjpe_m'] * 100:.1f} cm\n")
     mpjpes = np.array([r["mpjpe_m"] for r in results])
@@ -204,15 +207,10 @@ def train_model(dataset: Dataset, train_idx: np.ndarray, val_idx: np.ndarray, pa
     mean = np.concatenate([mean, extra.mean(axis=0, dtype=np.float64)])
     std = np.concatenate([std, extra.std(axis=0, dtype=np.float64) + 1e-6])
 
-    def tensors(idx):
-        features, constants = normalised_inputs(dataset, idx, mean, std, params.extra_channels)
-        return (torch.from_numpy(features), torch.from_numpy(constants), torch.from_numpy(dataset.joints[idx]),
-                torch.from_numpy(dataset.valid[idx]))
-
-    xt, et, yt, vt = tensors(train_idx)
+    inputs_of = InputAssembler(dataset, mean, std, params.extra_channels, params.context_s)
+    yt, vt = torch.from_numpy(dataset.joints), torch.from_numpy(dataset.valid)
     xyz = [dataset.channels.index(c) for c in ("x", "y", "z")] if params.augment_shift_m > 0 else []
-    xv, ev, yv, vv = tensors(val_idx)
-    model = build_model(dataset, params.dropout, len(params.extra_channels))
+    model = build_model(dataset, params.dropout, len(params.extra_channels), params.context_s > 0)
     optimiser = torch.optim.Adam(model.parameters(), lr=params.learning_rate, weight_decay=params.weight_decay)
     scheduler = torch.optim.lr_scheduler.ReduceLROnPlateau(optimiser, factor=0.5, patience=params.lr_patience)
 
@@ -224,20 +222,20 @@ def train_model(dataset: Dataset, train_idx: np.ndarray, val_idx: np.ndarray, pa
     generator = torch.Generator().manual_seed(params.seed)
     for epoch in range(params.epochs):
         model.train()
-        order = torch.randperm(len(xt), generator=generator)
+        order = train_idx[torch.randperm(len(train_idx), generator=generator).numpy()]
         total, count = 0.0, 0
-        for start in range(0, len(xt), params.batch_size):
+        for start in range(0, len(order), params.batch_size):
             batch = order[start:start + params.batch_size]
             if len(batch) < 2:
                 continue  # batch norm needs two samples
             if params.lr_schedule == "cosine":
-                progress = (epoch + start / len(xt)) / params.epochs
+                progress = (epoch + start / len(order)) / params.epochs
                 if params.time_limit_s:
                     progress = max(progress, (time.monotonic() - started) / params.time_limit_s)
                 for group in optimiser.param_groups:
                     group["lr"] = cosine_rate(params.learning_rate, params.lr_final_fraction, progress)
             optimiser.zero_grad()
-            inputs, targets = with_constants(xt[batch], et[batch]), yt[batch]
+            inputs, targets = torch.from_numpy(inputs_of(batch)), yt[batch]
             if params.augment_shift_m > 0:
                 inputs, targets = _shift(inputs, targets, params.augment_shift_m, xyz, mean, std, generator)
             if params.augment_mirror:
@@ -249,7 +247,7 @@ def train_model(dataset: Dataset, train_idx: np.ndarray, val_idx: np.ndarray, pa
             count += len(batch)
         model.eval()
         with torch.no_grad():
-            val_loss = validation_mae(model, xv, ev, yv, vv) if len(xv) else total / max(count, 1)
+            val_loss = validation_mae(model, inputs_of, val_idx, yt, vt) if len(val_idx) else total / max(count, 1)
         if params.lr_schedule == "plateau":
             scheduler.step(val_loss)
         history["train_mae_m"].append(total / max(count, 1))
@@ -287,24 +285,52 @@ def normalised_inputs(dataset: Dataset, idx: np.ndarray, mean: np.ndarray, std: 
     return features, constants.astype(np.float32)
 
 
-def validation_mae(model, xv, ev, yv, vv, batch: int = 2048) -> float:
-    """The L1 loss over the validation set, in batches (the whole set at once needs gigabytes of
+class InputAssembler:
+    """The network's normalised inputs [n, C, H, W] of any samples of a dataset: the stored features normalised
+    once for all samples (one float32 copy), then per call the derived channels and, with ``context_s``, the
+    earlier window's channels (core.pose.features.stack_context, as inference stacks them)."""
+
+    def __init__(self, dataset: Dataset, mean: np.ndarray, std: np.ndarray, extra_channels: tuple[str, ...],
+                 context_s: float = 0.0):
+        self.extra_channels = extra_channels
+        self.features, _ = normalised_inputs(dataset, np.arange(len(dataset)), mean, std, ())
+        stored = dataset.features.shape[1]
+        self.origins = dataset.origins
+        self.mean, self.std = mean[stored:], std[stored:]
+        self.empty = (-np.asarray(mean) / np.asarray(std)).astype(np.float32)  # an empty cell, normalised
+        self.earlier = context_indices(dataset.groups, dataset.stamps_ns, context_s) if context_s > 0 else None
+
+    def _own(self, idx: np.ndarray) -> np.ndarray:
+        constants = ((origin_channels(self.origins[idx], self.extra_channels) - self.mean) / self.std)
+        x = self.features[idx]
+        if not self.extra_channels:
+            return x
+        n, _, rows, columns = x.shape
+        planes = np.broadcast_to(constants.astype(np.float32)[:, :, None, None], (n, len(self.extra_channels), rows,
+                                                                                   columns))
+        return np.concatenate([x, planes], axis=1)
+
+    def __call__(self, idx: np.ndarray) -> np.ndarray:
+        idx = np.asarray(idx)
+        x = self._own(idx)
+        if self.earlier is None:
+            return x
+        earlier = self.earlier[idx]
+        present = earlier >= 0
+        before = np.where(present, earlier, idx)
+        return stack_context(x, self.origins[idx], self._own(before), self.origins[before], present, self.empty)
+
+
+def validation_mae(model, inputs_of: InputAssembler, idx: np.ndarray, yt, vt, batch: int = 2048) -> float:
+    """The L1 loss over the validation samples ``idx``, in batches (the whole set at once needs gigabytes of
     activations)."""
     error, weight = 0.0, 0.0
-    for start in range(0, len(xv), batch):
-        part = slice(start, start + batch)
-        pred = model(with_constants(xv[part], ev[part]))
-        error += float(((pred - yv[part]).abs() * vv[part][..., None]).sum())
-        weight += float(vv[part].sum()) * 3
+    for start in range(0, len(idx), batch):
+        part = idx[start:start + batch]
+        pred = model(torch.from_numpy(inputs_of(part)))
+        error += float(((pred - yt[part]).abs() * vt[part][..., None]).sum())
+        weight += float(vt[part].sum()) * 3
     return error / max(weight, 1.0)
-
-
-def with_constants(inputs, constants):
-    """``inputs`` [N, C, H, W] with one more channel per column of ``constants`` [N, k], constant over it."""
-    if constants.shape[1] == 0:
-        return inputs
-    n, _, rows, columns = inputs.shape
-    return torch.cat([inputs, constants[:, :, None, None].expand(n, constants.shape[1], rows, columns)], dim=1)
 
 
 def _shift(inputs, targets, limit_m: float, xyz: list[int], mean, std, generator):
@@ -359,13 +385,11 @@ def mirror_views(inputs, targets, which):
     return inputs, targets
 
 
-def predict(model, dataset: Dataset, idx: np.ndarray, mean: np.ndarray, std: np.ndarray,
-            extra_channels: tuple[str, ...] = (), batch: int = 4096) -> np.ndarray:
+def predict(model, inputs_of: InputAssembler, idx: np.ndarray, batch: int = 4096) -> np.ndarray:
     out = []
     for start in range(0, len(idx), batch):
-        features, constants = normalised_inputs(dataset, idx[start:start + batch], mean, std, extra_channels)
         with torch.no_grad():
-            out.append(model(with_constants(torch.from_numpy(features), torch.from_numpy(constants))).numpy())
+            out.append(model(torch.from_numpy(inputs_of(idx[start:start + batch]))).numpy())
     return np.concatenate(out) if out else np.zeros((0, NUM_JOINTS, 3), np.float32)
 
 
@@ -433,6 +457,9 @@ def train(dataset: Dataset, out: str | Path, params: TrainParams = TrainParams()
         raise ValueError("mirror augmentation applies to views features (--features views)")
     if params.augment_shift_m > 0 and dataset.kind != "points":
         raise ValueError(f"shift augmentation applies to point maps, not to '{dataset.kind}' features")
+    if params.context_s and (dataset.kind != "views" or not 0.0 < params.context_s <= 5.0):
+        raise ValueError(f"temporal context applies to views features, 0 to 5 s back; got {params.context_s} s "
+                         f"for '{dataset.kind}' features")
     if params.extra_channels and dataset.kind != "views":
         raise ValueError(f"channels derived from the origin ({VIEW_DERIVED}) apply to views features")
     unknown = [c for c in params.extra_channels if c not in VIEW_DERIVED or c in dataset.channels]
@@ -450,18 +477,17 @@ def train(dataset: Dataset, out: str | Path, params: TrainParams = TrainParams()
     if len(train_idx) < 4 or len(val_idx) < 1:
         raise ValueError(f"too little data to train: {len(train_idx)} training and {len(val_idx)} validation frames")
     model, mean, std, history = train_model(dataset, train_idx, val_idx, params)
+    inputs_of = InputAssembler(dataset, mean, std, params.extra_channels, params.context_s)
     report = {"model_version": MODEL_VERSION, "description": description, "window": window,
               "train_frames": int(len(train_idx)),
-              "validation": evaluation(predict(model, dataset, val_idx, mean, std, params.extra_channels), dataset,
-                                       val_idx),
-              "test": evaluation(predict(model, dataset, test_idx, mean, std, params.extra_channels), dataset,
-                                 test_idx) if len(test_idx)
+              "validation": evaluation(predict(model, inputs_of, val_idx), dataset, val_idx),
+              "test": evaluation(predict(model, inputs_of, test_idx), dataset, test_idx) if len(test_idx)
               else None,
               "validation_by_group": {}, "test_by_group": {},
               "epochs_run": len(history["train_mae_m"]), "params": dataclasses.asdict(params),
               "seconds": time.time() - started, "history": history}
     for part, indices in (("validation", val_idx), ("test", test_idx)):
-        predicted = predict(model, dataset, indices, mean, std, params.extra_channels)
+        predicted = predict(model, inputs_of, indices)
         for group in np.unique(dataset.groups[indices]):
             members = dataset.groups[indices] == group
             report[f"{part}_by_group"][str(int(group))] = evaluation(predicted[members], dataset, indices[members])
@@ -469,12 +495,15 @@ def train(dataset: Dataset, out: str | Path, params: TrainParams = TrainParams()
     channels = list(dataset.channels) + list(params.extra_channels)
     metadata = ModelMetadata(channels=channels, points=spec.points, side=spec.side, mean=mean.tolist(),
                              std=std.tolist(), joint_names=list(JOINT_NAMES), frame_id="radar_link", window=window,
-                             centre_axes=params.centre, kind=spec.kind, bins=spec.bins if spec.kind == "views" else 0,
+                             centre_axes=params.centre, kind=spec.kind, context_s=params.context_s,
+                             bins=spec.bins if spec.kind == "views" else 0,
                              data_summary={"frames": int(len(dataset)), "groups": int(len(np.unique(dataset.groups))),
                                            "description": description},
                              metrics={k: report[k] and {m: report[k][m] for m in ("mpjpe_m", "mae_m", "frames")}
                                       for k in ("validation", "test")})
-    compaction = export_onnx(model, out, metadata, (spec.shape[0] + len(params.extra_channels),) + spec.shape[1:])
+    del inputs_of  # the normalised copy of every sample
+    input_channels = (spec.shape[0] + len(params.extra_channels)) * (2 if params.context_s > 0 else 1)
+    compaction = export_onnx(model, out, metadata, (input_channels,) + spec.shape[1:])
     report["compaction"] = dataclasses.asdict(compaction)
     report["plots"] = write_plots(report, history, out.with_suffix(""))
     if k_folds > 1:

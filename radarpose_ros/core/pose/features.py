@@ -245,3 +245,87 @@ def normalise(maps: np.ndarray, mean: np.ndarray, std: np.ndarray) -> np.ndarray
     mean = np.asarray(mean, dtype=np.float32)[:, None, None]
     std = np.asarray(std, dtype=np.float32)[:, None, None]
     return ((maps - mean) / np.where(std > 0, std, 1.0)).astype(np.float32)
+
+
+# Temporal context (a model's metadata ``context_s``): the input also holds the views of the window that ended
+# ``context_s`` earlier, shifted to the current centre, so that the network sees where the person was and how
+# they stood then (limbs that one window misses, the direction of a movement).
+CONTEXT_TOLERANCE = 0.25  # an earlier window counts if its stamp is within this fraction of context_s of the target
+
+
+def shifted_views(maps: np.ndarray, earlier_origins: np.ndarray, origins: np.ndarray, fill: np.ndarray) -> np.ndarray:
+    """Views ``maps`` [N, C, b, 2 b] made relative to ``earlier_origins`` [N, 3], moved to be relative to
+    ``origins`` [N, 3]: the front view by whole columns of its lateral (y) bins, the side view by whole columns
+    of its depth (x) bins, the height unchanged; cells moved in from outside get ``fill`` [C] (the value of an
+    empty cell: zero for raw maps, -mean / std for normalised ones)."""
+    maps = np.asarray(maps, dtype=np.float32)
+    n, channels, rows, columns = maps.shape
+    b = columns // 2
+    delta = np.asarray(earlier_origins, dtype=np.float64) - np.asarray(origins, dtype=np.float64)
+    out = np.empty_like(maps)
+    for view, axis, extent in ((slice(0, b), 1, VIEW_Y_RANGE), (slice(b, 2 * b), 0, VIEW_X_RANGE)):
+        shift = np.rint(delta[:, axis] * (b / (extent[1] - extent[0]))).astype(np.int64)  # [N] bins
+        source = np.arange(b)[None, :] - shift[:, None]  # [N, b]: the earlier column each column shows
+        inside = (source >= 0) & (source < b)
+        picked = np.take_along_axis(maps[:, :, :, view], np.clip(source, 0, b - 1)[:, None, None, :], axis=3)
+        fills = np.broadcast_to(np.asarray(fill, dtype=np.float32)[None, :, None, None], picked.shape)
+        out[:, :, :, view] = np.where(inside[:, None, None, :], picked, fills)
+    return out
+
+
+def context_indices(groups: np.ndarray, stamps_ns: np.ndarray, context_s: float) -> np.ndarray:
+    """[N] index of each sample's earlier window (same group, stamp nearest to ``context_s`` before its own,
+    within ``CONTEXT_TOLERANCE`` of it), -1 where there is none (a recording's first ``context_s``)."""
+    groups, stamps_ns = np.asarray(groups), np.asarray(stamps_ns, dtype=np.int64)
+    out = np.full(len(stamps_ns), -1, dtype=np.int64)
+    lag, tolerance = int(round(context_s * 1e9)), context_s * CONTEXT_TOLERANCE * 1e9
+    for group in np.unique(groups):
+        members = np.flatnonzero(groups == group)
+        members = members[np.argsort(stamps_ns[members], kind="stable")]
+        times = stamps_ns[members]
+        target = times - lag
+        right = np.clip(np.searchsorted(times, target), 0, len(times) - 1)
+        left = np.clip(right - 1, 0, len(times) - 1)
+        nearest = np.where(np.abs(times[left] - target) < np.abs(times[right] - target), left, right)
+        ok = (np.abs(times[nearest] - target) <= tolerance) & (nearest < np.arange(len(times)))
+        out[members[ok]] = members[nearest[ok]]
+    return out
+
+
+class ContextHistory:
+    """The recent windows of one stream (one person's, for several people) for a model with temporal context:
+    ``push`` each window's normalised map and origin with its stamp, ``earlier`` the one ``context_s`` before a
+    stamp (as ``context_indices`` picks it in training data), or None."""
+
+    def __init__(self, context_s: float):
+        self.context_s = float(context_s)
+        self._entries: list[tuple[int, np.ndarray, np.ndarray]] = []
+
+    def earlier(self, stamp_ns: int) -> tuple[np.ndarray, np.ndarray] | None:
+        if not self._entries:
+            return None
+        target = stamp_ns - int(round(self.context_s * 1e9))
+        # the newest of equally near ones, as context_indices picks
+        stamp, features, origin = min(reversed(self._entries), key=lambda entry: abs(entry[0] - target))
+        if abs(stamp - target) > self.context_s * CONTEXT_TOLERANCE * 1e9 or stamp >= stamp_ns:
+            return None
+        return features, origin
+
+    def push(self, stamp_ns: int, features: np.ndarray, origin: np.ndarray) -> None:
+        if self._entries and stamp_ns <= self._entries[-1][0]:
+            self._entries.clear()  # time went back (a replay restarted): the old windows are not earlier ones
+        self._entries.append((int(stamp_ns), features, origin))
+        keep_from = stamp_ns - self.context_s * (1 + 2 * CONTEXT_TOLERANCE) * 1e9
+        while self._entries and self._entries[0][0] < keep_from:
+            self._entries.pop(0)
+
+
+def stack_context(features: np.ndarray, origins: np.ndarray, earlier: np.ndarray, earlier_origins: np.ndarray,
+                  present: np.ndarray, empty: np.ndarray) -> np.ndarray:
+    """The input of a model with temporal context: each sample's normalised views ``features`` [N, C, b, 2 b]
+    (relative to ``origins`` [N, 3]) followed by its earlier window's, ``earlier`` [N, C, b, 2 b] relative to
+    ``earlier_origins``, shifted to the sample's origin (``shifted_views``); where ``present`` [N] is False
+    (no earlier window) those channels are all ``empty`` [C], the normalised value of an empty cell."""
+    context = shifted_views(earlier, earlier_origins, origins, empty)
+    context[~np.asarray(present, dtype=bool)] = np.asarray(empty, dtype=np.float32)[:, None, None]
+    return np.concatenate([np.asarray(features, dtype=np.float32), context], axis=1)

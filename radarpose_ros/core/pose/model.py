@@ -45,6 +45,9 @@ class ModelMetadata:
     centre_axes: str = ""  # "xy" / "xyz": those coordinates relative to the map's mean point (core.pose.features)
     kind: str = "points"  # core.pose.features: "points" (the study's map) or "views"
     bins: int = 0  # views: image rows
+    # views: the input also holds the views of the window that ended this long before (s; 0: none), shifted
+    # to the current centre (core.pose.features, "temporal context"): twice the channels.
+    context_s: float = 0.0
     # Weight of the newest skeleton in the exponential average over the stream that pose_inference and
     # evaluate apply (core.pose.smoothing); 1: none.
     smoothing: float = 1.0
@@ -90,6 +93,8 @@ class ModelMetadata:
         whole("window", 1)
         for name in ("points", "side", "bins"):
             whole(name, 0)
+        if not number(self.context_s) or not 0.0 <= self.context_s <= 5.0 or (self.context_s and self.kind != "views"):
+            raise ValueError(f"'context_s' must be 0 to 5 s, and only for views, got {self.context_s!r}")
         if not number(self.smoothing) or not 0.0 < self.smoothing <= 1.0:
             raise ValueError(f"'smoothing' must be a number in (0, 1], got {self.smoothing!r}")
         if not isinstance(self.joint_names, list) or not all(isinstance(j, str) for j in self.joint_names):
