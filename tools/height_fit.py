@@ -47,7 +47,8 @@ def main() -> int:
     data = Dataset.concatenate([Dataset.load(path) for path in args.dataset])
     _, validation, _ = split(data, test_groups=tuple(args.test_group))
     model = PoseModel(args.model)
-    joints = model.predict_maps(data.features[validation], data.origins[validation], data.channels)
+    joints = model.predict_maps(data.features, data.origins, data.channels, which=validation,
+                               earlier=data.earlier_windows(model.context_s))
     truth, valid = data.joints[validation], data.valid[validation]
     groups = data.groups[validation]
     predicted_height = np.array([body_height(joints[groups == g]).mean() for g in np.unique(groups)])

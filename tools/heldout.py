@@ -96,7 +96,8 @@ def main() -> int:
         if not len(index):
             continue
         print(f"{part} ({len(index)} samples)")
-        joints = [model.predict_maps(data.features[index], data.origins[index], data.channels)
+        joints = [model.predict_maps(data.features, data.origins, data.channels, which=index,
+                                     earlier=data.earlier_windows(model.context_s))
                   for model in models]
         figures = report[part] = {}
         for path, prediction in zip(args.models, joints):

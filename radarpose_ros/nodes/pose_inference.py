@@ -75,8 +75,9 @@ class PoseInferenceNode(Node):
         self.without_frame_age = 0  # clouds without the field that the model's recent/age channels read
         self._busy_s = 0.0
         self._diagnostics = diagnostics.DiagnosticsPublisher(self, "pose inference", self._status)
-        self.get_logger().info(f"model {model_path} on {self._model.providers}, input {self._model.spec.shape}, "
-                               f"window {self._model.metadata.window} cloud(s), smoothing weight "
+        context = f", with the window {self._stage.context_s:g} s earlier" if self._stage.context_s else ""
+        self.get_logger().info(f"model {model_path} on {self._model.providers}, input {self._model.input_shape}"
+                               f"{context}, window {self._model.metadata.window} cloud(s), smoothing weight "
                                f"{self._stage.weight:g}, height adaptation "
                                f"{'on' if self._stage.adaptation else 'off'}, mounting "
                                f"{self._stage.mounting.height_m:g} m, pitch {self._stage.mounting.pitch_deg:g} deg")

@@ -26,7 +26,7 @@ import numpy as np
 
 from radarpose_ros.core.dsp.pointcloud import CLOUD_DTYPE, OPTIONAL_FIELDS, points_from_cloud_message
 from radarpose_ros.core.npz import read_npz
-from radarpose_ros.core.pose.features import FeatureSpec, encode
+from radarpose_ros.core.pose.features import FeatureSpec, context_indices, encode
 from radarpose_ros.core.pose.skeleton import NUM_JOINTS, skeleton_arrays
 from radarpose_ros.core.timesync import nearest_in_time
 from radarpose_ros.offline.bags import read_messages, stamp_ns
@@ -51,6 +51,11 @@ class Dataset:
 
     def __len__(self) -> int:
         return len(self.features)
+
+    def earlier_windows(self, context_s: float) -> np.ndarray | None:
+        """[N] each sample's earlier window for a temporal context of ``context_s`` (an index, -1: none;
+        core.pose.features.context_indices), or None for no context (0)."""
+        return context_indices(self.groups, self.stamps_ns, context_s) if context_s > 0 else None
 
     @property
     def spec(self) -> FeatureSpec:

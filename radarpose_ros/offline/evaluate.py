@@ -32,6 +32,7 @@ from __future__ import annotations
 
 import dataclasses
 import json
+import math
 import multiprocessing
 import os
 import sys
@@ -43,7 +44,7 @@ import numpy as np
 from radarpose_ros.core.dsp.pipeline import PeopleStage, PipelineParams, PoseStage, RawChain
 from radarpose_ros.core.dsp.range_doppler import power_db
 from radarpose_ros.core.errors import RadarposeError
-from radarpose_ros.core.pose.features import missing_frame_age
+from radarpose_ros.core.pose.features import CONTEXT_TOLERANCE, missing_frame_age
 from radarpose_ros.core.pose.metrics import PeopleScore, mae, mae_per_axis, mpjpe, pje, pje_per_label
 from radarpose_ros.core.pose.model import PoseModel
 from radarpose_ros.core.pose.skeleton import JOINT_NAMES, NUM_JOINTS, skeleton_arrays
@@ -58,6 +59,7 @@ from radarpose_ros.topics import Topic
 ADC, POINTS, TRUTH = Topic.ADC, Topic.POINTS, Topic.TRUTH
 EXAMPLES = 4  # example frames drawn in the report
 BATCH = 64  # clouds per network run
+MAX_FRAME_RATE_HZ = 100  # for the frames a worker reads before its part (temporal context): at most this rate
 PARALLEL_MIN_FRAMES = 300  # shorter bags run in one process (starting workers costs about a second)
 
 
@@ -86,6 +88,8 @@ def _run_part(bag: str, source: str, model_path: str, params: PipelineParams, st
     stage = PoseStage(PoseModel(model_path), params)
     chain = RawChain(params) if source == ADC else None
     warm_up = (params.warm_up_frames if chain else 0) + stage.window.frames - 1
+    # a model with temporal context also needs the earlier windows of the part's first frames
+    warm_up += math.ceil(stage.context_s * (1 + 2 * CONTEXT_TOLERANCE) * MAX_FRAME_RATE_HZ)
     first = max(0, start - warm_up)
     stamps, clouds, joints = [], [], []
     kept: dict[int, tuple[int, np.ndarray]] = {}
@@ -98,6 +102,7 @@ def _run_part(bag: str, source: str, model_path: str, params: PipelineParams, st
             cloud = cloud_from_message(msg)
         cloud = stage.windowed(cloud)
         if index < start:
+            stage.remember(stamp_ns(msg.header), cloud)
             continue
         processed += 1
         if chain is not None and rd_db is None:
@@ -109,12 +114,12 @@ def _run_part(bag: str, source: str, model_path: str, params: PipelineParams, st
             stamps.append(stamp_ns(msg.header))
             clouds.append(cloud)
         if len(clouds) == BATCH:
-            joints.append(stage.raw_predictions(clouds, BATCH))
+            joints.append(stage.raw_predictions(clouds, BATCH, stamps[len(stamps) - len(clouds):]))
             clouds = []
         if counter is not None and processed % 50 == 0:
             with counter.get_lock():
                 counter.value += 50
-    joints.append(stage.raw_predictions(clouds, BATCH))
+    joints.append(stage.raw_predictions(clouds, BATCH, stamps[len(stamps) - len(clouds):]))
     if counter is not None:
         with counter.get_lock():
             counter.value += processed % 50

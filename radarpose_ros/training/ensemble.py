@@ -30,7 +30,7 @@ from radarpose_ros.training.compact import compact
 
 # Metadata fields that define the input and the output frame: members must agree on all of them. Their
 # channels may be a subset of the widest member's, normalised with statistics of their own.
-_INPUT_FIELDS = ("kind", "points", "side", "bins", "window", "centre_axes", "joint_names", "frame_id")
+_INPUT_FIELDS = ("kind", "points", "side", "bins", "window", "centre_axes", "context_s", "joint_names", "frame_id")
 
 
 def _metadata(model) -> ModelMetadata:
@@ -66,16 +66,19 @@ def _input_layout(metas: list[ModelMetadata]) -> tuple[int, list[list[int] | Non
         if any(c not in channels for c in meta.channels):
             raise ValueError(f"member {k}'s channels {meta.channels} are not among member {widest}'s {channels}")
         index = [channels.index(c) for c in meta.channels]
-        picks.append(None if index == list(range(len(channels))) else index)
+        # With temporal context the input holds the channels twice (now, then the earlier window), normalised alike.
+        copies = 2 if meta.context_s else 1
+        layout = [i + copy * len(channels) for copy in range(copies) for i in index]
+        picks.append(None if layout == list(range(copies * len(channels))) else layout)
         # raw = x_w * std_w + mean_w, and the member wants (raw - mean_k) / std_k.
         mean_w, std_w = np.asarray(metas[widest].mean, np.float64)[index], _divisor(metas[widest].std)[index]
         mean_k, std_k = np.asarray(meta.mean, np.float64), _divisor(meta.std)
         if np.allclose(mean_k, mean_w, rtol=1e-6, atol=0) and np.allclose(std_k, std_w, rtol=1e-6, atol=0):
             affines.append(None)
         else:
-            shape = (len(index), 1, 1)
-            affines.append(((std_w / std_k).astype(np.float32).reshape(shape),
-                            ((mean_w - mean_k) / std_k).astype(np.float32).reshape(shape)))
+            shape = (len(layout), 1, 1)
+            affines.append((np.tile(std_w / std_k, copies).astype(np.float32).reshape(shape),
+                            np.tile((mean_w - mean_k) / std_k, copies).astype(np.float32).reshape(shape)))
     return widest, picks, affines
 
 

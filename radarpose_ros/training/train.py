@@ -24,7 +24,7 @@ import numpy as np
 import torch
 from torch import nn
 
-from radarpose_ros.core.pose.features import VIEW_DERIVED, context_indices, origin_channels, stack_context
+from radarpose_ros.core.pose.features import VIEW_DERIVED, origin_channels, stack_context
 from radarpose_ros.core.pose.metrics import mae, mae_per_axis, mpjpe, pje
 from radarpose_ros.core.pose.model import METADATA_KEY, ModelMetadata
 from radarpose_ros.core.pose.skeleton import JOINT_NAMES, MIRRORED_JOINTS, NUM_JOINTS
@@ -298,7 +298,7 @@ class InputAssembler:
         self.origins = dataset.origins
         self.mean, self.std = mean[stored:], std[stored:]
         self.empty = (-np.asarray(mean) / np.asarray(std)).astype(np.float32)  # an empty cell, normalised
-        self.earlier = context_indices(dataset.groups, dataset.stamps_ns, context_s) if context_s > 0 else None
+        self.earlier = dataset.earlier_windows(context_s)
 
     def _own(self, idx: np.ndarray) -> np.ndarray:
         constants = ((origin_channels(self.origins[idx], self.extra_channels) - self.mean) / self.std)

@@ -343,7 +343,8 @@ class RawChain:
 
 class PoseStage:
     """Clouds -> skeletons, as pose_inference computes them: the model's window of clouds, ``min_points``,
-    the mounting (clouds into the canonical frame, skeletons back into radar_link), the height adaptation
+    the mounting (clouds into the canonical frame, skeletons back into radar_link), the stream's earlier
+    windows for a model with temporal context (core.pose.features.ContextHistory), the height adaptation
     and the smoothing over the stream (core.pose.height, core.pose.smoothing).
 
     ``model`` is a radarpose_ros.core.pose.model.PoseModel (or anything with its ``predict``, ``predict_many``,
@@ -354,6 +355,7 @@ class PoseStage:
 
     def __init__(self, model, params: PipelineParams | None = None):
         from radarpose_ros.core.dsp.pointcloud import SlidingWindow
+        from radarpose_ros.core.pose.features import ContextHistory
         from radarpose_ros.core.pose.height import HeightAdapter
         from radarpose_ros.core.pose.smoothing import SkeletonSmoother, resolve_weight
 
@@ -367,6 +369,8 @@ class PoseStage:
         self.adaptation = model.height_adaptation if v["height_adaptation"] else None
         self._smoother = SkeletonSmoother(self.weight)
         self._height = HeightAdapter(self.adaptation) if self.adaptation else None
+        context_s = float(getattr(model, "context_s", 0.0))
+        self._history = ContextHistory(context_s) if context_s else None
         # Non-finite input never reaches the model, and a non-finite output never leaves: both counted.
         self.dropped_points = 0
         self.nonfinite_outputs = 0
@@ -399,7 +403,7 @@ class PoseStage:
         cloud = self.windowed(cloud)
         if len(cloud) < self.min_points:
             return None, len(cloud)
-        joints = self.model.predict(self.mounting.cloud_to_canonical(cloud))
+        joints = self.raw_predictions([cloud], stamps_ns=[stamp_ns])[0]
         if not np.all(np.isfinite(joints)):
             self.nonfinite_outputs += 1
             return None, len(cloud)
@@ -412,9 +416,38 @@ class PoseStage:
             joints = self._height.push(stamp_ns, joints)
         return self._smoother.push(stamp_ns, joints)
 
-    def raw_predictions(self, clouds: list[np.ndarray], batch: int = 64) -> np.ndarray:
-        """The network's joints [N, 13, 3] in the canonical frame for already windowed clouds."""
-        return self.model.predict_many([self.mounting.cloud_to_canonical(c) for c in clouds], batch)
+    def raw_predictions(self, clouds: list[np.ndarray], batch: int = 64,
+                        stamps_ns: list[int] | None = None) -> np.ndarray:
+        """The network's joints [N, 13, 3] in the canonical frame for already windowed clouds, in stream
+        order; a model with temporal context needs their ``stamps_ns``, and its earlier windows carry over
+        to the next call."""
+        canonical = [self.mounting.cloud_to_canonical(c) for c in clouds]
+        if self._history is None:
+            return self.model.predict_many(canonical, batch)
+        if stamps_ns is None or len(stamps_ns) != len(clouds):
+            raise ValueError("a model with temporal context needs the stamp of every cloud")
+        encoded = [self.model.encode(c) for c in canonical]
+        return self.model.predict_encoded(encoded, [self.earlier(t, e) for t, e in zip(stamps_ns, encoded)], batch)
+
+    @property
+    def context_s(self) -> float:
+        """The model's temporal context (s; 0: none)."""
+        return self._history.context_s if self._history is not None else 0.0
+
+    def remember(self, stamp_ns: int, cloud: np.ndarray) -> None:
+        """Keep an already windowed cloud as one of the stream's earlier windows without a prediction (the
+        frames before a part of a recording that evaluate's workers share out); nothing without context."""
+        if self._history is not None and len(cloud) >= self.min_points:
+            self.earlier(stamp_ns, self.model.encode(self.mounting.cloud_to_canonical(cloud)))
+
+    def earlier(self, stamp_ns: int, encoded: tuple[np.ndarray, np.ndarray]) -> tuple[np.ndarray, np.ndarray] | None:
+        """The stream's earlier window for the window ``encoded`` at ``stamp_ns`` (None: none yet, or a
+        model without temporal context), which is then kept as one of the stream's windows."""
+        if self._history is None:
+            return None
+        before = self._history.earlier(stamp_ns)
+        self._history.push(stamp_ns, *encoded)
+        return before
 
     def keep_finite(self, stamps_ns: list[int], raw: np.ndarray) -> tuple[list[int], np.ndarray]:
         """``raw_predictions`` without the non-finite ones (counted in ``nonfinite_outputs``), before
@@ -508,13 +541,15 @@ class PeopleStage:
         if not seen:
             return []
         clouds = [cloud[candidates[measured].indices] for _, measured in seen]
-        raw = self.model.predict_many([self.mounting.cloud_to_canonical(c) for c in clouds], 64)
+        stages = [self._stages.setdefault(track.track_id, PoseStage(self.model, self.params)) for track, _ in seen]
+        encoded = [self.model.encode(self.mounting.cloud_to_canonical(c)) for c in clouds]
+        # each person's own earlier window, for a model with temporal context
+        raw = self.model.predict_encoded(encoded, [s.earlier(stamp_ns, e) for s, e in zip(stages, encoded)], 64)
         out = []
-        for (track, _), part, joints in zip(seen, clouds, raw):
+        for (track, _), stage, part, joints in zip(seen, stages, clouds, raw):
             if not np.all(np.isfinite(joints)):
                 self.nonfinite_outputs += 1
                 continue
-            stage = self._stages.setdefault(track.track_id, PoseStage(self.model, self.params))
             joints = stage.post_process(stamp_ns, joints)
             level = np.array([[track.state[0], track.state[1], 0.0]])
             motion = np.array([[track.state[2], track.state[3], 0.0]])

@@ -17,7 +17,15 @@ from typing import Callable
 import numpy as np
 
 from radarpose_ros.core.errors import RadarposeError
-from radarpose_ros.core.pose.features import FeatureSpec, centre_offsets, centred, encode, normalise, origin_channels
+from radarpose_ros.core.pose.features import (
+    FeatureSpec,
+    centre_offsets,
+    centred,
+    encode,
+    normalise,
+    origin_channels,
+    stack_context,
+)
 from radarpose_ros.core.pose.height import HeightAdaptation
 from radarpose_ros.core.pose.skeleton import JOINT_NAMES, NUM_JOINTS
 from radarpose_ros.core.pose.smoothing import check_weight
@@ -173,7 +181,7 @@ class PoseModel:
         inputs, outputs = self.session.get_inputs(), self.session.get_outputs()
         if len(inputs) != 1 or len(outputs) != 1:
             raise ModelError(f"{self.path}: needs one input and one output, has {len(inputs)} and {len(outputs)}")
-        expected_in = list(self.spec.shape)
+        expected_in = list(self.input_shape)
         if list(inputs[0].shape[1:]) != expected_in:
             raise ModelError(f"{self.path}: input shape {inputs[0].shape} does not match its metadata "
                              f"[batch, {', '.join(map(str, expected_in))}]")
@@ -194,9 +202,26 @@ class PoseModel:
         self._mean = np.array(self.metadata.mean, dtype=np.float32)
         self._std = np.array(self.metadata.std, dtype=np.float32)
 
+    @property
+    def context_s(self) -> float:
+        """How long before a window the earlier window of the model's temporal context ended (s; 0: none)."""
+        return float(self.metadata.context_s)
+
+    @property
+    def input_shape(self) -> tuple[int, int, int]:
+        """(channels, rows, columns) of the network's input: the features' own, twice the channels with context."""
+        channels, rows, columns = self.spec.shape
+        return (channels * (2 if self.context_s else 1), rows, columns)
+
     def features(self, cloud: np.ndarray) -> np.ndarray:
-        """The normalised input map of one cloud (centred when the model is)."""
+        """The normalised input map of one cloud (centred when the model is; a model with temporal context
+        also takes an earlier one's: ``predict_encoded``)."""
         return self._features(cloud)[0]
+
+    def encode(self, cloud: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        """(normalised map [C, H, W] of one cloud, the origin [3] its joints are relative to): what
+        ``predict_encoded`` takes, and what a stream keeps for the temporal context (core.pose.features)."""
+        return self._features(cloud)
 
     def _features(self, cloud: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
         """(normalised input map, the origin the network's joints are relative to)."""
@@ -207,36 +232,70 @@ class PoseModel:
         return normalise(raw, self._mean, self._std), origin
 
     def predict(self, cloud: np.ndarray) -> np.ndarray:
-        """[13, 3] joints in the model's frame for one cloud."""
-        features, offset = self._features(cloud)
-        return self.predict_features(features[None])[0] + offset
+        """[13, 3] joints in the model's frame for one cloud (a model with temporal context sees no earlier
+        window: a stream's is ``predict_encoded``'s, as core.dsp.pipeline.PoseStage keeps it)."""
+        return self.predict_encoded([self._features(cloud)])[0]
 
     def predict_many(self, clouds: list[np.ndarray], batch: int = 64) -> np.ndarray:
         """[N, 13, 3] joints of many clouds, the network run on batches (offline evaluation: the same
         numbers as ``predict`` one by one, a fraction of the time)."""
-        if not clouds:
+        return self.predict_encoded([self._features(cloud) for cloud in clouds], batch=batch)
+
+    def predict_encoded(self, encoded: list[tuple[np.ndarray, np.ndarray]],
+                        earlier: list[tuple[np.ndarray, np.ndarray] | None] | None = None,
+                        batch: int = 64) -> np.ndarray:
+        """[N, 13, 3] joints of windows already ``encode``d, each with, for a model with temporal context,
+        the encoded earlier window (None: none, its channels empty, as at the start of a recording)."""
+        if not encoded:
             return np.zeros((0, NUM_JOINTS, 3), dtype=np.float32)
-        encoded = [self._features(cloud) for cloud in clouds]
         features = np.stack([f for f, _ in encoded])
-        origins = np.stack([o for _, o in encoded])
+        origins = np.stack([o for _, o in encoded]).astype(np.float32)
+        if self.context_s:
+            earlier = earlier or [None] * len(encoded)
+            present = np.array([e is not None for e in earlier])
+            before = np.stack([e[0] if e is not None else f for e, f in zip(earlier, features)])
+            before_origins = np.stack([e[1] if e is not None else o for e, o in zip(earlier, origins)])
+            features = stack_context(features, origins, before, before_origins, present, self.empty_cell)
         out = [self.predict_features(features[i:i + batch]) for i in range(0, len(features), batch)]
         return np.concatenate(out) + origins[:, None, :]
 
+    @property
+    def empty_cell(self) -> np.ndarray:
+        """[C] the normalised value of an empty cell of each channel (what a map holds where there are no points)."""
+        return (-self._mean / np.where(self._std > 0, self._std, 1.0)).astype(np.float32)
+
     def predict_maps(self, maps: np.ndarray, origins: np.ndarray, channels: tuple[str, ...],
-                     batch: int = 256) -> np.ndarray:
-        """[N, 13, 3] joints of stored input maps (a dataset's features [N, C, H, W] with channels ``channels``,
-        not normalised, and their origins [N, 3]): the channels the model derives from the origin that the
-        maps lack are added as training adds them, then normalised and run in batches."""
+                     batch: int = 256, which: np.ndarray | None = None,
+                     earlier: np.ndarray | None = None) -> np.ndarray:
+        """[n, 13, 3] joints of stored input maps (a dataset's features [N, C, H, W] with channels ``channels``,
+        not normalised, and their origins [N, 3]), of the samples ``which`` (default all): the channels the
+        model derives from the origin that the maps lack are added as training adds them, then normalised and
+        run in batches. A model with temporal context needs ``earlier`` [N], each sample's earlier window as
+        an index into ``maps`` (-1: none; core.pose.features.context_indices)."""
         extra = tuple(c for c in self.metadata.channels if c not in channels)
         if list(channels) + list(extra) != list(self.metadata.channels):
             raise ModelError(f"{self.path}: reads channels {self.metadata.channels}, the maps have {list(channels)}")
-        out = []
-        for start in range(0, len(maps), batch):
-            part, where = maps[start:start + batch], origins[start:start + batch]
+        if self.context_s and earlier is None:
+            raise ModelError(f"{self.path}: has temporal context ({self.context_s} s): give each map's earlier window")
+        which = np.arange(len(maps)) if which is None else np.asarray(which)
+
+        def prepared(idx: np.ndarray) -> np.ndarray:
+            part, where = np.asarray(maps[idx], dtype=np.float32), origins[idx]
             if extra:
                 derived = origin_channels(where, extra)[:, :, None, None]
                 part = np.concatenate([part, np.broadcast_to(derived, derived.shape[:2] + part.shape[2:])], axis=1)
-            out.append(self.predict_features(normalise(part, self._mean, self._std)) + where[:, None, :])
+            return normalise(part, self._mean, self._std)
+
+        out = []
+        for start in range(0, len(which), batch):
+            idx = which[start:start + batch]
+            features = prepared(idx)
+            if self.context_s:
+                present = earlier[idx] >= 0
+                before = np.where(present, earlier[idx], idx)
+                features = stack_context(features, origins[idx], prepared(before), origins[before], present,
+                                         self.empty_cell)
+            out.append(self.predict_features(features) + origins[idx][:, None, :])
         return np.concatenate(out) if out else np.zeros((0, NUM_JOINTS, 3), np.float32)
 
     def predict_features(self, features: np.ndarray) -> np.ndarray:
