@@ -5,8 +5,16 @@ import numpy as np
 import pytest
 
 from radarpose_ros.core.dsp.pipeline import PipelineParams, PoseStage
-from radarpose_ros.core.pose.features import (VIEW_X_RANGE, VIEW_Y_RANGE, ContextHistory, FeatureSpec,
-                                              context_indices, shifted_views, view_maps, views_centre)
+from radarpose_ros.core.pose.features import (
+    VIEW_X_RANGE,
+    VIEW_Y_RANGE,
+    ContextHistory,
+    FeatureSpec,
+    context_indices,
+    shifted_views,
+    view_maps,
+    views_centre,
+)
 from radarpose_ros.core.pose.metrics import mpjpe
 from radarpose_ros.core.pose.model import ModelError, PoseModel
 from radarpose_ros.offline.bags import read_messages, stamp_ns
