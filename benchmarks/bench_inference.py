@@ -24,6 +24,7 @@ REPO = Path(__file__).resolve().parent.parent
 sys.path.insert(0, str(REPO))
 
 from radarpose_ros.core.dsp.pointcloud import SlidingWindow  # noqa: E402
+from radarpose_ros.core.pose.features import ContextHistory  # noqa: E402
 from radarpose_ros.core.pose.model import PoseModel  # noqa: E402
 from radarpose_ros.offline.mars import read_pair  # noqa: E402
 
@@ -59,19 +60,28 @@ def main() -> None:
     args = parser.parse_args()
     model = PoseModel(args.model)
     clouds = simulated_clouds() if args.clouds == "sim" else mars_clouds(Path(args.data), model.metadata.window)
+    period_ns = 100_000_000 if args.clouds == "mars" else 33_333_333  # MARS records at 10 Hz, ours at 30
     for cloud in clouds[:50]:
         model.predict(cloud)
-    features, total = [], []
-    for cloud in clouds:
+    # A model with temporal context also keeps the stream's recent windows and takes the earlier one's views
+    # (core.pose.features.ContextHistory), as PoseStage does for the node.
+    history = ContextHistory(model.context_s) if model.context_s else None
+    features, total, earlier = [], [], []
+    for k, cloud in enumerate(clouds):
         t0 = time.perf_counter()
-        f = model.features(cloud)
+        f = model.encode(cloud)
+        before = None
+        if history is not None:
+            before = history.earlier(k * period_ns)
+            history.push(k * period_ns, *f)
         t1 = time.perf_counter()
-        model.predict_features(f[None])
+        model.predict_encoded([f], [before])
         t2 = time.perf_counter()
         features.append((t1 - t0) * 1e3)
         total.append((t2 - t0) * 1e3)
+        earlier.append(before)
     t0 = time.perf_counter()
-    model.predict_many(clouds)
+    model.predict_encoded([model.encode(cloud) for cloud in clouds], earlier)
     batched = (time.perf_counter() - t0) * 1e3 / len(clouds)
     points = statistics.median(len(c) for c in clouds)
     print(f"{Path(args.model).name}, {len(clouds)} {args.clouds} clouds (median {points:.0f} points) on "
