@@ -154,3 +154,23 @@ def test_context_models_combine_only_with_context_models(mars, context_model, tm
     train(data, tmp_path / "plain.onnx", TrainParams(epochs=1, progress=False), window=3)
     with pytest.raises(ValueError, match="context_s"):
         combine([onnx.load(str(model.path)), onnx.load(str(tmp_path / "plain.onnx"))])
+
+
+def test_evaluate_gives_a_context_model_the_same_numbers_with_any_number_of_workers(context_model, tmp_path):
+    """Raw frames shared out to three workers: each remembers the windows before its part, so the earlier
+    windows, and every estimate, are those of one pass."""
+    import subprocess
+    import sys
+
+    from radarpose_ros.offline.evaluate import evaluate
+
+    model, _, _ = context_model
+    bag = tmp_path / "sim"
+    result = subprocess.run([sys.executable, "-m", "radarpose_ros.cli", "simulate", "--out", str(bag), "--duration",
+                             "2", "--seed", "3", "--no-progress"], capture_output=True, text=True, timeout=300)
+    assert result.returncode == 0, result.stderr
+    one = evaluate(bag, model.path, progress=False, workers=1)
+    three = evaluate(bag, model.path, progress=False, workers=3)
+    assert three["workers"] == 3 and one["frames"] == three["frames"] == 60
+    assert three["mpjpe_m"] == pytest.approx(one["mpjpe_m"], rel=1e-6, abs=0)
+    np.testing.assert_allclose(three["pje_m"], one["pje_m"], rtol=1e-6)
