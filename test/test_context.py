@@ -132,6 +132,7 @@ def test_a_context_model_sees_on_a_stream_what_it_was_trained_on(mars, context_m
         np.testing.assert_allclose(out, every[by_stamp[stamp]], atol=1e-4)
         compared += 1
     assert compared > 100
+    assert whole.without_earlier == 3 and resumed.without_earlier == 0  # the first 0.3 s at 10 Hz
     alone = model.predict(whole.windowed(clouds[-1][1]))  # the last window again, without the one before
     assert np.abs(alone - every[-1]).max() > 1e-3
 

@@ -162,6 +162,8 @@ class PoseInferenceNode(Node):
         values["people_frames"] = self.people_frames
         if self._stage.height_factor is not None:
             values["height_factor"] = round(self._stage.height_factor, 4)
+        if self._stage.context_s:  # a stream's first windows, and any after a gap, have no earlier one
+            values["windows_without_earlier_window"] = self._stage.without_earlier
         if not self.skeletons:
             return diagnostics.WARN, "no skeleton yet", values
         if self._stage.nonfinite_outputs or self._stage.dropped_points:

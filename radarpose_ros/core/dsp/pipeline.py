@@ -374,6 +374,7 @@ class PoseStage:
         # Non-finite input never reaches the model, and a non-finite output never leaves: both counted.
         self.dropped_points = 0
         self.nonfinite_outputs = 0
+        self.without_earlier = 0  # windows a model with temporal context saw without the earlier one
 
     @property
     def height_factor(self) -> float | None:
@@ -438,7 +439,7 @@ class PoseStage:
         """Keep an already windowed cloud as one of the stream's earlier windows without a prediction (the
         frames before a part of a recording that evaluate's workers share out); nothing without context."""
         if self._history is not None and len(cloud) >= self.min_points:
-            self.earlier(stamp_ns, self.model.encode(self.mounting.cloud_to_canonical(cloud)))
+            self._history.push(stamp_ns, *self.model.encode(self.mounting.cloud_to_canonical(cloud)))
 
     def earlier(self, stamp_ns: int, encoded: tuple[np.ndarray, np.ndarray]) -> tuple[np.ndarray, np.ndarray] | None:
         """The stream's earlier window for the window ``encoded`` at ``stamp_ns`` (None: none yet, or a
@@ -447,6 +448,7 @@ class PoseStage:
             return None
         before = self._history.earlier(stamp_ns)
         self._history.push(stamp_ns, *encoded)
+        self.without_earlier += before is None
         return before
 
     def keep_finite(self, stamps_ns: list[int], raw: np.ndarray) -> tuple[list[int], np.ndarray]:
