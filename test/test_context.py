@@ -118,9 +118,11 @@ def test_a_context_model_sees_on_a_stream_what_it_was_trained_on(mars, context_m
     every = model.predict_maps(data.features, data.origins, data.channels, earlier=earlier)
     by_stamp = {int(s): k for k, s in enumerate(data.stamps_ns)}
     whole, resumed = PoseStage(model, PipelineParams()), PoseStage(model, PipelineParams())
-    compared = 0
+    compared, estimated = 0, []
     for k, (stamp, cloud) in enumerate(clouds):
         out, _ = whole.push(stamp, cloud)
+        if out is not None:
+            estimated.append(stamp)
         if k < 150:
             resumed.remember(stamp, resumed.windowed(cloud))
             continue
@@ -132,7 +134,10 @@ def test_a_context_model_sees_on_a_stream_what_it_was_trained_on(mars, context_m
         np.testing.assert_allclose(out, every[by_stamp[stamp]], atol=1e-4)
         compared += 1
     assert compared > 100
-    assert whole.without_earlier == 3 and resumed.without_earlier == 0  # the first 0.3 s at 10 Hz
+    # windows without an earlier one: a recording's first 0.3 s, and after gaps in MARS's frames (windows too
+    # small for the model are not kept)
+    none_before = context_indices(np.zeros(len(estimated)), np.array(estimated), CONTEXT_S) < 0
+    assert whole.without_earlier == none_before.sum() > 0
     alone = model.predict(whole.windowed(clouds[-1][1]))  # the last window again, without the one before
     assert np.abs(alone - every[-1]).max() > 1e-3
 

@@ -312,7 +312,7 @@ class ContextHistory:
         return features, origin
 
     def push(self, stamp_ns: int, features: np.ndarray, origin: np.ndarray) -> None:
-        if self._entries and stamp_ns <= self._entries[-1][0]:
+        if self._entries and stamp_ns < self._entries[-1][0]:
             self._entries.clear()  # time went back (a replay restarted): the old windows are not earlier ones
         self._entries.append((int(stamp_ns), features, origin))
         keep_from = stamp_ns - self.context_s * (1 + 2 * CONTEXT_TOLERANCE) * 1e9
