@@ -290,7 +290,7 @@ class PoseModel:
         for start in range(0, len(which), batch):
             idx = which[start:start + batch]
             features = prepared(idx)
-            if self.context_s:
+            if earlier is not None and self.context_s:
                 present = earlier[idx] >= 0
                 before = np.where(present, earlier[idx], idx)
                 features = stack_context(features, origins[idx], prepared(before), origins[before], present,
