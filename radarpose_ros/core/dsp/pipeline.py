@@ -348,8 +348,9 @@ class PoseStage:
     and the smoothing over the stream (core.pose.height, core.pose.smoothing).
 
     ``model`` is a radarpose_ros.core.pose.model.PoseModel (or anything with its ``predict``, ``predict_many``,
-    ``metadata`` and ``height_adaptation``). ``push`` serves one cloud at a time (the node);
-    ``over_stream`` a whole recording at once, in batches (evaluate), with the same results to float
+    ``metadata`` and ``height_adaptation``; with temporal context ``encode`` and ``predict_encoded``).
+    ``push`` serves one cloud at a time (the node); ``over_stream`` a whole recording at once, in batches
+    (evaluate), with the same results to float
     precision (the network's batched runs) and the same post-processing.
     """
 
@@ -404,7 +405,12 @@ class PoseStage:
         cloud = self.windowed(cloud)
         if len(cloud) < self.min_points:
             return None, len(cloud)
-        joints = self.raw_predictions([cloud], stamps_ns=[stamp_ns])[0]
+        canonical = self.mounting.cloud_to_canonical(cloud)
+        if self._history is None:
+            joints = self.model.predict(canonical)
+        else:  # with the stream's earlier window (its own encoding is kept for the windows after it)
+            encoded = self.model.encode(canonical)
+            joints = self.model.predict_encoded([encoded], [self.earlier(stamp_ns, encoded)])[0]
         if not np.all(np.isfinite(joints)):
             self.nonfinite_outputs += 1
             return None, len(cloud)
