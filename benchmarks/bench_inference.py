@@ -23,8 +23,8 @@ import numpy as np
 REPO = Path(__file__).resolve().parent.parent
 sys.path.insert(0, str(REPO))
 
+from radarpose_ros.core.dsp.pipeline import PipelineParams, PoseStage  # noqa: E402
 from radarpose_ros.core.dsp.pointcloud import SlidingWindow  # noqa: E402
-from radarpose_ros.core.pose.features import ContextHistory  # noqa: E402
 from radarpose_ros.core.pose.model import PoseModel  # noqa: E402
 from radarpose_ros.offline.mars import read_pair  # noqa: E402
 
@@ -63,17 +63,14 @@ def main() -> None:
     period_ns = 100_000_000 if args.clouds == "mars" else 33_333_333  # MARS records at 10 Hz, ours at 30
     for cloud in clouds[:50]:
         model.predict(cloud)
-    # A model with temporal context also keeps the stream's recent windows and takes the earlier one's views
-    # (core.pose.features.ContextHistory), as PoseStage does for the node.
-    history = ContextHistory(model.context_s) if model.context_s else None
+    # A model with temporal context also keeps the stream's recent windows and takes the earlier one's views,
+    # as PoseStage does for the node (None for a model without).
+    stage = PoseStage(model, PipelineParams())
     features, total, earlier = [], [], []
     for k, cloud in enumerate(clouds):
         t0 = time.perf_counter()
         f = model.encode(cloud)
-        before = None
-        if history is not None:
-            before = history.earlier(k * period_ns)
-            history.push(k * period_ns, *f)
+        before = stage.earlier(k * period_ns, f)
         t1 = time.perf_counter()
         model.predict_encoded([f], [before])
         t2 = time.perf_counter()

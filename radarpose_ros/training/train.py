@@ -24,7 +24,7 @@ import numpy as np
 import torch
 from torch import nn
 
-from radarpose_ros.core.pose.features import VIEW_DERIVED, origin_channels, stack_context
+from radarpose_ros.core.pose.features import MAX_CONTEXT_S, VIEW_DERIVED, empty_cells, origin_channels, stack_earlier
 from radarpose_ros.core.pose.metrics import mae, mae_per_axis, mpjpe, pje
 from radarpose_ros.core.pose.model import METADATA_KEY, ModelMetadata
 from radarpose_ros.core.pose.skeleton import JOINT_NAMES, MIRRORED_JOINTS, NUM_JOINTS
@@ -297,7 +297,7 @@ class InputAssembler:
         stored = dataset.features.shape[1]
         self.origins = dataset.origins
         self.mean, self.std = mean[stored:], std[stored:]
-        self.empty = (-np.asarray(mean) / np.asarray(std)).astype(np.float32)  # an empty cell, normalised
+        self.empty = empty_cells(mean, std)
         self.earlier = dataset.earlier_windows(context_s)
 
     def _own(self, idx: np.ndarray) -> np.ndarray:
@@ -311,14 +311,7 @@ class InputAssembler:
         return np.concatenate([x, planes], axis=1)
 
     def __call__(self, idx: np.ndarray) -> np.ndarray:
-        idx = np.asarray(idx)
-        x = self._own(idx)
-        if self.earlier is None:
-            return x
-        earlier = self.earlier[idx]
-        present = earlier >= 0
-        before = np.where(present, earlier, idx)
-        return stack_context(x, self.origins[idx], self._own(before), self.origins[before], present, self.empty)
+        return stack_earlier(self._own, np.asarray(idx), self.earlier, self.origins, self.empty)
 
 
 def validation_mae(model, inputs_of: InputAssembler, idx: np.ndarray, yt, vt, batch: int = 2048) -> float:
@@ -457,8 +450,9 @@ def train(dataset: Dataset, out: str | Path, params: TrainParams = TrainParams()
         raise ValueError("mirror augmentation applies to views features (--features views)")
     if params.augment_shift_m > 0 and dataset.kind != "points":
         raise ValueError(f"shift augmentation applies to point maps, not to '{dataset.kind}' features")
-    if params.context_s and (dataset.kind != "views" or not 0.0 < params.context_s <= 5.0):
-        raise ValueError(f"temporal context applies to views features, 0 to 5 s back; got {params.context_s} s "
+    if params.context_s and (dataset.kind != "views" or not 0.0 < params.context_s <= MAX_CONTEXT_S):
+        raise ValueError(f"temporal context applies to views features, 0 to {MAX_CONTEXT_S:g} s back; got "
+                         f"{params.context_s} s "
                          f"for '{dataset.kind}' features")
     if params.extra_channels and dataset.kind != "views":
         raise ValueError(f"channels derived from the origin ({VIEW_DERIVED}) apply to views features")

@@ -370,7 +370,7 @@ class PoseStage:
         self.adaptation = model.height_adaptation if v["height_adaptation"] else None
         self._smoother = SkeletonSmoother(self.weight)
         self._height = HeightAdapter(self.adaptation) if self.adaptation else None
-        context_s = float(getattr(model, "context_s", 0.0))
+        context_s = float(model.metadata.context_s)
         self._history = ContextHistory(context_s) if context_s else None
         # Non-finite input never reaches the model, and a non-finite output never leaves: both counted.
         self.dropped_points = 0
@@ -408,9 +408,8 @@ class PoseStage:
         canonical = self.mounting.cloud_to_canonical(cloud)
         if self._history is None:
             joints = self.model.predict(canonical)
-        else:  # with the stream's earlier window (its own encoding is kept for the windows after it)
-            encoded = self.model.encode(canonical)
-            joints = self.model.predict_encoded([encoded], [self.earlier(stamp_ns, encoded)])[0]
+        else:
+            joints = self._with_context([canonical], [stamp_ns])[0]
         if not np.all(np.isfinite(joints)):
             self.nonfinite_outputs += 1
             return None, len(cloud)
@@ -433,6 +432,11 @@ class PoseStage:
             return self.model.predict_many(canonical, batch)
         if stamps_ns is None or len(stamps_ns) != len(clouds):
             raise ValueError("a model with temporal context needs the stamp of every cloud")
+        return self._with_context(canonical, stamps_ns, batch)
+
+    def _with_context(self, canonical: list[np.ndarray], stamps_ns: list[int], batch: int = 64) -> np.ndarray:
+        """The network's joints for canonical clouds in stream order, each with the stream's earlier window
+        (and each kept as one for the windows after it)."""
         encoded = [self.model.encode(c) for c in canonical]
         return self.model.predict_encoded(encoded, [self.earlier(t, e) for t, e in zip(stamps_ns, encoded)], batch)
 

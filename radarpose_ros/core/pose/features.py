@@ -247,10 +247,16 @@ def normalise(maps: np.ndarray, mean: np.ndarray, std: np.ndarray) -> np.ndarray
     return ((maps - mean) / np.where(std > 0, std, 1.0)).astype(np.float32)
 
 
+def empty_cells(mean: np.ndarray, std: np.ndarray) -> np.ndarray:
+    """[C] what ``normalise`` makes of an empty cell (zero) of each channel."""
+    return normalise(np.zeros((len(mean), 1, 1), dtype=np.float32), mean, std)[:, 0, 0]
+
+
 # Temporal context (a model's metadata ``context_s``): the input also holds the views of the window that ended
 # ``context_s`` earlier, shifted to the current centre, so that the network sees where the person was and how
 # they stood then (limbs that one window misses, the direction of a movement).
 CONTEXT_TOLERANCE = 0.25  # an earlier window counts if its stamp is within this fraction of context_s of the target
+MAX_CONTEXT_S = 5.0
 
 
 def shifted_views(maps: np.ndarray, earlier_origins: np.ndarray, origins: np.ndarray, fill: np.ndarray) -> np.ndarray:
@@ -329,3 +335,16 @@ def stack_context(features: np.ndarray, origins: np.ndarray, earlier: np.ndarray
     context = shifted_views(earlier, earlier_origins, origins, empty)
     context[~np.asarray(present, dtype=bool)] = np.asarray(empty, dtype=np.float32)[:, None, None]
     return np.concatenate([np.asarray(features, dtype=np.float32), context], axis=1)
+
+
+def stack_earlier(own, idx: np.ndarray, earlier: np.ndarray | None, origins: np.ndarray,
+                  empty: np.ndarray) -> np.ndarray:
+    """The inputs of stored samples ``idx``: ``own(indices)``, their normalised maps, followed, when
+    ``earlier`` [N] gives each sample's earlier window (an index, -1: none; ``context_indices``), by those
+    windows' maps moved to the samples' ``origins`` [N, 3] (``stack_context``). None: no context."""
+    x = own(idx)
+    if earlier is None:
+        return x
+    present = earlier[idx] >= 0
+    before = np.where(present, earlier[idx], idx)
+    return stack_context(x, origins[idx], own(before), origins[before], present, empty)

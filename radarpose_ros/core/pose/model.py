@@ -18,13 +18,16 @@ import numpy as np
 
 from radarpose_ros.core.errors import RadarposeError
 from radarpose_ros.core.pose.features import (
+    MAX_CONTEXT_S,
     FeatureSpec,
     centre_offsets,
     centred,
+    empty_cells,
     encode,
     normalise,
     origin_channels,
     stack_context,
+    stack_earlier,
 )
 from radarpose_ros.core.pose.height import HeightAdaptation
 from radarpose_ros.core.pose.skeleton import JOINT_NAMES, NUM_JOINTS
@@ -101,8 +104,9 @@ class ModelMetadata:
         whole("window", 1)
         for name in ("points", "side", "bins"):
             whole(name, 0)
-        if not number(self.context_s) or not 0.0 <= self.context_s <= 5.0 or (self.context_s and self.kind != "views"):
-            raise ValueError(f"'context_s' must be 0 to 5 s, and only for views, got {self.context_s!r}")
+        if (not number(self.context_s) or not 0.0 <= self.context_s <= MAX_CONTEXT_S
+                or (self.context_s and self.kind != "views")):
+            raise ValueError(f"'context_s' must be 0 to {MAX_CONTEXT_S:g} s, and only for views, got {self.context_s!r}")
         if not number(self.smoothing) or not 0.0 < self.smoothing <= 1.0:
             raise ValueError(f"'smoothing' must be a number in (0, 1], got {self.smoothing!r}")
         if not isinstance(self.joint_names, list) or not all(isinstance(j, str) for j in self.joint_names):
@@ -255,14 +259,11 @@ class PoseModel:
             present = np.array([e is not None for e in earlier])
             before = np.stack([e[0] if e is not None else f for e, f in zip(earlier, features)])
             before_origins = np.stack([e[1] if e is not None else o for e, o in zip(earlier, origins)])
-            features = stack_context(features, origins, before, before_origins, present, self.empty_cell)
+            features = stack_context(features, origins, before, before_origins, present,
+                                     empty_cells(self._mean, self._std))
         out = [self.predict_features(features[i:i + batch]) for i in range(0, len(features), batch)]
         return np.concatenate(out) + origins[:, None, :]
 
-    @property
-    def empty_cell(self) -> np.ndarray:
-        """[C] the normalised value of an empty cell of each channel (what a map holds where there are no points)."""
-        return (-self._mean / np.where(self._std > 0, self._std, 1.0)).astype(np.float32)
 
     def predict_maps(self, maps: np.ndarray, origins: np.ndarray, channels: tuple[str, ...],
                      batch: int = 256, which: np.ndarray | None = None,
@@ -286,15 +287,11 @@ class PoseModel:
                 part = np.concatenate([part, np.broadcast_to(derived, derived.shape[:2] + part.shape[2:])], axis=1)
             return normalise(part, self._mean, self._std)
 
+        empty = empty_cells(self._mean, self._std)
         out = []
         for start in range(0, len(which), batch):
             idx = which[start:start + batch]
-            features = prepared(idx)
-            if earlier is not None and self.context_s:
-                present = earlier[idx] >= 0
-                before = np.where(present, earlier[idx], idx)
-                features = stack_context(features, origins[idx], prepared(before), origins[before], present,
-                                         self.empty_cell)
+            features = stack_earlier(prepared, idx, earlier if self.context_s else None, origins, empty)
             out.append(self.predict_features(features) + origins[idx][:, None, :])
         return np.concatenate(out) if out else np.zeros((0, NUM_JOINTS, 3), np.float32)
 
