@@ -361,3 +361,52 @@ def test_tensorrt_gets_an_engine_cache_and_fp16_and_the_others_nothing():
                           "trt_engine_cache_path": "/var/cache/trt"}
     assert options[1:] == [{}, {}]
     assert provider_options(["TensorrtExecutionProvider"]) == [{"trt_fp16_enable": "False"}]
+
+
+def _relu_then_pool(model: torch.nn.Module) -> torch.nn.Module:
+    """The network's blocks as first written: ReLU, then max pooling."""
+    layers, out = list(model.features), []
+    for layer in layers:
+        if isinstance(layer, torch.nn.ReLU) and out and isinstance(out[-1], torch.nn.MaxPool2d):
+            out.insert(len(out) - 1, layer)
+        else:
+            out.append(layer)
+    model.features = torch.nn.Sequential(*out)
+    return model
+
+
+def test_the_training_layout_is_the_same_network(mars_dataset):
+    """Training pools before the ReLU and stores the network channels last (faster on the CPU,
+    benchmarks/bench_training.py); on the same weights and the real MARS maps it computes what the network
+    as first written does, outputs and gradients, so models trained either way are alike."""
+    from radarpose_ros.training.train import ViewCnn, channels_last
+
+    rng = np.random.default_rng(0)
+    maps = normalise(mars_dataset.features[:16], mars_dataset.features.mean(axis=(0, 2, 3)),
+                     mars_dataset.features.std(axis=(0, 2, 3)) + 1e-6)
+    # Real maps (and views tiled from them), with a little noise: where two values of a pooling window are
+    # exactly equal (the zero padding), the layouts may route the gradient to different ones of them, an
+    # equally valid choice that this comparison would count as a difference.
+    views = np.tile(maps, (1, 1, 4, 8)) + rng.normal(0, 0.1, (16, 5, 32, 64))
+    maps = maps + rng.normal(0, 0.1, maps.shape)
+    maps, views = torch.from_numpy(maps.astype(np.float32)), torch.from_numpy(views.astype(np.float32))
+    for make, x in ((lambda: StudyCnn(5, 8), maps), (lambda: ViewCnn(5, 32, 64), views)):
+        torch.manual_seed(3)
+        new, old = make(), _relu_then_pool(make())
+        assert [type(m) for m in new.features] != [type(m) for m in old.features]
+        old.load_state_dict(new.state_dict())  # the same parameter names
+        new = new.to(memory_format=torch.channels_last)
+        outputs = []
+        for model, inputs in ((new, channels_last(x)), (old, x)):
+            model.train()
+            torch.manual_seed(4)  # the same dropout
+            out = model(inputs)
+            out.abs().sum().backward()
+            outputs.append((out.detach(), [p.grad.clone() for p in model.parameters()]))
+        (a, grads_a), (b, grads_b) = outputs
+        torch.testing.assert_close(a, b, rtol=1e-5, atol=1e-5)
+        # the same up to the order of float32 sums (a convolution's bias before batch norm has a gradient
+        # of zero, which is rounding noise either way)
+        scale = max(float(g.norm()) for g in grads_b)
+        for ga, gb in zip(grads_a, grads_b):
+            assert float((ga - gb).norm()) <= 1e-4 * float(gb.norm()) + 1e-6 * scale

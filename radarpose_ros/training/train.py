@@ -35,6 +35,13 @@ from radarpose_ros.training.compact import CompactionReport, compact
 MODEL_VERSION = 1
 
 
+def pooled_relu(pool: bool) -> list[nn.Module]:
+    """ReLU, or ReLU and 2 x 2 max pooling as MaxPool then ReLU: the same function (the maximum of
+    rectified values is the rectified maximum) with the ReLU and its gradient on a quarter of the values,
+    and the same parameter names as ReLU then MaxPool (neither has parameters)."""
+    return [nn.MaxPool2d(2), nn.ReLU()] if pool else [nn.ReLU()]
+
+
 class StudyCnn(nn.Module):
     """Conv(32)-BN-ReLU, Conv(64)-BN-ReLU-MaxPool, Conv(128)-BN-ReLU-MaxPool, Dense 512, Dense 256, 39 outputs."""
 
@@ -42,8 +49,7 @@ class StudyCnn(nn.Module):
         super().__init__()
 
         def block(cin, cout, pool):
-            layers = [nn.Conv2d(cin, cout, 3, padding=1), nn.BatchNorm2d(cout), nn.ReLU()]
-            return layers + ([nn.MaxPool2d(2)] if pool else [])
+            return [nn.Conv2d(cin, cout, 3, padding=1), nn.BatchNorm2d(cout)] + pooled_relu(pool)
 
         self.features = nn.Sequential(*block(channels, 32, False), *block(32, 64, True), *block(64, 128, True))
         flat = 128 * (side // 4) ** 2
@@ -65,7 +71,7 @@ class ViewCnn(nn.Module):
         super().__init__()
 
         def block(cin, cout):
-            return [nn.Conv2d(cin, cout, 3, padding=1), nn.BatchNorm2d(cout), nn.ReLU(), nn.MaxPool2d(2)]
+            return [nn.Conv2d(cin, cout, 3, padding=1), nn.BatchNorm2d(cout)] + pooled_relu(True)
 
         self.features = nn.Sequential(*block(channels, 24), *block(24, 48), *block(48, 96))
         flat = 96 * (rows // 8) * (columns // 8)
@@ -211,6 +217,7 @@ def train_model(dataset: Dataset, train_idx: np.ndarray, val_idx: np.ndarray, pa
     yt, vt = torch.from_numpy(dataset.joints), torch.from_numpy(dataset.valid)
     xyz = [dataset.channels.index(c) for c in ("x", "y", "z")] if params.augment_shift_m > 0 else []
     model = build_model(dataset, params.dropout, len(params.extra_channels), params.context_s > 0)
+    model = model.to(memory_format=torch.channels_last)
     optimiser = torch.optim.Adam(model.parameters(), lr=params.learning_rate, weight_decay=params.weight_decay)
     scheduler = torch.optim.lr_scheduler.ReduceLROnPlateau(optimiser, factor=0.5, patience=params.lr_patience)
 
@@ -240,7 +247,7 @@ def train_model(dataset: Dataset, train_idx: np.ndarray, val_idx: np.ndarray, pa
                 inputs, targets = _shift(inputs, targets, params.augment_shift_m, xyz, mean, std, generator)
             if params.augment_mirror:
                 inputs, targets = mirror_views(inputs, targets, torch.rand(len(batch), generator=generator) < 0.5)
-            loss = l1(model(inputs), targets, vt[batch])
+            loss = l1(model(channels_last(inputs)), targets, vt[batch])
             loss.backward()
             optimiser.step()
             total += loss.item() * len(batch)
@@ -269,7 +276,7 @@ def train_model(dataset: Dataset, train_idx: np.ndarray, val_idx: np.ndarray, pa
         sys.stderr.write("\n")
     model.load_state_dict(best_state)
     model.eval()
-    return model, mean.astype(np.float32), std.astype(np.float32), history
+    return model.to(memory_format=torch.contiguous_format), mean.astype(np.float32), std.astype(np.float32), history
 
 
 def normalised_inputs(dataset: Dataset, idx: np.ndarray, mean: np.ndarray, std: np.ndarray,
@@ -314,13 +321,19 @@ class InputAssembler:
         return stack_earlier(self._own, np.asarray(idx), self.earlier, self.origins, self.empty)
 
 
+def channels_last(inputs: torch.Tensor) -> torch.Tensor:
+    """A batch [n, C, H, W] stored channels last, as training keeps the network: the CPU's convolutions
+    are faster that way (ViewCnn, batch 64, 2 cores: 17 %; docs/models.md). The values are the same."""
+    return inputs.contiguous(memory_format=torch.channels_last)
+
+
 def validation_mae(model, inputs_of: InputAssembler, idx: np.ndarray, yt, vt, batch: int = 2048) -> float:
     """The L1 loss over the validation samples ``idx``, in batches (the whole set at once needs gigabytes of
     activations)."""
     error, weight = 0.0, 0.0
     for start in range(0, len(idx), batch):
         part = idx[start:start + batch]
-        pred = model(torch.from_numpy(inputs_of(part)))
+        pred = model(channels_last(torch.from_numpy(inputs_of(part))))
         error += float(((pred - yt[part]).abs() * vt[part][..., None]).sum())
         weight += float(vt[part].sum()) * 3
     return error / max(weight, 1.0)
@@ -382,7 +395,7 @@ def predict(model, inputs_of: InputAssembler, idx: np.ndarray, batch: int = 4096
     out = []
     for start in range(0, len(idx), batch):
         with torch.no_grad():
-            out.append(model(torch.from_numpy(inputs_of(idx[start:start + batch]))).numpy())
+            out.append(model(channels_last(torch.from_numpy(inputs_of(idx[start:start + batch])))).numpy())
     return np.concatenate(out) if out else np.zeros((0, NUM_JOINTS, 3), np.float32)
 
 
