@@ -52,6 +52,10 @@ def test_mirror_images_are_turned_back_and_averaged(views):
     expected = (run(member, features) + back) / 2
     np.testing.assert_allclose(run(combined, features), expected, atol=1e-5)
     assert MIRRORED_JOINTS[JOINT_INDEX["left_wrist"]] == JOINT_INDEX["right_wrist"]
+    # the views and their mirror image go through one copy of the network, as one batch of twice the size
+    convolutions = sum(node.op_type == "Conv" for node in compact(member)[0].graph.node)
+    assert sum(node.op_type == "Conv" for node in combined.graph.node) == convolutions
+    np.testing.assert_allclose(run(combined, features[:1]), expected[:1], atol=1e-5)  # a batch of one, as live
 
 
 def test_members_are_averaged(views, tmp_path):

@@ -1,10 +1,11 @@
 """Several exported skeleton CNNs, and optionally their mirror images, averaged inside one ONNX model.
 
 ``combine`` builds a graph that runs every member on the input and, with
-``mirror``, again on the input's mirror image (views only: the front view's
+``mirror``, also on the input's mirror image (views only: the front view's
 columns reversed, the side view unchanged, exactly the views of the mirrored
-cloud), turns each mirrored prediction back (left and right joints swapped, y
-negated) and outputs the mean of all of them. The result is an ordinary
+cloud; both in one batch of twice the size, one pass of the network), turns each
+mirrored prediction back (left and right joints swapped, y negated) and outputs
+the mean of all of them. The result is an ordinary
 radarpose model: one input, one output, the members' metadata, so
 ``pose_inference`` and ``radarpose evaluate`` run it unchanged.
 
@@ -174,39 +175,51 @@ def combine(models: list, mirror: bool | list[int] = False, description: str = "
         order = np.concatenate([np.arange(front)[::-1], np.arange(front, columns)]).astype(np.int64)
         initializers += [numpy_helper.from_array(order, "mirror/columns"),
                          numpy_helper.from_array(np.array(MIRRORED_JOINTS, np.int64), "mirror/joints"),
-                         numpy_helper.from_array(np.array([[1.0, -1.0, 1.0]], np.float32), "mirror/flip_y")]
-        nodes.append(helper.make_node("Gather", [name_in, "mirror/columns"], ["mirror/features"], axis=3,
-                                      name="mirror/features"))
+                         numpy_helper.from_array(np.array([[1.0, -1.0, 1.0]], np.float32), "mirror/flip_y"),
+                         numpy_helper.from_array(np.array([2, -1, NUM_JOINTS, 3], np.int64), "mirror/halves"),
+                         numpy_helper.from_array(np.array(0, np.int64), "mirror/first"),
+                         numpy_helper.from_array(np.array(1, np.int64), "mirror/second")]
     for i, member in enumerate(members):
         prefix = f"m{i}"
         initializers += [numpy_helper.from_array(numpy_helper.to_array(t), f"{prefix}/{t.name}")
                          for t in member.graph.initializer]
-        if picks[i] is not None:
+        source = name_in
+        if picks[i] is not None:  # this member reads a subset of the channels
             initializers.append(numpy_helper.from_array(np.array(picks[i], np.int64), f"{prefix}/channels"))
-        if affines[i] is not None:
+            nodes.append(helper.make_node("Gather", [source, f"{prefix}/channels"], [f"{prefix}/input"], axis=1,
+                                          name=f"{prefix}/channels"))
+            source = f"{prefix}/input"
+        if affines[i] is not None:  # this member was normalised with other statistics
             initializers += [numpy_helper.from_array(affines[i][0], f"{prefix}/renormalise_scale"),
                              numpy_helper.from_array(affines[i][1], f"{prefix}/renormalise_shift")]
-        for variant, source in (("", name_in),) + ((("mirrored", "mirror/features"),) if i in mirrored else ()):
-            scope = f"{prefix}/{variant}" if variant else prefix
-            if picks[i] is not None:  # this member reads a subset of the channels
-                nodes.append(helper.make_node("Gather", [source, f"{prefix}/channels"], [f"{scope}/input"], axis=1,
-                                              name=f"{scope}/channels"))
-                source = f"{scope}/input"
-            if affines[i] is not None:  # this member was normalised with other statistics
-                nodes += [helper.make_node("Mul", [source, f"{prefix}/renormalise_scale"], [f"{scope}/scaled"],
-                                           name=f"{scope}/renormalise_scale"),
-                          helper.make_node("Add", [f"{scope}/scaled", f"{prefix}/renormalise_shift"],
-                                           [f"{scope}/renormalised"], name=f"{scope}/renormalise_shift")]
-                source = f"{scope}/renormalised"
-            copied, out = _copied_nodes(member, prefix, scope, source)
+            nodes += [helper.make_node("Mul", [source, f"{prefix}/renormalise_scale"], [f"{prefix}/scaled"],
+                                       name=f"{prefix}/renormalise_scale"),
+                      helper.make_node("Add", [f"{prefix}/scaled", f"{prefix}/renormalise_shift"],
+                                       [f"{prefix}/renormalised"], name=f"{prefix}/renormalise_shift")]
+            source = f"{prefix}/renormalised"
+        if i not in mirrored:
+            copied, out = _copied_nodes(member, prefix, prefix, source)
             nodes += copied
-            if variant:  # the prediction of the mirror image, turned back
-                nodes += [helper.make_node("Gather", [out, "mirror/joints"], [f"{scope}/swapped"], axis=1,
-                                           name=f"{scope}/swap_left_right"),
-                          helper.make_node("Mul", [f"{scope}/swapped", "mirror/flip_y"], [f"{scope}/unmirrored"],
-                                           name=f"{scope}/negate_y")]
-                out = f"{scope}/unmirrored"
             outputs.append(out)
+            continue
+        # The views and their mirror image in one batch of twice the size, one pass of the network (a
+        # batch of two costs less than two batches of one); then the halves apart, the mirror's turned back.
+        nodes += [helper.make_node("Gather", [source, "mirror/columns"], [f"{prefix}/mirrored"], axis=3,
+                                   name=f"{prefix}/mirror"),
+                  helper.make_node("Concat", [source, f"{prefix}/mirrored"], [f"{prefix}/both"], axis=0,
+                                   name=f"{prefix}/both")]
+        copied, out = _copied_nodes(member, prefix, prefix, f"{prefix}/both")
+        nodes += copied
+        nodes += [helper.make_node("Reshape", [out, "mirror/halves"], [f"{prefix}/halves"], name=f"{prefix}/halves"),
+                  helper.make_node("Gather", [f"{prefix}/halves", "mirror/first"], [f"{prefix}/direct"], axis=0,
+                                   name=f"{prefix}/direct"),
+                  helper.make_node("Gather", [f"{prefix}/halves", "mirror/second"], [f"{prefix}/of_mirror"], axis=0,
+                                   name=f"{prefix}/of_mirror"),
+                  helper.make_node("Gather", [f"{prefix}/of_mirror", "mirror/joints"], [f"{prefix}/swapped"], axis=1,
+                                   name=f"{prefix}/swap_left_right"),
+                  helper.make_node("Mul", [f"{prefix}/swapped", "mirror/flip_y"], [f"{prefix}/unmirrored"],
+                                   name=f"{prefix}/negate_y")]
+        outputs += [f"{prefix}/direct", f"{prefix}/unmirrored"]
     initializers.append(numpy_helper.from_array(np.array(1.0 / len(outputs), np.float32), "mean/scale"))
     nodes += [helper.make_node("Sum", outputs, ["mean/sum"], name="mean/sum"),
               helper.make_node("Mul", ["mean/sum", "mean/scale"], ["joints"], name="mean/scale")]
