@@ -21,26 +21,10 @@ REPO = Path(__file__).resolve().parent.parent
 sys.path.insert(0, str(REPO))
 
 
-def plain_layout(model):
-    """The same network with each block's MaxPool, ReLU swapped back to ReLU, MaxPool."""
-    import torch.nn as nn
-
-    layers, out, i = list(model.features), [], 0
-    while i < len(layers):
-        if i + 1 < len(layers) and isinstance(layers[i], nn.MaxPool2d) and isinstance(layers[i + 1], nn.ReLU):
-            out += [layers[i + 1], layers[i]]
-            i += 2
-        else:
-            out.append(layers[i])
-            i += 1
-    model.features = nn.Sequential(*out)
-    return model
-
-
 def main() -> None:
     import torch
 
-    from radarpose_ros.training.train import ViewCnn, channels_last
+    from radarpose_ros.training.train import ViewCnn, channels_last, relu_then_pool
 
     parser = argparse.ArgumentParser(description=__doc__.split("\n")[0])
     parser.add_argument("--channels", type=int, default=5)
@@ -52,7 +36,7 @@ def main() -> None:
     torch.set_flush_denormal(True)
     torch.manual_seed(0)
     training = ViewCnn(args.channels, 32, 64)
-    plain = plain_layout(ViewCnn(args.channels, 32, 64))
+    plain = relu_then_pool(ViewCnn(args.channels, 32, 64))
     plain.load_state_dict(training.state_dict())
     x = torch.randn(args.batch, args.channels, 32, 64)
     y = torch.randn(args.batch, 13, 3)

@@ -363,23 +363,11 @@ def test_tensorrt_gets_an_engine_cache_and_fp16_and_the_others_nothing():
     assert provider_options(["TensorrtExecutionProvider"]) == [{"trt_fp16_enable": "False"}]
 
 
-def _relu_then_pool(model: torch.nn.Module) -> torch.nn.Module:
-    """The network's blocks as first written: ReLU, then max pooling."""
-    layers, out = list(model.features), []
-    for layer in layers:
-        if isinstance(layer, torch.nn.ReLU) and out and isinstance(out[-1], torch.nn.MaxPool2d):
-            out.insert(len(out) - 1, layer)
-        else:
-            out.append(layer)
-    model.features = torch.nn.Sequential(*out)
-    return model
-
-
 def test_the_training_layout_is_the_same_network(mars_dataset):
     """Training pools before the ReLU and stores the network channels last (faster on the CPU,
     benchmarks/bench_training.py); on the same weights and the real MARS maps it computes what the network
     as first written does, outputs and gradients, so models trained either way are alike."""
-    from radarpose_ros.training.train import ViewCnn, channels_last
+    from radarpose_ros.training.train import ViewCnn, channels_last, relu_then_pool
 
     rng = np.random.default_rng(0)
     maps = normalise(mars_dataset.features[:16], mars_dataset.features.mean(axis=(0, 2, 3)),
@@ -392,7 +380,7 @@ def test_the_training_layout_is_the_same_network(mars_dataset):
     maps, views = torch.from_numpy(maps.astype(np.float32)), torch.from_numpy(views.astype(np.float32))
     for make, x in ((lambda: StudyCnn(5, 8), maps), (lambda: ViewCnn(5, 32, 64), views)):
         torch.manual_seed(3)
-        new, old = make(), _relu_then_pool(make())
+        new, old = make(), relu_then_pool(make())
         assert [type(m) for m in new.features] != [type(m) for m in old.features]
         old.load_state_dict(new.state_dict())  # the same parameter names
         new = new.to(memory_format=torch.channels_last)

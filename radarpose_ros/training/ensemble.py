@@ -83,9 +83,9 @@ def _input_layout(metas: list[ModelMetadata]) -> tuple[int, list[list[int] | Non
     return widest, picks, affines
 
 
-def _copied_nodes(member, prefix: str, scope: str, source: str) -> tuple[list, str]:
-    """The member's nodes reading ``source`` instead of its input, their tensors renamed into ``scope``
-    (its weights into ``prefix``, shared by its copies); returns (nodes, the name of their output)."""
+def _copied_nodes(member, prefix: str, source: str) -> tuple[list, str]:
+    """The member's nodes reading ``source`` instead of its input, their tensors and weights renamed into
+    ``prefix``; returns (nodes, the name of their output)."""
     import onnx
 
     member_input = member.graph.input[0].name
@@ -96,13 +96,13 @@ def _copied_nodes(member, prefix: str, scope: str, source: str) -> tuple[list, s
             return source
         if tensor in weights:
             return f"{prefix}/{tensor}"
-        return f"{scope}/{tensor}" if tensor else tensor
+        return f"{prefix}/{tensor}" if tensor else tensor
 
     nodes = []
     for node in member.graph.node:
         copy = onnx.NodeProto()
         copy.CopyFrom(node)
-        copy.name = f"{scope}/{node.name}"
+        copy.name = f"{prefix}/{node.name}"
         copy.input[:] = [rename(t) for t in node.input]
         copy.output[:] = [rename(t) for t in node.output]
         nodes.append(copy)
@@ -198,7 +198,7 @@ def combine(models: list, mirror: bool | list[int] = False, description: str = "
                                        [f"{prefix}/renormalised"], name=f"{prefix}/renormalise_shift")]
             source = f"{prefix}/renormalised"
         if i not in mirrored:
-            copied, out = _copied_nodes(member, prefix, prefix, source)
+            copied, out = _copied_nodes(member, prefix, source)
             nodes += copied
             outputs.append(out)
             continue
@@ -208,7 +208,7 @@ def combine(models: list, mirror: bool | list[int] = False, description: str = "
                                    name=f"{prefix}/mirror"),
                   helper.make_node("Concat", [source, f"{prefix}/mirrored"], [f"{prefix}/both"], axis=0,
                                    name=f"{prefix}/both")]
-        copied, out = _copied_nodes(member, prefix, prefix, f"{prefix}/both")
+        copied, out = _copied_nodes(member, prefix, f"{prefix}/both")
         nodes += copied
         nodes += [helper.make_node("Reshape", [out, "mirror/halves"], [f"{prefix}/halves"], name=f"{prefix}/halves"),
                   helper.make_node("Gather", [f"{prefix}/halves", "mirror/first"], [f"{prefix}/direct"], axis=0,

@@ -42,6 +42,19 @@ def pooled_relu(pool: bool) -> list[nn.Module]:
     return [nn.MaxPool2d(2), nn.ReLU()] if pool else [nn.ReLU()]
 
 
+def relu_then_pool(model: nn.Module) -> nn.Module:
+    """``model`` (StudyCnn, ViewCnn) with each block's MaxPool, ReLU put back as ReLU, MaxPool: the layout
+    as first written, the same function, for comparisons (benchmarks/bench_training.py, the tests)."""
+    layers: list[nn.Module] = []
+    for layer in model.features:
+        if isinstance(layer, nn.ReLU) and layers and isinstance(layers[-1], nn.MaxPool2d):
+            layers.insert(len(layers) - 1, layer)
+        else:
+            layers.append(layer)
+    model.features = nn.Sequential(*layers)
+    return model
+
+
 class StudyCnn(nn.Module):
     """Conv(32)-BN-ReLU, Conv(64)-BN-ReLU-MaxPool, Conv(128)-BN-ReLU-MaxPool, Dense 512, Dense 256, 39 outputs."""
 
@@ -323,7 +336,7 @@ class InputAssembler:
 
 def channels_last(inputs: torch.Tensor) -> torch.Tensor:
     """A batch [n, C, H, W] stored channels last, as training keeps the network: the CPU's convolutions
-    are faster that way (ViewCnn, batch 64, 2 cores: 17 %; docs/models.md). The values are the same."""
+    are faster that way (benchmarks/bench_training.py; docs/models.md, "Training"). The values are the same."""
     return inputs.contiguous(memory_format=torch.channels_last)
 
 

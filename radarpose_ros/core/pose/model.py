@@ -264,7 +264,6 @@ class PoseModel:
         out = [self.predict_features(features[i:i + batch]) for i in range(0, len(features), batch)]
         return np.concatenate(out) + origins[:, None, :]
 
-
     def predict_maps(self, maps: np.ndarray, origins: np.ndarray, channels: tuple[str, ...],
                      batch: int = 256, which: np.ndarray | None = None,
                      earlier: np.ndarray | None = None) -> np.ndarray:
