@@ -33,6 +33,20 @@ def views(shared_data, tmp_path_factory):
     return model, normalise(data.features[:40], model.metadata.mean, model.metadata.std)
 
 
+@pytest.fixture(scope="module")
+def integral(views, shared_data, tmp_path_factory):
+    """The same data through the integral head (`radarpose train --head integral`): a graph of more than a
+    chain of layers."""
+    from radarpose_ros.offline.dataset import dataset_from_bag
+    from radarpose_ros.training.train import TrainParams, train
+
+    folder = tmp_path_factory.mktemp("integral")
+    bag = views[0].path.parent / "bag"
+    data = dataset_from_bag(bag, FeatureSpec.views(), window=9).subset(np.arange(0, 1500, 5))
+    train(data, folder / "integral.onnx", TrainParams(epochs=1, progress=False, head="integral"))
+    return onnx.load(str(folder / "integral.onnx"))
+
+
 def run(model_proto, features):
     import onnxruntime as ort
 
@@ -56,6 +70,24 @@ def test_mirror_images_are_turned_back_and_averaged(views):
     convolutions = sum(node.op_type == "Conv" for node in compact(member)[0].graph.node)
     assert sum(node.op_type == "Conv" for node in combined.graph.node) == convolutions
     np.testing.assert_allclose(run(combined, features[:1]), expected[:1], atol=1e-5)  # a batch of one, as live
+
+
+def test_an_integral_head_member_is_mirrored_and_averaged_with_a_dense_one(views, integral):
+    """The integral head's graph (softmax maps, not a chain of layers) joins an ensemble as it is, its
+    tiny weights flushed: mirrored, and averaged with a dense-head member on the same input."""
+    model, features = views
+    dense = onnx.load(str(model.path))
+    mirrored = features.copy()
+    front = features.shape[3] // 2
+    mirrored[:, :, :, :front] = features[:, :, :, front - 1::-1]
+    back = run(integral, mirrored)[:, list(MIRRORED_JOINTS)]
+    back[..., 1] *= -1
+    np.testing.assert_allclose(run(combine([integral], mirror=True), features),
+                               (run(integral, features) + back) / 2, atol=1e-5)
+    np.testing.assert_allclose(run(combine([dense, integral]), features),
+                               (run(dense, features) + run(integral, features)) / 2, atol=1e-5)
+    with pytest.raises(ValueError, match="member 0: an ensemble already"):
+        combine([combine([integral], mirror=True)])
 
 
 def test_members_are_averaged(views, tmp_path):

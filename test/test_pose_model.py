@@ -398,3 +398,69 @@ def test_the_training_layout_is_the_same_network(mars_dataset):
         scale = max(float(g.norm()) for g in grads_b)
         for ga, gb in zip(grads_a, grads_b):
             assert float((ga - gb).norm()) <= 1e-4 * float(gb.norm()) + 1e-6 * scale
+
+
+def test_the_integral_head_reads_positions_off_the_views_geometry():
+    """IntegralViewCnn: a map peaked at one cell puts the joint at that cell's centre, and that centre is
+    where the views (core.pose.features.view_maps) put a point falling in the cell: the head and the
+    feature maps agree on the geometry, to within half a map cell."""
+    from radarpose_ros.core.pose.features import VIEW_X_RANGE, VIEW_Y_RANGE, VIEW_Z_RANGE, view_maps
+    from radarpose_ros.training.train import IntegralViewCnn
+
+    net = IntegralViewCnn(3, 32, 64, (VIEW_Z_RANGE, VIEW_Y_RANGE, VIEW_X_RANGE))
+    spec = FeatureSpec.views()
+    origin = np.array([2.0, 0.3, 0.0], dtype=np.float32)
+    rng = np.random.default_rng(5)
+    points = np.zeros(13, dtype=[(n, "<f4") for n in ("x", "y", "z", "velocity", "intensity", "range")])
+    points["x"] = origin[0] + rng.uniform(-0.75, 0.75, 13)
+    points["y"] = origin[1] + rng.uniform(-0.95, 0.95, 13)
+    points["z"] = rng.uniform(-0.95, 1.25, 13)
+    points["intensity"] = 50.0
+    logits = torch.full((1, 26, 8, 16), -60.0)
+    for j, point in enumerate(points):
+        image = view_maps(point[None], spec, origin)[0]  # count channel: the point's cell in each view
+        (row, front), (_, side) = np.argwhere(image[:, :32] > 0)[0], np.argwhere(image[:, 32:] > 0)[0]
+        logits[0, j, row // 4, front // 4] = 60.0
+        logits[0, 13 + j, row // 4, 8 + side // 4] = 60.0
+    joints = net.joints_from_maps(logits)[0].numpy()
+    truth = np.stack([points["x"] - origin[0], points["y"] - origin[1], points["z"]], axis=1)
+    half_cell = np.array([1.6 / 16, 2.0 / 16, 2.3 / 16])
+    assert np.all(np.abs(joints - truth) <= half_cell + 1e-6)
+    assert np.abs(joints - truth).max() > 0.01  # cell centres, not the points themselves
+
+
+def test_an_integral_head_model_exports_what_it_trained(mars_bag, tmp_path):
+    """`--head integral`: trains on views, exports an ONNX graph (tiny weights flushed, no units removed)
+    that onnxruntime runs to the same joints as torch, loads as an ordinary radarpose model whose skeleton
+    moves with the cloud; on point maps it is refused with one clear error."""
+    from radarpose_ros.training.train import InputAssembler, IntegralViewCnn, build_model, train_model
+
+    data = dataset_from_bag(mars_bag, FeatureSpec.views(), window=3).subset(np.arange(300))
+    params = TrainParams(epochs=2, progress=False, head="integral", augment_mirror=True)
+    out = tmp_path / "integral.onnx"
+    report = train(data, out, params, window=3)
+    assert report["validation"]["mpjpe_m"] > 0 and report["compaction"]["units_before"] == []
+    model = PoseModel(out)
+    assert model.metadata.kind == "views"
+    net, mean, std, _ = train_model(data, np.arange(200), np.arange(200, 300), params)
+    assert isinstance(net, IntegralViewCnn)
+    export_onnx(net, tmp_path / "again.onnx", model.metadata, (3, 32, 64))
+    inputs = InputAssembler(data, mean, std, (), 0.0)(np.arange(250, 300))
+    with torch.no_grad():
+        expected = net(torch.from_numpy(inputs)).numpy()
+    import onnxruntime as ort
+
+    session = ort.InferenceSession(str(tmp_path / "again.onnx"), providers=["CPUExecutionProvider"])
+    np.testing.assert_allclose(session.run(None, {"features": inputs})[0], expected, atol=1e-5)
+    rng = np.random.default_rng(1)
+    cloud = np.zeros(200, dtype=[(n, "<f4") for n in ("x", "y", "z", "velocity", "intensity", "range")])
+    cloud["x"], cloud["y"], cloud["z"] = rng.uniform(1.8, 2.4, 200), rng.uniform(-0.4, 0.4, 200), rng.uniform(-1, 0.8, 200)
+    cloud["intensity"] = rng.uniform(30, 60, 200)
+    moved = cloud.copy()
+    moved["x"] += 0.75
+    moved["y"] -= 0.5
+    np.testing.assert_allclose(model.predict(moved) - model.predict(cloud), np.broadcast_to([0.75, -0.5, 0.0], (13, 3)),
+                               atol=2e-3)
+    points = dataset_from_bag(mars_bag, FeatureSpec(channels=("x", "y", "z", "intensity"))).subset(np.arange(50))
+    with pytest.raises(ValueError, match="integral head needs views"):
+        build_model(points, 0.3, head="integral")

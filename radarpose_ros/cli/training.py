@@ -13,7 +13,7 @@ from radarpose_ros.cli.common import (
     stored_channels,
     writable_folder,
 )
-from radarpose_ros.training import LR_SCHEDULES
+from radarpose_ros.training import HEADS, LR_SCHEDULES
 
 
 def _train(args: argparse.Namespace) -> int:
@@ -46,7 +46,7 @@ def _train(args: argparse.Namespace) -> int:
     params = TrainParams(epochs=args.epochs, seed=args.seed, progress=not args.no_progress,
                          augment_shift_m=args.augment_shift, augment_mirror=args.augment_mirror, centre=args.centre,
                          time_limit_s=args.time_limit * 60.0, lr_schedule=args.lr_schedule, extra_channels=extra,
-                         context_s=args.context)
+                         context_s=args.context, head=args.head)
     try:
         report = train(dataset, args.out, params, test_groups=tuple(args.test_group or ()),
                        description=args.description, window=args.window, k_folds=args.folds,
@@ -126,6 +126,9 @@ def add_commands(commands) -> None:
                     help="views: also give the network the views of the window that ended this long before each "
                          "sample's, from the same recording (e.g. 0.3: the 9 frames before a 9-frame window); "
                          "inference keeps the stream's recent windows for it")
+    tr.add_argument("--head", default="dense", choices=HEADS,
+                    help="views: dense (39 outputs from dense layers) or integral (each joint the expectation "
+                         "over a map per view, docs/models.md)")
     tr.add_argument("--augment-mirror", action="store_true",
                     help="views: mirror half of every batch left-right (front view, joints y -> -y, left <-> right)")
     tr.add_argument("--centre", default="", choices=("", "xy", "xyz"),

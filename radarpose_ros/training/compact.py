@@ -125,12 +125,7 @@ def compact(model, tol: float = TOLERANCE):
         arrays[following.weight], arrays[following.bias] = w_next, b_next
         before.append(int(units))
         after.append(int(keep.sum()))
-    flushed = 0
-    for name, values in arrays.items():
-        if values.dtype.kind == "f":
-            tiny = (values != 0) & (np.abs(values) < tol)
-            flushed += int(tiny.sum())
-            values[tiny] = 0
+    flushed = _flush(arrays, tol)
     replaced = [numpy_helper.from_array(np.ascontiguousarray(arrays[init.name]), init.name)
                 for init in graph.initializer]
     del graph.initializer[:]
@@ -138,6 +133,33 @@ def compact(model, tol: float = TOLERANCE):
     del graph.value_info[:]  # intermediate shapes changed; onnxruntime infers them
     onnx.checker.check_model(model)
     return model, CompactionReport(before, after, flushed)
+
+
+def _flush(arrays: dict[str, np.ndarray], tol: float) -> int:
+    """Set the float values below ``tol`` in magnitude to exactly zero, in place; returns how many."""
+    flushed = 0
+    for values in arrays.values():
+        if values.dtype.kind == "f":
+            tiny = (values != 0) & (np.abs(values) < tol)
+            flushed += int(tiny.sum())
+            values[tiny] = 0
+    return flushed
+
+
+def flush_tiny(model, tol: float = TOLERANCE):
+    """(copy of the ONNX ``model`` with its weights below ``tol`` set to zero, CompactionReport with no units
+    removed): for graphs that are not a chain ``compact`` understands (the integral head's)."""
+    import onnx
+    from onnx import numpy_helper
+
+    model = onnx.ModelProto.FromString(model.SerializeToString())
+    arrays = {init.name: numpy_helper.to_array(init).copy() for init in model.graph.initializer}
+    flushed = _flush(arrays, tol)
+    replaced = [numpy_helper.from_array(np.ascontiguousarray(arrays[init.name]), init.name)
+                for init in model.graph.initializer]
+    del model.graph.initializer[:]
+    model.graph.initializer.extend(replaced)
+    return model, CompactionReport([], [], flushed)
 
 
 def max_output_change(original, compacted, inputs: np.ndarray) -> float:

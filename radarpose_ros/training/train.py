@@ -24,13 +24,22 @@ import numpy as np
 import torch
 from torch import nn
 
-from radarpose_ros.core.pose.features import MAX_CONTEXT_S, VIEW_DERIVED, empty_cells, origin_channels, stack_earlier
+from radarpose_ros.core.pose.features import (
+    MAX_CONTEXT_S,
+    VIEW_DERIVED,
+    VIEW_X_RANGE,
+    VIEW_Y_RANGE,
+    VIEW_Z_RANGE,
+    empty_cells,
+    origin_channels,
+    stack_earlier,
+)
 from radarpose_ros.core.pose.metrics import mae, mae_per_axis, mpjpe, pje
 from radarpose_ros.core.pose.model import METADATA_KEY, ModelMetadata
 from radarpose_ros.core.pose.skeleton import JOINT_NAMES, MIRRORED_JOINTS, NUM_JOINTS
 from radarpose_ros.offline.dataset import Dataset
-from radarpose_ros.training import LR_SCHEDULES
-from radarpose_ros.training.compact import CompactionReport, compact
+from radarpose_ros.training import HEADS, LR_SCHEDULES
+from radarpose_ros.training.compact import CompactionReport, compact, flush_tiny
 
 MODEL_VERSION = 1
 
@@ -95,11 +104,76 @@ class ViewCnn(nn.Module):
         return self.head(self.features(x)).view(-1, NUM_JOINTS, 3)
 
 
-def build_model(dataset: Dataset, dropout: float, extra_channels: int = 0, context: bool = False) -> nn.Module:
+class IntegralViewCnn(nn.Module):
+    """For the views, a joint's position as the expectation over a map of where it is (integral regression,
+    "soft-argmax") instead of 39 numbers from dense layers: the front view's map gives its lateral position
+    and height, the side view's its depth and height (the mean of the two heights), plus a small correction
+    from the whole map's mean features (the joints a view cannot place, such as ankles below the lowest
+    cell's centre). The maps keep the views' geometry, so a joint that moves in the views moves in the
+    output the same way, which dense layers have to learn for every position.
+
+    Convolutions: 24 and 48 filters, each pooled (the views at a quarter of their resolution), then 96 and
+    64 (the last dilated by 2: each cell sees the whole person), then one 1 x 1 convolution to a map per
+    joint and view; the front view's maps are read from its half of the cells, the side view's from the
+    other. ``views_ranges``: the (z, y, x) extents of the views' rows, front and side columns, in metres
+    (core.pose.features)."""
+
+    def __init__(self, channels: int, rows: int, columns: int, views_ranges: tuple[tuple[float, float], ...]):
+        super().__init__()
+
+        def block(cin, cout, pool, dilation=1):
+            return [nn.Conv2d(cin, cout, 3, padding=dilation, dilation=dilation), nn.BatchNorm2d(cout)] + \
+                pooled_relu(pool)
+
+        self.features = nn.Sequential(*block(channels, 24, True), *block(24, 48, True), *block(48, 96, False),
+                                      *block(96, 64, False, dilation=2))
+        self.maps = nn.Conv2d(64, 2 * NUM_JOINTS, 1)
+        self.correction = nn.Linear(64, NUM_JOINTS * 3)
+        nn.init.zeros_(self.correction.weight)
+        nn.init.zeros_(self.correction.bias)
+        self.half = columns // 8  # map columns per view
+        (z_lo, z_hi), (y_lo, y_hi), (x_lo, x_hi) = views_ranges
+
+        def centres(lo, hi, n):  # of the map's cells, in metres
+            return torch.linspace(lo + (hi - lo) / (2 * n), hi - (hi - lo) / (2 * n), n)
+
+        self.register_buffer("z_cells", centres(z_lo, z_hi, rows // 4))
+        self.register_buffer("y_cells", centres(y_lo, y_hi, self.half))
+        self.register_buffer("x_cells", centres(x_lo, x_hi, self.half))
+
+    def forward(self, x):
+        features = self.features(x)
+        correction = self.correction(features.mean(dim=(2, 3))).view(-1, NUM_JOINTS, 3)
+        return self.joints_from_maps(self.maps(features)) + correction
+
+    def joints_from_maps(self, maps):
+        """[B, 13, 3] joints (x, y, z; m) of maps [B, 2 x 13, rows / 4, columns / 4] of logits: the first 13
+        maps' front-view half and the last 13's side-view half, each a softmax over its cells."""
+        b, _, rows, _ = maps.shape
+        front = maps[:, :NUM_JOINTS, :, :self.half].reshape(b, NUM_JOINTS, -1).softmax(dim=-1)
+        side = maps[:, NUM_JOINTS:, :, self.half:].reshape(b, NUM_JOINTS, -1).softmax(dim=-1)
+        front = front.reshape(b, NUM_JOINTS, rows, self.half)
+        side = side.reshape(b, NUM_JOINTS, rows, self.half)
+        y = front.sum(dim=2) @ self.y_cells
+        x_ = side.sum(dim=2) @ self.x_cells
+        z = 0.5 * (front.sum(dim=3) + side.sum(dim=3)) @ self.z_cells
+        return torch.stack([x_, y, z], dim=-1)
+
+
+def build_model(dataset: Dataset, dropout: float, extra_channels: int = 0, context: bool = False,
+                head: str = "dense") -> nn.Module:
     """The network for the dataset's features (and ``extra_channels`` derived ones, and as many again for an
-    earlier window with ``context``): StudyCnn for point maps, ViewCnn for views."""
+    earlier window with ``context``): StudyCnn for point maps, ViewCnn for views (IntegralViewCnn with
+    ``head`` "integral")."""
     channels, rows, columns = dataset.features.shape[1:]
     channels = (channels + extra_channels) * (2 if context else 1)
+    if head not in HEADS:
+        raise ValueError(f"unknown network head '{head}'; one of {HEADS}")
+    if head == "integral":
+        if dataset.kind != "views" or rows % 4 or columns % 8:
+            raise ValueError(f"the integral head needs views features with rows a multiple of 4 and columns of 8, "
+                             f"got '{dataset.kind}' [{rows}, {columns}]")
+        return IntegralViewCnn(channels, rows, columns, (VIEW_Z_RANGE, VIEW_Y_RANGE, VIEW_X_RANGE))
     if dataset.kind == "views":
         return ViewCnn(channels, rows, columns, dropout)
     return StudyCnn(channels, rows, dropout)
@@ -128,6 +202,7 @@ class TrainParams:
     # views: also the views of the window that ended this long before each sample's (core.pose.features,
     # "temporal context"; 0: none), from the same recording, shifted to the sample's centre.
     context_s: float = 0.0
+    head: str = "dense"  # views: "dense" (ViewCnn) or "integral" (IntegralViewCnn)
 
 
 def stretches(stamps_ns: np.ndarray, gap_s: float) -> list[np.ndarray]:
@@ -229,7 +304,7 @@ def train_model(dataset: Dataset, train_idx: np.ndarray, val_idx: np.ndarray, pa
     inputs_of = InputAssembler(dataset, mean, std, params.extra_channels, params.context_s)
     yt, vt = torch.from_numpy(dataset.joints), torch.from_numpy(dataset.valid)
     xyz = [dataset.channels.index(c) for c in ("x", "y", "z")] if params.augment_shift_m > 0 else []
-    model = build_model(dataset, params.dropout, len(params.extra_channels), params.context_s > 0)
+    model = build_model(dataset, params.dropout, len(params.extra_channels), params.context_s > 0, params.head)
     model = model.to(memory_format=torch.channels_last)
     optimiser = torch.optim.Adam(model.parameters(), lr=params.learning_rate, weight_decay=params.weight_decay)
     scheduler = torch.optim.lr_scheduler.ReduceLROnPlateau(optimiser, factor=0.5, patience=params.lr_patience)
@@ -421,7 +496,8 @@ def evaluation(predicted: np.ndarray, dataset: Dataset, idx: np.ndarray) -> dict
 
 def export_onnx(model, path: Path, metadata: ModelMetadata, shape: tuple[int, int, int]) -> CompactionReport:
     """Write ``model`` as ONNX with ``metadata``, the units training left dead removed and tiny weights
-    flushed (training.compact: the same outputs, a fraction of the time)."""
+    flushed (training.compact: the same outputs, a fraction of the time; the integral head's graph is not a
+    chain of layers, and only has its tiny weights flushed)."""
     import onnx
 
     dummy = torch.zeros(1, *shape)
@@ -431,7 +507,7 @@ def export_onnx(model, path: Path, metadata: ModelMetadata, shape: tuple[int, in
     entry = proto.metadata_props.add()
     entry.key, entry.value = METADATA_KEY, metadata.to_json()
     proto.doc_string = "radarpose_ros skeleton CNN (13 joints in radar_link)"
-    proto, compaction = compact(proto)
+    proto, compaction = flush_tiny(proto) if isinstance(model, IntegralViewCnn) else compact(proto)
     onnx.save(proto, str(path))
     return compaction
 
