@@ -126,10 +126,7 @@ def compact(model, tol: float = TOLERANCE):
         before.append(int(units))
         after.append(int(keep.sum()))
     flushed = _flush(arrays, tol)
-    replaced = [numpy_helper.from_array(np.ascontiguousarray(arrays[init.name]), init.name)
-                for init in graph.initializer]
-    del graph.initializer[:]
-    graph.initializer.extend(replaced)
+    _replace_initializers(graph, arrays)
     del graph.value_info[:]  # intermediate shapes changed; onnxruntime infers them
     onnx.checker.check_model(model)
     return model, CompactionReport(before, after, flushed)
@@ -146,6 +143,16 @@ def _flush(arrays: dict[str, np.ndarray], tol: float) -> int:
     return flushed
 
 
+def _replace_initializers(graph, arrays: dict[str, np.ndarray]) -> None:
+    """``graph``'s weights replaced by ``arrays`` of the same names."""
+    from onnx import numpy_helper
+
+    replaced = [numpy_helper.from_array(np.ascontiguousarray(arrays[init.name]), init.name)
+                for init in graph.initializer]
+    del graph.initializer[:]
+    graph.initializer.extend(replaced)
+
+
 def flush_tiny(model, tol: float = TOLERANCE):
     """(copy of the ONNX ``model`` with its weights below ``tol`` set to zero, CompactionReport with no units
     removed): for graphs that are not a chain ``compact`` understands (the integral head's)."""
@@ -155,10 +162,7 @@ def flush_tiny(model, tol: float = TOLERANCE):
     model = onnx.ModelProto.FromString(model.SerializeToString())
     arrays = {init.name: numpy_helper.to_array(init).copy() for init in model.graph.initializer}
     flushed = _flush(arrays, tol)
-    replaced = [numpy_helper.from_array(np.ascontiguousarray(arrays[init.name]), init.name)
-                for init in model.graph.initializer]
-    del model.graph.initializer[:]
-    model.graph.initializer.extend(replaced)
+    _replace_initializers(model.graph, arrays)
     return model, CompactionReport([], [], flushed)
 
 
