@@ -162,30 +162,36 @@ def view_maps(cloud: np.ndarray, spec: FeatureSpec, origin: np.ndarray) -> np.nd
     cells = b * 2 * b
     counts = np.bincount(flat, minlength=cells)
 
+    # Only the occupied cells are computed (a person fills about a tenth of them); the others stay zero.
+    occupied = np.flatnonzero(counts)
+    occupied_counts = counts[occupied]
+
     def cell_mean(field: str) -> np.ndarray:
-        return np.bincount(flat, weights=cloud[field][pick], minlength=cells) / np.maximum(counts, 1)
+        return np.bincount(flat, weights=cloud[field][pick], minlength=cells)[occupied] / occupied_counts
 
     # Without frame ages (MARS's clouds, older bags) every point counts as new: recent = count, age = 0.
     has_age = FRAME_AGE in (cloud.dtype.names or ())
+    # Each channel as one row of cells: a contiguous copy, where ``out[c].flat[:] =`` walks a flat iterator
+    # (20-40 us a channel).
+    image = out.reshape(len(spec.channels), cells)
     for c, name in enumerate(spec.channels):
         if name in VIEW_DERIVED:
-            out[c] = origin_channels(origin[None], (name,))[0, 0]
+            image[c] = origin_channels(origin[None], (name,))[0, 0]
         elif name == "count" or (name == "recent" and not has_age):
-            out[c].flat[:] = np.log1p(counts)
+            image[c, occupied] = np.log1p(occupied_counts)
         elif name == "intensity":
-            strongest = np.zeros(cells, dtype=np.float32)
             scaled = np.maximum((cloud["intensity"][pick] - _INTENSITY_OFFSET_DB) / _INTENSITY_SCALE_DB, 0.0)
             # astype: values that keep a structured field's dtype object send ufunc.at down its slow
-            # generic loop (20-40 times slower here, numpy 2.4)
-            np.maximum.at(strongest, flat, scaled.astype(np.float32))
-            out[c].flat[:] = strongest
+            # generic loop (20-40 times slower here, numpy 2.4); the row starts at zero
+            np.maximum.at(image[c], flat, scaled.astype(np.float32))
         elif name == "recent":
-            out[c].flat[:] = np.log1p(np.bincount(flat[cloud[FRAME_AGE][pick] < RECENT_FRAMES], minlength=cells))
+            recent = np.bincount(flat[cloud[FRAME_AGE][pick] < RECENT_FRAMES], minlength=cells)
+            image[c, occupied] = np.log1p(recent[occupied])
         elif name == "age":
             if has_age:
-                out[c].flat[:] = cell_mean(FRAME_AGE)
+                image[c, occupied] = cell_mean(FRAME_AGE)
         else:  # velocity
-            out[c].flat[:] = cell_mean("velocity")
+            image[c, occupied] = cell_mean("velocity")
     return out
 
 
