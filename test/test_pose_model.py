@@ -15,6 +15,23 @@ from radarpose_ros.offline.mars import import_mars
 from radarpose_ros.training.train import StudyCnn, TrainParams, export_onnx, split, stretches, train
 
 
+def cloud_and_moved(n: int, x: tuple, y: tuple, z: tuple, intensity: tuple, shift: tuple, seed: int):
+    """A random cloud of ``n`` points in the given ranges and the same cloud moved by ``shift`` (x, y)."""
+    rng = np.random.default_rng(seed)
+    cloud = np.zeros(n, dtype=[(name, "<f4") for name in ("x", "y", "z", "velocity", "intensity", "range")])
+    cloud["x"], cloud["y"], cloud["z"] = rng.uniform(*x, n), rng.uniform(*y, n), rng.uniform(*z, n)
+    cloud["intensity"] = rng.uniform(*intensity, n)
+    moved = cloud.copy()
+    moved["x"] += shift[0]
+    moved["y"] += shift[1]
+    return cloud, moved
+
+
+def assert_skeleton_moves_with_the_cloud(model: PoseModel, cloud, moved, shift: tuple, atol: float) -> None:
+    np.testing.assert_allclose(model.predict(moved) - model.predict(cloud),
+                               np.broadcast_to([shift[0], shift[1], 0.0], (13, 3)), atol=atol)
+
+
 @pytest.fixture(scope="module")
 def mars_bag(shared_data, tmp_path_factory):
     """MARS subject 4 (MIT licence) as a bag, through the normal import path."""
@@ -191,15 +208,8 @@ def test_a_centred_model_moves_its_skeleton_with_the_cloud(mars_dataset, tmp_pat
     train(data, out, TrainParams(epochs=2, progress=False, centre="xyz"))
     model = PoseModel(out)
     assert model.metadata.centre_axes == "xyz"
-    rng = np.random.default_rng(0)
-    cloud = np.zeros(40, dtype=[(n, "<f4") for n in ("x", "y", "z", "velocity", "intensity", "range")])
-    cloud["x"], cloud["y"], cloud["z"] = rng.uniform(1.5, 2.5, 40), rng.uniform(-0.4, 0.4, 40), rng.uniform(-1, 0.7, 40)
-    cloud["intensity"] = rng.uniform(10, 40, 40)
-    moved = cloud.copy()
-    moved["x"] += 1.0
-    moved["y"] -= 0.3
-    np.testing.assert_allclose(model.predict(moved) - model.predict(cloud), np.broadcast_to([1.0, -0.3, 0.0], (13, 3)),
-                               atol=1e-4)
+    cloud, moved = cloud_and_moved(40, (1.5, 2.5), (-0.4, 0.4), (-1, 0.7), (10, 40), (1.0, -0.3), seed=0)
+    assert_skeleton_moves_with_the_cloud(model, cloud, moved, (1.0, -0.3), atol=1e-4)
 
 
 def test_a_views_model_trains_and_moves_its_skeleton_with_the_cloud(mars_bag, tmp_path):
@@ -222,16 +232,10 @@ def test_a_views_model_trains_and_moves_its_skeleton_with_the_cloud(mars_bag, tm
         train(data, tmp_path / "bad.onnx", TrainParams(epochs=1, progress=False, centre="xy"))
     model = PoseModel(out)
     assert model.metadata.kind == "views" and model.metadata.bins == 32 and model.spec.shape == (3, 32, 64)
-    rng = np.random.default_rng(1)
-    cloud = np.zeros(200, dtype=[(n, "<f4") for n in ("x", "y", "z", "velocity", "intensity", "range")])
-    cloud["x"], cloud["y"], cloud["z"] = rng.uniform(1.8, 2.4, 200), rng.uniform(-0.4, 0.4, 200), rng.uniform(-1, 0.8, 200)
-    cloud["intensity"] = rng.uniform(30, 60, 200)
-    moved = cloud.copy()
-    moved["x"] += 0.75  # multiples of the cell sizes' binary fractions: the cells stay exactly the same
-    moved["y"] -= 0.5
+    # moved by multiples of the cell sizes' binary fractions: the cells stay exactly the same
+    cloud, moved = cloud_and_moved(200, (1.8, 2.4), (-0.4, 0.4), (-1, 0.8), (30, 60), (0.75, -0.5), seed=1)
     np.testing.assert_allclose(views_centre(moved) - views_centre(cloud), [0.75, -0.5, 0.0], atol=1e-5)
-    np.testing.assert_allclose(model.predict(moved) - model.predict(cloud), np.broadcast_to([0.75, -0.5, 0.0], (13, 3)),
-                               atol=2e-3)
+    assert_skeleton_moves_with_the_cloud(model, cloud, moved, (0.75, -0.5), atol=2e-3)
 
 
 def test_an_old_dataset_file_loads_as_point_maps(mars_dataset, tmp_path):
@@ -452,15 +456,8 @@ def test_an_integral_head_model_exports_what_it_trained(mars_bag, tmp_path):
 
     session = ort.InferenceSession(str(tmp_path / "again.onnx"), providers=["CPUExecutionProvider"])
     np.testing.assert_allclose(session.run(None, {"features": inputs})[0], expected, atol=1e-5)
-    rng = np.random.default_rng(1)
-    cloud = np.zeros(200, dtype=[(n, "<f4") for n in ("x", "y", "z", "velocity", "intensity", "range")])
-    cloud["x"], cloud["y"], cloud["z"] = rng.uniform(1.8, 2.4, 200), rng.uniform(-0.4, 0.4, 200), rng.uniform(-1, 0.8, 200)
-    cloud["intensity"] = rng.uniform(30, 60, 200)
-    moved = cloud.copy()
-    moved["x"] += 0.75
-    moved["y"] -= 0.5
-    np.testing.assert_allclose(model.predict(moved) - model.predict(cloud), np.broadcast_to([0.75, -0.5, 0.0], (13, 3)),
-                               atol=2e-3)
+    cloud, moved = cloud_and_moved(200, (1.8, 2.4), (-0.4, 0.4), (-1, 0.8), (30, 60), (0.75, -0.5), seed=1)
+    assert_skeleton_moves_with_the_cloud(model, cloud, moved, (0.75, -0.5), atol=2e-3)
     points = dataset_from_bag(mars_bag, FeatureSpec(channels=("x", "y", "z", "intensity"))).subset(np.arange(50))
     with pytest.raises(ValueError, match="integral head needs views"):
         build_model(points, 0.3, head="integral")
