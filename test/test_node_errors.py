@@ -219,3 +219,39 @@ def test_the_ingest_node_refuses_an_address_that_is_not_ipv4(address):
                                          "-p", "host_ip:=127.0.0.1"), capture_output=True, text=True, timeout=60)
     assert result.returncode == 1 and "Traceback" not in result.stderr
     assert f"parameter 'dca_ip': '{address}' is not an IPv4 address" in result.stderr, result.stderr
+
+
+STUCK_CLEANUP = """
+import sys, time
+from rclpy.node import Node
+from radarpose_ros.ros import spin
+
+class Stuck(Node):
+    def __init__(self):
+        super().__init__("stuck_cleanup")
+        self.create_timer(0.05, lambda: None)
+
+    def close(self):
+        print("closed", flush=True)  # what a node holds goes out before the cleanup that may hang
+
+    def destroy_node(self):
+        while True:  # as the middleware's cleanup was seen to spin in an orphaned node
+            pass
+
+spin.CLEANUP_LIMIT_S = 1
+started = time.monotonic()
+sys.exit(spin.run_nodes([Stuck], stop_when=lambda: time.monotonic() - started > 0.5))
+"""
+
+
+def test_a_node_whose_cleanup_hangs_still_ends():
+    """A node process whose shutdown never finishes (rclpy's destroy spinning with the GIL held, seen in a
+    node orphaned by a killed launcher) is ended by the kernel after spin.CLEANUP_LIMIT_S, instead of
+    running on at a full core; its close() has run before."""
+    import sys
+
+    started = time.monotonic()
+    result = subprocess.run([sys.executable, "-c", STUCK_CLEANUP], capture_output=True, text=True, timeout=60, cwd=REPO)
+    assert result.returncode == -signal.SIGALRM, result.stderr[-2000:]
+    assert "closed" in result.stdout
+    assert time.monotonic() - started < 30

@@ -2,6 +2,7 @@
 from __future__ import annotations
 
 import os
+import signal
 import sys
 import threading
 from typing import Callable
@@ -94,6 +95,10 @@ def _spin_nodes(factories, args, threads: int, stop_when, stop: threading.Event,
             close = getattr(node, "close", None)
             if close is not None:
                 close()
+        # What the nodes hold is out (close() above); the middleware's own cleanup below has been seen to spin
+        # for good, holding the GIL, in a node orphaned by a killed launcher under load. The kernel ends the
+        # process (SIGALRM's default action, no Python needed) if it has not finished in time.
+        _alarm(CLEANUP_LIMIT_S)
         stop.set()
         if spinner is not None:
             # The spinner ends its own loop; only then is the executor shut down,
@@ -105,7 +110,18 @@ def _spin_nodes(factories, args, threads: int, stop_when, stop: threading.Event,
         for node in nodes:
             node.destroy_node()
         rclpy.try_shutdown()
+        _alarm(0)
     return code
+
+
+CLEANUP_LIMIT_S = 20  # seconds for the executor, the nodes and the context to shut down at the end
+
+
+def _alarm(seconds: int) -> None:
+    """Arm (or with 0 cancel) the process's SIGALRM, when nothing else handles it: left at its default
+    action, it ends the process even while a thread holds the GIL."""
+    if hasattr(signal, "alarm") and signal.getsignal(signal.SIGALRM) in (signal.SIG_DFL, None):
+        signal.alarm(seconds)
 
 
 
