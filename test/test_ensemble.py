@@ -17,34 +17,38 @@ from radarpose_ros.training.ensemble import combine
 
 
 @pytest.fixture(scope="module")
-def views(shared_data, tmp_path_factory):
-    """A small views model of `radarpose train` (the shipped one is an ensemble itself) and views of real
-    MARS clouds (MIT licence), normalised as it expects."""
+def views_data(shared_data, tmp_path_factory):
+    """Views of real MARS clouds (subject 4, MIT licence), every fifth 9-frame window of its first 1,500."""
     from radarpose_ros.offline.dataset import dataset_from_bag
     from radarpose_ros.offline.mars import import_mars
-    from radarpose_ros.training.train import TrainParams, train
 
-    folder = tmp_path_factory.mktemp("ensemble")
+    bag = tmp_path_factory.mktemp("mars") / "bag"
     mars = shared_data / "mars"
-    import_mars([(mars / "subject4_radar_validate.csv", mars / "subject4_kinect_validate.csv")], folder / "bag")
-    data = dataset_from_bag(folder / "bag", FeatureSpec.views(), window=9).subset(np.arange(0, 1500, 5))
-    train(data, folder / "views.onnx", TrainParams(epochs=1, progress=False))
-    model = PoseModel(folder / "views.onnx")
-    return model, normalise(data.features[:40], model.metadata.mean, model.metadata.std)
+    import_mars([(mars / "subject4_radar_validate.csv", mars / "subject4_kinect_validate.csv")], bag)
+    return dataset_from_bag(bag, FeatureSpec.views(), window=9).subset(np.arange(0, 1500, 5))
 
 
 @pytest.fixture(scope="module")
-def integral(views, shared_data, tmp_path_factory):
-    """The same data through the integral head (`radarpose train --head integral`): a graph of more than a
-    chain of layers."""
-    from radarpose_ros.offline.dataset import dataset_from_bag
+def views(views_data, tmp_path_factory):
+    """A small views model of `radarpose train` (the shipped one is an ensemble itself) and views of real
+    MARS clouds, normalised as it expects."""
     from radarpose_ros.training.train import TrainParams, train
 
-    folder = tmp_path_factory.mktemp("integral")
-    bag = views[0].path.parent / "bag"
-    data = dataset_from_bag(bag, FeatureSpec.views(), window=9).subset(np.arange(0, 1500, 5))
-    train(data, folder / "integral.onnx", TrainParams(epochs=1, progress=False, head="integral"))
-    return onnx.load(str(folder / "integral.onnx"))
+    out = tmp_path_factory.mktemp("ensemble") / "views.onnx"
+    train(views_data, out, TrainParams(epochs=1, progress=False))
+    model = PoseModel(out)
+    return model, normalise(views_data.features[:40], model.metadata.mean, model.metadata.std)
+
+
+@pytest.fixture(scope="module")
+def integral(views_data, tmp_path_factory):
+    """The same data through the integral head (`radarpose train --head integral`): a graph of more than a
+    chain of layers."""
+    from radarpose_ros.training.train import TrainParams, train
+
+    out = tmp_path_factory.mktemp("integral") / "integral.onnx"
+    train(views_data, out, TrainParams(epochs=1, progress=False, head="integral"))
+    return onnx.load(str(out))
 
 
 def run(model_proto, features):

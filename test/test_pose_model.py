@@ -408,10 +408,10 @@ def test_the_integral_head_reads_positions_off_the_views_geometry():
     """IntegralViewCnn: a map peaked at one cell puts the joint at that cell's centre, and that centre is
     where the views (core.pose.features.view_maps) put a point falling in the cell: the head and the
     feature maps agree on the geometry, to within half a map cell."""
-    from radarpose_ros.core.pose.features import VIEW_X_RANGE, VIEW_Y_RANGE, VIEW_Z_RANGE, view_maps
+    from radarpose_ros.core.pose.features import view_maps
     from radarpose_ros.training.train import IntegralViewCnn
 
-    net = IntegralViewCnn(3, 32, 64, (VIEW_Z_RANGE, VIEW_Y_RANGE, VIEW_X_RANGE))
+    net = IntegralViewCnn(3, 32, 64)
     spec = FeatureSpec.views()
     origin = np.array([2.0, 0.3, 0.0], dtype=np.float32)
     rng = np.random.default_rng(5)

@@ -124,7 +124,6 @@ def _alarm(seconds: int) -> None:
         signal.alarm(seconds)
 
 
-
 EXECUTOR_ENV = "RADARPOSE_EXECUTOR"
 
 

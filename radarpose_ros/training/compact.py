@@ -166,6 +166,16 @@ def flush_tiny(model, tol: float = TOLERANCE):
     return model, CompactionReport([], [], flushed)
 
 
+def compact_or_flush(model, tol: float = TOLERANCE):
+    """``compact`` for the chains of layers ``radarpose train`` exports with the dense heads; ``flush_tiny`` for
+    any other graph (the integral head's: its maps are not a chain, no units are removed)."""
+    try:
+        _layers(model.graph)
+    except ValueError:
+        return flush_tiny(model, tol)
+    return compact(model, tol)
+
+
 def max_output_change(original, compacted, inputs: np.ndarray) -> float:
     """Largest absolute difference between the two models' outputs on ``inputs`` (onnxruntime, CPU)."""
     import onnxruntime as ort

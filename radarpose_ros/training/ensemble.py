@@ -27,7 +27,7 @@ import numpy as np
 from radarpose_ros.core.pose.model import METADATA_KEY, ModelMetadata
 from radarpose_ros.core.pose.skeleton import MIRRORED_JOINTS, NUM_JOINTS
 from radarpose_ros.core.pose.smoothing import check_weight
-from radarpose_ros.training.compact import compact, flush_tiny
+from radarpose_ros.training.compact import compact_or_flush
 
 # Metadata fields that define the input and the output frame: members must agree on all of them. Their
 # channels may be a subset of the widest member's, normalised with statistics of their own.
@@ -161,10 +161,7 @@ def combine(models: list, mirror: bool | list[int] = False, description: str = "
         if "ensemble" in meta.data_summary:
             raise ValueError(f"member {i}: an ensemble already, of {meta.data_summary['ensemble'].get('members')} "
                              "(combine the original members instead of an ensemble)")
-        try:
-            members.append(compact(model)[0])
-        except ValueError:  # not a chain of layers (the integral head's graph): nothing to remove, only flush
-            members.append(flush_tiny(model)[0])
+        members.append(compact_or_flush(model)[0])
     if len(members) == 1 and not mirrored:  # a mean of one is the model itself: only its metadata may change
         single = members[0]
         single.doc_string = "radarpose_ros skeleton CNN: the model itself with new metadata (a mean of one)"

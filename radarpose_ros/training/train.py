@@ -39,7 +39,7 @@ from radarpose_ros.core.pose.model import METADATA_KEY, ModelMetadata
 from radarpose_ros.core.pose.skeleton import JOINT_NAMES, MIRRORED_JOINTS, NUM_JOINTS
 from radarpose_ros.offline.dataset import Dataset
 from radarpose_ros.training import HEADS, LR_SCHEDULES
-from radarpose_ros.training.compact import CompactionReport, compact, flush_tiny
+from radarpose_ros.training.compact import CompactionReport, compact_or_flush
 
 MODEL_VERSION = 1
 
@@ -115,10 +115,9 @@ class IntegralViewCnn(nn.Module):
     Convolutions: 24 and 48 filters, each pooled (the views at a quarter of their resolution), then 96 and
     64 (the last dilated by 2: each cell sees the whole person), then one 1 x 1 convolution to a map per
     joint and view; the front view's maps are read from its half of the cells, the side view's from the
-    other. ``views_ranges``: the (z, y, x) extents of the views' rows, front and side columns, in metres
-    (core.pose.features)."""
+    other; the cells' centres come from the views' extents (core.pose.features)."""
 
-    def __init__(self, channels: int, rows: int, columns: int, views_ranges: tuple[tuple[float, float], ...]):
+    def __init__(self, channels: int, rows: int, columns: int):
         super().__init__()
 
         def block(cin, cout, pool, dilation=1):
@@ -132,14 +131,14 @@ class IntegralViewCnn(nn.Module):
         nn.init.zeros_(self.correction.weight)
         nn.init.zeros_(self.correction.bias)
         self.half = columns // 8  # map columns per view
-        (z_lo, z_hi), (y_lo, y_hi), (x_lo, x_hi) = views_ranges
 
-        def centres(lo, hi, n):  # of the map's cells, in metres
+        def centres(extent, n):  # of the map's cells, in metres
+            lo, hi = extent
             return torch.linspace(lo + (hi - lo) / (2 * n), hi - (hi - lo) / (2 * n), n)
 
-        self.register_buffer("z_cells", centres(z_lo, z_hi, rows // 4))
-        self.register_buffer("y_cells", centres(y_lo, y_hi, self.half))
-        self.register_buffer("x_cells", centres(x_lo, x_hi, self.half))
+        self.register_buffer("z_cells", centres(VIEW_Z_RANGE, rows // 4))
+        self.register_buffer("y_cells", centres(VIEW_Y_RANGE, self.half))
+        self.register_buffer("x_cells", centres(VIEW_X_RANGE, self.half))
 
     def forward(self, x):
         features = self.features(x)
@@ -173,7 +172,7 @@ def build_model(dataset: Dataset, dropout: float, extra_channels: int = 0, conte
         if dataset.kind != "views" or rows % 4 or columns % 8:
             raise ValueError(f"the integral head needs views features with rows a multiple of 4 and columns of 8, "
                              f"got '{dataset.kind}' [{rows}, {columns}]")
-        return IntegralViewCnn(channels, rows, columns, (VIEW_Z_RANGE, VIEW_Y_RANGE, VIEW_X_RANGE))
+        return IntegralViewCnn(channels, rows, columns)
     if dataset.kind == "views":
         return ViewCnn(channels, rows, columns, dropout)
     return StudyCnn(channels, rows, dropout)
@@ -507,7 +506,7 @@ def export_onnx(model, path: Path, metadata: ModelMetadata, shape: tuple[int, in
     entry = proto.metadata_props.add()
     entry.key, entry.value = METADATA_KEY, metadata.to_json()
     proto.doc_string = "radarpose_ros skeleton CNN (13 joints in radar_link)"
-    proto, compaction = flush_tiny(proto) if isinstance(model, IntegralViewCnn) else compact(proto)
+    proto, compaction = compact_or_flush(proto)
     onnx.save(proto, str(path))
     return compaction
 
