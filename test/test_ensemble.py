@@ -17,15 +17,26 @@ from radarpose_ros.training.ensemble import combine
 
 
 @pytest.fixture(scope="module")
-def views_data(shared_data, tmp_path_factory):
-    """Views of real MARS clouds (subject 4, MIT licence), every fifth 9-frame window of its first 1,500."""
-    from radarpose_ros.offline.dataset import dataset_from_bag
+def mars_bag(shared_data, tmp_path_factory):
+    """Real MARS clouds and skeletons (subject 4, MIT licence) in a bag."""
     from radarpose_ros.offline.mars import import_mars
 
     bag = tmp_path_factory.mktemp("mars") / "bag"
     mars = shared_data / "mars"
     import_mars([(mars / "subject4_radar_validate.csv", mars / "subject4_kinect_validate.csv")], bag)
-    return dataset_from_bag(bag, FeatureSpec.views(), window=9).subset(np.arange(0, 1500, 5))
+    return bag
+
+
+def mars_views(bag, channels=("count", "intensity", "velocity")):
+    """Views of every fifth 9-frame window of the bag's first 1,500."""
+    from radarpose_ros.offline.dataset import dataset_from_bag
+
+    return dataset_from_bag(bag, FeatureSpec.views(channels), window=9).subset(np.arange(0, 1500, 5))
+
+
+@pytest.fixture(scope="module")
+def views_data(mars_bag):
+    return mars_views(mars_bag)
 
 
 @pytest.fixture(scope="module")
@@ -92,6 +103,41 @@ def test_an_integral_head_member_is_mirrored_and_averaged_with_a_dense_one(views
                                (run(dense, features) + run(integral, features)) / 2, atol=1e-5)
     with pytest.raises(ValueError, match="member 0: an ensemble already"):
         combine([combine([integral], mirror=True)])
+
+
+def test_the_hidden_channel_changes_sign_in_the_side_view_of_the_mirror_image(mars_bag, tmp_path):
+    """A model with the ``hidden`` channel (the coordinate each view projects out) is normalised about zero
+    there, and its mirror image in the graph is the front view reversed with the side view's ``hidden`` cells
+    negated: the views of the mirrored cloud (test_mars_metrics_features.py)."""
+    from radarpose_ros.core.pose.features import mirror_signs
+    from radarpose_ros.training.train import TrainParams, train
+
+    data = mars_views(mars_bag, ("count", "intensity", "velocity", "hidden"))
+    train(data, tmp_path / "hidden.onnx", TrainParams(epochs=1, progress=False, augment_mirror=True))
+    model = PoseModel(tmp_path / "hidden.onnx")
+    assert model.metadata.mean[3] == 0.0 and model.metadata.std[3] > 0.01
+    features = normalise(data.features[:40], model.metadata.mean, model.metadata.std)
+    member = onnx.load(str(model.path))
+    front = features.shape[3] // 2
+    mirrored = features.copy()
+    mirrored[:, :, :, :front] = features[:, :, :, front - 1::-1]
+    back = run(member, mirrored * mirror_signs(model.metadata.channels, front))[:, list(MIRRORED_JOINTS)]
+    back[..., 1] *= -1
+    np.testing.assert_allclose(run(combine([member], mirror=True), features), (run(member, features) + back) / 2,
+                               atol=1e-5)
+    unsigned = run(member, mirrored)[:, list(MIRRORED_JOINTS)]
+    unsigned[..., 1] *= -1
+    assert np.abs(unsigned - back).max() > 1e-4  # the sign matters to the network
+    # a member normalised off zero there (not one of `radarpose train`'s) cannot be mirrored by a sign
+    import json
+
+    from radarpose_ros.core.pose.model import METADATA_KEY
+
+    meta = json.loads(next(p.value for p in member.metadata_props if p.key == METADATA_KEY))
+    meta["mean"][3] = 0.1
+    next(p for p in member.metadata_props if p.key == METADATA_KEY).value = json.dumps(meta)
+    with pytest.raises(ValueError, match="normalises .*hidden.* not zero"):
+        combine([member], mirror=True)
 
 
 def test_members_are_averaged(views, tmp_path):

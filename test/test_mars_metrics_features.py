@@ -215,7 +215,7 @@ def test_views_equal_a_point_by_point_reference_on_real_clouds(subject4):
 
     _, clouds, _ = subject4
     window = SlidingWindow(9, stamp_age=True)
-    spec = FeatureSpec.views(("count", "intensity", "velocity", "recent", "age"))
+    spec = FeatureSpec.views(("count", "intensity", "velocity", "recent", "age", "hidden"))
     for k, frame in enumerate(clouds[:60]):
         built = np.zeros(len(frame), dtype=BUILT_CLOUD_DTYPE)
         for name in CLOUD_DTYPE.names:
@@ -224,12 +224,15 @@ def test_views_equal_a_point_by_point_reference_on_real_clouds(subject4):
         if k % 10 != 9:
             continue
         origin = views_centre(cloud)
-        count, strongest, speed, recent, age = (np.zeros((32, 64)) for _ in range(5))
+        count, strongest, speed, recent, age, hidden = (np.zeros((32, 64)) for _ in range(6))
         for point in cloud:
             row = int(np.floor((point["z"] + 1.0) * 32 / 2.3))
-            front = int(np.floor((point["y"] - origin[1] + 1.0) * 32 / 2.0))
-            side = int(np.floor((point["x"] - origin[0] + 0.8) * 32 / 1.6))
-            for column, inside in ((front, 0 <= front < 32), (32 + side, 0 <= side < 32)):
+            dy, dx = point["y"] - origin[1], point["x"] - origin[0]
+            front = int(np.floor((dy + 1.0) * 32 / 2.0))
+            side = int(np.floor((dx + 0.8) * 32 / 1.6))
+            # the coordinate each view does not show, within the other view's extent
+            for column, inside, unseen in ((front, 0 <= front < 32, min(max(dx, -0.8), 0.8)),
+                                           (32 + side, 0 <= side < 32, min(max(dy, -1.0), 1.0))):
                 if not (inside and 0 <= row < 32):
                     continue
                 count[row, column] += 1
@@ -237,10 +240,40 @@ def test_views_equal_a_point_by_point_reference_on_real_clouds(subject4):
                 speed[row, column] += point["velocity"]
                 age[row, column] += point["frame_age"]
                 recent[row, column] += point["frame_age"] < 3
+                hidden[row, column] += unseen
         cells = np.maximum(count, 1)
-        expected = np.stack([np.log1p(count), strongest, speed / cells, np.log1p(recent), age / cells])
+        expected = np.stack([np.log1p(count), strongest, speed / cells, np.log1p(recent), age / cells,
+                             hidden / cells])
         np.testing.assert_allclose(view_maps(cloud, spec, origin), expected, rtol=1e-5, atol=1e-6)
         assert count.sum() > 100  # the window's points are in the views
+        assert np.count_nonzero(hidden[:, :32]) > 10 and np.count_nonzero(hidden[:, 32:]) > 10
+
+
+def test_the_views_of_a_mirrored_cloud_are_the_mirrored_views(subject4):
+    """Mirroring a real cloud (y -> -y about its centre) reverses the front view's columns and changes the
+    sign of the side view's ``hidden`` cells only (``mirror_signs``): what mirror augmentation and
+    ``radarpose ensemble --mirror`` do to the maps. Clouds are placed so that no point sits on a cell edge."""
+    from radarpose_ros.core.pose.features import mirror_signs
+
+    _, clouds, _ = subject4
+    spec = FeatureSpec.views(("count", "intensity", "velocity", "hidden"))
+    signs = mirror_signs(spec.channels, spec.bins)
+    assert (signs[3, :, 32:] == -1).all() and (signs[3, :, :32] == 1).all() and (signs[:3] == 1).all()
+    compared = 0
+    for cloud in clouds[:200:20]:
+        origin = views_centre(cloud)
+        mirrored = cloud.copy()
+        mirrored["y"] = 2 * origin[1] - cloud["y"]
+        maps = view_maps(cloud, spec, origin)
+        front = maps[:, :, :32]
+        # cells whose points all sit inside them both ways (none on a column edge)
+        edge = np.abs(((cloud["y"] - origin[1] + 1.0) * 16) % 1.0) < 1e-3
+        if edge.any():
+            continue
+        expected = np.concatenate([front[:, :, ::-1], maps[:, :, 32:]], axis=2) * signs
+        np.testing.assert_allclose(view_maps(mirrored, spec, origin), expected, rtol=1e-5, atol=1e-6)
+        compared += 1
+    assert compared >= 5
 
 
 def test_the_range_channel_is_the_centres_distance(subject4):

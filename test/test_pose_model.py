@@ -274,6 +274,27 @@ def test_mirror_augmentation_is_the_mirrored_cloud():
     assert targets[0, left, 1] == -joints[0, right, 1] and targets[0, left, 0] == joints[0, right, 0]
     same, _ = mirror_views(torch.zeros(1, 3, 32, 64), torch.from_numpy(joints), torch.tensor([False]))
     assert not same.any()
+    # with the hidden channel (index 3 here), whose side-view cells change sign: raw maps stand in for maps
+    # normalised about zero, as training normalises it
+    spec = FeatureSpec.views(("count", "intensity", "velocity", "hidden"))
+    inputs, _ = mirror_views(torch.from_numpy(view_maps(cloud, spec, origin)[None]), torch.from_numpy(joints),
+                             torch.tensor([True]), negated=[3])
+    np.testing.assert_allclose(inputs[0].numpy(), view_maps(mirrored, spec, origin), atol=1e-6)
+    assert np.abs(view_maps(mirrored, spec, origin)[3, :, 32:]).max() > 0.3
+
+
+def test_temporal_context_refuses_the_hidden_channel():
+    """The earlier window's views are moved to the current centre by whole columns; the hidden channel's
+    offsets would stay relative to the earlier one: refused, with the channel named."""
+    from radarpose_ros.offline.dataset import Dataset
+    from radarpose_ros.training.train import TrainParams, train
+
+    n = 8
+    data = Dataset(np.zeros((n, 4, 32, 64), np.float32), np.zeros((n, 13, 3), np.float32), np.ones((n, 13), bool),
+                   np.zeros(n, np.int64), np.arange(n, dtype=np.int64) * 33_000_000, np.zeros(n, np.int64),
+                   ("count", "intensity", "velocity", "hidden"), "views")
+    with pytest.raises(ValueError, match="temporal context cannot move the 'hidden' channel"):
+        train(data, "/nonexistent/x.onnx", TrainParams(epochs=1, progress=False, context_s=0.3))
 
 
 def test_cosine_schedule_anneals_over_the_run(mars_dataset, tmp_path):

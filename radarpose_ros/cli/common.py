@@ -236,7 +236,8 @@ def add_feature_arguments(parser: argparse.ArgumentParser, what: str) -> None:
     parser.add_argument("--channels", default="",
                         help="feature channels (points: x,y,z,intensity[,velocity], the default without velocity; "
                              "views: count,intensity,velocity, the default; recent,age: where the points of the newest "
-                             "frames are; and range: the centre's distance from the radar, which training adds to "
+                             "frames are; hidden: the coordinate each view projects out (depth in the front view, lateral "
+                             "offset in the side view); and range: the centre's distance from the radar, which training adds to "
                              "stored views datasets; training takes the named stored channels of its datasets)")
     parser.add_argument("--points", type=int, default=64, help="points maps: strongest points per sample (a "
                                                                 "square: 64 = the study's 8 x 8, 256 = 16 x 16)")

@@ -24,6 +24,7 @@ import dataclasses
 
 import numpy as np
 
+from radarpose_ros.core.pose.features import MIRROR_NEGATED, mirror_signs
 from radarpose_ros.core.pose.model import METADATA_KEY, ModelMetadata
 from radarpose_ros.core.pose.skeleton import MIRRORED_JOINTS, NUM_JOINTS
 from radarpose_ros.core.pose.smoothing import check_weight
@@ -153,9 +154,15 @@ def combine(models: list, mirror: bool | list[int] = False, description: str = "
     opsets = {tuple((o.domain, o.version) for o in m.opset_import) for m in models}
     if len(opsets) > 1:
         raise ValueError(f"members use different opsets: {sorted(opsets)}")
-    # Every views channel (counts, intensities, radial velocities, range) keeps its value in the mirror image.
+    # Every views channel (counts, intensities, radial velocities, range) keeps its value in the mirror image
+    # but the MIRROR_NEGATED ones, whose side-view cells change sign: training normalises those about zero.
     if mirrored and metas[0].kind != "views":
         raise ValueError(f"mirroring applies to views models; this one is {metas[0].kind} {metas[0].channels}")
+    for k, meta in enumerate(metas):
+        off_zero = [name for name, mean in zip(meta.channels, meta.mean) if name in MIRROR_NEGATED and mean != 0.0]
+        if k in mirrored and off_zero:
+            raise ValueError(f"member {k} normalises {off_zero} about {meta.mean[meta.channels.index(off_zero[0])]:g}, "
+                             "not zero: its mirror image cannot be made by changing their sign")
     members = []
     for i, (model, meta) in enumerate(zip(models, metas)):
         if "ensemble" in meta.data_summary:
@@ -204,10 +211,18 @@ def combine(models: list, mirror: bool | list[int] = False, description: str = "
             continue
         # The views and their mirror image in one batch of twice the size, one pass of the network (a
         # batch of two costs less than two batches of one); then the halves apart, the mirror's turned back.
-        nodes += [helper.make_node("Gather", [source, "mirror/columns"], [f"{prefix}/mirrored"], axis=3,
-                                   name=f"{prefix}/mirror"),
-                  helper.make_node("Concat", [source, f"{prefix}/mirrored"], [f"{prefix}/both"], axis=0,
-                                   name=f"{prefix}/both")]
+        nodes.append(helper.make_node("Gather", [source, "mirror/columns"], [f"{prefix}/mirrored"], axis=3,
+                                      name=f"{prefix}/mirror"))
+        mirrored_input = f"{prefix}/mirrored"
+        signs = mirror_signs(metas[i].channels, front)
+        if (signs < 0).any():
+            channel_copies = 2 if metas[i].context_s else 1
+            initializers.append(numpy_helper.from_array(np.tile(signs, (channel_copies, 1, 1)), f"{prefix}/mirror_signs"))
+            nodes.append(helper.make_node("Mul", [mirrored_input, f"{prefix}/mirror_signs"], [f"{prefix}/mirrored_signed"],
+                                          name=f"{prefix}/mirror_signs"))
+            mirrored_input = f"{prefix}/mirrored_signed"
+        nodes.append(helper.make_node("Concat", [source, mirrored_input], [f"{prefix}/both"], axis=0,
+                                      name=f"{prefix}/both"))
         copied, out = _copied_nodes(member, prefix, f"{prefix}/both")
         nodes += copied
         nodes += [helper.make_node("Reshape", [out, "mirror/halves"], [f"{prefix}/halves"], name=f"{prefix}/halves"),

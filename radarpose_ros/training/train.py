@@ -26,6 +26,7 @@ from torch import nn
 
 from radarpose_ros.core.pose.features import (
     MAX_CONTEXT_S,
+    MIRROR_NEGATED,
     VIEW_DERIVED,
     VIEW_X_RANGE,
     VIEW_Y_RANGE,
@@ -296,6 +297,9 @@ def train_model(dataset: Dataset, train_idx: np.ndarray, val_idx: np.ndarray, pa
     torch.set_flush_denormal(True)
     started = time.monotonic()
     mean, std = channel_statistics(dataset.features, train_idx)
+    negated = [c for c, name in enumerate(dataset.channels) if name in MIRROR_NEGATED]
+    # About zero, so that the mirror image only changes their sign in the normalised maps too.
+    std[negated], mean[negated] = np.sqrt(np.square(std[negated]) + np.square(mean[negated])), 0.0
     extra = origin_channels(dataset.origins[train_idx], params.extra_channels)  # one value per sample and channel
     mean = np.concatenate([mean, extra.mean(axis=0, dtype=np.float64)])
     std = np.concatenate([std, extra.std(axis=0, dtype=np.float64) + 1e-6])
@@ -333,7 +337,8 @@ def train_model(dataset: Dataset, train_idx: np.ndarray, val_idx: np.ndarray, pa
             if params.augment_shift_m > 0:
                 inputs, targets = _shift(inputs, targets, params.augment_shift_m, xyz, mean, std, generator)
             if params.augment_mirror:
-                inputs, targets = mirror_views(inputs, targets, torch.rand(len(batch), generator=generator) < 0.5)
+                inputs, targets = mirror_views(inputs, targets, torch.rand(len(batch), generator=generator) < 0.5,
+                                               negated)
             loss = l1(model(channels_last(inputs)), targets, vt[batch])
             loss.backward()
             optimiser.step()
@@ -463,15 +468,18 @@ def cosine_rate(initial: float, final_fraction: float, progress: float) -> float
     return initial * (final_fraction + (1.0 - final_fraction) * 0.5 * (1.0 + math.cos(math.pi * progress)))
 
 
-def mirror_views(inputs, targets, which):
+def mirror_views(inputs, targets, which, negated=()):
     """Views samples ``which`` (bool [batch]) mirrored left-right: the front view's columns reversed (its
-    lateral extent is symmetric about the origin), the side view unchanged, and the joints' y negated with
+    lateral extent is symmetric about the origin), the side view unchanged but for the sign of the channels
+    ``negated`` (indices of MIRROR_NEGATED ones, normalised about zero), and the joints' y negated with
     left and right swapped. A mirrored person is as plausible as the person."""
     if not bool(which.any()):
         return inputs, targets
     inputs, targets = inputs.clone(), targets.clone()
     front = inputs.shape[3] // 2
     inputs[which, :, :, :front] = torch.flip(inputs[which, :, :, :front], dims=[3])
+    for c in negated:
+        inputs[which, c, :, front:] = -inputs[which, c, :, front:]
     mirrored = targets[which][:, list(MIRRORED_JOINTS)]
     mirrored[..., 1] = -mirrored[..., 1]
     targets[which] = mirrored
@@ -555,6 +563,9 @@ def train(dataset: Dataset, out: str | Path, params: TrainParams = TrainParams()
         raise ValueError(f"temporal context applies to views features, 0 to {MAX_CONTEXT_S:g} s back; got "
                          f"{params.context_s} s "
                          f"for '{dataset.kind}' features")
+    if params.context_s and any(name in MIRROR_NEGATED for name in dataset.channels):
+        raise ValueError(f"temporal context cannot move the '{', '.join(MIRROR_NEGATED)}' channel's offsets to "
+                         "the current centre: leave it out of --channels, or the context")
     if params.extra_channels and dataset.kind != "views":
         raise ValueError(f"channels derived from the origin ({VIEW_DERIVED}) apply to views features")
     unknown = [c for c in params.extra_channels if c not in VIEW_DERIVED or c in dataset.channels]

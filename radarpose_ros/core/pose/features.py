@@ -30,7 +30,12 @@ within the window's smear (the cloud's ``frame_age`` field, core.dsp.pointcloud)
 ``recent``, log(1 + points per cell of the newest ``RECENT_FRAMES`` frames), and
 ``age``, the mean frame age of the cell's points (frames). A cloud without the
 field (MARS's, bags recorded before it) counts as all new: ``recent`` equals
-``count`` and ``age`` is zero.
+``count`` and ``age`` is zero. The optional channel ``hidden`` holds the coordinate that each
+view projects out: in a front-view cell the mean depth (x) of its points, in a side-view cell their mean
+lateral offset (y), both about the centre and limited to the other view's extent. It pairs the two views: of two limbs in one row, it says which
+is in front (a walker's striding leg, an arm reaching forward), which the two projections alone cannot.
+In the mirror image its side-view cells change sign (``MIRROR_NEGATED``, ``mirror_signs``); training
+normalises it about zero so that this holds for the normalised maps too.
 """
 from __future__ import annotations
 
@@ -43,6 +48,9 @@ from radarpose_ros.core.dsp.pointcloud import FRAME_AGE
 CHANNELS = ("x", "y", "z", "intensity", "velocity")
 VIEW_CHANNELS = ("count", "intensity", "velocity")  # the default
 VIEW_AGE_CHANNELS = ("recent", "age")  # from the points' frame_age
+VIEW_HIDDEN_CHANNELS = ("hidden",)  # the coordinate a view projects out: depth (front), lateral (side)
+# Channels whose side-view cells change sign in the mirror image (y -> -y); all others keep their values.
+MIRROR_NEGATED = ("hidden",)
 RECENT_FRAMES = 3  # the newest frames of a window that ``recent`` counts (0.1 s at 30 frames/s)
 # Channels that are one constant per sample, computed from its origin [N, 3] (``origin_channels``).
 _FROM_ORIGIN = {"range": lambda origins: np.hypot(origins[:, 0], origins[:, 1])}  # horizontal distance, m
@@ -68,7 +76,8 @@ class FeatureSpec:
     def __post_init__(self):
         if self.kind not in KINDS:
             raise ValueError(f"unknown feature kind '{self.kind}'; one of {KINDS}")
-        known = CHANNELS if self.kind == "points" else VIEW_CHANNELS + VIEW_AGE_CHANNELS + VIEW_DERIVED
+        known = CHANNELS if self.kind == "points" else (VIEW_CHANNELS + VIEW_AGE_CHANNELS
+                                                                + VIEW_HIDDEN_CHANNELS + VIEW_DERIVED)
         unknown = set(self.channels) - set(known)
         if unknown or not self.channels:
             raise ValueError(f"unknown feature channels {sorted(unknown)} for '{self.kind}'; known: {known}")
@@ -190,9 +199,25 @@ def view_maps(cloud: np.ndarray, spec: FeatureSpec, origin: np.ndarray) -> np.nd
         elif name == "age":
             if has_age:
                 image[c, occupied] = cell_mean(FRAME_AGE)
+        elif name == "hidden":  # depth in the front view's entries, lateral offset in the side view's, each
+            # within the other view's extent (a far ghost would outweigh the body in its cell's mean)
+            hidden = np.concatenate([np.clip(cloud["x"][in_front] - origin[0], *VIEW_X_RANGE),
+                                     np.clip(cloud["y"][in_side] - origin[1], *VIEW_Y_RANGE)])
+            image[c, occupied] = np.bincount(flat, weights=hidden, minlength=cells)[occupied] / occupied_counts
         else:  # velocity
             image[c, occupied] = cell_mean("velocity")
     return out
+
+
+def mirror_signs(channels, bins: int) -> np.ndarray:
+    """[C, 1, 2 bins] float32: +1, and -1 on the side-view cells of the ``MIRROR_NEGATED`` channels: what
+    multiplies views (raw, or normalised about zero for those channels) after the front view's columns are
+    reversed to make the views of the mirrored cloud."""
+    signs = np.ones((len(channels), 1, 2 * bins), dtype=np.float32)
+    for c, name in enumerate(channels):
+        if name in MIRROR_NEGATED:
+            signs[c, :, bins:] = -1.0
+    return signs
 
 
 def origin_channels(origins: np.ndarray, names: tuple[str, ...]) -> np.ndarray:
