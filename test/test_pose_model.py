@@ -161,16 +161,22 @@ def test_models_that_do_not_fit_are_refused(tmp_path):
 
 
 def test_stored_maps_are_normalised_and_completed_as_in_training(mars_dataset):
-    """predict_maps on a dataset's raw maps = the network on the normalised maps, plus each origin; a model
-    reading channels the maps do not have (and cannot derive) is refused."""
+    """predict_maps on a dataset's raw maps = the network on the normalised maps, plus each origin; maps with
+    more channels give the model its own (as training selects them); a model reading channels the maps do not
+    have (and cannot derive) is refused."""
     model = PoseModel(REPO / "config" / "models" / "pose_sim.onnx")
     maps = np.random.default_rng(0).random((5, 3, 32, 64)).astype(np.float32)
     origins = np.random.default_rng(1).random((5, 3)).astype(np.float32)
     expected = model.predict_features(normalise(maps, model.metadata.mean, model.metadata.std)) + origins[:, None]
     np.testing.assert_allclose(model.predict_maps(maps, origins, ("count", "intensity", "velocity"), batch=2),
                                expected, atol=1e-6)
+    wider = np.concatenate([maps[:, :1], np.full((5, 2, 32, 64), 7.0, np.float32), maps[:, 1:]], axis=1)
+    np.testing.assert_allclose(model.predict_maps(wider, origins, ("count", "recent", "hidden", "intensity", "velocity")),
+                               expected, atol=1e-6)
     with pytest.raises(ModelError, match="the maps have"):
         model.predict_maps(mars_dataset.features[:2], mars_dataset.origins[:2], mars_dataset.channels)
+    with pytest.raises(ModelError, match="the maps have"):
+        model.predict_maps(maps[:, :2], origins, ("count", "intensity"))
 
 
 def test_provider_fallback():

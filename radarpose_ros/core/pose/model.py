@@ -19,6 +19,7 @@ import numpy as np
 from radarpose_ros.core.errors import RadarposeError
 from radarpose_ros.core.pose.features import (
     MAX_CONTEXT_S,
+    VIEW_DERIVED,
     FeatureSpec,
     centre_offsets,
     centred,
@@ -268,19 +269,24 @@ class PoseModel:
                      batch: int = 256, which: np.ndarray | None = None,
                      earlier: np.ndarray | None = None) -> np.ndarray:
         """[n, 13, 3] joints of stored input maps (a dataset's features [N, C, H, W] with channels ``channels``,
-        not normalised, and their origins [N, 3]), of the samples ``which`` (default all): the channels the
-        model derives from the origin that the maps lack are added as training adds them, then normalised and
-        run in batches. A model with temporal context needs ``earlier`` [N], each sample's earlier window as
+        not normalised, and their origins [N, 3]), of the samples ``which`` (default all): the model's channels
+        are taken from the maps (which may hold more, as training selects them), those it derives from the
+        origin that the maps lack are added as training adds them, then normalised and run in batches. A model with temporal context needs ``earlier`` [N], each sample's earlier window as
         an index into ``maps`` (-1: none; core.pose.features.context_indices)."""
-        extra = tuple(c for c in self.metadata.channels if c not in channels)
-        if list(channels) + list(extra) != list(self.metadata.channels):
-            raise ModelError(f"{self.path}: reads channels {self.metadata.channels}, the maps have {list(channels)}")
+        wanted = list(self.metadata.channels)
+        stored = [c for c in wanted if c in channels]
+        extra = tuple(wanted[len(stored):])
+        if stored + list(extra) != wanted or any(c not in VIEW_DERIVED for c in extra):
+            raise ModelError(f"{self.path}: reads channels {wanted}, the maps have {list(channels)}")
+        pick = None if stored == list(channels) else [list(channels).index(c) for c in stored]
         if self.context_s and earlier is None:
             raise ModelError(f"{self.path}: has temporal context ({self.context_s} s): give each map's earlier window")
         which = np.arange(len(maps)) if which is None else np.asarray(which)
 
         def prepared(idx: np.ndarray) -> np.ndarray:
             part, where = np.asarray(maps[idx], dtype=np.float32), origins[idx]
+            if pick is not None:
+                part = part[:, pick]
             if extra:
                 derived = origin_channels(where, extra)[:, :, None, None]
                 part = np.concatenate([part, np.broadcast_to(derived, derived.shape[:2] + part.shape[2:])], axis=1)
