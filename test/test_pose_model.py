@@ -260,7 +260,7 @@ def test_an_old_dataset_file_loads_as_point_maps(mars_dataset, tmp_path):
 def test_mirror_augmentation_is_the_mirrored_cloud():
     """Mirroring a views sample (columns of the front view reversed, joints y -> -y, left <-> right) gives
     exactly the views of the cloud mirrored about the sample's origin."""
-    from radarpose_ros.core.pose.features import view_maps
+    from radarpose_ros.core.pose.features import mirror_signs, view_maps
     from radarpose_ros.core.pose.skeleton import JOINT_INDEX
     from radarpose_ros.training.train import mirror_views
 
@@ -280,11 +280,11 @@ def test_mirror_augmentation_is_the_mirrored_cloud():
     assert targets[0, left, 1] == -joints[0, right, 1] and targets[0, left, 0] == joints[0, right, 0]
     same, _ = mirror_views(torch.zeros(1, 3, 32, 64), torch.from_numpy(joints), torch.tensor([False]))
     assert not same.any()
-    # with the hidden channel (index 3 here), whose side-view cells change sign: raw maps stand in for maps
+    # with the hidden channel, whose side-view cells change sign: raw maps stand in for maps
     # normalised about zero, as training normalises it
     spec = FeatureSpec.views(("count", "intensity", "velocity", "hidden"))
     inputs, _ = mirror_views(torch.from_numpy(view_maps(cloud, spec, origin)[None]), torch.from_numpy(joints),
-                             torch.tensor([True]), negated=[3])
+                             torch.tensor([True]), signs=torch.from_numpy(mirror_signs(spec.channels, spec.bins)))
     np.testing.assert_allclose(inputs[0].numpy(), view_maps(mirrored, spec, origin), atol=1e-6)
     assert np.abs(view_maps(mirrored, spec, origin)[3, :, 32:]).max() > 0.3
 

@@ -258,18 +258,16 @@ def stored_channels(args: argparse.Namespace, spec, kind: str, stored: tuple[str
     """The stored channels of the datasets that ``--channels`` asks for, in its order (all of them without
     --channels): training can leave stored channels out (e.g. views' ``recent`` and ``age``, to measure what
     they bring on the same data). ValueError for a channel neither stored nor derivable."""
-    from radarpose_ros.core.pose.features import VIEW_DERIVED
+    from radarpose_ros.core.pose.features import VIEW_DERIVED, stored_and_derived
 
     if not args.channels:
         return stored
-    wanted = tuple(spec.channels)
-    chosen = tuple(c for c in wanted if c in stored)
-    derived = wanted[len(chosen):]
-    if kind != spec.kind or wanted[:len(chosen)] != chosen or any(c not in VIEW_DERIVED for c in derived):
-        raise ValueError(f"--channels {','.join(wanted)} does not fit the datasets' {kind} channels "
+    layout = stored_and_derived(spec.channels, stored)
+    if kind != spec.kind or layout is None:
+        raise ValueError(f"--channels {','.join(spec.channels)} does not fit the datasets' {kind} channels "
                          f"{','.join(stored)}: give stored ones, then any derived from the origin "
                          f"({', '.join(VIEW_DERIVED)})")
-    return chosen
+    return layout[0]
 
 
 def derived_channels(args: argparse.Namespace, spec, dataset) -> tuple[str, ...]:

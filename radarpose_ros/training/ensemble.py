@@ -158,11 +158,12 @@ def combine(models: list, mirror: bool | list[int] = False, description: str = "
     # but the MIRROR_NEGATED ones, whose side-view cells change sign: training normalises those about zero.
     if mirrored and metas[0].kind != "views":
         raise ValueError(f"mirroring applies to views models; this one is {metas[0].kind} {metas[0].channels}")
-    for k, meta in enumerate(metas):
-        off_zero = [name for name, mean in zip(meta.channels, meta.mean) if name in MIRROR_NEGATED and mean != 0.0]
-        if k in mirrored and off_zero:
-            raise ValueError(f"member {k} normalises {off_zero} about {meta.mean[meta.channels.index(off_zero[0])]:g}, "
-                             "not zero: its mirror image cannot be made by changing their sign")
+    for k in sorted(mirrored):
+        off_zero = {name: mean for name, mean in zip(metas[k].channels, metas[k].mean)
+                    if name in MIRROR_NEGATED and mean != 0.0}
+        if off_zero:
+            raise ValueError(f"member {k} normalises {sorted(off_zero)} about {list(off_zero.values())}, not zero: "
+                             "its mirror image cannot be made by changing their sign")
     members = []
     for i, (model, meta) in enumerate(zip(models, metas)):
         if "ensemble" in meta.data_summary:

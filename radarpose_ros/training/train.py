@@ -32,6 +32,7 @@ from radarpose_ros.core.pose.features import (
     VIEW_Y_RANGE,
     VIEW_Z_RANGE,
     empty_cells,
+    mirror_signs,
     origin_channels,
     stack_earlier,
 )
@@ -300,6 +301,9 @@ def train_model(dataset: Dataset, train_idx: np.ndarray, val_idx: np.ndarray, pa
     negated = [c for c, name in enumerate(dataset.channels) if name in MIRROR_NEGATED]
     # About zero, so that the mirror image only changes their sign in the normalised maps too.
     std[negated], mean[negated] = np.sqrt(np.square(std[negated]) + np.square(mean[negated])), 0.0
+    # (temporal context, whose input holds the channels twice, refuses these channels: ``train``)
+    signs = (torch.from_numpy(mirror_signs(tuple(dataset.channels) + tuple(params.extra_channels), dataset.spec.bins))
+             if negated else None)
     extra = origin_channels(dataset.origins[train_idx], params.extra_channels)  # one value per sample and channel
     mean = np.concatenate([mean, extra.mean(axis=0, dtype=np.float64)])
     std = np.concatenate([std, extra.std(axis=0, dtype=np.float64) + 1e-6])
@@ -338,7 +342,7 @@ def train_model(dataset: Dataset, train_idx: np.ndarray, val_idx: np.ndarray, pa
                 inputs, targets = _shift(inputs, targets, params.augment_shift_m, xyz, mean, std, generator)
             if params.augment_mirror:
                 inputs, targets = mirror_views(inputs, targets, torch.rand(len(batch), generator=generator) < 0.5,
-                                               negated)
+                                               signs)
             loss = l1(model(channels_last(inputs)), targets, vt[batch])
             loss.backward()
             optimiser.step()
@@ -468,18 +472,18 @@ def cosine_rate(initial: float, final_fraction: float, progress: float) -> float
     return initial * (final_fraction + (1.0 - final_fraction) * 0.5 * (1.0 + math.cos(math.pi * progress)))
 
 
-def mirror_views(inputs, targets, which, negated=()):
+def mirror_views(inputs, targets, which, signs=None):
     """Views samples ``which`` (bool [batch]) mirrored left-right: the front view's columns reversed (its
-    lateral extent is symmetric about the origin), the side view unchanged but for the sign of the channels
-    ``negated`` (indices of MIRROR_NEGATED ones, normalised about zero), and the joints' y negated with
-    left and right swapped. A mirrored person is as plausible as the person."""
+    lateral extent is symmetric about the origin), then multiplied by ``signs`` [C, 1, W] when given
+    (``mirror_signs``: the side view's MIRROR_NEGATED channels, normalised about zero, change sign), and the
+    joints' y negated with left and right swapped. A mirrored person is as plausible as the person."""
     if not bool(which.any()):
         return inputs, targets
     inputs, targets = inputs.clone(), targets.clone()
     front = inputs.shape[3] // 2
     inputs[which, :, :, :front] = torch.flip(inputs[which, :, :, :front], dims=[3])
-    for c in negated:
-        inputs[which, c, :, front:] = -inputs[which, c, :, front:]
+    if signs is not None:
+        inputs[which] = inputs[which] * signs
     mirrored = targets[which][:, list(MIRRORED_JOINTS)]
     mirrored[..., 1] = -mirrored[..., 1]
     targets[which] = mirrored

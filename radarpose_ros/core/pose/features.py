@@ -48,8 +48,8 @@ from radarpose_ros.core.dsp.pointcloud import FRAME_AGE
 CHANNELS = ("x", "y", "z", "intensity", "velocity")
 VIEW_CHANNELS = ("count", "intensity", "velocity")  # the default
 VIEW_AGE_CHANNELS = ("recent", "age")  # from the points' frame_age
-VIEW_HIDDEN_CHANNELS = ("hidden",)  # the coordinate a view projects out: depth (front), lateral (side)
 # Channels whose side-view cells change sign in the mirror image (y -> -y); all others keep their values.
+# ``hidden``: the coordinate a view projects out, depth (front view), lateral offset (side view).
 MIRROR_NEGATED = ("hidden",)
 RECENT_FRAMES = 3  # the newest frames of a window that ``recent`` counts (0.1 s at 30 frames/s)
 # Channels that are one constant per sample, computed from its origin [N, 3] (``origin_channels``).
@@ -77,7 +77,7 @@ class FeatureSpec:
         if self.kind not in KINDS:
             raise ValueError(f"unknown feature kind '{self.kind}'; one of {KINDS}")
         known = CHANNELS if self.kind == "points" else (VIEW_CHANNELS + VIEW_AGE_CHANNELS
-                                                                + VIEW_HIDDEN_CHANNELS + VIEW_DERIVED)
+                                                                + MIRROR_NEGATED + VIEW_DERIVED)
         unknown = set(self.channels) - set(known)
         if unknown or not self.channels:
             raise ValueError(f"unknown feature channels {sorted(unknown)} for '{self.kind}'; known: {known}")
@@ -175,8 +175,8 @@ def view_maps(cloud: np.ndarray, spec: FeatureSpec, origin: np.ndarray) -> np.nd
     occupied = np.flatnonzero(counts)
     occupied_counts = counts[occupied]
 
-    def cell_mean(field: str) -> np.ndarray:
-        return np.bincount(flat, weights=cloud[field][pick], minlength=cells)[occupied] / occupied_counts
+    def cell_mean(values: np.ndarray) -> np.ndarray:  # values of the (point, view) entries, in ``pick``'s order
+        return np.bincount(flat, weights=values, minlength=cells)[occupied] / occupied_counts
 
     # Without frame ages (MARS's clouds, older bags) every point counts as new: recent = count, age = 0.
     has_age = FRAME_AGE in (cloud.dtype.names or ())
@@ -198,14 +198,13 @@ def view_maps(cloud: np.ndarray, spec: FeatureSpec, origin: np.ndarray) -> np.nd
             image[c, occupied] = np.log1p(recent[occupied])
         elif name == "age":
             if has_age:
-                image[c, occupied] = cell_mean(FRAME_AGE)
+                image[c, occupied] = cell_mean(cloud[FRAME_AGE][pick])
         elif name == "hidden":  # depth in the front view's entries, lateral offset in the side view's, each
             # within the other view's extent (a far ghost would outweigh the body in its cell's mean)
-            hidden = np.concatenate([np.clip(cloud["x"][in_front] - origin[0], *VIEW_X_RANGE),
-                                     np.clip(cloud["y"][in_side] - origin[1], *VIEW_Y_RANGE)])
-            image[c, occupied] = np.bincount(flat, weights=hidden, minlength=cells)[occupied] / occupied_counts
+            image[c, occupied] = cell_mean(np.concatenate([np.clip(cloud["x"][in_front] - origin[0], *VIEW_X_RANGE),
+                                                           np.clip(cloud["y"][in_side] - origin[1], *VIEW_Y_RANGE)]))
         else:  # velocity
-            image[c, occupied] = cell_mean("velocity")
+            image[c, occupied] = cell_mean(cloud["velocity"][pick])
     return out
 
 
@@ -218,6 +217,18 @@ def mirror_signs(channels, bins: int) -> np.ndarray:
         if name in MIRROR_NEGATED:
             signs[c, :, bins:] = -1.0
     return signs
+
+
+def stored_and_derived(wanted, stored) -> tuple[tuple[str, ...], tuple[str, ...]] | None:
+    """How ``wanted`` channels come from maps with ``stored`` ones, as training assembles its input: (the stored
+    ones it takes, in ``wanted``'s order, which may leave some out; then the ones derived from the origin,
+    VIEW_DERIVED), or None when ``wanted`` is not such a selection."""
+    wanted = tuple(wanted)
+    chosen = tuple(c for c in wanted if c in stored)
+    derived = wanted[len(chosen):]
+    if wanted[:len(chosen)] != chosen or any(c not in VIEW_DERIVED for c in derived):
+        return None
+    return chosen, derived
 
 
 def origin_channels(origins: np.ndarray, names: tuple[str, ...]) -> np.ndarray:

@@ -19,7 +19,6 @@ import numpy as np
 from radarpose_ros.core.errors import RadarposeError
 from radarpose_ros.core.pose.features import (
     MAX_CONTEXT_S,
-    VIEW_DERIVED,
     FeatureSpec,
     centre_offsets,
     centred,
@@ -29,6 +28,7 @@ from radarpose_ros.core.pose.features import (
     origin_channels,
     stack_context,
     stack_earlier,
+    stored_and_derived,
 )
 from radarpose_ros.core.pose.height import HeightAdaptation
 from radarpose_ros.core.pose.skeleton import JOINT_NAMES, NUM_JOINTS
@@ -270,15 +270,14 @@ class PoseModel:
                      earlier: np.ndarray | None = None) -> np.ndarray:
         """[n, 13, 3] joints of stored input maps (a dataset's features [N, C, H, W] with channels ``channels``,
         not normalised, and their origins [N, 3]), of the samples ``which`` (default all): the model's channels
-        are taken from the maps (which may hold more, as training selects them), those it derives from the
-        origin that the maps lack are added as training adds them, then normalised and run in batches. A model with temporal context needs ``earlier`` [N], each sample's earlier window as
-        an index into ``maps`` (-1: none; core.pose.features.context_indices)."""
-        wanted = list(self.metadata.channels)
-        stored = [c for c in wanted if c in channels]
-        extra = tuple(wanted[len(stored):])
-        if stored + list(extra) != wanted or any(c not in VIEW_DERIVED for c in extra):
-            raise ModelError(f"{self.path}: reads channels {wanted}, the maps have {list(channels)}")
-        pick = None if stored == list(channels) else [list(channels).index(c) for c in stored]
+        are taken from the maps (which may hold more) and those it derives from the origin are added, as
+        training assembles them (``stored_and_derived``), then normalised and run in batches. A model with
+        temporal context needs ``earlier`` [N], each sample's earlier window as an index into ``maps`` (-1: none; core.pose.features.context_indices)."""
+        layout = stored_and_derived(self.metadata.channels, channels)
+        if layout is None:
+            raise ModelError(f"{self.path}: reads channels {self.metadata.channels}, the maps have {list(channels)}")
+        stored, extra = layout
+        pick = None if stored == tuple(channels) else [list(channels).index(c) for c in stored]
         if self.context_s and earlier is None:
             raise ModelError(f"{self.path}: has temporal context ({self.context_s} s): give each map's earlier window")
         which = np.arange(len(maps)) if which is None else np.asarray(which)
