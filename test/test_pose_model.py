@@ -320,6 +320,32 @@ def test_cosine_schedule_anneals_over_the_run(mars_dataset, tmp_path):
               TrainParams(epochs=1, progress=False, lr_schedule="step"))
 
 
+def test_regularisation_is_the_one_asked_for(mars_dataset, tmp_path):
+    """--weight-decay and --dropout reach the dense layers and the report; out-of-range values are one clear
+    error each, before any training (from the command line: one line, no model written)."""
+    import subprocess
+    import sys
+
+    from radarpose_ros.training.train import build_model
+
+    data = mars_dataset.subset(np.arange(200))
+    dropouts = [m.p for m in build_model(data, 0.1).modules() if isinstance(m, torch.nn.Dropout)]
+    assert dropouts == [0.1, 0.1]
+    report = train(data, tmp_path / "free.onnx", TrainParams(epochs=1, progress=False, weight_decay=0.0,
+                                                             dropout=0.0))
+    assert report["params"]["weight_decay"] == 0.0 and report["params"]["dropout"] == 0.0
+    for bad, message in ((TrainParams(epochs=1, dropout=1.0), "dropout rate must be in \\[0, 1\\), got 1.0"),
+                         (TrainParams(epochs=1, weight_decay=-1e-4), "weight decay must be .* 0 or more")):
+        with pytest.raises(ValueError, match=message):
+            train(data, tmp_path / "bad.onnx", bad)
+    path = data.save(tmp_path / "d.npz")
+    result = subprocess.run([sys.executable, "-m", "radarpose_ros.cli", "train", "--dataset", str(path),
+                             "--dropout", "1", "--epochs", "1", "--no-progress", "--out", str(tmp_path / "m.onnx")],
+                            capture_output=True, text=True, timeout=300)
+    assert result.returncode == 2 and "dropout rate must be in [0, 1), got 1.0" in result.stderr
+    assert len(result.stderr.strip().splitlines()) == 1 and not (tmp_path / "m.onnx").exists()
+
+
 def test_a_derived_range_channel_trains_as_inference_computes_it(mars_bag, tmp_path):
     """A stored 3-channel views dataset trained with the range channel added per batch: the exported model,
     fed the 4-channel views that inference computes from the clouds, scores exactly the report's figure."""

@@ -10,10 +10,11 @@ from radarpose_ros.cli.common import (
     check_dataset_path,
     derived_channels,
     feature_spec,
+    non_negative,
     stored_channels,
     writable_folder,
 )
-from radarpose_ros.training import HEADS, LR_SCHEDULES
+from radarpose_ros.training import DROPOUT, HEADS, LR_SCHEDULES, WEIGHT_DECAY
 
 
 def _train(args: argparse.Namespace) -> int:
@@ -46,7 +47,8 @@ def _train(args: argparse.Namespace) -> int:
     params = TrainParams(epochs=args.epochs, seed=args.seed, progress=not args.no_progress,
                          augment_shift_m=args.augment_shift, augment_mirror=args.augment_mirror, centre=args.centre,
                          time_limit_s=args.time_limit * 60.0, lr_schedule=args.lr_schedule, extra_channels=extra,
-                         context_s=args.context, head=args.head)
+                         context_s=args.context, head=args.head, weight_decay=args.weight_decay,
+                         dropout=args.dropout)
     try:
         report = train(dataset, args.out, params, test_groups=tuple(args.test_group or ()),
                        description=args.description, window=args.window, k_folds=args.folds,
@@ -129,6 +131,11 @@ def add_commands(commands) -> None:
     tr.add_argument("--head", default="dense", choices=HEADS,
                     help="views: dense (39 outputs from dense layers) or integral (each joint the expectation "
                          "over a map per view, docs/models.md)")
+    tr.add_argument("--weight-decay", type=non_negative, default=WEIGHT_DECAY,
+                    help="L2 penalty on the weights, added to the loss's gradient (Adam's weight_decay; default "
+                         "%(default)g)")
+    tr.add_argument("--dropout", type=non_negative, default=DROPOUT,
+                    help="dropout rate of the dense head's layers, 0 to below 1 (default %(default)g)")
     tr.add_argument("--augment-mirror", action="store_true",
                     help="views: mirror half of every batch left-right (front view, joints y -> -y, left <-> right)")
     tr.add_argument("--centre", default="", choices=("", "xy", "xyz"),

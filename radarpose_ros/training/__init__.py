@@ -7,3 +7,6 @@ Nothing here is imported by the nodes; `pose_inference` only needs onnxruntime.
 LR_SCHEDULES = ("plateau", "cosine")
 # Network heads of `radarpose train --head` (views: "integral" is IntegralViewCnn).
 HEADS = ("dense", "integral")
+# Regularisation of the dense layers by default (the study's: L2 1e-4 through Adam's weight_decay, dropout 0.3).
+WEIGHT_DECAY = 1e-4
+DROPOUT = 0.3

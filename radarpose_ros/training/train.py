@@ -40,7 +40,7 @@ from radarpose_ros.core.pose.metrics import mae, mae_per_axis, mpjpe, pje
 from radarpose_ros.core.pose.model import METADATA_KEY, ModelMetadata
 from radarpose_ros.core.pose.skeleton import JOINT_NAMES, MIRRORED_JOINTS, NUM_JOINTS
 from radarpose_ros.offline.dataset import Dataset
-from radarpose_ros.training import HEADS, LR_SCHEDULES
+from radarpose_ros.training import DROPOUT, HEADS, LR_SCHEDULES, WEIGHT_DECAY
 from radarpose_ros.training.compact import CompactionReport, compact_or_flush
 
 MODEL_VERSION = 1
@@ -185,8 +185,8 @@ class TrainParams:
     epochs: int = 150
     batch_size: int = 64
     learning_rate: float = 5e-4
-    weight_decay: float = 1e-4  # L2
-    dropout: float = 0.3
+    weight_decay: float = WEIGHT_DECAY  # L2, through Adam's weight_decay
+    dropout: float = DROPOUT
     patience: int = 20  # early stopping
     lr_patience: int = 8  # learning-rate reduction on plateau (factor 0.5)
     seed: int = 0
@@ -559,6 +559,10 @@ def train(dataset: Dataset, out: str | Path, params: TrainParams = TrainParams()
         raise ValueError(f"unknown learning-rate schedule '{params.lr_schedule}'; one of {LR_SCHEDULES}")
     if not 0.0 < params.lr_final_fraction <= 1.0:
         raise ValueError(f"the final learning-rate fraction must be in (0, 1], got {params.lr_final_fraction}")
+    if not 0.0 <= params.dropout < 1.0:
+        raise ValueError(f"the dropout rate must be in [0, 1), got {params.dropout}")
+    if not (math.isfinite(params.weight_decay) and params.weight_decay >= 0.0):
+        raise ValueError(f"the weight decay must be a finite number, 0 or more, got {params.weight_decay}")
     if params.augment_mirror and dataset.kind != "views":
         raise ValueError("mirror augmentation applies to views features (--features views)")
     if params.augment_shift_m > 0 and dataset.kind != "points":
