@@ -114,13 +114,18 @@ def main() -> None:
     parser.add_argument("--json", help="write the results here")
     args = parser.parse_args()
     config = load_cfg(REPO / "config" / "awr1843_pose.cfg")
+    wanted = {name: sessions for name, sessions in categories(args.seconds, args.seen).items()
+              if not args.only or any(word in name for word in args.only)}
+    clips = sorted({clip for sessions in wanted.values() for spec in sessions for clip in spec.get("motions", ())})
+    missing = [clip for clip in clips if not Path(clip).is_file()]
+    if missing:
+        sys.exit(f"bench_generalisation: {len(missing)} motion-capture clip(s) not found, e.g. {missing[0]} "
+                 f"(the clips of ../shared/data/mocap beside the repository)")
     paths = args.model or [str(REPO / "config" / "models" / "pose_sim.onnx")]
     models = {path: PoseModel(path) for path in paths}
     results: dict[str, dict] = {path: {} for path in paths}
     started = time.perf_counter()
-    for name, sessions in categories(args.seconds, args.seen).items():
-        if args.only and not any(word in name for word in args.only):
-            continue
+    for name, sessions in wanted.items():
         collected = {path: ([], []) for path in paths}
         for person in range(args.people):
             for k, spec_args in enumerate(sessions):
