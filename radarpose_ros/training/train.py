@@ -69,7 +69,7 @@ def relu_then_pool(model: nn.Module) -> nn.Module:
 class StudyCnn(nn.Module):
     """Conv(32)-BN-ReLU, Conv(64)-BN-ReLU-MaxPool, Conv(128)-BN-ReLU-MaxPool, Dense 512, Dense 256, 39 outputs."""
 
-    def __init__(self, channels: int, side: int = 8, dropout: float = 0.3):
+    def __init__(self, channels: int, side: int = 8, dropout: float = DROPOUT):
         super().__init__()
 
         def block(cin, cout, pool):
@@ -91,7 +91,7 @@ class ViewCnn(nn.Module):
     with 16, 32, 64 filters and one dense layer of 256, same data and augmentation: validation MPJPE 8.8
     against 10.8 cm after three epochs (docs/models.md)."""
 
-    def __init__(self, channels: int, rows: int, columns: int, dropout: float = 0.3):
+    def __init__(self, channels: int, rows: int, columns: int, dropout: float = DROPOUT):
         super().__init__()
 
         def block(cin, cout):
