@@ -177,7 +177,9 @@ def test_a_retimed_clip_plays_the_same_postures_faster_in_the_scene(config, clip
 @pytest.mark.parametrize("args, message", [
     (["--motion-rate", "9"], "--motion-rate must be 0.25 to 4"),
     (["--motion-arms", "nowhere.npz"], "nowhere.npz: no such file"),
-    (["--motion-rate", "1.5", "--no-motion"], "--motion-rate and --motion-arms change --motion clips: give --motion"),
+    (["--motion-rate", "1.5", "--no-motion"], "--motion-rate, --motion-arms, --motion-vary and --motion-turn change --motion clips"),
+    (["--motion-vary", "60"], "--motion-vary must be 0 to 45 deg"),
+    (["--motion-turn", "nan"], "--motion-turn must be 0 to 180 deg"),
 ])
 def test_simulate_with_bad_motion_options_says_so_in_one_line(tmp_path, clips_dir, args, message):
     motion = [] if "--no-motion" in args else ["--motion", str(clips_dir / "cmu_07_01.npz")]

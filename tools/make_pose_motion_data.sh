@@ -1,10 +1,12 @@
 #!/usr/bin/env bash
 # Training sessions of config/models/pose_motion.onnx (docs/models.md, "Shipped: pose_motion.onnx").
-#   tools/make_pose_motion_data.sh OUT_DIR FIRST_SEED COUNT [mixed|augmented|study|procedural|poses]
+#   tools/make_pose_motion_data.sh OUT_DIR FIRST_SEED COUNT [mixed|varied|augmented|study|procedural|poses]
 # Session s (seed s, group s) is randomised (room, furniture, multipath, mounting, channel residue, noise,
 # body, clothing: core.sim.scene.randomised_spec) and drives its person by, in turn:
 #   a training motion-capture clip (never a held-out person's: benchmarks/bench_generalisation.py),
 #   the study's poses with everyday ones, or random poses;
+# 'varied': as 'mixed', with every clip's trunk and arms changed by smooth random amounts of up to 15-35 deg and its
+#   heading and path by up to 45-135 deg either way (simulate --motion-vary, --motion-turn; drawn from the seed);
 # 'augmented': a training clip with another's arms (or procedural arms), played 0.7-1.4 times as fast;
 # 'study': the study's poses and arms down; 'procedural': bending, crouching or all of core.sim.procedural;
 # 'poses' (config/models/pose_sim.onnx): in turn the study's poses with arms down (two sessions in four),
@@ -42,7 +44,11 @@ for ((s = first; s < first + count; s++)); do
     kinds=(bend crouch mixed)
     source=(--motion "procedural:${kinds[$((s % 3))]}")
   else case $((s % 5)) in
-    0|1|2) source=(--motion "$mocap/${clips[$(( (s / 5 * 3 + s % 5) % ${#clips[@]} ))]}.npz") ;;
+    0|1|2) source=(--motion "$mocap/${clips[$(( (s / 5 * 3 + s % 5) % ${#clips[@]} ))]}.npz")
+      if [[ $mode == varied ]]; then
+        read -r vary turn < <(awk -v s="$s" 'BEGIN { srand(s); printf "%.0f %.0f\n", 15 + 20 * rand(), 45 + 90 * rand() }')
+        source+=(--motion-vary "$vary" --motion-turn "$turn")
+      fi ;;
     3) source=(--poses "$poses") ;;
     4) source=(--poses "random,neutral,random,sit,random,arms_forward") ;;
   esac; fi

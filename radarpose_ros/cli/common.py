@@ -134,6 +134,7 @@ def poses(text: str) -> tuple[str, ...]:
 
 def add_scene_arguments(parser: argparse.ArgumentParser, duration_help: str, duration_flag: str = "--duration") -> None:
     from radarpose_ros.core.sim.body import STUDY_POSES
+    from radarpose_ros.core.sim.motion import MAX_TURN_DEG, MAX_VARY_DEG
 
     parser.add_argument(duration_flag, dest="scene_duration", type=float, default=20.0, help=duration_help)
     parser.add_argument("--subjects", type=int, default=1, help="people in the scene (0 = an empty room)")
@@ -152,6 +153,12 @@ def add_scene_arguments(parser: argparse.ArgumentParser, duration_help: str, dur
     parser.add_argument("--motion-arms", action="append", default=[], metavar="CLIP",
                         help="with --motion: person k moves its arms (relative to its torso) as this clip k does, "
                              "its trunk, head and legs as its own clip (repeatable; clips as --motion)")
+    parser.add_argument("--motion-vary", type=float, default=0.0, metavar="DEG",
+                        help=f"with --motion: bend, lean and twist the trunk and turn the arms by smooth random "
+                             f"amounts up to this (0-{MAX_VARY_DEG:g} deg; legs as captured): new motion from a clip")
+    parser.add_argument("--motion-turn", type=float, default=0.0, metavar="DEG",
+                        help=f"with --motion: turn the body and its path by smooth random amounts up to this either "
+                             f"way (0-{MAX_TURN_DEG:g} deg)")
     parser.add_argument("--crossing", action="store_true",
                         help="with --motion: the people (up to 3) walk across the view in depth bands 0.8 m apart, "
                              "in alternate directions, passing each other (tracking tests)")
@@ -179,7 +186,7 @@ def scene_spec(args: argparse.Namespace, seed: int):
     import math
 
     from radarpose_ros.core.radar.mounting import Mounting
-    from radarpose_ros.core.sim.motion import MAX_MOTION_RATE, MIN_MOTION_RATE, load_clips
+    from radarpose_ros.core.sim.motion import MAX_MOTION_RATE, MAX_TURN_DEG, MAX_VARY_DEG, MIN_MOTION_RATE, load_clips
     from radarpose_ros.core.sim.scene import MAX_SUBJECTS, Room, SceneSpec, randomised_spec
 
     if not 0 <= args.subjects <= MAX_SUBJECTS:
@@ -194,8 +201,13 @@ def scene_spec(args: argparse.Namespace, seed: int):
     load_clips(motions, 1.0)  # a bad clip is one error before anything is simulated
     if args.crossing and not motions:
         raise ValueError("--crossing needs --motion clips for the people to walk")
-    if (args.motion_arms or args.motion_rate != 1.0) and not motions:
-        raise ValueError("--motion-rate and --motion-arms change --motion clips: give --motion")
+    if (args.motion_arms or args.motion_rate != 1.0 or args.motion_vary or args.motion_turn) and not motions:
+        raise ValueError("--motion-rate, --motion-arms, --motion-vary and --motion-turn change --motion clips: "
+                         "give --motion")
+    if not (math.isfinite(args.motion_vary) and 0 <= args.motion_vary <= MAX_VARY_DEG):
+        raise ValueError(f"--motion-vary must be 0 to {MAX_VARY_DEG:g} deg")
+    if not (math.isfinite(args.motion_turn) and 0 <= args.motion_turn <= MAX_TURN_DEG):
+        raise ValueError(f"--motion-turn must be 0 to {MAX_TURN_DEG:g} deg")
     if not (math.isfinite(args.motion_rate) and MIN_MOTION_RATE <= args.motion_rate <= MAX_MOTION_RATE):
         raise ValueError(f"--motion-rate must be {MIN_MOTION_RATE:g} to {MAX_MOTION_RATE:g}")
     load_clips(tuple(args.motion_arms), 1.0)
@@ -220,6 +232,10 @@ def scene_spec(args: argparse.Namespace, seed: int):
         changes["motion_rate"] = float(args.motion_rate)
     if args.motion_arms:
         changes["motion_arms"] = tuple(args.motion_arms)
+    if args.motion_vary:
+        changes["motion_vary_deg"] = float(args.motion_vary)
+    if args.motion_turn:
+        changes["motion_turn_deg"] = float(args.motion_turn)
     if args.reflector_range:
         if not (math.isfinite(args.reflector_range) and 0.3 <= args.reflector_range <= 20.0):
             raise ValueError("--reflector-range must be 0.3 to 20 m")

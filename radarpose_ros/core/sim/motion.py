@@ -45,6 +45,7 @@ STUDY_FROM_CLIP = np.array([CLIP_JOINTS.index(name) for name in JOINT_NAMES])
 HEAD_HEIGHT_FRACTION = 0.94
 MAX_CLIP_FRAMES = 1_000_000
 MIN_MOTION_RATE, MAX_MOTION_RATE = 0.25, 4.0  # playback rates of MotionClip.retimed
+MAX_VARY_DEG, MAX_TURN_DEG = 45.0, 180.0  # limits of MotionClip.varied
 MAX_JOINT_SPEED_M_S = 30.0  # a clip whose joints jump faster than this between frames is not motion capture
 
 
@@ -137,6 +138,58 @@ class MotionClip:
                 parent = joints[:, end]
         return dataclasses.replace(self, name=f"{self.name}+arms:{donor.name}", joints=joints)
 
+    def varied(self, seed: int, angle_deg: float, turn_deg: float = 0.0) -> "MotionClip":
+        """This clip with smooth random changes to its posture and heading: new motion from the same capture.
+
+        The trunk (everything above the pelvis) bends forward and back by up to 0.7 ``angle_deg``, leans
+        sideways by up to 0.35 and twists by up to 0.7 of it about the pelvis, in the torso's own axes; each
+        upper arm and forearm turns, relative to the torso, by up to ``angle_deg`` about each axis; the whole
+        body turns about the vertical through the pelvis by up to ``turn_deg`` either way, and its path turns
+        with it (a walk becomes a curve). Legs and feet are the clip's (they keep the floor contact); every
+        bone keeps its length. Each change follows a sum of three sinusoids of 0.1-0.6 Hz (clip time) with
+        random phases, drawn from ``seed``. 0 and 0 give the clip back."""
+        if not (np.isfinite(angle_deg) and 0 <= angle_deg <= MAX_VARY_DEG):
+            raise MotionClipError(f"{self.name}: a posture variation must be 0 to {MAX_VARY_DEG:g} deg, got {angle_deg}")
+        if not (np.isfinite(turn_deg) and 0 <= turn_deg <= MAX_TURN_DEG):
+            raise MotionClipError(f"{self.name}: a heading variation must be 0 to {MAX_TURN_DEG:g} deg, got {turn_deg}")
+        rng = np.random.default_rng([int(seed), 0x7A7])
+        times = np.arange(len(self.joints)) / self.fps
+        wave = _smooth_waves(rng, times, 12)  # [T, 12] in [-1, 1]
+        angle, pelvis_index = np.radians(angle_deg), CLIP_JOINTS.index("pelvis")
+        joints = self.joints.copy()
+        pelvis = joints[:, pelvis_index:pelvis_index + 1]
+        # The trunk about the pelvis, in the torso's axes (forward, left, up).
+        frames = _torso_frames(joints)
+        local = _rotations(np.stack([0.35 * wave[:, 0], 0.7 * wave[:, 1], 0.7 * wave[:, 2]], axis=1) * angle)
+        trunk = np.einsum("tij,tjk,tlk->til", frames, local, frames)
+        upper = np.array([CLIP_JOINTS.index(name) for name in _UPPER_BODY])
+        joints[:, upper] = pelvis + np.einsum("tij,tkj->tki", trunk, joints[:, upper] - pelvis)
+        # The arms relative to the (turned) torso.
+        frames = _torso_frames(joints)
+        for k, (shoulder, elbow, wrist) in enumerate(_ARMS):
+            parent = joints[:, shoulder]
+            for b, (start, end) in enumerate(((shoulder, elbow), (elbow, wrist))):
+                offset = 3 + 4 * k + 2 * b  # two waves per bone (about forward, left; about up half their difference)
+                axes = np.stack([wave[:, offset], wave[:, offset + 1], 0.5 * (wave[:, offset] - wave[:, offset + 1])],
+                                axis=1)
+                turn = np.einsum("tij,tjk,tlk->til", frames, _rotations(axes * angle), frames)
+                bone = np.einsum("tij,tj->ti", trunk, self.joints[:, end] - self.joints[:, start])
+                joints[:, end] = parent + np.einsum("tij,tj->ti", turn, bone)
+                parent = joints[:, end]
+        # The heading: every frame turned about its pelvis, the path by its steps turned the same way.
+        if turn_deg:
+            yaw = np.radians(turn_deg) * wave[:, 11]
+            c, s = np.cos(yaw), np.sin(yaw)
+            zeros, ones = np.zeros_like(c), np.ones_like(c)
+            about_z = np.stack([np.stack([c, -s, zeros], 1), np.stack([s, c, zeros], 1),
+                                np.stack([zeros, zeros, ones], 1)], axis=1)  # [T, 3, 3]
+            root = joints[:, pelvis_index].copy()
+            steps = np.diff(root, axis=0)
+            steps[:, :2] = np.einsum("tij,tj->ti", about_z[:-1, :2, :2], steps[:, :2])
+            path = np.concatenate([root[:1], root[:1] + np.cumsum(steps, axis=0)])
+            joints = path[:, None] + np.einsum("tij,tkj->tki", about_z, joints - root[:, None])
+        return dataclasses.replace(self, name=f"{self.name}+varied:{angle_deg:g}/{turn_deg:g}", joints=joints)
+
     def frames_at(self, t_s: np.ndarray) -> np.ndarray:
         """All 18 joints [len(t), 18, 3] at session times t (linear between frames)."""
         position = self.clip_time(t_s) * self.fps
@@ -157,6 +210,31 @@ class MotionClip:
 
 _ARMS = [tuple(CLIP_JOINTS.index(f"{side}_{joint}") for joint in ("shoulder", "elbow", "wrist"))
          for side in ("right", "left")]
+
+
+_UPPER_BODY = ("head", "neck", "chest", "right_shoulder", "left_shoulder", "right_elbow", "left_elbow", "right_wrist",
+               "left_wrist")
+
+
+def _smooth_waves(rng: np.random.Generator, times: np.ndarray, count: int) -> np.ndarray:
+    """[len(times), count] smooth random signals in [-1, 1]: each a sum of three sinusoids of 0.1-0.6 Hz with
+    random amplitudes and phases, scaled by the sum of its amplitudes."""
+    frequency = rng.uniform(0.1, 0.6, (count, 3))
+    phase = rng.uniform(0, 2 * np.pi, (count, 3))
+    amplitude = rng.uniform(0.3, 1.0, (count, 3))
+    waves = np.sin(2 * np.pi * frequency[None] * times[:, None, None] + phase[None])
+    return np.einsum("tck,ck->tc", waves, amplitude) / amplitude.sum(axis=1)
+
+
+def _rotations(vectors: np.ndarray) -> np.ndarray:
+    """[N, 3, 3] rotation matrices of rotation vectors [N, 3] (axis times angle, rad; Rodrigues)."""
+    angle = np.linalg.norm(vectors, axis=1)
+    axis = vectors / np.maximum(angle, 1e-12)[:, None]
+    x, y, z = axis.T
+    zeros = np.zeros_like(x)
+    cross = np.stack([np.stack([zeros, -z, y], 1), np.stack([z, zeros, -x], 1), np.stack([-y, x, zeros], 1)], 1)
+    s, c = np.sin(angle)[:, None, None], np.cos(angle)[:, None, None]
+    return np.eye(3)[None] + s * cross + (1 - c) * np.einsum("nij,njk->nik", cross, cross)
 
 
 def _torso_frames(joints: np.ndarray) -> np.ndarray:

@@ -136,6 +136,8 @@ class SceneSpec:
     crossing: bool = False  # with motions: people walk across the view in depth bands 0.8 m apart, passing
     motion_rate: float = 1.0  # with motions: every clip played this many times as fast (MotionClip.retimed)
     motion_arms: tuple[str, ...] = ()  # with motions: clip k moves its arms as clip k mod len of these does
+    motion_vary_deg: float = 0.0  # with motions: smooth random trunk and arm changes up to this (MotionClip.varied)
+    motion_turn_deg: float = 0.0  # with motions: smooth random turns of the heading and path up to this either way
     mount_height_m: float | None = None  # None: the room's radar_height_m (1 m without a room)
     mount_pitch_deg: float = 0.0
     channel_gains: tuple[complex, ...] | None = None  # per virtual channel; None: drawn (below) or none
@@ -254,6 +256,11 @@ class SimulatedScene:
         donors = load_clips(spec.motion_arms, spec.duration_s, spec.seed + 1) if spec.motion_arms else []
         if donors:
             clips = [clip.with_arms_of(donors[k % len(donors)]) for k, clip in enumerate(clips)]
+        if (spec.motion_vary_deg or spec.motion_turn_deg) and not clips:
+            raise ValueError("motion_vary_deg and motion_turn_deg change motion clips: give motions")
+        if spec.motion_vary_deg or spec.motion_turn_deg:
+            clips = [clip.varied(spec.seed + k, spec.motion_vary_deg, spec.motion_turn_deg)
+                     for k, clip in enumerate(clips)]
         if spec.motion_rate != 1.0:
             clips = [clip.retimed(spec.motion_rate) for clip in clips]
         if spec.crossing and not clips:
