@@ -159,6 +159,72 @@ def test_a_clip_with_another_clips_arms_keeps_its_trunk_legs_and_bones(clips_dir
     np.testing.assert_allclose(walk.with_arms_of(walk).joints, walk.joints, atol=1e-12)
 
 
+def _angle_deg(a, b):
+    cos = np.sum(a * b, axis=-1) / (np.linalg.norm(a, axis=-1) * np.linalg.norm(b, axis=-1))
+    return np.degrees(np.arccos(np.clip(cos, -1, 1)))
+
+
+def test_a_varied_clip_changes_trunk_and_arms_within_bounds_and_keeps_legs_and_bones(clips_dir):
+    walk = MotionClip.load(clips_dir / "cmu_05_01_retarget.npz")
+    np.testing.assert_allclose(walk.varied(4, 0.0, 0.0).joints, walk.joints, atol=1e-12)
+    varied = walk.varied(4, 30.0)
+    j = {name: k for k, name in enumerate(CLIP_JOINTS)}
+    legs = [j[f"{side}_{part}"] for side in ("right", "left") for part in ("hip", "knee", "ankle", "toe")]
+    np.testing.assert_array_equal(varied.joints[:, legs + [j["pelvis"]]], walk.joints[:, legs + [j["pelvis"]]])
+    bones = [("pelvis", "chest"), ("chest", "neck"), ("neck", "head"), ("neck", "right_shoulder")] + [
+        (f"{side}_{a}", f"{side}_{b}") for side in ("right", "left") for a, b in (("shoulder", "elbow"), ("elbow", "wrist"))]
+    for a, b in bones:
+        np.testing.assert_allclose(np.linalg.norm(varied.joints[:, j[b]] - varied.joints[:, j[a]], axis=1),
+                                   np.linalg.norm(walk.joints[:, j[b]] - walk.joints[:, j[a]], axis=1), atol=1e-9)
+    # The trunk turns about the pelvis by at most sqrt(0.35^2 + 0.7^2 + 0.7^2) of 30 deg, and does turn.
+    trunk = _angle_deg(varied.joints[:, j["neck"]] - varied.joints[:, j["pelvis"]],
+                       walk.joints[:, j["neck"]] - walk.joints[:, j["pelvis"]])
+    assert 5.0 < trunk.max() <= np.sqrt(0.35 ** 2 + 2 * 0.7 ** 2) * 30 + 1e-6
+    # Each arm bone turns by at most sqrt(3) x 30 deg more than the trunk did, and the wrists move.
+    for side in ("right", "left"):
+        for a, b in (("shoulder", "elbow"), ("elbow", "wrist")):
+            bone = _angle_deg(varied.joints[:, j[f"{side}_{b}"]] - varied.joints[:, j[f"{side}_{a}"]],
+                              walk.joints[:, j[f"{side}_{b}"]] - walk.joints[:, j[f"{side}_{a}"]])
+            assert bone.max() <= trunk.max() + np.sqrt(3) * 30 + 1e-6
+    assert np.linalg.norm(varied.joints[:, j["right_wrist"]] - walk.joints[:, j["right_wrist"]], axis=1).max() > 0.15
+    # The same seed gives the same clip, another seed another.
+    np.testing.assert_array_equal(walk.varied(4, 30.0).joints, varied.joints)
+    assert np.abs(walk.varied(5, 30.0).joints - varied.joints).max() > 0.05
+    with pytest.raises(MotionClipError, match="posture variation must be 0 to 45 deg"):
+        walk.varied(4, 60.0)
+    with pytest.raises(MotionClipError, match="heading variation must be 0 to 180 deg"):
+        walk.varied(4, 0.0, float("nan"))
+
+
+def test_a_turned_clip_keeps_each_posture_and_each_step_and_turns_its_path(clips_dir):
+    walk = MotionClip.load(clips_dir / "cmu_05_01_retarget.npz")
+    turned = walk.varied(7, 0.0, 90.0)
+    pelvis = CLIP_JOINTS.index("pelvis")
+    # Every frame is the clip's posture turned about the vertical: all distances between joints, every height.
+    pairs = np.linalg.norm(walk.joints[:, :, None] - walk.joints[:, None], axis=3)
+    np.testing.assert_allclose(np.linalg.norm(turned.joints[:, :, None] - turned.joints[:, None], axis=3), pairs,
+                               atol=1e-9)
+    np.testing.assert_allclose(turned.joints[..., 2], walk.joints[..., 2], atol=1e-12)
+    # The pelvis takes the same steps, turned: a straight walk becomes a curve.
+    steps = np.linalg.norm(np.diff(turned.joints[:, pelvis], axis=0), axis=1)
+    np.testing.assert_allclose(steps, np.linalg.norm(np.diff(walk.joints[:, pelvis], axis=0), axis=1), atol=1e-9)
+    left, right = CLIP_JOINTS.index("left_hip"), CLIP_JOINTS.index("right_hip")
+    heading = _angle_deg(turned.joints[:, left] - turned.joints[:, right], walk.joints[:, left] - walk.joints[:, right])
+    assert 20.0 < heading.max() <= 90.0 + 1e-6
+
+
+def test_a_varied_clip_drives_the_person_in_the_scene(config, clips_dir):
+    path = str(clips_dir / "cmu_07_01.npz")
+    scene = SimulatedScene(config, SceneSpec(duration_s=2.0, seed=5, motions=(path,), motion_vary_deg=20.0,
+                                             motion_turn_deg=45.0))
+    person = scene.people[0]
+    assert person.clip.name.endswith("+varied:20/45")
+    expected = MotionClip.load(path).varied(5, 20.0, 45.0)
+    np.testing.assert_allclose(person.clip.joints, expected.joints[:len(person.clip.joints)], atol=1e-12)
+    with pytest.raises(ValueError, match="change motion clips: give motions"):
+        SimulatedScene(config, SceneSpec(duration_s=2.0, seed=5, motion_vary_deg=20.0))
+
+
 def test_a_retimed_clip_plays_the_same_postures_faster_in_the_scene(config, clips_dir):
     path = str(clips_dir / "cmu_07_01.npz")
     normal = SimulatedScene(config, SceneSpec(duration_s=4.0, seed=5, motions=(path,)))
