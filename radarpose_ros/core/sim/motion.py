@@ -147,7 +147,7 @@ class MotionClip:
         body turns about the vertical through the pelvis by up to ``turn_deg`` either way, and its path turns
         with it (a walk becomes a curve). Legs and feet are the clip's (they keep the floor contact); every
         bone keeps its length. Each change follows a sum of three sinusoids of 0.1-0.6 Hz (clip time) with
-        random phases, drawn from ``seed``. 0 and 0 give the clip back."""
+        random amplitudes and phases, drawn from ``seed``. 0 and 0 give the clip back."""
         if not (np.isfinite(angle_deg) and 0 <= angle_deg <= MAX_VARY_DEG):
             raise MotionClipError(f"{self.name}: a posture variation must be 0 to {MAX_VARY_DEG:g} deg, got {angle_deg}")
         if not (np.isfinite(turn_deg) and 0 <= turn_deg <= MAX_TURN_DEG):
@@ -172,9 +172,9 @@ class MotionClip:
                 offset = 3 + 4 * k + 2 * b  # two waves per bone (about forward, left; about up half their difference)
                 axes = np.stack([wave[:, offset], wave[:, offset + 1], 0.5 * (wave[:, offset] - wave[:, offset + 1])],
                                 axis=1)
-                turn = np.einsum("tij,tjk,tlk->til", frames, _rotations(axes * angle), frames)
+                rotation = np.einsum("tij,tjk,tlk->til", frames, _rotations(axes * angle), frames)
                 bone = np.einsum("tij,tj->ti", trunk, self.joints[:, end] - self.joints[:, start])
-                joints[:, end] = parent + np.einsum("tij,tj->ti", turn, bone)
+                joints[:, end] = parent + np.einsum("tij,tj->ti", rotation, bone)
                 parent = joints[:, end]
         # The heading: every frame turned about its pelvis, the path by its steps turned the same way.
         if turn_deg:
