@@ -117,8 +117,8 @@ def test_run_refuses_a_bad_parameter_file(tmp_path):
 
 def _start_demo(tmp_path):
     """`radarpose demo` in its own session (signals to it do not reach pytest); (process, the pids of its
-    children, its output so far: a list that a thread keeps filling) once clouds flow through the whole
-    graph (adc_monitor reports them: the recorder, which listens too, has some by then)."""
+    children, its output so far: a list that a thread keeps filling) once clouds and skeletons flow through
+    the whole graph (adc_monitor reports them: the recorder, which listens too, has some by then)."""
     import threading
     import time
 
@@ -128,7 +128,9 @@ def _start_demo(tmp_path):
     lines: list[str] = []
     threading.Thread(target=lambda: lines.extend(process.stdout), daemon=True).start()
     deadline = time.monotonic() + 90
-    report = re.compile(r"adc_monitor\]:\s+[\d.]+ frames/s.*[1-9]\d* points")
+    # Clouds and skeletons both reach the monitor (its snapshot PNG needs a skeleton; under load the first
+    # clouds can come well before the first skeleton).
+    report = re.compile(r"adc_monitor\]:\s+[\d.]+ frames/s.*[1-9]\d* points.*skeletons/s")
     while time.monotonic() < deadline and not any(report.search(line) for line in lines):
         time.sleep(0.2)
     time.sleep(1.0)  # a second more of clouds for the recorder
