@@ -22,6 +22,7 @@ import dataclasses
 from pathlib import Path
 
 import numpy as np
+from scipy.spatial.transform import Rotation
 
 from radarpose_ros.core.errors import RadarposeError
 from radarpose_ros.core.npz import NpzError, read_npz
@@ -160,7 +161,7 @@ class MotionClip:
         pelvis = joints[:, pelvis_index:pelvis_index + 1]
         # The trunk about the pelvis, in the torso's axes (forward, left, up).
         frames = _torso_frames(joints)
-        local = _rotations(np.stack([0.35 * wave[:, 0], 0.7 * wave[:, 1], 0.7 * wave[:, 2]], axis=1) * angle)
+        local = Rotation.from_rotvec(wave[:, :3] * np.array([0.35, 0.7, 0.7]) * angle).as_matrix()
         trunk = np.einsum("tij,tjk,tlk->til", frames, local, frames)
         upper = np.array([CLIP_JOINTS.index(name) for name in _UPPER_BODY])
         joints[:, upper] = pelvis + np.einsum("tij,tkj->tki", trunk, joints[:, upper] - pelvis)
@@ -172,17 +173,13 @@ class MotionClip:
                 offset = 3 + 4 * k + 2 * b  # two waves per bone (about forward, left; about up half their difference)
                 axes = np.stack([wave[:, offset], wave[:, offset + 1], 0.5 * (wave[:, offset] - wave[:, offset + 1])],
                                 axis=1)
-                rotation = np.einsum("tij,tjk,tlk->til", frames, _rotations(axes * angle), frames)
+                rotation = np.einsum("tij,tjk,tlk->til", frames, Rotation.from_rotvec(axes * angle).as_matrix(), frames)
                 bone = np.einsum("tij,tj->ti", trunk, self.joints[:, end] - self.joints[:, start])
                 joints[:, end] = parent + np.einsum("tij,tj->ti", rotation, bone)
                 parent = joints[:, end]
         # The heading: every frame turned about its pelvis, the path by its steps turned the same way.
         if turn_deg:
-            yaw = np.radians(turn_deg) * wave[:, 11]
-            c, s = np.cos(yaw), np.sin(yaw)
-            zeros, ones = np.zeros_like(c), np.ones_like(c)
-            about_z = np.stack([np.stack([c, -s, zeros], 1), np.stack([s, c, zeros], 1),
-                                np.stack([zeros, zeros, ones], 1)], axis=1)  # [T, 3, 3]
+            about_z = Rotation.from_euler("z", np.radians(turn_deg) * wave[:, 11:]).as_matrix()  # [T, 3, 3]
             root = joints[:, pelvis_index].copy()
             steps = np.diff(root, axis=0)
             steps[:, :2] = np.einsum("tij,tj->ti", about_z[:-1, :2, :2], steps[:, :2])
@@ -224,17 +221,6 @@ def _smooth_waves(rng: np.random.Generator, times: np.ndarray, count: int) -> np
     amplitude = rng.uniform(0.3, 1.0, (count, 3))
     waves = np.sin(2 * np.pi * frequency[None] * times[:, None, None] + phase[None])
     return np.einsum("tck,ck->tc", waves, amplitude) / amplitude.sum(axis=1)
-
-
-def _rotations(vectors: np.ndarray) -> np.ndarray:
-    """[N, 3, 3] rotation matrices of rotation vectors [N, 3] (axis times angle, rad; Rodrigues)."""
-    angle = np.linalg.norm(vectors, axis=1)
-    axis = vectors / np.maximum(angle, 1e-12)[:, None]
-    x, y, z = axis.T
-    zeros = np.zeros_like(x)
-    cross = np.stack([np.stack([zeros, -z, y], 1), np.stack([z, zeros, -x], 1), np.stack([-y, x, zeros], 1)], 1)
-    s, c = np.sin(angle)[:, None, None], np.cos(angle)[:, None, None]
-    return np.eye(3)[None] + s * cross + (1 - c) * np.einsum("nij,njk->nik", cross, cross)
 
 
 def _torso_frames(joints: np.ndarray) -> np.ndarray:

@@ -256,9 +256,9 @@ class SimulatedScene:
         donors = load_clips(spec.motion_arms, spec.duration_s, spec.seed + 1) if spec.motion_arms else []
         if donors:
             clips = [clip.with_arms_of(donors[k % len(donors)]) for k, clip in enumerate(clips)]
-        if (spec.motion_vary_deg or spec.motion_turn_deg) and not clips:
-            raise ValueError("motion_vary_deg and motion_turn_deg change motion clips: give motions")
         if spec.motion_vary_deg or spec.motion_turn_deg:
+            if not clips:
+                raise ValueError("motion_vary_deg and motion_turn_deg change motion clips: give motions")
             clips = [clip.varied(spec.seed + k, spec.motion_vary_deg, spec.motion_turn_deg)
                      for k, clip in enumerate(clips)]
         if spec.motion_rate != 1.0:
