@@ -17,7 +17,7 @@ def test_demo_streams_frames_through_the_graph():
     rate, frames, lost, incomplete, range_m = reports[-1]
     # It streams (the frame rate itself is benchmarks/bench_graph.py's: on a loaded 2-core machine it dips below 20).
     assert int(frames) >= 60 and float(rate) >= 5.0, output
-    assert lost == "0" and incomplete == "0"
+    assert lost == "0" and incomplete == "0", output  # the ingest's and the card's lines say where
     assert "DCA1000 FPGA 2.8 configured" in output
     # The simulated person stands 1.6-3.2 m in front of the radar: so do the strongest echo and the cloud.
     assert 1.4 < float(range_m) < 3.4, output
