@@ -1,6 +1,7 @@
 """Training to ONNX, loading with its metadata, refusing models that do not fit."""
 from __future__ import annotations
 
+import dataclasses
 import json
 
 import numpy as np
@@ -255,6 +256,39 @@ def test_an_old_dataset_file_loads_as_point_maps(mars_dataset, tmp_path):
         Dataset.concatenate([old, Dataset(np.zeros((2, 3, 32, 64), np.float32), old.joints[:2], old.valid[:2],
                                           old.groups[:2], old.stamps_ns[:2], old.labels[:2],
                                           ("count", "intensity", "velocity"), "views")])
+
+
+def test_combined_datasets_keep_every_sample_and_release_their_parts(mars_dataset):
+    """concatenate: the parts' samples in order, string labels widened to the longest; the list is emptied
+    (its parts are released as they are copied); no parts is one clear error."""
+    a, b = mars_dataset.subset(np.arange(40)), mars_dataset.subset(np.arange(40, 100))
+    b = dataclasses.replace(b, labels=np.array(["a much longer label"] * len(b)),
+                            origins=np.full((len(b), 3), 0.25, np.float32))
+    expected = {name: np.concatenate([getattr(a, name), getattr(b, name)]) for name in Dataset.ARRAYS}
+    parts = [a, b]
+    combined = Dataset.concatenate(parts)
+    assert parts == [] and len(combined) == 100 and combined.channels == a.channels
+    for name in Dataset.ARRAYS:
+        np.testing.assert_array_equal(getattr(combined, name), expected[name])
+        assert getattr(combined, name).dtype == expected[name].dtype
+    with pytest.raises(ValueError, match="no datasets"):
+        Dataset.concatenate([])
+
+
+def test_training_inputs_are_normalised_per_batch_and_leave_the_dataset_alone(mars_bag):
+    """InputAssembler holds no normalised copy of the dataset: each call normalises the samples asked for,
+    (x - mean) / std as inference does, and the dataset's own features stay raw."""
+    from radarpose_ros.training.train import InputAssembler
+
+    data = dataset_from_bag(mars_bag, FeatureSpec.views(), window=3).subset(np.arange(60))
+    raw = data.features.copy()
+    rng = np.random.default_rng(2)
+    mean, std = rng.random(3) * 0.1, 0.5 + rng.random(3)
+    assemble = InputAssembler(data, mean, std, (), 0.0)
+    assert assemble.features is data.features
+    for idx in (np.array([5, 2, 59]), np.arange(10, 20)):
+        np.testing.assert_allclose(assemble(idx), normalise(raw[idx], mean, std), rtol=1e-6, atol=1e-6)
+    np.testing.assert_array_equal(data.features, raw)
 
 
 def test_mirror_augmentation_is_the_mirrored_cloud():

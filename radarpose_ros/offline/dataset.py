@@ -110,14 +110,31 @@ class Dataset:
         index = [self.channels.index(c) for c in channels]
         return dataclasses.replace(self, features=np.ascontiguousarray(self.features[:, index]), channels=channels)
 
+    ARRAYS = ("features", "joints", "valid", "groups", "stamps_ns", "labels", "origins")
+
     @classmethod
     def concatenate(cls, parts: list["Dataset"]) -> "Dataset":
+        """The parts as one dataset, in order. The list is emptied as its parts are copied, so that each
+        part's arrays are released once copied (when nothing else holds them): combining hundreds of
+        sessions needs about one copy of them in memory, not two."""
         kinds = {(p.kind, p.channels, p.features.shape[1:]) for p in parts}
         if len(kinds) > 1:
             raise ValueError(f"datasets of different features cannot be combined: {sorted(map(str, kinds))}")
-        return cls(*(np.concatenate([getattr(p, f) for p in parts]) for f in
-                     ("features", "joints", "valid", "groups", "stamps_ns", "labels")), parts[0].channels,
-                   parts[0].kind, np.concatenate([p.origins for p in parts]))
+        if not parts:
+            raise ValueError("no datasets to combine")
+        total = sum(len(p) for p in parts)
+        channels, kind = parts[0].channels, parts[0].kind
+        # np.empty's pages are only taken as they are written: memory grows as each part is copied in
+        combined = {name: np.empty((total,) + getattr(parts[0], name).shape[1:],
+                                   np.result_type(*(getattr(p, name) for p in parts))) for name in cls.ARRAYS}
+        start = 0
+        while parts:
+            part = parts.pop(0)
+            for name, array in combined.items():
+                array[start:start + len(part)] = getattr(part, name)
+            start += len(part)
+        del part
+        return cls(*(combined[name] for name in cls.ARRAYS[:6]), channels, kind, combined["origins"])
 
 
 def dataset_path(path: str | Path) -> Path:

@@ -375,39 +375,31 @@ def train_model(dataset: Dataset, train_idx: np.ndarray, val_idx: np.ndarray, pa
     return model.to(memory_format=torch.contiguous_format), mean.astype(np.float32), std.astype(np.float32), history
 
 
-def normalised_inputs(dataset: Dataset, idx: np.ndarray, mean: np.ndarray, std: np.ndarray,
-                      extra_channels: tuple[str, ...]) -> tuple[np.ndarray, np.ndarray]:
-    """(the samples ``idx``' stored features, normalised: one float32 copy, normalised in place, as a large
-    dataset does not fit several times; their origin-derived channels [n, k], normalised).
-    ``mean`` and ``std`` cover the stored channels, then the derived ones."""
-    stored = dataset.features.shape[1]
-    features = np.asarray(dataset.features[idx], dtype=np.float32)
-    features -= mean[:stored].astype(np.float32)[None, :, None, None]
-    features /= std[:stored].astype(np.float32)[None, :, None, None]
-    constants = (origin_channels(dataset.origins[idx], extra_channels) - mean[stored:]) / std[stored:]
-    return features, constants.astype(np.float32)
-
-
 class InputAssembler:
-    """The network's normalised inputs [n, C, H, W] of any samples of a dataset: the stored features normalised
-    once for all samples (one float32 copy), then per call the derived channels and, with ``context_s``, the
-    earlier window's channels (core.pose.features.stack_context, as inference stacks them)."""
+    """The network's normalised inputs [n, C, H, W] of any samples of a dataset, assembled per call: the
+    samples' stored features normalised (a copy of those samples only: a copy of every sample would double
+    the memory a large dataset needs), the derived channels and, with ``context_s``, the earlier window's
+    channels (core.pose.features.stack_context, as inference stacks them)."""
 
     def __init__(self, dataset: Dataset, mean: np.ndarray, std: np.ndarray, extra_channels: tuple[str, ...],
                  context_s: float = 0.0):
         self.extra_channels = extra_channels
-        self.features, _ = normalised_inputs(dataset, np.arange(len(dataset)), mean, std, ())
+        self.features = dataset.features
         stored = dataset.features.shape[1]
+        self.stored_mean = mean[:stored].astype(np.float32)[None, :, None, None]
+        self.stored_std = std[:stored].astype(np.float32)[None, :, None, None]
         self.origins = dataset.origins
         self.mean, self.std = mean[stored:], std[stored:]
         self.empty = empty_cells(mean, std)
         self.earlier = dataset.earlier_windows(context_s)
 
     def _own(self, idx: np.ndarray) -> np.ndarray:
-        constants = ((origin_channels(self.origins[idx], self.extra_channels) - self.mean) / self.std)
-        x = self.features[idx]
+        x = self.features[idx].astype(np.float32)  # idx: an index array, so this is always a copy
+        x -= self.stored_mean
+        x /= self.stored_std
         if not self.extra_channels:
             return x
+        constants = ((origin_channels(self.origins[idx], self.extra_channels) - self.mean) / self.std)
         n, _, rows, columns = x.shape
         planes = np.broadcast_to(constants.astype(np.float32)[:, :, None, None], (n, len(self.extra_channels), rows,
                                                                                    columns))
@@ -615,7 +607,6 @@ def train(dataset: Dataset, out: str | Path, params: TrainParams = TrainParams()
                                            "description": description},
                              metrics={k: report[k] and {m: report[k][m] for m in ("mpjpe_m", "mae_m", "frames")}
                                       for k in ("validation", "test")})
-    del inputs_of  # the normalised copy of every sample
     input_channels = (spec.shape[0] + len(params.extra_channels)) * (2 if params.context_s > 0 else 1)
     compaction = export_onnx(model, out, metadata, (input_channels,) + spec.shape[1:])
     report["compaction"] = dataclasses.asdict(compaction)
