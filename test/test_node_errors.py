@@ -247,11 +247,13 @@ sys.exit(spin.run_nodes([Stuck], stop_when=lambda: time.monotonic() - started > 
 def test_a_node_whose_cleanup_hangs_still_ends():
     """A node process whose shutdown never finishes (rclpy's destroy spinning with the GIL held, seen in a
     node orphaned by a killed launcher) is ended by the kernel after spin.CLEANUP_LIMIT_S, instead of
-    running on at a full core; its close() has run before."""
+    running on at a full core; its close() has run before, and before the end every thread's stack is
+    printed, so that the log says where the cleanup hung."""
     import sys
 
     started = time.monotonic()
     result = subprocess.run([sys.executable, "-c", STUCK_CLEANUP], capture_output=True, text=True, timeout=60, cwd=REPO)
     assert result.returncode == -signal.SIGALRM, result.stderr[-2000:]
     assert "closed" in result.stdout
+    assert "most recent call first" in result.stderr and "in destroy_node" in result.stderr, result.stderr[-2000:]
     assert time.monotonic() - started < 30

@@ -1,6 +1,7 @@
 """The one way a radarpose node process starts and stops (ros2/examples style)."""
 from __future__ import annotations
 
+import faulthandler
 import os
 import signal
 import sys
@@ -97,8 +98,10 @@ def _spin_nodes(factories, args, threads: int, stop_when, stop: threading.Event,
                 close()
         # What the nodes hold is out (close() above); the middleware's own cleanup below has been seen to spin
         # for good, holding the GIL, in a node orphaned by a killed launcher under load. The kernel ends the
-        # process (SIGALRM's default action, no Python needed) if it has not finished in time.
+        # process (SIGALRM's default action, no Python needed) if it has not finished in time, after printing
+        # where every thread is (faulthandler's own thread: it needs no GIL either), so that the log says what hung.
         _alarm(CLEANUP_LIMIT_S)
+        faulthandler.dump_traceback_later(max(CLEANUP_LIMIT_S - 2, CLEANUP_LIMIT_S / 2), exit=False)
         stop.set()
         if spinner is not None:
             # The spinner ends its own loop; only then is the executor shut down,
@@ -110,6 +113,7 @@ def _spin_nodes(factories, args, threads: int, stop_when, stop: threading.Event,
         for node in nodes:
             node.destroy_node()
         rclpy.try_shutdown()
+        faulthandler.cancel_dump_traceback_later()
         _alarm(0)
     return code
 
