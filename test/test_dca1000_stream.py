@@ -2,17 +2,23 @@
 from the address of a DCA1000, into frames; the fast path and the careful path agree."""
 from __future__ import annotations
 
+import os
+import shutil
 import socket
+import subprocess
+import sys
 import time
+from pathlib import Path
 
 import numpy as np
 import pytest
+from conftest import REPO
 from dca_stream import impaired_packets, stream_bytes
 from pcap import read_udp
 
 from radarpose_ros.core.dca1000.assembler import FrameAssembler
 from radarpose_ros.core.dca1000.protocol import MAX_PAYLOAD_BYTES, decode_data_packet, encode_data_packet, packetize
-from radarpose_ros.core.dca1000.receiver import StreamReceiver, next_wake_s
+from radarpose_ros.core.dca1000.receiver import StreamReceiver, next_wake_s, open_data_socket
 from radarpose_ros.core.dca1000.udp_batch import BatchReceiver, ipv4_word
 
 STUDY_FRAME_BYTES = 252_192
@@ -181,3 +187,22 @@ def test_next_wake_is_before_the_expected_end_of_the_frame():
     assert next_wake_s(10.009, None, 10.0, duration, period, settle, lead) == pytest.approx(10.0 + period + 0.0063)
     # never longer than one period from now, whatever the estimates say
     assert next_wake_s(10.0, None, 10.0, 5.0, period, settle, lead) == pytest.approx(10.0 + period)
+
+
+@pytest.mark.skipif(not hasattr(os, "geteuid") or os.geteuid() != 0 or not Path("/proc/sys/net/core/rmem_max").exists()
+                    or not shutil.which("setpriv"),
+                    reason="needs root on Linux (CAP_NET_ADMIN) to ask past net.core.rmem_max, and setpriv")
+def test_the_receive_buffer_asked_for_is_granted_past_the_kernel_limit_where_permitted():
+    """With CAP_NET_ADMIN the data socket gets the buffer asked for even above net.core.rmem_max (SO_RCVBUFFORCE);
+    without it (the same call as an unprivileged user) the kernel's limit, with no error: the node then says so."""
+    limit = int(Path("/proc/sys/net/core/rmem_max").read_text())
+    sock, granted = open_data_socket("127.0.0.1", 0, 2 * limit)
+    sock.close()
+    assert granted == 2 * limit
+    script = ("from radarpose_ros.core.dca1000.receiver import open_data_socket\n"
+              f"sock, granted = open_data_socket('127.0.0.1', 0, {2 * limit})\nprint(granted)")
+    unprivileged = subprocess.run(["setpriv", "--reuid=65534", "--regid=65534", "--clear-groups", "--inh-caps=-all",
+                                   sys.executable, "-c", script], capture_output=True, text=True, timeout=60,
+                                  env={**os.environ, "PYTHONPATH": str(REPO)}, cwd="/")
+    assert unprivileged.returncode == 0, unprivileged.stderr
+    assert int(unprivileged.stdout) == limit

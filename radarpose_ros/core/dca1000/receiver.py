@@ -24,7 +24,9 @@ wrong estimate costs only wake-ups or a little time.
 from __future__ import annotations
 
 import os
+import platform
 import socket
+import sys
 import time
 
 import numpy as np
@@ -44,7 +46,8 @@ def open_data_socket(host_ip: str, port: int, receive_buffer_bytes: int) -> tupl
     Raises OSError (closed socket) when it cannot bind."""
     sock = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
     try:
-        sock.setsockopt(socket.SOL_SOCKET, socket.SO_RCVBUF, receive_buffer_bytes)
+        if not _force_receive_buffer(sock, receive_buffer_bytes):
+            sock.setsockopt(socket.SOL_SOCKET, socket.SO_RCVBUF, receive_buffer_bytes)
         granted = sock.getsockopt(socket.SOL_SOCKET, socket.SO_RCVBUF) // 2  # Linux reports double
         sock.bind((host_ip, port))
     except OSError:
@@ -52,6 +55,23 @@ def open_data_socket(host_ip: str, port: int, receive_buffer_bytes: int) -> tupl
         raise
     sock.setblocking(False)
     return sock, granted
+
+
+# SO_RCVBUFFORCE (Linux's asm-generic/socket.h, which x86 and ARM use; Python's socket module does not name it)
+_SO_RCVBUFFORCE = 33 if sys.platform.startswith("linux") and platform.machine() in (
+    "x86_64", "aarch64", "arm64", "armv7l", "armv8l", "i686") else None
+
+
+def _force_receive_buffer(sock: socket.socket, size: int) -> bool:
+    """Ask for ``size`` bytes past net.core.rmem_max (SO_RCVBUFFORCE), which only a process with
+    CAP_NET_ADMIN (root, outside most containers) may do; False where it may not, or the option is unknown."""
+    if _SO_RCVBUFFORCE is None:
+        return False
+    try:
+        sock.setsockopt(socket.SOL_SOCKET, _SO_RCVBUFFORCE, size)
+    except OSError:  # EPERM without the capability
+        return False
+    return True
 
 
 def kernel_udp_drops(sock: socket.socket) -> int | None:
