@@ -322,3 +322,19 @@ def test_a_failing_receive_thread_is_one_clear_error(ros_context):
     finally:
         node.close()
         node.destroy_node()
+
+
+def test_a_fake_card_counts_the_packets_its_network_stack_refuses(study_cfg_path):
+    """Packets the fake card's sendto is refused (here: a broadcast address without SO_BROADCAST) are lost to
+    the host; they are counted with the error, so that a loss in a test run says which side it was on."""
+    from radarpose_ros.core.dca1000.fake_card import FakeDca1000
+
+    config = load_cfg(study_cfg_path)
+    fake = FakeDca1000(pattern_frame_source(config, 2.0, cycle=1), 0.05, host_ip="255.255.255.255", bind_ip="127.0.0.1",
+                       config_port=0, max_frames=2, autostart=True, keep_ledger=False).start()
+    try:
+        assert fake.wait_finished(30)
+    finally:
+        fake.close()
+    assert fake.packets_sent > 0 and fake.send_failures == fake.packets_sent, (fake.packets_sent, fake.send_failures)
+    assert "denied" in fake.last_send_error.lower(), fake.last_send_error

@@ -96,7 +96,9 @@ def _fake_dca(args: argparse.Namespace) -> int:
 
     with on_signals(interrupt_once):
         _run_fake_card(fake, args, config, period)
-        print(f"fake DCA1000: sent {fake.frames_sent} frames, {fake.packets_sent} packets", flush=True)
+        unsent = (f" ({fake.send_failures} of them refused by the network stack: {fake.last_send_error})"
+                  if fake.send_failures else "")
+        print(f"fake DCA1000: sent {fake.frames_sent} frames, {fake.packets_sent} packets{unsent}", flush=True)
         if args.print_commands:
             print("commands: " + " ".join(f"0x{code:02X}" for code in fake.commands), flush=True)
     return 0

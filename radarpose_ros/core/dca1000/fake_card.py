@@ -78,6 +78,8 @@ class FakeDca1000:
         self.commands: list[int] = []
         self.frames_sent = 0
         self.packets_sent = 0
+        self.send_failures = 0  # packets the host's stack refused (nobody listening, no buffer space): lost
+        self.last_send_error = ""
         self._rng = np.random.default_rng(self.impairments.seed)
         self._config = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
         self._config.bind((bind_ip, config_port))
@@ -204,8 +206,9 @@ class FakeDca1000:
                     seq, count, chunk = packets[i]
                     try:
                         self._data.sendto(encode_data_packet(seq, count, chunk), self.host_data_address)
-                    except OSError:
-                        pass  # nobody listening yet (ICMP port unreachable); the card does not care either
+                    except OSError as error:  # the card does not care either; counted, so that a loss is explained
+                        self.send_failures += 1
+                        self.last_send_error = error.strerror or str(error)
                     self.packets_sent += 1
                     if self.keep_ledger:
                         self.ledger.append((stream, count, len(chunk)))
