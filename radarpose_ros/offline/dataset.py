@@ -110,7 +110,7 @@ class Dataset:
         index = [self.channels.index(c) for c in channels]
         return dataclasses.replace(self, features=np.ascontiguousarray(self.features[:, index]), channels=channels)
 
-    ARRAYS = ("features", "joints", "valid", "groups", "stamps_ns", "labels", "origins")
+    ARRAYS = REQUIRED[:6] + ("origins",)  # the per-sample arrays
 
     @classmethod
     def concatenate(cls, parts: list["Dataset"]) -> "Dataset":
@@ -134,7 +134,7 @@ class Dataset:
                 array[start:start + len(part)] = getattr(part, name)
             start += len(part)
         del part
-        return cls(*(combined[name] for name in cls.ARRAYS[:6]), channels, kind, combined["origins"])
+        return cls(**combined, channels=channels, kind=kind)
 
 
 def dataset_path(path: str | Path) -> Path:

@@ -33,6 +33,7 @@ from radarpose_ros.core.pose.features import (
     VIEW_Z_RANGE,
     empty_cells,
     mirror_signs,
+    normalise,
     origin_channels,
     stack_earlier,
 )
@@ -386,17 +387,14 @@ class InputAssembler:
         self.extra_channels = extra_channels
         self.features = dataset.features
         stored = dataset.features.shape[1]
-        self.stored_mean = mean[:stored].astype(np.float32)[None, :, None, None]
-        self.stored_std = std[:stored].astype(np.float32)[None, :, None, None]
+        self.stored_mean, self.stored_std = mean[:stored], std[:stored]
         self.origins = dataset.origins
         self.mean, self.std = mean[stored:], std[stored:]
         self.empty = empty_cells(mean, std)
         self.earlier = dataset.earlier_windows(context_s)
 
     def _own(self, idx: np.ndarray) -> np.ndarray:
-        x = self.features[idx].astype(np.float32)  # idx: an index array, so this is always a copy
-        x -= self.stored_mean
-        x /= self.stored_std
+        x = normalise(self.features[idx], self.stored_mean, self.stored_std)  # a new array: the dataset stays raw
         if not self.extra_channels:
             return x
         constants = ((origin_channels(self.origins[idx], self.extra_channels) - self.mean) / self.std)
