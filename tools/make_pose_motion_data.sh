@@ -1,6 +1,6 @@
 #!/usr/bin/env bash
 # Training sessions of config/models/pose_motion.onnx (docs/models.md, "Shipped: pose_motion.onnx").
-#   tools/make_pose_motion_data.sh OUT_DIR FIRST_SEED COUNT [mixed|varied|augmented|study|procedural|poses]
+#   tools/make_pose_motion_data.sh OUT_DIR FIRST_SEED COUNT [mixed|varied|augmented|study|procedural|poses|placed]
 # Session s (seed s, group s) is randomised (room, furniture, multipath, mounting, channel residue, noise,
 # body, clothing: core.sim.scene.randomised_spec) and drives its person by, in turn:
 #   a training motion-capture clip (never a held-out person's: benchmarks/bench_generalisation.py),
@@ -9,6 +9,8 @@
 #   heading and path by up to 45-135 deg either way (simulate --motion-vary, --motion-turn; drawn from the seed);
 # 'augmented': a training clip with another's arms (or procedural arms), played 0.7-1.4 times as fast;
 # 'study': the study's poses and arms down; 'procedural': bending, crouching or all of core.sim.procedural;
+# 'placed': poses (the study's with everyday ones, or random ones) held 1.0 m right to 1.4 m left of boresight
+#   (simulate --stand-y, drawn from the seed): people who do not stand in front of the radar;
 # 'poses' (config/models/pose_sim.onnx): in turn the study's poses with arms down (two sessions in four),
 #   everyday poses with two of the study's, random poses with sitting and the freeze.
 # 12 s each; one process per call (run two calls side by side on two cores). The views channels stored are
@@ -32,6 +34,10 @@ for ((s = first; s < first + count; s++)); do
       2) source=(--poses "neutral,t_pose,arms_forward,squat,star_leg_raised,sit,star,arms_raised") ;;
       3) source=(--poses "random,neutral,random,sit,random,freeze") ;;
     esac
+  elif [[ $mode == placed ]]; then
+    side=$(awk -v s="$s" 'BEGIN { srand(s); printf "%.2f", -1.0 + 2.4 * rand() }')
+    (( s % 2 == 0 )) && source=(--poses "$poses") || source=(--poses "random,neutral,random,sit,random,arms_forward")
+    source+=(--stand-y "$side")
   elif [[ $mode == augmented ]]; then
     # A training clip with the arms of another (or of procedural turning: arms anywhere in their ranges),
     # played 0.7-1.4 times as fast; clip, donor and rate drawn from the seed.

@@ -159,6 +159,9 @@ def add_scene_arguments(parser: argparse.ArgumentParser, duration_help: str, dur
     parser.add_argument("--motion-turn", type=float, default=0.0, metavar="DEG",
                         help=f"with --motion: turn the body and its path by smooth random amounts up to this either "
                              f"way (0-{MAX_TURN_DEG:g} deg)")
+    parser.add_argument("--stand-y", type=float, default=0.0, metavar="M",
+                        help="one person holding --poses stands this far to the side, m (radar_link y, positive to "
+                             "the radar's left; default 0: on boresight)")
     parser.add_argument("--crossing", action="store_true",
                         help="with --motion: the people (up to 3) walk across the view in depth bands 0.8 m apart, "
                              "in alternate directions, passing each other (tracking tests)")
@@ -187,7 +190,7 @@ def scene_spec(args: argparse.Namespace, seed: int):
 
     from radarpose_ros.core.radar.mounting import Mounting
     from radarpose_ros.core.sim.motion import MAX_MOTION_RATE, MAX_TURN_DEG, MAX_VARY_DEG, MIN_MOTION_RATE, load_clips
-    from radarpose_ros.core.sim.scene import MAX_SUBJECTS, Room, SceneSpec, randomised_spec
+    from radarpose_ros.core.sim.scene import MAX_STAND_Y_M, MAX_SUBJECTS, Room, SceneSpec, randomised_spec
 
     if not 0 <= args.subjects <= MAX_SUBJECTS:
         raise ValueError(f"--subjects must be 0 to {MAX_SUBJECTS}")
@@ -236,6 +239,12 @@ def scene_spec(args: argparse.Namespace, seed: int):
         changes["motion_vary_deg"] = float(args.motion_vary)
     if args.motion_turn:
         changes["motion_turn_deg"] = float(args.motion_turn)
+    if args.stand_y:
+        if not (math.isfinite(args.stand_y) and abs(args.stand_y) <= MAX_STAND_Y_M):
+            raise ValueError(f"--stand-y must be -{MAX_STAND_Y_M:g} to {MAX_STAND_Y_M:g} m")
+        if args.subjects != 1 or motions:
+            raise ValueError("--stand-y places one person holding --poses: not with --subjects or --motion")
+        changes["stand_y_m"] = float(args.stand_y)
     if args.reflector_range:
         if not (math.isfinite(args.reflector_range) and 0.3 <= args.reflector_range <= 20.0):
             raise ValueError("--reflector-range must be 0.3 to 20 m")

@@ -132,6 +132,7 @@ class SceneSpec:
     leakage: bool = True
     spacing_m: float = 0.03
     wander_m: float = 0.3  # a step of up to this (x and y) between two held poses; 0 = stand still
+    stand_y_m: float = 0.0  # one person holding poses: where they stand sideways (radar_link y, m; 0 = boresight)
     motions: tuple[str, ...] = ()  # motion-capture clips (files or folders): person k follows clip k mod len
     crossing: bool = False  # with motions: people walk across the view in depth bands 0.8 m apart, passing
     motion_rate: float = 1.0  # with motions: every clip played this many times as fast (MotionClip.retimed)
@@ -162,9 +163,13 @@ class FrameTruth:
     track_id: int
 
 
-def _placements(subjects: int, rng: np.random.Generator, floor_z: float) -> list[Placement]:
-    """People 1.5-3.5 m in front of the radar, facing it within +-20 deg, at least 0.8 m apart sideways."""
-    lateral = np.linspace(-0.9, 0.9, subjects) if subjects > 1 else np.zeros(subjects)
+MAX_STAND_Y_M = 2.0  # |SceneSpec.stand_y_m|: about 35 deg off boresight at 3 m
+
+
+def _placements(subjects: int, rng: np.random.Generator, floor_z: float, stand_y_m: float = 0.0) -> list[Placement]:
+    """People 1.5-3.5 m in front of the radar, facing along its boresight (towards -x) within +-20 deg, at
+    least 0.8 m apart sideways; one person ``stand_y_m`` to the side (within 0.15 m)."""
+    lateral = np.linspace(-0.9, 0.9, subjects) if subjects > 1 else np.full(subjects, stand_y_m)
     return [Placement(x=float(rng.uniform(1.6, 3.2)), y=float(y + rng.uniform(-0.15, 0.15)),
                       yaw=float(np.pi + np.radians(rng.uniform(-20, 20))), floor_z=floor_z) for y in lateral]
 
@@ -242,6 +247,10 @@ class SimulatedScene:
     def __init__(self, config: RadarConfig, spec: SceneSpec = SceneSpec()):
         if not 0 <= spec.subjects <= MAX_SUBJECTS:
             raise ValueError(f"subjects must be 0 to {MAX_SUBJECTS} (people stand at least 0.8 m apart)")
+        if not (np.isfinite(spec.stand_y_m) and abs(spec.stand_y_m) <= MAX_STAND_Y_M):
+            raise ValueError(f"stand_y_m must be -{MAX_STAND_Y_M:g} to {MAX_STAND_Y_M:g} m, got {spec.stand_y_m}")
+        if spec.stand_y_m and (spec.subjects != 1 or spec.motions):
+            raise ValueError("stand_y_m places one person holding poses (subjects 1, no motions)")
         self.config = config
         self.spec = spec
         self.mounting = spec.mounting
@@ -279,7 +288,7 @@ class SimulatedScene:
             seated = "sit" in spec.poses
             self.people = [SimulatedPerson(rng, spec.poses, spec.duration_s, placement, spacing_m=spec.spacing_m,
                                            wander_m=spec.wander_m if spec.subjects <= 1 and not seated else 0.0)
-                           for placement in _placements(spec.subjects, rng, floor_z)]
+                           for placement in _placements(spec.subjects, rng, floor_z, spec.stand_y_m)]
         for person, scale in zip(self.people, spec.reflectivity_scale):
             person.scale_reflectivity(scale)
         self.simulator = FmcwSimulator(config, spec.front_end, seed=spec.seed, noise=spec.noise,
