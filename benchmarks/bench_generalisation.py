@@ -9,7 +9,9 @@ truth. Categories:
 - the study's five poses; everyday poses (arms down, T, arms forward, squat, a raised leg, seated on a
   chair; not the study's);
 - the study's poses with floor multipath off and on;
-- mountings: the radar 0.6, 1.0 and 1.5 m above the floor (MOUNTINGS: the highest pitched down 10 deg).
+- mountings: the radar 0.6, 1.0 and 1.5 m above the floor (MOUNTINGS: the highest pitched down 10 deg);
+- a person holding poses 1 m to the left and 1 m to the right of boresight (SIDES; the region of interest
+  widened to y +-1.6 m for them).
 
 Every session but the multipath-off one has floor multipath and a calibrated board's residual channel
 error (3 deg, 0.3 dB rms). Each category is run for ``--people`` held-out people (new body sizes: seeds
@@ -60,6 +62,12 @@ SEEN_CLIPS = {"jump": ("cmu_01_01",), "dance": ("cmu_55_01",), "walk_stylized": 
 SEEN = "seen clip: "
 EVERYDAY_POSES = ("neutral", "t_pose", "arms_forward", "squat", "star_leg_raised", "sit")
 MOUNTINGS = {"mount 0.6 m": (0.6, 0.0), "mount 1.0 m": (1.0, 0.0), "mount 1.5 m, pitch -10": (1.5, -10.0)}
+# A person holding poses 1 m to the side of boresight (about 20 deg off at 2.4 m), with the region of interest
+# widened to y +-1.6 m (the default's y -1 to 2 m would cut a person 1 m to the right in half), as
+# docs/models.md tells users to widen it for people off to the side.
+SIDES = {"poses 1 m left": 1.0, "poses 1 m right": -1.0}
+WIDE_ROI = {"mvdr_pointcloud": {"roi_y_min": -1.6, "roi_y_max": 1.6}}
+PIPELINE = "pipeline"  # a category's pipeline parameter values (PipelineParams.from_values), not a SceneSpec field
 RESIDUAL = {"channel_phase_deg": 3.0, "channel_gain_db": 0.3}
 
 
@@ -80,14 +88,19 @@ def categories(seconds: float, seen: bool = False) -> dict[str, list[dict]]:
     for name, (height, pitch) in MOUNTINGS.items():
         out[name] = [{**base, "poses": STUDY_POSES + EVERYDAY_POSES, "mount_height_m": height,
                       "mount_pitch_deg": pitch}]
+    for name, side in SIDES.items():
+        out[name] = [{**base, "poses": STUDY_POSES + EVERYDAY_POSES, "stand_y_m": side, "wander_m": 0.0,
+                      PIPELINE: WIDE_ROI}]
     return out
 
 
-def run_session(config, spec: SceneSpec, models: dict[str, PoseModel]) -> dict[str, tuple[np.ndarray, np.ndarray]]:
-    """{model: (estimates [n, 13, 3], truths [n, 13, 3])} of one session, through the nodes' pipeline: the
-    session is simulated and its clouds made once, and every model sees the same clouds."""
+def run_session(config, spec: SceneSpec, models: dict[str, PoseModel],
+                pipeline: dict | None = None) -> dict[str, tuple[np.ndarray, np.ndarray]]:
+    """{model: (estimates [n, 13, 3], truths [n, 13, 3])} of one session, through the nodes' pipeline (with
+    the parameter values ``pipeline``, else the defaults): the session is simulated and its clouds made
+    once, and every model sees the same clouds."""
     scene = SimulatedScene(config, spec)
-    params = PipelineParams().with_mounting(scene.mounting)
+    params = PipelineParams.from_values(pipeline or {}).with_mounting(scene.mounting)
     chain = RawChain(params)
     stages = {path: PoseStage(model, params) for path, model in models.items()}
     period_ns = int(round(config.frame_period_s * 1e9))
@@ -129,8 +142,10 @@ def main() -> None:
         collected = {path: ([], []) for path in paths}
         for person in range(args.people):
             for k, spec_args in enumerate(sessions):
+                spec_args = dict(spec_args)
+                pipeline = spec_args.pop(PIPELINE, None)
                 spec = SceneSpec(seed=9000 + 100 * person + k, **spec_args)
-                for path, (est, truth) in run_session(config, spec, models).items():
+                for path, (est, truth) in run_session(config, spec, models, pipeline).items():
                     collected[path][0].append(est)
                     collected[path][1].append(truth)
         for path in paths:

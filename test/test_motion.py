@@ -246,6 +246,9 @@ def test_a_retimed_clip_plays_the_same_postures_faster_in_the_scene(config, clip
     (["--motion-rate", "1.5", "--no-motion"], "--motion-rate, --motion-arms, --motion-vary and --motion-turn change --motion clips"),
     (["--motion-vary", "60"], "--motion-vary must be 0 to 45 deg"),
     (["--motion-turn", "nan"], "--motion-turn must be 0 to 180 deg"),
+    (["--stand-y", "2.5", "--no-motion"], "--stand-y must be -2 to 2 m"),
+    (["--stand-y", "0.5"], "--stand-y places one person holding --poses: not with --subjects or --motion"),
+    (["--stand-y", "0.5", "--subjects", "2", "--no-motion"], "--stand-y places one person holding --poses"),
 ])
 def test_simulate_with_bad_motion_options_says_so_in_one_line(tmp_path, clips_dir, args, message):
     motion = [] if "--no-motion" in args else ["--motion", str(clips_dir / "cmu_07_01.npz")]
@@ -288,6 +291,32 @@ def test_a_seated_person_sits_on_a_chair_in_the_room(config):
     assert 0.35 < hips < 0.65
     plain = SimulatedScene(config, SceneSpec(duration_s=2.0, seed=2, poses=("neutral",)))
     assert scene.clutter_count > plain.clutter_count  # the chair's surfaces
+
+
+def test_a_person_holding_poses_stands_to_the_side_and_the_cloud_is_there(config):
+    """stand_y_m puts one person holding poses to the side of boresight: the truth and the cloud agree."""
+    from radarpose_ros.core.dsp.pipeline import PipelineParams, RawChain
+    from radarpose_ros.core.radar.adc import raw_to_cube
+
+    centre = SimulatedScene(config, SceneSpec(duration_s=1.0, seed=6, poses=("neutral",), wander_m=0.0))
+    scene = SimulatedScene(config, SceneSpec(duration_s=1.0, seed=6, poses=("neutral",), wander_m=0.0,
+                                             stand_y_m=1.1))
+    # The same draws otherwise: 1.1 m to the side of where the same person stands by default.
+    assert scene.people[0].placement.y - centre.people[0].placement.y == pytest.approx(1.1)
+    assert scene.people[0].placement.x == centre.people[0].placement.x
+    chain = RawChain(PipelineParams.from_values({"mvdr_pointcloud": {"roi_y_min": -1.6, "roi_y_max": 1.6}}))
+    for index in range(20):
+        words, truths = scene.frame(index)
+        cloud = chain.cloud(raw_to_cube(words, config), config, index)
+    joints = truths[0].joints
+    assert 0.9 < joints[:, 1].mean() < 1.3
+    xyz = np.stack([cloud["x"], cloud["y"], cloud["z"]], axis=1)
+    assert len(xyz) > 100
+    assert np.linalg.norm(np.median(xyz, axis=0)[:2] - joints.mean(axis=0)[:2]) < 0.35
+    for bad, message in ((dict(stand_y_m=float("nan")), "stand_y_m must be -2 to 2 m"),
+                         (dict(stand_y_m=0.5, subjects=2), "stand_y_m places one person holding poses")):
+        with pytest.raises(ValueError, match=message):
+            SimulatedScene(config, SceneSpec(duration_s=1.0, seed=6, **bad))
 
 
 def test_mounting_round_trip_and_ranges():
