@@ -14,7 +14,10 @@ window and the track confirmation). A new person is only reported once they have
 the phase of their echo (core.pose.tracking, core.dsp.pointcloud ``micro_motion``), so
 ``found_once_moved_rate`` also scores each true person only from the first frame in which one of their
 joints moved at 0.5 m/s or faster (for clouds whose points do not say what moved in phase, people who
-hold their first pose from the start are not found until then).
+hold their first pose from the start are not found until then). ``--alone`` also runs every person of
+the sessions of several people on their own (``SceneSpec.only_person``: the same body, place and poses or
+path, room and noise, the others left out) and reports ``mpjpe_alone_m`` and ``alone_ratio`` (MPJPE with
+the others over MPJPE alone): what the other people cost, apart from where each person stands.
 
     PYTHONPATH=. .venv/bin/python benchmarks/bench_people.py --seconds 10 --sessions 2 --json people.json
 """
@@ -92,6 +95,8 @@ def main() -> int:
     parser.add_argument("--seconds", type=float, default=10.0)
     parser.add_argument("--sessions", type=int, default=2, help="sessions (new people) per category")
     parser.add_argument("--only", help="run only the categories whose name contains this")
+    parser.add_argument("--alone", action="store_true",
+                        help="also each person of the sessions of several people on their own (mpjpe_alone_m)")
     parser.add_argument("--json")
     args = parser.parse_args()
     config = load_cfg(REPO / "config" / "awr1843_pose.cfg", log=lambda _: None)
@@ -102,14 +107,23 @@ def main() -> int:
         if args.only and args.only not in name:
             continue
         score, moved_score = PeopleScore(), PeopleScore()
+        alone, unused = PeopleScore(), PeopleScore()
         for s in range(args.sessions):
             run_session(config, SceneSpec(seed=9500 + s, **spec), model, score, moved_score)
+            if args.alone and spec["subjects"] > 1:
+                for k in range(spec["subjects"]):
+                    run_session(config, SceneSpec(seed=9500 + s, only_person=k, **spec), model, alone, unused)
         results[name] = score.summary(config.frame_period_s)
         results[name]["found_once_moved_rate"] = moved_score.summary(config.frame_period_s)["found_rate"]
         r = results[name]
+        if args.alone and spec["subjects"] > 1:
+            r["mpjpe_alone_m"] = alone.summary(config.frame_period_s)["mpjpe_m"]
+            r["alone_ratio"] = r["mpjpe_m"] / r["mpjpe_alone_m"]
         print(f"{name:<30} found {r['found_rate'] * 100:5.1f} % (once moved {r['found_once_moved_rate'] * 100:5.1f} %)  false {r['false_people_rate'] * 100:5.1f} % of "
               f"frames  id switches {r['id_switches']} ({r['id_switches_per_min']:.1f}/min)  MPJPE "
-              f"{r['mpjpe_m'] * 100:5.1f} cm  ({r['frames']} frames)", flush=True)
+              f"{r['mpjpe_m'] * 100:5.1f} cm  ({r['frames']} frames)"
+              + (f"  alone {r['mpjpe_alone_m'] * 100:5.1f} cm (x {r['alone_ratio']:.2f})" if "alone_ratio" in r else ""),
+              flush=True)
     print(f"{time.time() - started:.0f} s")
     if args.json:
         Path(args.json).write_text(json.dumps({"model": args.model, "seconds": args.seconds,

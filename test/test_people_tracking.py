@@ -38,6 +38,25 @@ def _last_cloud(config, spec):
     return xyz, cloud["intensity"], cloud["velocity"], np.array(pelvises)
 
 
+@pytest.mark.parametrize("extra", [{"poses": ("neutral", "t_pose", "sit")},
+                                   {"motions": (str(REPO.parent / "shared" / "data" / "mocap" / "clips" / "cmu_07_01.npz"),)}])
+def test_one_person_of_several_alone_is_the_same_person_in_the_same_room(config, extra):
+    """SceneSpec.only_person: the one person of the several, with the same body, place, poses or path and
+    track id; the others are not simulated."""
+    spec = SceneSpec(duration_s=2.0, seed=7, subjects=3, multipath=True, **extra)
+    full = SimulatedScene(config, spec)
+    alone = SimulatedScene(config, dataclasses.replace(spec, only_person=2))
+    assert len(alone.people) == 1
+    for index in (0, 30, 59):
+        paths_full, truths_full = full.paths(index)
+        paths_alone, truths_alone = alone.paths(index)
+        assert [t.track_id for t in truths_alone] == [2]
+        np.testing.assert_array_equal(truths_alone[0].joints, truths_full[2].joints)
+        assert truths_alone[0].pose_label == truths_full[2].pose_label
+    with pytest.raises(ValueError, match="only_person must be one of the 3 subjects"):
+        SimulatedScene(config, dataclasses.replace(spec, only_person=3))
+
+
 @pytest.mark.parametrize("subjects, multipath, seed", [(2, False, 3), (2, True, 4), (3, True, 5)])
 def test_simulated_people_are_found_where_they_stand(config, subjects, multipath, seed):
     xyz, intensity, velocity, pelvises = _last_cloud(config, SceneSpec(duration_s=1.0, seed=seed,

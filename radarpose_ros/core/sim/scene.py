@@ -146,6 +146,8 @@ class SceneSpec:
     channel_gain_db: float = 0.0  # rms of a random gain error per virtual channel
     reflectivity_scale: tuple[float, ...] = ()  # per person (clothing); missing entries 1
     reflector_range_m: float = 0.0  # > 0: a corner reflector on boresight this far away (for `radarpose calibrate`)
+    only_person: int | None = None  # of the ``subjects`` drawn, simulate only this one (the same body, place,
+    #                                 poses or path, room and noise): what the others change, by comparison
 
     @property
     def mounting(self) -> Mounting:
@@ -291,6 +293,12 @@ class SimulatedScene:
                            for placement in _placements(spec.subjects, rng, floor_z, spec.stand_y_m)]
         for person, scale in zip(self.people, spec.reflectivity_scale):
             person.scale_reflectivity(scale)
+        self._track_ids = list(range(len(self.people)))
+        if spec.only_person is not None:
+            if not 0 <= spec.only_person < spec.subjects:
+                raise ValueError(f"only_person must be one of the {spec.subjects} subjects (0 to {spec.subjects - 1})")
+            self.people = [self.people[spec.only_person]]
+            self._track_ids = [spec.only_person]
         self.simulator = FmcwSimulator(config, spec.front_end, seed=spec.seed, noise=spec.noise,
                                        leakage=spec.leakage,
                                        channel_gains=channel_gains(spec, config.num_virtual_channels))
@@ -327,7 +335,7 @@ class SimulatedScene:
         are added by the simulator) and every person's ground truth at the frame's time."""
         t = self.frame_time_s(index)
         paths, truths = [], []
-        for track, person in enumerate(self.people):
+        for track, person in zip(self._track_ids, self.people):
             scatterers, joints, label = person.state(t)
             scatterers = self._to_radar(scatterers)
             paths.append(direct_paths(scatterers, self.config, self.spec.front_end))
