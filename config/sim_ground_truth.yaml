@@ -11,3 +11,4 @@ sim_ground_truth:
     mount_pitch_deg: 0.0     # [-60, 60] its --mount-pitch
     crossing: false          # its --crossing (with motions: the people walk across, passing each other)
     randomise: false         # its --randomise
+    stand_y_m: 0.0           # [-2, 2] its --stand-y (one person holding poses, to the side of boresight)

@@ -75,11 +75,14 @@ def test_a_node_stopped_while_it_is_still_starting_exits_cleanly(stop):
     assert "Traceback" not in stderr, stderr
 
 
-def test_unknown_simulated_pose_is_one_clear_error():
-    result = subprocess.run(node_command("radarpose_ros.nodes.sim_ground_truth", "-p", "poses:=star,moonwalk"),
+@pytest.mark.parametrize("params, cause", [(["poses:=star,moonwalk"], "moonwalk"),
+                                           (["subjects:=2", "stand_y_m:=0.5"], "'stand_y_m' places one person")])
+def test_unknown_simulated_pose_is_one_clear_error(params, cause):
+    args = [a for p in params for a in ("-p", p)]
+    result = subprocess.run(node_command("radarpose_ros.nodes.sim_ground_truth", *args),
                             capture_output=True, text=True, timeout=60)
     assert result.returncode == 1
-    assert "[FATAL]" in result.stderr and "moonwalk" in result.stderr
+    assert "[FATAL]" in result.stderr and cause in result.stderr
     assert "Traceback" not in result.stderr
 
 

@@ -19,7 +19,7 @@ from visualization_msgs.msg import MarkerArray
 
 from radarpose_ros.core.sim.body import POSE_NAMES, STUDY_POSES
 from radarpose_ros.core.sim.motion import MotionClipError, load_clips
-from radarpose_ros.core.sim.scene import SceneSpec, SimulatedScene, randomised_spec
+from radarpose_ros.core.sim.scene import MAX_STAND_Y_M, SceneSpec, SimulatedScene, randomised_spec
 from radarpose_ros.ros import diagnostics
 from radarpose_ros.ros.conversions import ConversionError, radar_config_from_frame, skeleton_from_array
 from radarpose_ros.ros.guard import subscribe
@@ -55,6 +55,10 @@ class SimGroundTruthNode(Node):
         self._crossing = params.declare("crossing", False, "with motions: the people walk across the view, passing "
                                         "each other (the fake DCA1000's --crossing)")
         self._randomise = params.declare("randomise", False, "the scene drawn as `--randomise` draws it (one person)")
+        self._stand_y = params.declare("stand_y_m", 0.0, "one person holding poses stands this far to the side of "
+                                       "boresight (the fake DCA1000's --stand-y), m", range=(-MAX_STAND_Y_M, MAX_STAND_Y_M))
+        if self._stand_y and (self._subjects != 1 or self._motions):
+            raise ParameterError("parameter 'stand_y_m' places one person holding poses: subjects 1 and no motions")
         try:
             load_clips(self._motions)  # a bad clip: one error at start
         except MotionClipError as error:
@@ -101,6 +105,8 @@ class SimGroundTruthNode(Node):
             changes["mount_height_m"] = self._mount_height
         if self._mount_pitch:
             changes["mount_pitch_deg"] = self._mount_pitch
+        if self._stand_y:
+            changes["stand_y_m"] = self._stand_y
         return dataclasses.replace(spec, **changes)
 
     def _status(self):
