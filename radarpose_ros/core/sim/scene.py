@@ -169,7 +169,7 @@ MAX_STAND_Y_M = 2.0  # |SceneSpec.stand_y_m|: about 35 deg off boresight at 3 m
 
 
 def _placements(subjects: int, rng: np.random.Generator, floor_z: float, stand_y_m: float = 0.0) -> list[Placement]:
-    """People 1.5-3.5 m in front of the radar, facing along its boresight (towards -x) within +-20 deg, at
+    """People 1.6-3.2 m in front of the radar, facing back along its boresight (towards -x) within +-20 deg, at
     least 0.8 m apart sideways; one person ``stand_y_m`` to the side (within 0.15 m)."""
     lateral = np.linspace(-0.9, 0.9, subjects) if subjects > 1 else np.full(subjects, stand_y_m)
     return [Placement(x=float(rng.uniform(1.6, 3.2)), y=float(y + rng.uniform(-0.15, 0.15)),
