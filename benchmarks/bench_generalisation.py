@@ -89,8 +89,7 @@ def categories(seconds: float, seen: bool = False) -> dict[str, list[dict]]:
         out[name] = [{**base, "poses": STUDY_POSES + EVERYDAY_POSES, "mount_height_m": height,
                       "mount_pitch_deg": pitch}]
     for name, side in SIDES.items():
-        out[name] = [{**base, "poses": STUDY_POSES + EVERYDAY_POSES, "stand_y_m": side, "wander_m": 0.0,
-                      PIPELINE: WIDE_ROI}]
+        out[name] = [{**base, "poses": STUDY_POSES + EVERYDAY_POSES, "stand_y_m": side, PIPELINE: WIDE_ROI}]
     return out
 
 

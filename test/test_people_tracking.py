@@ -48,8 +48,8 @@ def test_one_person_of_several_alone_is_the_same_person_in_the_same_room(config,
     alone = SimulatedScene(config, dataclasses.replace(spec, only_person=2))
     assert len(alone.people) == 1
     for index in (0, 30, 59):
-        paths_full, truths_full = full.paths(index)
-        paths_alone, truths_alone = alone.paths(index)
+        _, truths_full = full.paths(index)
+        _, truths_alone = alone.paths(index)
         assert [t.track_id for t in truths_alone] == [2]
         np.testing.assert_array_equal(truths_alone[0].joints, truths_full[2].joints)
         assert truths_alone[0].pose_label == truths_full[2].pose_label
