@@ -180,8 +180,15 @@ def combine(models: list, mirror: bool | list[int] = False, description: str = "
     if mirrored:
         columns = graph_input.type.tensor_type.shape.dim[3].dim_value
         front = columns // 2
-        order = np.concatenate([np.arange(front)[::-1], np.arange(front, columns)]).astype(np.int64)
-        initializers += [numpy_helper.from_array(order, "mirror/columns"),
+        # The front view's columns reversed by a Slice of step -1 (onnxruntime's Gather along the last axis
+        # costs about ten times as much: 0.08 of the whole model's 0.8 ms a frame), the side view as it is.
+        far = np.iinfo(np.int64).max
+        initializers += [numpy_helper.from_array(np.array([front - 1], np.int64), "mirror/front_first"),
+                         numpy_helper.from_array(np.array([-far], np.int64), "mirror/front_past"),
+                         numpy_helper.from_array(np.array([front], np.int64), "mirror/side_first"),
+                         numpy_helper.from_array(np.array([far], np.int64), "mirror/side_past"),
+                         numpy_helper.from_array(np.array([3], np.int64), "mirror/column_axis"),
+                         numpy_helper.from_array(np.array([-1], np.int64), "mirror/reverse"),
                          numpy_helper.from_array(np.array(MIRRORED_JOINTS, np.int64), "mirror/joints"),
                          numpy_helper.from_array(np.array([[1.0, -1.0, 1.0]], np.float32), "mirror/flip_y"),
                          numpy_helper.from_array(np.array([2, -1, NUM_JOINTS, 3], np.int64), "mirror/halves"),
@@ -212,8 +219,12 @@ def combine(models: list, mirror: bool | list[int] = False, description: str = "
             continue
         # The views and their mirror image in one batch of twice the size, one pass of the network (a
         # batch of two costs less than two batches of one); then the halves apart, the mirror's turned back.
-        nodes.append(helper.make_node("Gather", [source, "mirror/columns"], [f"{prefix}/mirrored"], axis=3,
-                                      name=f"{prefix}/mirror"))
+        nodes += [helper.make_node("Slice", [source, "mirror/front_first", "mirror/front_past", "mirror/column_axis",
+                                             "mirror/reverse"], [f"{prefix}/front_reversed"], name=f"{prefix}/mirror_front"),
+                  helper.make_node("Slice", [source, "mirror/side_first", "mirror/side_past", "mirror/column_axis"],
+                                   [f"{prefix}/side"], name=f"{prefix}/side"),
+                  helper.make_node("Concat", [f"{prefix}/front_reversed", f"{prefix}/side"], [f"{prefix}/mirrored"],
+                                   axis=3, name=f"{prefix}/mirror")]
         mirrored_input = f"{prefix}/mirrored"
         signs = mirror_signs(metas[i].channels, front)
         if (signs < 0).any():
