@@ -93,13 +93,13 @@ def categories(seconds: float, seen: bool = False) -> dict[str, list[dict]]:
     return out
 
 
-def run_session(config, spec: SceneSpec, models: dict[str, PoseModel],
-                pipeline: dict | None = None) -> dict[str, tuple[np.ndarray, np.ndarray]]:
+def run_session(config, spec: SceneSpec, models: dict[str, PoseModel], pipeline: dict | None = None,
+                base: PipelineParams | None = None) -> dict[str, tuple[np.ndarray, np.ndarray]]:
     """{model: (estimates [n, 13, 3], truths [n, 13, 3])} of one session, through the nodes' pipeline (with
-    the parameter values ``pipeline``, else the defaults): the session is simulated and its clouds made
-    once, and every model sees the same clouds."""
+    the parameter values ``pipeline`` over ``base``, else the defaults): the session is simulated and its
+    clouds made once, and every model sees the same clouds."""
     scene = SimulatedScene(config, spec)
-    params = PipelineParams.from_values(pipeline or {}).with_mounting(scene.mounting)
+    params = (base or PipelineParams()).with_values(pipeline or {}).with_mounting(scene.mounting)
     chain = RawChain(params)
     stages = {path: PoseStage(model, params) for path, model in models.items()}
     period_ns = int(round(config.frame_period_s * 1e9))
@@ -123,9 +123,12 @@ def main() -> None:
     parser.add_argument("--only", action="append", help="run only categories whose name contains this")
     parser.add_argument("--seen", action="store_true", help="also clips pose_motion.onnx was trained on (SEEN_CLIPS), "
                                                              "for new people; left out of the mean and the worst")
+    parser.add_argument("--params", help="ROS parameter file (as `radarpose evaluate --params`): the pipeline's "
+                                         "values under every category's own (default: the nodes' defaults)")
     parser.add_argument("--json", help="write the results here")
     args = parser.parse_args()
     config = load_cfg(REPO / "config" / "awr1843_pose.cfg")
+    base = PipelineParams.from_file(args.params) if args.params else PipelineParams()
     wanted = {name: sessions for name, sessions in categories(args.seconds, args.seen).items()
               if not args.only or any(word in name for word in args.only)}
     clips = sorted({clip for sessions in wanted.values() for spec in sessions for clip in spec.get("motions", ())})
@@ -144,7 +147,7 @@ def main() -> None:
                 spec_args = dict(spec_args)
                 pipeline = spec_args.pop(PIPELINE, None)
                 spec = SceneSpec(seed=9000 + 100 * person + k, **spec_args)
-                for path, (est, truth) in run_session(config, spec, models, pipeline).items():
+                for path, (est, truth) in run_session(config, spec, models, pipeline, base).items():
                     collected[path][0].append(est)
                     collected[path][1].append(truth)
         for path in paths:

@@ -61,11 +61,12 @@ def categories(seconds: float) -> dict[str, list[dict]]:
     }
 
 
-def run_session(config, spec: SceneSpec, model: PoseModel, score: PeopleScore, moved_score: PeopleScore) -> None:
+def run_session(config, spec: SceneSpec, model: PoseModel, score: PeopleScore, moved_score: PeopleScore,
+                base: PipelineParams | None = None) -> None:
     """Run one session through the pipeline, scoring every frame after the warm-up into ``score``, and into
     ``moved_score`` the true people who have moved by then (with the estimates not on someone who has not)."""
     scene = SimulatedScene(config, spec)
-    params = PipelineParams.from_values({"mvdr_pointcloud": {"roi_y_min": -1.6, "roi_y_max": 1.6}})
+    params = (base or PipelineParams()).with_values({"mvdr_pointcloud": {"roi_y_min": -1.6, "roi_y_max": 1.6}})
     params = params.with_mounting(scene.mounting)
     chain, people = RawChain(params), PeopleStage(model, params)
     period_ns = int(round(config.frame_period_s * 1e9))
@@ -97,9 +98,12 @@ def main() -> int:
     parser.add_argument("--only", help="run only the categories whose name contains this")
     parser.add_argument("--alone", action="store_true",
                         help="also each person of the sessions of several people on their own (mpjpe_alone_m)")
+    parser.add_argument("--params", help="ROS parameter file (as `radarpose evaluate --params`): the pipeline's "
+                                         "values, the region of interest widened over them")
     parser.add_argument("--json")
     args = parser.parse_args()
     config = load_cfg(REPO / "config" / "awr1843_pose.cfg", log=lambda _: None)
+    base = PipelineParams.from_file(args.params) if args.params else PipelineParams()
     model = PoseModel(args.model)
     started = time.time()
     results = {}
@@ -109,10 +113,11 @@ def main() -> int:
         score, moved_score = PeopleScore(), PeopleScore()
         alone, unused = PeopleScore(), PeopleScore()
         for s in range(args.sessions):
-            run_session(config, SceneSpec(seed=9500 + s, **spec), model, score, moved_score)
+            run_session(config, SceneSpec(seed=9500 + s, **spec), model, score, moved_score, base)
             if args.alone and spec["subjects"] > 1:
                 for k in range(spec["subjects"]):
-                    run_session(config, SceneSpec(seed=9500 + s, only_person=k, **spec), model, alone, unused)
+                    run_session(config, SceneSpec(seed=9500 + s, only_person=k, **spec), model, alone, unused,
+                                base)
         results[name] = score.summary(config.frame_period_s)
         results[name]["found_once_moved_rate"] = moved_score.summary(config.frame_period_s)["found_rate"]
         r = results[name]

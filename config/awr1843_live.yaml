@@ -53,9 +53,13 @@ mvdr_pointcloud:
     elevation_limit_deg: 45.0   # [0, 90]
     diagonal_loading: 0.01      # [0, 10]
     forward_backward: true
-    angle_selection: top_k      # top_k (the study's K strongest) | peaks
+    angle_selection: lobes      # lobes (K per lobe: people side by side keep theirs) | top_k (the study's K strongest) | peaks
     angles_per_detection: 10    # [1, 64], the study's K = 10
-    peak_threshold_db: 6.0      # [0, 60]
+    peak_threshold_db: 6.0      # [0, 60] peaks: within this of the strongest
+    lobe_threshold_db: 10.0     # [0, 60] lobes: within this of the strongest
+    lobe_separation_deg: 10.0   # [1, 90] lobes: the strongest within this either side
+    lobe_dip_db: 3.0            # [0, 60] lobes: two when the spectrum dips this far between them
+    lobe_min_snr_db: 9.0        # [0, 100] lobes: weaker detections get the plain top K
     roi_x_min: 0.5              # region of interest, m (level, the floor at z = -1 whatever the mounting): the study's subspace
     roi_x_max: 4.0
     roi_y_min: -1.0

@@ -278,3 +278,55 @@ def test_batched_inverse_matches_lapack():
         r = MvdrEstimator.covariance(x, 0.01)
         np.testing.assert_allclose(batched_inverse(r), np.linalg.inv(r), rtol=0, atol=2e-4 * np.abs(np.linalg.inv(r)).max())
         np.testing.assert_allclose(batched_inverse(r) @ r, np.broadcast_to(np.eye(channels), r.shape), atol=1e-3)
+
+
+def test_lobes_give_each_of_two_reflectors_at_one_range_its_own_k_angles(config):
+    """Two reflectors in one range-Doppler cell (people side by side at one range): ``top_k`` shares
+    its K angles out between them, the stronger taking nearly all; ``lobes`` gives each the K it would
+    have alone, around its own angle; with one reflector the two selections agree exactly."""
+    def two_targets(k):
+        return (point_target_cube(config, 2.5, azimuth_rad=np.radians(-20), frame_index=k, noise_std=5)
+                + point_target_cube(config, 2.5, azimuth_rad=np.radians(15), amplitude=600.0,
+                                    frame_index=k + 1000, noise_std=5))
+
+    _, det, _ = run_chain(config, two_targets)
+    strongest = det.snapshots[np.argsort(-det.power_db)[:1]]
+    angles = {}
+    for selection in ("top_k", "lobes"):
+        estimator = MvdrEstimator(det.channel_azimuth_index, det.channel_elevation_index,
+                                  MvdrParams(selection=selection, angles_per_detection=8))
+        angles[selection] = np.degrees(np.arcsin(estimator.estimate(strongest).u))
+    near_weaker = {name: int((np.abs(a - 15) < 8).sum()) for name, a in angles.items()}
+    assert near_weaker["top_k"] <= 3, angles["top_k"]
+    assert len(angles["lobes"]) == 16 and near_weaker["lobes"] == 8, angles["lobes"]
+    assert (np.abs(angles["lobes"] + 20) < 8).sum() == 8
+    assert np.all(np.diff(angles["lobes"]) > 0)  # one detection's angles in grid order, as top_k gives them
+    # a detection under lobe_min_snr_db (a weak one, whose lobes may be noise) gets the plain top K
+    weak = estimator.estimate(strongest, np.array([MvdrParams().lobe_min_snr_db - 1.0]))
+    np.testing.assert_allclose(np.degrees(np.arcsin(weak.u)), angles["top_k"])
+
+    _, one, _ = run_chain(config, lambda k: point_target_cube(config, 2.5, azimuth_rad=np.radians(10), frame_index=k))
+    chosen = {}
+    for selection in ("top_k", "lobes"):
+        estimator = MvdrEstimator(one.channel_azimuth_index, one.channel_elevation_index,
+                                  MvdrParams(selection=selection, angles_per_detection=8))
+        found = estimator.estimate(one.snapshots[np.argsort(-one.power_db)[:1]])  # the target's own cell
+        chosen[selection] = (found.detection, found.u, found.w)
+    for a, b in zip(chosen["top_k"], chosen["lobes"]):
+        np.testing.assert_array_equal(a, b)
+
+
+def test_lobes_without_a_dip_between_them_are_one():
+    """A spectrum's ripple (no dip of lobe_dip_db between two maxima) is one lobe: K angles, not 2 K; a
+    real dip makes two. Detections with one and with several lobes in one call keep their own rows."""
+    grid = np.arange(-70, 71)
+    one_peak = np.exp(-0.5 * ((grid - 0) / 12.0) ** 2)
+    ripple = one_peak * (1 + 0.05 * np.cos(np.radians(grid) * 20))  # maxima about 18 deg apart, 0.4 dB dips
+    two = np.exp(-0.5 * ((grid + 25) / 4.0) ** 2) + 0.8 * np.exp(-0.5 * ((grid - 20) / 4.0) ** 2) + 1e-3
+    estimator = MvdrEstimator(np.arange(8), np.zeros(8, dtype=int),
+                              MvdrParams(selection="lobes", angles_per_detection=5, lobe_separation_deg=10))
+    spectrum = np.stack([ripple, two, one_peak]).astype(np.float32)
+    assert estimator._lobes(spectrum).sum(axis=1).tolist() == [1, 2, 1]
+    det, chosen = estimator._select(spectrum)
+    assert np.bincount(det).tolist() == [5, 10, 5]
+    assert sorted(grid[chosen[det == 1]]) == [-27, -26, -25, -24, -23, 18, 19, 20, 21, 22]

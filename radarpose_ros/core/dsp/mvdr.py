@@ -19,7 +19,17 @@ along +y (left) and ``w = sin(el)`` along +z (up). A virtual channel at
    (Q^H R_fb Q)^-1 v)``, the same numbers at about half the work.
 3. Angle selection per detection: the study's K highest-power grid angles, or
    the local maxima of the spectrum within ``peak_threshold_db`` of the highest
-   (at most K), the study's own recommendation (7.0.1).
+   (at most K), the study's own recommendation (7.0.1), or ``lobes``: the K
+   highest of every lobe, a lobe being a grid angle that is the spectrum's
+   highest within ``lobe_separation_deg`` either side and within
+   ``lobe_threshold_db`` of the highest, with a dip of ``lobe_dip_db`` below
+   the lower of two neighbouring lobes between them (else they are one), each
+   grid angle belonging to the nearest lobe; only for detections of
+   ``lobe_min_snr_db`` or more (a weak detection's spectrum has lobes of noise). A detection is a range-Doppler cell, and people side by side
+   at one range (and still) share their cells: with ``top_k`` their K angles are
+   shared out among them, the strongest taking most, so each has fewer points
+   than alone; with ``lobes`` each keeps the K it would have alone. A detection
+   with one lobe gets exactly the ``top_k`` angles.
 4. Elevation for each selected u, from the full array: with elevation indices
    0 and 1 only (the AWR1843BOOST), ``a^H Q a = alpha + 2 Re(gamma e^{j pi w})``
    for ``Q = R^-1``, so the MVDR elevation spectrum has its peak in closed form,
@@ -35,10 +45,11 @@ from __future__ import annotations
 import dataclasses
 
 import numpy as np
+from scipy import ndimage
 
 from radarpose_ros.core.radar.config import longest_ula
 
-SELECTIONS = ("top_k", "peaks")
+SELECTIONS = ("top_k", "peaks", "lobes")
 
 
 @dataclasses.dataclass(frozen=True)
@@ -52,9 +63,13 @@ class MvdrParams:
     # without it two coherent targets 20 degrees apart give spurious peaks at
     # +-30 degrees only 4 dB down (measured, test_dsp.py); with it, a 19 dB dip.
     forward_backward: bool = True
-    selection: str = "top_k"  # the study's K highest-power angles; or "peaks"
+    selection: str = "lobes"  # K per lobe of the spectrum; or "top_k" (the study's K highest-power angles), "peaks"
     angles_per_detection: int = 10  # K
     peak_threshold_db: float = 6.0  # "peaks": keep maxima within this of the highest
+    lobe_threshold_db: float = 10.0  # "lobes": a lobe is within this of the highest,
+    lobe_separation_deg: float = 10.0  # the highest within this either side,
+    lobe_dip_db: float = 3.0  # and the spectrum dips this far below the lower of two lobes between them
+    lobe_min_snr_db: float = 9.0  # "lobes": weaker detections (a noise-like spectrum's lobes) get the top K
 
 
 @dataclasses.dataclass
@@ -232,18 +247,13 @@ class MvdrEstimator:
         block *= -1.0 / eps
         return block
 
-    def _select(self, spectrum: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    def _select(self, spectrum: np.ndarray, snr_db: np.ndarray | None = None) -> tuple[np.ndarray, np.ndarray]:
         """(detection index, grid index) of the selected angles."""
         k = min(self.params.angles_per_detection, spectrum.shape[1])
+        if self.params.selection == "lobes":
+            return self._select_lobes(spectrum, k, snr_db)
         if self.params.selection == "top_k":
-            # The k-th highest value of each row from a (SIMD) sort, then every value at or above
-            # it: faster than argpartition row by row. Ties at the k-th value would give more.
-            kth = np.sort(spectrum, axis=1)[:, -k]
-            selected = np.flatnonzero(spectrum >= kth[:, None])  # row-major, as np.nonzero; faster
-            if len(selected) == k * spectrum.shape[0]:
-                return np.divmod(selected, spectrum.shape[1])
-            top = np.argpartition(-spectrum, k - 1, axis=1)[:, :k]
-            return np.repeat(np.arange(spectrum.shape[0]), k), top.ravel()
+            return self._top_k(spectrum, k)
         padded = np.pad(spectrum, ((0, 0), (1, 1)), constant_values=-np.inf)
         is_peak = (spectrum > padded[:, :-2]) & (spectrum >= padded[:, 2:])
         is_peak &= spectrum >= spectrum.max(axis=1, keepdims=True) * 10 ** (-self.params.peak_threshold_db / 10)
@@ -253,8 +263,79 @@ class MvdrEstimator:
         rows = np.repeat(np.arange(spectrum.shape[0]), k).reshape(-1, k)
         return rows[keep], top[keep]
 
-    def estimate(self, snapshots: np.ndarray) -> AngleEstimates:
-        """Angles of every detection; snapshots [N, M, C] complex."""
+    def _lobes(self, spectrum: np.ndarray) -> np.ndarray:
+        """[N, grid] bool: the lobes of every detection's spectrum (module docstring, step 3)."""
+        reach = max(1, int(round(self.params.lobe_separation_deg / self.params.azimuth_step_deg)))
+        highest = ndimage.maximum_filter1d(spectrum, size=2 * reach + 1, axis=1, mode="constant", cval=-np.inf)
+        floor = spectrum.max(axis=1, keepdims=True) * 10 ** (-self.params.lobe_threshold_db / 10)
+        lobes = (spectrum == highest) & (spectrum >= floor)
+        # a flat top (equal neighbours) is one lobe: its first angle
+        lobes[:, 1:] &= ~(lobes[:, :-1] & (spectrum[:, 1:] == spectrum[:, :-1]))
+        rows, cols = np.nonzero(lobes)  # row-major: each row's lobes from left to right
+        if len(rows) <= len(spectrum):
+            return lobes
+        # Two neighbouring lobes without a dip of lobe_dip_db below the lower between them are one: the
+        # lower is dropped (a noise-like spectrum's ripples, not two reflectors).
+        flat = spectrum.ravel()
+        at = rows * spectrum.shape[1] + cols
+        valley = np.minimum.reduceat(flat, at)[:-1]  # from each lobe up to the next one
+        pair = rows[1:] == rows[:-1]
+        peak = flat[at]
+        lower = np.minimum(peak[:-1], peak[1:])
+        joined = pair & (valley > lower * 10 ** (-self.params.lobe_dip_db / 10))
+        drop = np.zeros(len(at), dtype=bool)
+        drop[:-1] |= joined & (peak[:-1] < peak[1:])
+        drop[1:] |= joined & (peak[1:] <= peak[:-1])
+        lobes[rows[drop], cols[drop]] = False
+        return lobes
+
+    def _select_lobes(self, spectrum: np.ndarray, k: int,
+                      snr_db: np.ndarray | None = None) -> tuple[np.ndarray, np.ndarray]:
+        """The ``k`` highest grid angles of every lobe; the plain top ``k`` of a detection with one lobe or
+        an SNR under ``lobe_min_snr_db``."""
+        strong = slice(None) if snr_db is None else np.asarray(snr_db) >= self.params.lobe_min_snr_db
+        lobes = np.zeros(spectrum.shape, dtype=bool)
+        if np.any(strong):
+            lobes[strong] = self._lobes(spectrum[strong])
+        several = lobes.sum(axis=1) > 1
+        if not several.any():
+            return self._top_k(spectrum, k)
+        rows = np.flatnonzero(several)
+        part, marks = spectrum[rows], lobes[rows]
+        size = part.shape[1]
+        grid = np.arange(size)
+        # the nearest lobe of every grid angle: the last lobe at or before it and the first at or after
+        before = np.maximum.accumulate(np.where(marks, grid, -size), axis=1)
+        after = np.minimum.accumulate(np.where(marks, grid, 2 * size)[:, ::-1], axis=1)[:, ::-1]
+        nearest = np.where(after - grid < grid - before, after, before)
+        # one row per lobe: its detection's spectrum with every angle of another lobe at -inf, then its top k
+        lobe_row, lobe_at = np.nonzero(marks)
+        own = np.where(nearest[lobe_row] == lobe_at[:, None], part[lobe_row], -np.inf)
+        kth = np.sort(own, axis=1)[:, -min(k, size)]
+        picked_lobe, grid_multi = np.nonzero((own >= kth[:, None]) & (own > -np.inf))
+        det_multi = rows[lobe_row[picked_lobe]]
+        single = np.flatnonzero(~several)
+        det_single, grid_single = self._top_k(spectrum[single], k)
+        det = np.concatenate([single[det_single], det_multi])
+        grid_all = np.concatenate([grid_single, grid_multi])
+        by_detection = np.argsort(det * size + grid_all, kind="stable")  # row-major, as the other selections
+        return det[by_detection], grid_all[by_detection]
+
+    def _top_k(self, spectrum: np.ndarray, k: int) -> tuple[np.ndarray, np.ndarray]:
+        """(detection index, grid index) of the ``k`` highest grid angles of every detection."""
+        # The k-th highest value of each row from a (SIMD) sort, then every value at or above
+        # it: faster than argpartition row by row. Ties at the k-th value would give more.
+        kth = np.sort(spectrum, axis=1)[:, -k]
+        selected = np.flatnonzero(spectrum >= kth[:, None])  # row-major, as np.nonzero; faster
+        if len(selected) == k * spectrum.shape[0]:
+            return np.divmod(selected, spectrum.shape[1])
+        top = np.argpartition(-spectrum, k - 1, axis=1)[:, :k]
+        return np.repeat(np.arange(spectrum.shape[0]), k), top.ravel()
+
+    def estimate(self, snapshots: np.ndarray, snr_db: np.ndarray | None = None) -> AngleEstimates:
+        """Angles of every detection; snapshots [N, M, C] complex; ``snr_db`` [N] (the CFAR's), for
+        ``lobes``: a detection below ``lobe_min_snr_db`` gets the plain top K (without ``snr_db``, every
+        detection may have several lobes)."""
         snapshots = np.asarray(snapshots, dtype=np.complex64)
         if len(snapshots) == 0:
             empty = np.zeros(0)
@@ -262,7 +343,7 @@ class MvdrEstimator:
         eps = self.loading_level(snapshots, self.params.diagonal_loading)
         x = np.ascontiguousarray(snapshots.transpose(1, 2, 0))  # [M, C, N]
         spectrum = self._spectrum(x, eps)
-        det, grid = self._select(spectrum)
+        det, grid = self._select(spectrum, snr_db)
         u = self.u_grid[grid]
         w = np.zeros_like(u)
         if self.has_elevation and len(det):

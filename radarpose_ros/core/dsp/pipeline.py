@@ -123,9 +123,18 @@ MVDR_POINTCLOUD_PARAMETERS: tuple[Param, ...] = (
           range=(0.0, 10.0)),
     Param("forward_backward", _MVDR.forward_backward, "forward-backward averaging of the ULA covariance "
                                                       "(decorrelates coherent reflections)"),
-    Param("angle_selection", _MVDR.selection, "top_k (the study's K strongest angles) or peaks", choices=SELECTIONS),
+    Param("angle_selection", _MVDR.selection, "top_k (the study's K strongest angles), peaks (local maxima) or "
+                                              "lobes (the K strongest of every lobe: people side by side at one "
+                                              "range each keep their own)", choices=SELECTIONS),
     Param("angles_per_detection", _MVDR.angles_per_detection, "K", range=(1, 64)),
     Param("peak_threshold_db", _MVDR.peak_threshold_db, "peaks: within this of the strongest, dB", range=(0.0, 60.0)),
+    Param("lobe_threshold_db", _MVDR.lobe_threshold_db, "lobes: within this of the strongest, dB", range=(0.0, 60.0)),
+    Param("lobe_separation_deg", _MVDR.lobe_separation_deg, "lobes: a lobe is the strongest angle within this "
+                                                            "either side, deg", range=(1.0, 90.0)),
+    Param("lobe_dip_db", _MVDR.lobe_dip_db, "lobes: two lobes are two when the spectrum dips this far below the "
+                                            "lower between them, dB", range=(0.0, 60.0)),
+    Param("lobe_min_snr_db", _MVDR.lobe_min_snr_db, "lobes: weaker detections get the plain top K, dB",
+          range=(0.0, 100.0)),
     Param("roi_x_min", _ROI.x[0], "region of interest, x min, m (level frame of a radar 1 m above the floor: "
                                   "see mounting_height_m)", range=(-100.0, 100.0)),
     Param("roi_x_max", _ROI.x[1], "region of interest, x max, m", range=(-100.0, 100.0)),
@@ -206,6 +215,12 @@ class PipelineParams:
                              else table[name].default for name in table}
         return cls(**values)
 
+    def with_values(self, sections: dict[str, dict[str, Any]], where: str = "") -> "PipelineParams":
+        """These values, with those of ``sections`` ({stage: {name: value}}) in their place; checked as
+        ``from_values`` checks them."""
+        return self.from_values({stage: {**getattr(self, stage), **(sections.get(stage) or {})}
+                                 for stage in STAGE_PARAMETERS}, where)
+
     @classmethod
     def from_file(cls, path: str | Path) -> "PipelineParams":
         """A ROS parameter file (``node: {ros__parameters: {...}}``, as config/*.yaml and ``radarpose run
@@ -269,7 +284,9 @@ class PipelineParams:
                           azimuth_step_deg=v["azimuth_step_deg"], elevation_limit_deg=v["elevation_limit_deg"],
                           diagonal_loading=v["diagonal_loading"], forward_backward=v["forward_backward"],
                           selection=v["angle_selection"], angles_per_detection=v["angles_per_detection"],
-                          peak_threshold_db=v["peak_threshold_db"])
+                          peak_threshold_db=v["peak_threshold_db"], lobe_threshold_db=v["lobe_threshold_db"],
+                          lobe_separation_deg=v["lobe_separation_deg"],
+                          lobe_dip_db=v["lobe_dip_db"], lobe_min_snr_db=v["lobe_min_snr_db"])
         roi = RegionOfInterest(x=(v["roi_x_min"], v["roi_x_max"]), y=(v["roi_y_min"], v["roi_y_max"]),
                                z=(v["roi_z_min"], v["roi_z_max"]))
         return PointCloudBuilder(mvdr, roi, v["window_frames"], self.cloud_mounting)

@@ -212,7 +212,7 @@ class PointCloudBuilder:
             self._layout = layout
             self.window.clear()
         assert self._estimator is not None  # made for the first layout above
-        angles = self._estimator.estimate(detections.snapshots)
+        angles = self._estimator.estimate(detections.snapshots, detections.snr_db)
         micro = micro_motion(detections.snapshots, detections.velocity_m_s == 0)
         points = points_from_angles(detections.range_m[angles.detection], detections.velocity_m_s[angles.detection],
                                     angles.u, angles.w, angles.power, micro[angles.detection])
