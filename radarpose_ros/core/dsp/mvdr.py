@@ -293,9 +293,10 @@ class MvdrEstimator:
                       snr_db: np.ndarray | None = None) -> tuple[np.ndarray, np.ndarray]:
         """The ``k`` highest grid angles of every lobe; the plain top ``k`` of a detection with one lobe or
         an SNR under ``lobe_min_snr_db``."""
-        strong = slice(None) if snr_db is None else np.asarray(snr_db) >= self.params.lobe_min_snr_db
+        strong = (np.ones(len(spectrum), dtype=bool) if snr_db is None
+                  else np.asarray(snr_db) >= self.params.lobe_min_snr_db)
         lobes = np.zeros(spectrum.shape, dtype=bool)
-        if np.any(strong):
+        if strong.any():
             lobes[strong] = self._lobes(spectrum[strong])
         several = lobes.sum(axis=1) > 1
         if not several.any():
