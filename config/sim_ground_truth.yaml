@@ -12,3 +12,7 @@ sim_ground_truth:
     crossing: false          # its --crossing (with motions: the people walk across, passing each other)
     randomise: false         # its --randomise
     stand_y_m: 0.0           # [-2, 2] its --stand-y (one person holding poses, to the side of boresight)
+    motion_rate: 1.0         # [0.25, 4] its --motion-rate (with motions)
+    motion_arms: [""]        # its --motion-arms (with motions); [""] = none
+    motion_vary_deg: 0.0     # [0, 45] its --motion-vary (with motions)
+    motion_turn_deg: 0.0     # [0, 180] its --motion-turn (with motions)

@@ -390,9 +390,15 @@ def test_presets_are_unchanged_by_the_segment_lengths_option():
     assert kin.lengths is None and kin.torso_frame is None
 
 
-def test_sim_ground_truth_follows_a_clip_as_the_fake_card_does(ros_context, config, clips_dir):
-    """sim_ground_truth with the fake card's --motion and mounting: for a frame of the stream, the truth it
-    publishes is the scene's (the same clip placement, the mounting's pitch)."""
+@pytest.mark.parametrize("changes, params", [
+    (dict(mount_height_m=1.4, mount_pitch_deg=-10.0), ["mount_height_m:=1.4", "mount_pitch_deg:=-10.0"]),
+    (dict(motion_rate=1.5, motion_vary_deg=20.0, motion_turn_deg=60.0, motion_arms=("cmu_131_02",)),
+     ["motion_rate:=1.5", "motion_vary_deg:=20.0", "motion_turn_deg:=60.0", "motion_arms:=['{clips}/cmu_131_02.npz']"]),
+])
+def test_sim_ground_truth_follows_a_clip_as_the_fake_card_does(ros_context, config, clips_dir, changes, params):
+    """sim_ground_truth with the fake card's --motion and mounting, or its --motion-rate, -vary, -turn and
+    -arms: for a frame of the stream, the truth it publishes is the scene's (the same clip placement, the
+    mounting's pitch, the same retimed and varied clip)."""
     import subprocess
 
     import rclpy
@@ -406,7 +412,9 @@ def test_sim_ground_truth_follows_a_clip_as_the_fake_card_does(ros_context, conf
     from radarpose_ros.ros.qos import RELIABLE_QOS, SENSOR_QOS
 
     clip = str(clips_dir / "cmu_07_01.npz")
-    spec = SceneSpec(duration_s=5.0, seed=3, motions=(clip,), mount_height_m=1.4, mount_pitch_deg=-10.0)
+    if "motion_arms" in changes:
+        changes = {**changes, "motion_arms": tuple(str(clips_dir / f"{c}.npz") for c in changes["motion_arms"])}
+    spec = SceneSpec(duration_s=5.0, seed=3, motions=(clip,), **changes)
     scene = SimulatedScene(config, spec)
     words, truths = scene.frame(40)
     node = rclpy.create_node("truth_listener", context=ros_context)
@@ -415,9 +423,9 @@ def test_sim_ground_truth_follows_a_clip_as_the_fake_card_does(ros_context, conf
     received = []
     node.create_subscription(Skeleton, "/ground_truth/skeleton", received.append, RELIABLE_QOS)
     publisher = node.create_publisher(RadarFrame, "/radar/adc", SENSOR_QOS)
+    extra = [a for p in params for a in ("-p", p.format(clips=clips_dir))]
     process = subprocess.Popen(node_command("radarpose_ros.nodes.sim_ground_truth", "-p", "scene_seed:=3", "-p",
-                                            "scene_duration_s:=5.0", "-p", f"motions:=['{clip}']", "-p",
-                                            "mount_height_m:=1.4", "-p", "mount_pitch_deg:=-10.0"))
+                                            "scene_duration_s:=5.0", "-p", f"motions:=['{clip}']", *extra))
     try:
         assert spin_until(executor, lambda: node.count_subscribers("/radar/adc") > 0, 30.0)
         assert spin_until(executor, lambda: (publisher.publish(radar_frame_from_array(
@@ -428,6 +436,8 @@ def test_sim_ground_truth_follows_a_clip_as_the_fake_card_does(ros_context, conf
         node.destroy_node()
     joints, _ = array_from_skeleton(received[0])
     np.testing.assert_allclose(joints, truths[0].joints, atol=1e-5)
+    plain = SimulatedScene(config, SceneSpec(duration_s=5.0, seed=3, motions=(clip,))).frame(40)[1][0].joints
+    assert np.abs(joints - plain).max() > 0.05  # the parameters changed the truth
 
 
 @pytest.mark.parametrize("kind", PROCEDURAL_KINDS)

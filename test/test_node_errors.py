@@ -76,7 +76,11 @@ def test_a_node_stopped_while_it_is_still_starting_exits_cleanly(stop):
 
 
 @pytest.mark.parametrize("params, cause", [(["poses:=star,moonwalk"], "moonwalk"),
-                                           (["subjects:=2", "stand_y_m:=0.5"], "'stand_y_m' places one person")])
+                                           (["subjects:=2", "stand_y_m:=0.5"], "'stand_y_m' places one person"),
+                                           (["motion_turn_deg:=30.0"], "motion_turn_deg change the motions' clips"),
+                                           (["motions:=['procedural:turn']", "motion_arms:=['/nonexistent/a.npz']"],
+                                            "parameter 'motion_arms'"),
+                                           (["motions:=['procedural:turn']", "motion_rate:=9.0"], "motion_rate")])
 def test_unknown_simulated_pose_is_one_clear_error(params, cause):
     args = [a for p in params for a in ("-p", p)]
     result = subprocess.run(node_command("radarpose_ros.nodes.sim_ground_truth", *args),

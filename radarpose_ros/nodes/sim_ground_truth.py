@@ -18,7 +18,8 @@ from rclpy.node import Node
 from visualization_msgs.msg import MarkerArray
 
 from radarpose_ros.core.sim.body import POSE_NAMES, STUDY_POSES
-from radarpose_ros.core.sim.motion import MotionClipError, load_clips
+from radarpose_ros.core.sim.motion import (MAX_MOTION_RATE, MAX_TURN_DEG, MAX_VARY_DEG, MIN_MOTION_RATE, MotionClipError,
+                                           load_clips)
 from radarpose_ros.core.sim.scene import MAX_STAND_Y_M, SceneSpec, SimulatedScene, randomised_spec
 from radarpose_ros.ros import diagnostics
 from radarpose_ros.ros.conversions import ConversionError, radar_config_from_frame, skeleton_from_array
@@ -59,10 +60,28 @@ class SimGroundTruthNode(Node):
                                        "boresight (the fake DCA1000's --stand-y), m", range=(-MAX_STAND_Y_M, MAX_STAND_Y_M))
         if self._stand_y and (self._subjects != 1 or self._motions):
             raise ParameterError("parameter 'stand_y_m' places one person holding poses: subjects 1 and no motions")
-        try:
-            load_clips(self._motions)  # a bad clip: one error at start
-        except MotionClipError as error:
-            raise ParameterError(f"parameter 'motions': {error}") from None
+        self._motion_rate = params.declare("motion_rate", 1.0, "with motions: every clip played this many times as "
+                                           "fast (the fake DCA1000's --motion-rate)",
+                                           range=(MIN_MOTION_RATE, MAX_MOTION_RATE))
+        arms = params.declare("motion_arms", [""], "with motions: person k moves its arms as this clip k does (the "
+                              "fake DCA1000's --motion-arms); [''] = none")
+        self._motion_arms = tuple(a for a in arms if a)
+        self._motion_vary = params.declare("motion_vary_deg", 0.0, "with motions: smooth random trunk and arm "
+                                           "variation up to this (the fake DCA1000's --motion-vary), deg",
+                                           range=(0.0, MAX_VARY_DEG))
+        self._motion_turn = params.declare("motion_turn_deg", 0.0, "with motions: smooth random turns of the body "
+                                           "and its path up to this (the fake DCA1000's --motion-turn), deg",
+                                           range=(0.0, MAX_TURN_DEG))
+        changed = [name for name, value in (("motion_rate", self._motion_rate != 1.0),
+                                            ("motion_arms", self._motion_arms), ("motion_vary_deg", self._motion_vary),
+                                            ("motion_turn_deg", self._motion_turn)) if value]
+        if changed and not self._motions:
+            raise ParameterError(f"parameter(s) {', '.join(changed)} change the motions' clips: set 'motions'")
+        for name, clips in (("motions", self._motions), ("motion_arms", self._motion_arms)):
+            try:
+                load_clips(clips)  # a bad clip: one error at start
+            except MotionClipError as error:
+                raise ParameterError(f"parameter '{name}': {error}") from None
         self._scene: SimulatedScene | None = None
         self._cycle = 1
         self.published = 0
@@ -107,6 +126,14 @@ class SimGroundTruthNode(Node):
             changes["mount_pitch_deg"] = self._mount_pitch
         if self._stand_y:
             changes["stand_y_m"] = self._stand_y
+        if self._motion_rate != 1.0:
+            changes["motion_rate"] = self._motion_rate
+        if self._motion_arms:
+            changes["motion_arms"] = self._motion_arms
+        if self._motion_vary:
+            changes["motion_vary_deg"] = self._motion_vary
+        if self._motion_turn:
+            changes["motion_turn_deg"] = self._motion_turn
         return dataclasses.replace(spec, **changes)
 
     def _status(self):
