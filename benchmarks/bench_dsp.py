@@ -27,7 +27,7 @@ sys.path.insert(0, str(REPO))
 
 from radarpose_ros.core.dsp.cfar import CfarParams  # noqa: E402
 from radarpose_ros.core.dsp.detections import RangeDopplerFrontEnd  # noqa: E402
-from radarpose_ros.core.dsp.mvdr import MvdrEstimator  # noqa: E402
+from radarpose_ros.core.dsp.mvdr import SELECTIONS, MvdrEstimator, MvdrParams  # noqa: E402
 from radarpose_ros.core.dsp.pointcloud import points_from_angles  # noqa: E402
 from radarpose_ros.core.radar.adc import cube_to_raw, raw_to_cube  # noqa: E402
 from radarpose_ros.core.radar.config import load_cfg  # noqa: E402
@@ -51,7 +51,8 @@ def scene(config, frames: int, targets: int = 30, seed: int = 0) -> list[np.ndar
     return cubes
 
 
-def run_ours(config, raws, detections_wanted: int, period_s: float = 0.0) -> Iterator[dict[str, float] | None]:
+def run_ours(config, raws, detections_wanted: int, period_s: float = 0.0,
+             mvdr: MvdrParams = MvdrParams()) -> Iterator[dict[str, float] | None]:
     """The node's code path: raw_to_cube, RangeDopplerFrontEnd.process, MvdrEstimator.estimate, points.
     Yields each frame's stage times (ms; None while the snapshot history fills).
 
@@ -59,7 +60,7 @@ def run_ours(config, raws, detections_wanted: int, period_s: float = 0.0) -> Ite
     for the breakdown; "snapshots" is the rest of the front end.
     """
     front = RangeDopplerFrontEnd(config, cfar=CfarParams(max_detections=detections_wanted))
-    estimator = MvdrEstimator(front.azimuth_index, front.elevation_index)
+    estimator = MvdrEstimator(front.azimuth_index, front.elevation_index, mvdr)
     for k, raw in enumerate(raws):
         if period_s:
             time.sleep(period_s)
@@ -68,7 +69,7 @@ def run_ours(config, raws, detections_wanted: int, period_s: float = 0.0) -> Ite
         t1 = time.perf_counter()
         det = front.process(cube, k)
         t2 = time.perf_counter()
-        angles = estimator.estimate(det.snapshots)
+        angles = estimator.estimate(det.snapshots, det.snr_db)  # as mvdr_pointcloud calls it
         t3 = time.perf_counter()
         points_from_angles(det.range_m[angles.detection], det.velocity_m_s[angles.detection], angles.u, angles.w,
                            angles.power)
@@ -153,11 +154,16 @@ def main() -> None:
     parser.add_argument("--period", type=float, default=0.0,
                         help="sleep this long before each frame (0.033: as a live node idles between frames; on "
                              "a virtual machine a CPU that has idled runs the next frame several times slower)")
+    parser.add_argument("--selection", action="append", choices=SELECTIONS,
+                        help="MVDR angle selection of our chain (repeatable: one chain each, in the same turns; "
+                             f"default: {MvdrParams().selection})")
     parser.add_argument("--out", default=str(REPO / "bench_out" / "dsp.json"))
     args = parser.parse_args()
     config = load_cfg(REPO / "config" / "awr1843_pose.cfg")
     raws = scene(config, args.frames + 9)
-    chains = {"ours": run_ours(config, raws, args.detections, args.period)}
+    selections = args.selection or [MvdrParams().selection]
+    chains = {("ours" if len(selections) == 1 else f"ours ({name})"):
+              run_ours(config, raws, args.detections, args.period, MvdrParams(selection=name)) for name in selections}
     if not args.skip_openradar:
         chains["openradar"] = run_openradar(config, raws, args.detections, args.period)
     # In turns of --block frames: within a turn a chain runs warm, frame after frame, as it would alone;
@@ -176,7 +182,7 @@ def main() -> None:
         print(impl + ": " + ", ".join(f"{stage} {value:.3f}" + ("" if stage == "detections" else " ms")
                                       for stage, value in stages.items()))
     if "openradar" in summary:
-        ours, theirs = summary["ours"]["total"], summary["openradar"]
+        ours, theirs = summary[next(iter(chains))]["total"], summary["openradar"]
         print(f"ratio ours/openradar: {ours / theirs['total']:.3f} against its four stages (range, Doppler, CFAR, "
               f"Capon), {ours / theirs['total_with_decode']:.3f} against them and its LVDS decoding")
     out = Path(args.out)
