@@ -125,21 +125,15 @@ class SimGroundTruthNode(Node):
         else:
             spec = SceneSpec(duration_s=self._duration, seed=self._seed, subjects=self._subjects, poses=self._poses,
                              motions=self._motions, crossing=self._crossing and bool(self._motions))
-        changes = {"room": None, "noise": False, "leakage": False}
-        if self._mount_height:
-            changes["mount_height_m"] = self._mount_height
-        if self._mount_pitch:
-            changes["mount_pitch_deg"] = self._mount_pitch
-        if self._stand_y:
-            changes["stand_y_m"] = self._stand_y
-        if self._motion_rate != 1.0:
-            changes["motion_rate"] = self._motion_rate
-        if self._motion_arms:
-            changes["motion_arms"] = self._motion_arms
-        if self._motion_vary:
-            changes["motion_vary_deg"] = self._motion_vary
-        if self._motion_turn:
-            changes["motion_turn_deg"] = self._motion_turn
+        changes: dict = {"room": None, "noise": False, "leakage": False}
+        # a parameter at its default leaves the scene's own value (a randomised mounting, say)
+        for field, value, default in (("mount_height_m", self._mount_height, 0.0),
+                                      ("mount_pitch_deg", self._mount_pitch, 0.0), ("stand_y_m", self._stand_y, 0.0),
+                                      ("motion_rate", self._motion_rate, 1.0), ("motion_arms", self._motion_arms, ()),
+                                      ("motion_vary_deg", self._motion_vary, 0.0),
+                                      ("motion_turn_deg", self._motion_turn, 0.0)):
+            if value != default:
+                changes[field] = value
         return dataclasses.replace(spec, **changes)
 
     def _status(self):
