@@ -57,6 +57,34 @@ def test_one_person_of_several_alone_is_the_same_person_in_the_same_room(config,
         SimulatedScene(config, dataclasses.replace(spec, only_person=3))
 
 
+def _cloud_points(config, spec, selection):
+    """Median points of the windowed cloud (frames 10-19) with that angle selection, the region widened."""
+    scene = SimulatedScene(config, spec)
+    params = PipelineParams.from_values({"mvdr_pointcloud": {"roi_y_min": -1.6, "roi_y_max": 1.6,
+                                                             "angle_selection": selection}})
+    chain = RawChain(params.with_mounting(scene.mounting))
+    counts = []
+    for k in range(20):
+        words, _ = scene.frame(k)
+        counts.append(len(chain.cloud(raw_to_cube(words, config), config, k)))
+    return float(np.median(counts[10:]))
+
+
+def test_three_people_side_by_side_keep_their_points_with_lobes(config):
+    """Three people holding poses side by side at one range share their range-Doppler cells: the study's
+    top_k angle selection shares each cell's K angles out among them, lobes gives each lobe its own K (core.dsp.mvdr),
+    and each person alone gets (within 2 %) the same cloud either way. The first 3-person session of
+    benchmarks/bench_people.py (seed 9500: the three at 2.6-2.7 m, 0.9 m apart)."""
+    spec = SceneSpec(duration_s=1.0, seed=9500, subjects=3, multipath=True, channel_phase_deg=3.0,
+                     channel_gain_db=0.3, poses=("star", "arms_raised", "neutral", "t_pose"))
+    together = {name: _cloud_points(config, spec, name) for name in ("top_k", "lobes")}
+    assert together["lobes"] >= 1.2 * together["top_k"], together  # 4,136 against 3,228
+    for person in range(3):
+        alone = {name: _cloud_points(config, dataclasses.replace(spec, only_person=person), name)
+                 for name in ("top_k", "lobes")}
+        assert abs(alone["lobes"] / alone["top_k"] - 1) <= 0.02, (person, alone)
+
+
 @pytest.mark.parametrize("subjects, multipath, seed", [(2, False, 3), (2, True, 4), (3, True, 5)])
 def test_simulated_people_are_found_where_they_stand(config, subjects, multipath, seed):
     xyz, intensity, velocity, pelvises = _last_cloud(config, SceneSpec(duration_s=1.0, seed=seed,
