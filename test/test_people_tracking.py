@@ -24,11 +24,16 @@ def config():
     return load_cfg(REPO / "config" / "awr1843_pose.cfg", log=lambda _: None)
 
 
+def _wide_chain(scene, **mvdr_pointcloud):
+    """The raw chain for ``scene``: people stand up to 0.9 m either side, so the region of interest is
+    widened beyond the study's y [-1, 2], short of the side walls."""
+    wide = PipelineParams.from_values({"mvdr_pointcloud": {"roi_y_min": -1.6, "roi_y_max": 1.6, **mvdr_pointcloud}})
+    return RawChain(wide.with_mounting(scene.mounting))
+
+
 def _last_cloud(config, spec):
     scene = SimulatedScene(config, spec)
-    # People stand up to 0.9 m either side: the region of interest is widened beyond the study's y [-1, 2], short of the side walls.
-    wide = PipelineParams.from_values({"mvdr_pointcloud": {"roi_y_min": -1.6, "roi_y_max": 1.6}})
-    chain = RawChain(wide.with_mounting(scene.mounting))
+    chain = _wide_chain(scene)
     for k in range(20):
         words, truths = scene.frame(k)
         cloud = chain.cloud(raw_to_cube(words, config), config, k)
@@ -60,9 +65,7 @@ def test_one_person_of_several_alone_is_the_same_person_in_the_same_room(config,
 def _cloud_points(config, spec, selection):
     """Median points of the windowed cloud (frames 10-19) with that angle selection, the region widened."""
     scene = SimulatedScene(config, spec)
-    params = PipelineParams.from_values({"mvdr_pointcloud": {"roi_y_min": -1.6, "roi_y_max": 1.6,
-                                                             "angle_selection": selection}})
-    chain = RawChain(params.with_mounting(scene.mounting))
+    chain = _wide_chain(scene, angle_selection=selection)
     counts = []
     for k in range(20):
         words, _ = scene.frame(k)

@@ -78,9 +78,14 @@ class SimGroundTruthNode(Node):
         self._motion_turn = params.declare("motion_turn_deg", 0.0, "with motions: smooth random turns of the body "
                                            "and its path up to this (the fake DCA1000's --motion-turn), deg",
                                            range=(0.0, MAX_TURN_DEG))
-        changed = [name for name, value in (("motion_rate", self._motion_rate != 1.0),
-                                            ("motion_arms", self._motion_arms), ("motion_vary_deg", self._motion_vary),
-                                            ("motion_turn_deg", self._motion_turn)) if value]
+        # The scene fields these parameters set (named as the parameters), where not at their defaults: a
+        # parameter at its default leaves the scene's own value (a randomised mounting, say).
+        self._changes = {field: value for field, value, default in (
+            ("mount_height_m", self._mount_height, 0.0), ("mount_pitch_deg", self._mount_pitch, 0.0),
+            ("stand_y_m", self._stand_y, 0.0), ("motion_rate", self._motion_rate, 1.0),
+            ("motion_arms", self._motion_arms, ()), ("motion_vary_deg", self._motion_vary, 0.0),
+            ("motion_turn_deg", self._motion_turn, 0.0)) if value != default}
+        changed = [field for field in self._changes if field.startswith("motion_")]
         if changed and not self._motions:
             raise ParameterError(f"parameter(s) {', '.join(changed)} change the motions' clips: set 'motions'")
         for name, clips in (("motions", self._motions), ("motion_arms", self._motion_arms)):
@@ -125,16 +130,7 @@ class SimGroundTruthNode(Node):
         else:
             spec = SceneSpec(duration_s=self._duration, seed=self._seed, subjects=self._subjects, poses=self._poses,
                              motions=self._motions, crossing=self._crossing and bool(self._motions))
-        changes: dict = {"room": None, "noise": False, "leakage": False}
-        # a parameter at its default leaves the scene's own value (a randomised mounting, say)
-        for field, value, default in (("mount_height_m", self._mount_height, 0.0),
-                                      ("mount_pitch_deg", self._mount_pitch, 0.0), ("stand_y_m", self._stand_y, 0.0),
-                                      ("motion_rate", self._motion_rate, 1.0), ("motion_arms", self._motion_arms, ()),
-                                      ("motion_vary_deg", self._motion_vary, 0.0),
-                                      ("motion_turn_deg", self._motion_turn, 0.0)):
-            if value != default:
-                changes[field] = value
-        return dataclasses.replace(spec, **changes)
+        return dataclasses.replace(spec, room=None, noise=False, leakage=False, **self._changes)
 
     def _status(self):
         level = diagnostics.OK if self.published and not self.bad_frames else diagnostics.WARN

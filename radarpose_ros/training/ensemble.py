@@ -181,7 +181,7 @@ def combine(models: list, mirror: bool | list[int] = False, description: str = "
         columns = graph_input.type.tensor_type.shape.dim[3].dim_value
         front = columns // 2
         # The front view's columns reversed by a Slice of step -1 (onnxruntime's Gather along the last axis
-        # costs about ten times as much: 0.08 of the whole model's 0.8 ms a frame), the side view as it is.
+        # took 0.09 of the network's 0.8 ms a frame), the side view as it is.
         far = np.iinfo(np.int64).max
         initializers += [numpy_helper.from_array(np.array([front - 1], np.int64), "mirror/front_first"),
                          numpy_helper.from_array(np.array([-far], np.int64), "mirror/front_past"),

@@ -25,10 +25,11 @@ along +y (left) and ``w = sin(el)`` along +z (up). A virtual channel at
    ``lobe_threshold_db`` of the highest, with a dip of ``lobe_dip_db`` below
    the lower of two neighbouring lobes between them (else they are one), each
    grid angle belonging to the nearest lobe; only for detections of
-   ``lobe_min_snr_db`` or more (a weak detection's spectrum has lobes of noise). A detection is a range-Doppler cell, and people side by side
-   at one range (and still) share their cells: with ``top_k`` their K angles are
+   ``lobe_min_snr_db`` or more (a weak detection's spectrum has lobes of
+   noise). A detection is a range-Doppler cell, and people side by side at one
+   range (and still) share their cells: with ``top_k`` their K angles are
    shared out among them, the strongest taking most, so each has fewer points
-   than alone; with ``lobes`` each keeps the K it would have alone. A detection
+   than alone; with ``lobes`` each keeps the K of its own lobe. A detection
    with one lobe gets exactly the ``top_k`` angles.
 4. Elevation for each selected u, from the full array: with elevation indices
    0 and 1 only (the AWR1843BOOST), ``a^H Q a = alpha + 2 Re(gamma e^{j pi w})``
