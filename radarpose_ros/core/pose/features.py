@@ -147,7 +147,8 @@ def views_centre(cloud: np.ndarray) -> np.ndarray:
     if len(cloud) > VIEW_CENTRE_POINTS:
         strongest = np.argpartition(-cloud["intensity"], VIEW_CENTRE_POINTS - 1)[:VIEW_CENTRE_POINTS]
         x, y = x[strongest], y[strongest]  # two float gathers, not a copy of whole records
-    return np.array([x.mean(), y.mean(), 0.0], dtype=np.float32)
+    # np.add.reduce / n is ndarray.mean's own arithmetic (the same float32 sum) without its Python wrapper
+    return np.array([np.add.reduce(x) / len(x), np.add.reduce(y) / len(y), 0.0], dtype=np.float32)
 
 
 def view_maps(cloud: np.ndarray, spec: FeatureSpec, origin: np.ndarray) -> np.ndarray:
@@ -286,7 +287,9 @@ def normalise(maps: np.ndarray, mean: np.ndarray, std: np.ndarray) -> np.ndarray
     """(maps - mean) / std per channel; maps [..., channels, side, side]."""
     mean = np.asarray(mean, dtype=np.float32)[:, None, None]
     std = np.asarray(std, dtype=np.float32)[:, None, None]
-    return ((maps - mean) / np.where(std > 0, std, 1.0)).astype(np.float32)
+    out = maps - mean  # then divided in place: one temporary, not three (about 20 us of a frame's map)
+    out /= np.where(std > 0, std, np.float32(1.0))
+    return out if out.dtype == np.float32 else out.astype(np.float32)
 
 
 def empty_cells(mean: np.ndarray, std: np.ndarray) -> np.ndarray:
