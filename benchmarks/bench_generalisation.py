@@ -62,11 +62,9 @@ SEEN_CLIPS = {"jump": ("cmu_01_01",), "dance": ("cmu_55_01",), "walk_stylized": 
 SEEN = "seen clip: "
 EVERYDAY_POSES = ("neutral", "t_pose", "arms_forward", "squat", "star_leg_raised", "sit")
 MOUNTINGS = {"mount 0.6 m": (0.6, 0.0), "mount 1.0 m": (1.0, 0.0), "mount 1.5 m, pitch -10": (1.5, -10.0)}
-# A person holding poses 1 m to the side of boresight (about 20 deg off at 2.4 m), with the region of interest
-# widened to y +-1.6 m (the default's y -1 to 2 m would cut a person 1 m to the right in half), as
-# docs/models.md tells users to widen it for people off to the side.
+# A person holding poses 1 m to the side of boresight (about 20 deg off at 2.4 m), inside the default region of
+# interest (y +-2 m; the study's y -1 to 2 m would cut a person 1 m to the right in half).
 SIDES = {"poses 1 m left": 1.0, "poses 1 m right": -1.0}
-WIDE_ROI = {"mvdr_pointcloud": {"roi_y_min": -1.6, "roi_y_max": 1.6}}
 PIPELINE = "pipeline"  # a category's pipeline parameter values (PipelineParams.from_values), not a SceneSpec field
 RESIDUAL = {"channel_phase_deg": 3.0, "channel_gain_db": 0.3}
 
@@ -89,7 +87,7 @@ def categories(seconds: float, seen: bool = False) -> dict[str, list[dict]]:
         out[name] = [{**base, "poses": STUDY_POSES + EVERYDAY_POSES, "mount_height_m": height,
                       "mount_pitch_deg": pitch}]
     for name, side in SIDES.items():
-        out[name] = [{**base, "poses": STUDY_POSES + EVERYDAY_POSES, "stand_y_m": side, PIPELINE: WIDE_ROI}]
+        out[name] = [{**base, "poses": STUDY_POSES + EVERYDAY_POSES, "stand_y_m": side}]
     return out
 
 

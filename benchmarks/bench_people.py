@@ -4,7 +4,7 @@ Simulated held-out sessions (seeds 9500+, people never trained on) of 2 and 3 pe
 apart: standing people changing poses (the study's and everyday ones), and people following held-out
 motion-capture clips in lanes 0.8 m apart (walking, dancing), and two walkers crossing the view in depth
 bands 0.8 m apart, passing each other on the same bearing (``SceneSpec.crossing``). Every session runs through the nodes'
-pipeline in-process (core.dsp.pipeline: RawChain with the region of interest widened to y +-1.6 m, then
+pipeline in-process (core.dsp.pipeline: RawChain with the default region of interest, y +-2 m, then
 PeopleStage) against its exact truth. Per frame, true and estimated people are matched by the Hungarian
 method on pelvis distance within 0.5 m (core.pose.metrics.PeopleScore, as `radarpose evaluate` does). Reported per category, as `radarpose evaluate --json` would:
 ``found_rate`` (true person-frames with a match), ``false_people_rate`` (frames with an unmatched
@@ -66,8 +66,7 @@ def run_session(config, spec: SceneSpec, model: PoseModel, score: PeopleScore, m
     """Run one session through the pipeline, scoring every frame after the warm-up into ``score``, and into
     ``moved_score`` the true people who have moved by then (with the estimates not on someone who has not)."""
     scene = SimulatedScene(config, spec)
-    params = (base or PipelineParams()).with_values({"mvdr_pointcloud": {"roi_y_min": -1.6, "roi_y_max": 1.6}})
-    params = params.with_mounting(scene.mounting)
+    params = (base or PipelineParams()).with_mounting(scene.mounting)
     chain, people = RawChain(params), PeopleStage(model, params)
     period_ns = int(round(config.frame_period_s * 1e9))
     score.new_stream()

@@ -16,7 +16,7 @@ mvdr_pointcloud:
     lobe_min_snr_db: 9.0        # [0, 100] lobes: weaker detections get the plain top K
     roi_x_min: 0.5              # region of interest, m (level, the floor at z = -1 whatever the mounting): the study's subspace
     roi_x_max: 4.0
-    roi_y_min: -1.0
+    roi_y_min: -2.0             # lateral: the study's [-1, 2] made symmetric (people to the right too)
     roi_y_max: 2.0
     roi_z_min: -1.0
     roi_z_max: 2.0

@@ -293,23 +293,26 @@ def test_a_seated_person_sits_on_a_chair_in_the_room(config):
     assert scene.clutter_count > plain.clutter_count  # the chair's surfaces
 
 
-def test_a_person_holding_poses_stands_to_the_side_and_the_cloud_is_there(config):
-    """stand_y_m puts one person holding poses to the side of boresight: the truth and the cloud agree."""
+@pytest.mark.parametrize("side", [1.1, -1.1])
+def test_a_person_holding_poses_stands_to_the_side_and_the_cloud_is_there(config, side):
+    """stand_y_m puts one person holding poses to the side of boresight: the truth and the cloud of the
+    default parameters agree, to the left and to the right (the study's region, y -1 to 2 m, cut a person
+    1.1 m to the right: the cloud's median was 1.8 m from them)."""
     from radarpose_ros.core.dsp.pipeline import PipelineParams, RawChain
     from radarpose_ros.core.radar.adc import raw_to_cube
 
     centre = SimulatedScene(config, SceneSpec(duration_s=1.0, seed=6, poses=("neutral",), wander_m=0.0))
     scene = SimulatedScene(config, SceneSpec(duration_s=1.0, seed=6, poses=("neutral",), wander_m=0.0,
-                                             stand_y_m=1.1))
+                                             stand_y_m=side))
     # The same draws otherwise: 1.1 m to the side of where the same person stands by default.
-    assert scene.people[0].placement.y - centre.people[0].placement.y == pytest.approx(1.1)
+    assert scene.people[0].placement.y - centre.people[0].placement.y == pytest.approx(side)
     assert scene.people[0].placement.x == centre.people[0].placement.x
-    chain = RawChain(PipelineParams.from_values({"mvdr_pointcloud": {"roi_y_min": -1.6, "roi_y_max": 1.6}}))
+    chain = RawChain(PipelineParams())
     for index in range(20):
         words, truths = scene.frame(index)
         cloud = chain.cloud(raw_to_cube(words, config), config, index)
     joints = truths[0].joints
-    assert 0.9 < joints[:, 1].mean() < 1.3
+    assert 0.9 < abs(joints[:, 1].mean()) < 1.3 and np.sign(joints[:, 1].mean()) == np.sign(side)
     xyz = np.stack([cloud["x"], cloud["y"], cloud["z"]], axis=1)
     assert len(xyz) > 100
     assert np.linalg.norm(np.median(xyz, axis=0)[:2] - joints.mean(axis=0)[:2]) < 0.35

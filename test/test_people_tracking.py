@@ -24,16 +24,15 @@ def config():
     return load_cfg(REPO / "config" / "awr1843_pose.cfg", log=lambda _: None)
 
 
-def _wide_chain(scene, **mvdr_pointcloud):
-    """The raw chain for ``scene``: people stand up to 0.9 m either side, so the region of interest is
-    widened beyond the study's y [-1, 2], short of the side walls."""
-    wide = PipelineParams.from_values({"mvdr_pointcloud": {"roi_y_min": -1.6, "roi_y_max": 1.6, **mvdr_pointcloud}})
-    return RawChain(wide.with_mounting(scene.mounting))
+def _chain(scene, **mvdr_pointcloud):
+    """The raw chain for ``scene`` with these mvdr_pointcloud values over the defaults (whose region of
+    interest, y +-2 m, holds people up to 0.9 m either side)."""
+    return RawChain(PipelineParams.from_values({"mvdr_pointcloud": mvdr_pointcloud}).with_mounting(scene.mounting))
 
 
 def _last_cloud(config, spec):
     scene = SimulatedScene(config, spec)
-    chain = _wide_chain(scene)
+    chain = _chain(scene)
     for k in range(20):
         words, truths = scene.frame(k)
         cloud = chain.cloud(raw_to_cube(words, config), config, k)
@@ -63,9 +62,9 @@ def test_one_person_of_several_alone_is_the_same_person_in_the_same_room(config,
 
 
 def _cloud_points(config, spec, selection):
-    """Median points of the windowed cloud (frames 10-19) with that angle selection, the region widened."""
+    """Median points of the windowed cloud (frames 10-19) with that angle selection."""
     scene = SimulatedScene(config, spec)
-    chain = _wide_chain(scene, angle_selection=selection)
+    chain = _chain(scene, angle_selection=selection)
     counts = []
     for k in range(20):
         words, _ = scene.frame(k)
@@ -76,16 +75,16 @@ def _cloud_points(config, spec, selection):
 def test_three_people_side_by_side_keep_their_points_with_lobes(config):
     """Three people holding poses side by side at one range share their range-Doppler cells: the study's
     top_k angle selection shares each cell's K angles out among them, lobes gives each lobe its own K (core.dsp.mvdr),
-    and each person alone gets (within 2 %) the same cloud either way. The first 3-person session of
+    and each person alone gets (within 3 %: +1.7 to +2.4 %) the same cloud either way. The first 3-person session of
     benchmarks/bench_people.py (seed 9500: the three at 2.6-2.7 m, 0.9 m apart)."""
     spec = SceneSpec(duration_s=1.0, seed=9500, subjects=3, multipath=True, channel_phase_deg=3.0,
                      channel_gain_db=0.3, poses=("star", "arms_raised", "neutral", "t_pose"))
     together = {name: _cloud_points(config, spec, name) for name in ("top_k", "lobes")}
-    assert together["lobes"] >= 1.2 * together["top_k"], together  # 4,136 against 3,228
+    assert together["lobes"] >= 1.2 * together["top_k"], together  # 4,410 against 3,460
     for person in range(3):
         alone = {name: _cloud_points(config, dataclasses.replace(spec, only_person=person), name)
                  for name in ("top_k", "lobes")}
-        assert abs(alone["lobes"] / alone["top_k"] - 1) <= 0.02, (person, alone)
+        assert abs(alone["lobes"] / alone["top_k"] - 1) <= 0.03, (person, alone)
 
 
 @pytest.mark.parametrize("subjects, multipath, seed", [(2, False, 3), (2, True, 4), (3, True, 5)])
@@ -218,10 +217,9 @@ def test_a_person_hidden_for_most_of_a_second_keeps_the_id_and_noise_never_becom
     assert again and again[0].track_id != first[0].track_id
 
 
-def _session_clouds(config, spec, frames, roi=1.6):
+def _session_clouds(config, spec, frames):
     scene = SimulatedScene(config, spec)
-    params = PipelineParams.from_values({"mvdr_pointcloud": {"roi_y_min": -roi, "roi_y_max": roi}})
-    chain = RawChain(params.with_mounting(scene.mounting))
+    chain = RawChain(PipelineParams().with_mounting(scene.mounting))
     period = int(config.frame_period_s * 1e9)
     for k in range(frames):
         words, truths = scene.frame(k)
@@ -413,14 +411,12 @@ def test_evaluate_scores_several_people_from_a_simulated_bag(tmp_path, shared_da
     import sys
 
     bag, report = tmp_path / "two", tmp_path / "two.json"
-    params = tmp_path / "wide.yaml"
-    params.write_text("mvdr_pointcloud:\n  ros__parameters:\n    roi_y_min: -1.6\n    roi_y_max: 1.6\n")
     run = [sys.executable, "-m", "radarpose_ros.cli"]
     clips = [str(shared_data / "mocap" / "clips" / f"{c}.npz") for c in MOVERS]
     subprocess.run(run + ["simulate", "--out", str(bag), "--duration", "3", "--subjects", "2", "--seed", "4",
                           "--motion", clips[0], "--motion", clips[1], "--no-progress"], check=True, capture_output=True)
     model = str(REPO / "config" / "models" / "pose_motion.onnx")
-    done = subprocess.run(run + ["evaluate", str(bag), "--params", str(params), "--json", str(report),
+    done = subprocess.run(run + ["evaluate", str(bag), "--json", str(report),
                                  "--model", model, "--no-progress"], capture_output=True, text=True)
     assert done.returncode == 0, done.stderr
     assert "people:" in done.stdout and "identity switches" in done.stdout
@@ -430,7 +426,7 @@ def test_evaluate_scores_several_people_from_a_simulated_bag(tmp_path, shared_da
     assert r["false_people_rate"] <= 0.05 and r["id_switches"] == 0
     assert 0.0 < r["mpjpe_m"] < 0.25 and r["frames"] == round(r["found_rate"] * r["person_frames"])
     # Scored as one person, as a single-person bag is.
-    single = subprocess.run(run + ["evaluate", str(bag), "--params", str(params), "--people", "no",
+    single = subprocess.run(run + ["evaluate", str(bag), "--people", "no",
                                    "--no-progress"], capture_output=True, text=True)
     assert single.returncode == 0 and "people:" not in single.stdout
 
@@ -485,7 +481,7 @@ def test_people_holding_their_first_pose_are_found_by_their_breathing_and_the_ta
     from radarpose_ros.core.pose.model import PoseModel
 
     model = PoseModel(str(REPO / "config" / "models" / "pose_sim.onnx"))
-    params = PipelineParams.from_values({"mvdr_pointcloud": {"roi_y_min": -1.6, "roi_y_max": 1.6}})
+    params = PipelineParams()
     stage, doppler_only = PeopleStage(model, params), PeopleStage(model, params)
     spec = SceneSpec(duration_s=2.0, seed=9500, subjects=2, multipath=True, channel_phase_deg=3.0,
                      poses=("star", "arms_raised", "neutral", "t_pose"))

@@ -52,8 +52,7 @@ def main() -> int:
     config = load_cfg(REPO / "config" / "awr1843_pose.cfg", log=lambda _: None)
     scene = SimulatedScene(config, SceneSpec(seed=args.seed, **categories(10.0)[args.category]))
     front = RangeDopplerProcessor(config)
-    params = PipelineParams.from_values({"mvdr_pointcloud": {"roi_y_min": -1.6, "roi_y_max": 1.6}})
-    chain = RawChain(params.with_mounting(scene.mounting))
+    chain = RawChain(PipelineParams().with_mounting(scene.mounting))
     zero = []
     truths = []
     on: dict[str, list[tuple[int, float]]] = {"people": [], "others": []}

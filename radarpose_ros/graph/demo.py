@@ -33,9 +33,6 @@ RECORDED_TOPICS = (Topic.POINTS, Topic.DETECTIONS, Topic.SKELETON, Topic.TRUTH,
                    Topic.DIAGNOSTICS)
 PEOPLE_TOPICS = (Topic.SKELETONS, Topic.PEOPLE)  # recorded too with several people
 MAX_DEMO_SUBJECTS = 3
-# Several people stand up to 1.05 m either side of boresight: the cloud's region of interest is widened to
-# y +-1.6 m (the study's is [-1, 2]).
-PEOPLE_ROI = {"roi_y_min": -1.6, "roi_y_max": 1.6}
 # Several people move about where they stand (core.sim.procedural; a new person is only reported once it has
 # moved: core.pose.tracking), followed by the model for people who move.
 PEOPLE_MOTIONS = ("procedural:mixed", "procedural:turn")
@@ -54,8 +51,9 @@ def demo_specs(scene_seed: int = DEMO_SCENE_SEED, scene_duration_s: float = DEMO
                monitor: bool = True, prerender: bool = False, subjects: int = 1) -> list:
     """The demo graph; ``monitor`` False leaves adc_monitor out, ``prerender`` makes the fake card simulate
     its whole (looping) session before it streams (the benchmarks use both: only the pipeline runs then).
-    ``subjects`` people in the scene: with more than one, they move (PEOPLE_MOTIONS, PEOPLE_MODEL), the cloud's
-    region is widened (PEOPLE_ROI), and /radar/skeletons and /radar/people are recorded and scored by adc_monitor."""
+    ``subjects`` people in the scene: with more than one, they move (PEOPLE_MOTIONS, PEOPLE_MODEL), and
+    /radar/skeletons and /radar/people are recorded and scored by adc_monitor (the default region of interest,
+    y +-2 m, holds people up to 1.05 m either side of boresight)."""
     if not 1 <= subjects <= MAX_DEMO_SUBJECTS:
         raise ValueError(f"the demo takes 1 to {MAX_DEMO_SUBJECTS} people, got {subjects}")
     several = subjects > 1
@@ -75,7 +73,7 @@ def demo_specs(scene_seed: int = DEMO_SCENE_SEED, scene_duration_s: float = DEMO
                  # The card answers once it is up: after its simulation when it prerenders (~15 ms a frame a person).
                  delay_s=1.0 + (0.5 * scene_duration_s * subjects if prerender else 0.0)),
         NodeSpec("range_doppler", "radarpose_ros.nodes.range_doppler"),
-        NodeSpec("mvdr_pointcloud", "radarpose_ros.nodes.mvdr_pointcloud", PEOPLE_ROI if several else {}),
+        NodeSpec("mvdr_pointcloud", "radarpose_ros.nodes.mvdr_pointcloud"),
         NodeSpec("pose_inference", "radarpose_ros.nodes.pose_inference",
                  {"skeleton_from": "person", "model": str(config_path(PEOPLE_MODEL))} if several else {}),
         NodeSpec("sim_ground_truth", "radarpose_ros.nodes.sim_ground_truth",

@@ -138,7 +138,7 @@ MVDR_POINTCLOUD_PARAMETERS: tuple[Param, ...] = (
     Param("roi_x_min", _ROI.x[0], "region of interest, x min, m (level frame of a radar 1 m above the floor: "
                                   "see mounting_height_m)", range=(-100.0, 100.0)),
     Param("roi_x_max", _ROI.x[1], "region of interest, x max, m", range=(-100.0, 100.0)),
-    Param("roi_y_min", _ROI.y[0], "region of interest, y min, m", range=(-100.0, 100.0)),
+    Param("roi_y_min", _ROI.y[0], "region of interest, y min, m (negative: to the radar's right)", range=(-100.0, 100.0)),
     Param("roi_y_max", _ROI.y[1], "region of interest, y max, m", range=(-100.0, 100.0)),
     Param("roi_z_min", _ROI.z[0], "region of interest, z min, m (-1 = the floor)", range=(-100.0, 100.0)),
     Param("roi_z_max", _ROI.z[1], "region of interest, z max, m", range=(-100.0, 100.0)),

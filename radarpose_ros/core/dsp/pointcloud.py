@@ -72,11 +72,12 @@ def pointfield_layout(dtype: np.dtype) -> list[tuple[str, int, int, int]]:
 
 @dataclasses.dataclass(frozen=True)
 class RegionOfInterest:
-    """Axis-aligned box in radar_link, metres. Defaults: the study's subspace (thesis 4.5.7),
-    depth 0.5-4 m along boresight and [-1, 2] m on the two other axes."""
+    """Axis-aligned box in radar_link, metres. Defaults: the study's subspace (thesis 4.5.7), depth
+    0.5-4 m along boresight and height [-1, 2] m, and laterally its [-1, 2] m made symmetric, [-2, 2] m:
+    a person 1 m to the right is as whole in the cloud as one 1 m to the left."""
 
     x: tuple[float, float] = (0.5, 4.0)
-    y: tuple[float, float] = (-1.0, 2.0)
+    y: tuple[float, float] = (-2.0, 2.0)
     z: tuple[float, float] = (-1.0, 2.0)
 
     def contains(self, points: np.ndarray) -> np.ndarray:

@@ -277,9 +277,9 @@ class ClipPlacement:
 
 
 # Where a clip's path is fitted (radar_link floor coordinates, m): in the radar's view, with the whole body
-# (0.3 m either side of the pelvis) inside the point cloud's default region of interest (the study's:
-# x 0.5-4, y -1 to 2 m). A person who walks out of that region is cut off in the cloud; to follow people
-# farther to the side, widen the region (mvdr_pointcloud's roi_y_min / roi_y_max).
+# (0.3 m either side of the pelvis) inside the study's region of interest (x 0.5-4, y -1 to 2 m; the
+# point cloud's default is y -2 to 2 m). A person who walks out of the region is cut off in the cloud; to
+# follow people farther to the side, widen it (mvdr_pointcloud's roi_y_min / roi_y_max).
 FLOOR_AREA_X = (1.4, 3.6)
 FLOOR_AREA_Y = (-0.7, 1.4)
 
