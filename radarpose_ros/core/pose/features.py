@@ -287,7 +287,7 @@ def normalise(maps: np.ndarray, mean: np.ndarray, std: np.ndarray) -> np.ndarray
     """(maps - mean) / std per channel; maps [..., channels, side, side]."""
     mean = np.asarray(mean, dtype=np.float32)[:, None, None]
     std = np.asarray(std, dtype=np.float32)[:, None, None]
-    out = maps - mean  # then divided in place: one temporary, not three (about 20 us of a frame's map)
+    out = maps - mean  # then divided in place: one temporary array, not three
     out /= np.where(std > 0, std, np.float32(1.0))
     return out if out.dtype == np.float32 else out.astype(np.float32)
 
