@@ -299,3 +299,15 @@ def test_nearest_in_time():
     got = nearest_in_time(reference, [90, 149, 151, 260, 1000, 210], max_slop_s=50e-9)
     assert got.tolist() == [1, 1, 2, 0, -1, 2]
     assert nearest_in_time([], [1, 2], 1.0).tolist() == [-1, -1]
+
+
+@pytest.mark.parametrize("dtype", [np.float16, np.float32, np.float64])
+def test_normalise_is_float32_leaves_its_input_and_divides_a_zero_std_by_one(dtype):
+    maps = np.random.default_rng(3).normal(5.0, 2.0, size=(4, 3, 2, 2)).astype(dtype)
+    before = maps.copy()
+    mean, std = np.array([1.0, 5.0, -2.0]), np.array([2.0, 0.0, 0.5])
+    out = normalise(maps, mean, std)
+    assert out.dtype == np.float32 and out.shape == maps.shape
+    np.testing.assert_array_equal(maps, before)
+    expected = (maps.astype(np.float64) - mean[:, None, None]) / np.array([2.0, 1.0, 0.5])[:, None, None]
+    np.testing.assert_allclose(out, expected, rtol=1e-6, atol=1e-6)
