@@ -13,14 +13,8 @@ from radarpose_ros.core.pose.skeleton import JOINT_INDEX
 from radarpose_ros.core.radar.config import load_cfg
 from radarpose_ros.core.radar.mounting import Mounting, MountingError
 from radarpose_ros.core.sim.body import POSES, RANDOM_POSE, MotionSequence, kinematics, random_pose
-from radarpose_ros.core.sim.motion import (
-    CLIP_JOINTS,
-    STUDY_FROM_CLIP,
-    ClipPerson,
-    MotionClip,
-    MotionClipError,
-    load_clips,
-)
+from radarpose_ros.core.sim.clips import load_clips
+from radarpose_ros.core.sim.motion import CLIP_JOINTS, STUDY_FROM_CLIP, ClipPerson, MotionClip, MotionClipError
 from radarpose_ros.core.sim.procedural import NOMINAL_STATURE_M, PROCEDURAL_KINDS, procedural_clip
 from radarpose_ros.core.sim.scene import SceneSpec, SimulatedScene, randomised_spec
 

@@ -189,7 +189,8 @@ def scene_spec(args: argparse.Namespace, seed: int):
     import math
 
     from radarpose_ros.core.radar.mounting import Mounting
-    from radarpose_ros.core.sim.motion import MAX_MOTION_RATE, MAX_TURN_DEG, MAX_VARY_DEG, MIN_MOTION_RATE, load_clips
+    from radarpose_ros.core.sim.clips import load_clips
+    from radarpose_ros.core.sim.motion import MAX_MOTION_RATE, MAX_TURN_DEG, MAX_VARY_DEG, MIN_MOTION_RATE
     from radarpose_ros.core.sim.scene import MAX_STAND_Y_M, MAX_SUBJECTS, Room, SceneSpec, randomised_spec
 
     if not 0 <= args.subjects <= MAX_SUBJECTS:

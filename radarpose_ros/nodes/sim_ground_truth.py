@@ -18,14 +18,8 @@ from rclpy.node import Node
 from visualization_msgs.msg import MarkerArray
 
 from radarpose_ros.core.sim.body import POSE_NAMES, STUDY_POSES
-from radarpose_ros.core.sim.motion import (
-    MAX_MOTION_RATE,
-    MAX_TURN_DEG,
-    MAX_VARY_DEG,
-    MIN_MOTION_RATE,
-    MotionClipError,
-    load_clips,
-)
+from radarpose_ros.core.sim.clips import load_clips
+from radarpose_ros.core.sim.motion import MAX_MOTION_RATE, MAX_TURN_DEG, MAX_VARY_DEG, MIN_MOTION_RATE, MotionClipError
 from radarpose_ros.core.sim.scene import MAX_STAND_Y_M, SceneSpec, SimulatedScene, randomised_spec
 from radarpose_ros.ros import diagnostics
 from radarpose_ros.ros.conversions import ConversionError, radar_config_from_frame, skeleton_from_array

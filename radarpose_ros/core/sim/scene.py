@@ -26,8 +26,9 @@ import numpy as np
 from radarpose_ros.core.radar.config import RadarConfig
 from radarpose_ros.core.radar.mounting import Mounting
 from radarpose_ros.core.sim.body import STUDY_POSES, BodyShape, Placement, SimulatedPerson
+from radarpose_ros.core.sim.clips import load_clips
 from radarpose_ros.core.sim.fmcw import FmcwSimulator, FrontEnd, Paths, Scatterers, direct_paths, floor_bounce_paths
-from radarpose_ros.core.sim.motion import FLOOR_AREA_X, FLOOR_AREA_Y, ClipPerson, fit_placement, load_clips
+from radarpose_ros.core.sim.motion import FLOOR_AREA_X, FLOOR_AREA_Y, ClipPerson, fit_placement
 
 
 @dataclasses.dataclass(frozen=True)
