@@ -65,7 +65,6 @@ MOUNTINGS = {"mount 0.6 m": (0.6, 0.0), "mount 1.0 m": (1.0, 0.0), "mount 1.5 m,
 # A person holding poses 1 m to the side of boresight (about 20 deg off at 2.4 m), inside the default region of
 # interest (y +-2 m; the study's y -1 to 2 m would cut a person 1 m to the right in half).
 SIDES = {"poses 1 m left": 1.0, "poses 1 m right": -1.0}
-PIPELINE = "pipeline"  # a category's pipeline parameter values (PipelineParams.from_values), not a SceneSpec field
 RESIDUAL = {"channel_phase_deg": 3.0, "channel_gain_db": 0.3}
 
 
@@ -91,13 +90,13 @@ def categories(seconds: float, seen: bool = False) -> dict[str, list[dict]]:
     return out
 
 
-def run_session(config, spec: SceneSpec, models: dict[str, PoseModel], pipeline: dict | None = None,
+def run_session(config, spec: SceneSpec, models: dict[str, PoseModel],
                 base: PipelineParams | None = None) -> dict[str, tuple[np.ndarray, np.ndarray]]:
     """{model: (estimates [n, 13, 3], truths [n, 13, 3])} of one session, through the nodes' pipeline (with
-    the parameter values ``pipeline`` over ``base``, else the defaults): the session is simulated and its
-    clouds made once, and every model sees the same clouds."""
+    the parameter values ``base``, else the defaults): the session is simulated and its clouds made once,
+    and every model sees the same clouds."""
     scene = SimulatedScene(config, spec)
-    params = (base or PipelineParams()).with_values(pipeline or {}).with_mounting(scene.mounting)
+    params = (base or PipelineParams()).with_mounting(scene.mounting)
     chain = RawChain(params)
     stages = {path: PoseStage(model, params) for path, model in models.items()}
     period_ns = int(round(config.frame_period_s * 1e9))
@@ -122,7 +121,7 @@ def main() -> None:
     parser.add_argument("--seen", action="store_true", help="also clips pose_motion.onnx was trained on (SEEN_CLIPS), "
                                                              "for new people; left out of the mean and the worst")
     parser.add_argument("--params", help="ROS parameter file (as `radarpose evaluate --params`): the pipeline's "
-                                         "values under every category's own (default: the nodes' defaults)")
+                                         "values (default: the nodes' defaults)")
     parser.add_argument("--json", help="write the results here")
     args = parser.parse_args()
     config = load_cfg(REPO / "config" / "awr1843_pose.cfg")
@@ -142,10 +141,8 @@ def main() -> None:
         collected = {path: ([], []) for path in paths}
         for person in range(args.people):
             for k, spec_args in enumerate(sessions):
-                spec_args = dict(spec_args)
-                pipeline = spec_args.pop(PIPELINE, None)
                 spec = SceneSpec(seed=9000 + 100 * person + k, **spec_args)
-                for path, (est, truth) in run_session(config, spec, models, pipeline, base).items():
+                for path, (est, truth) in run_session(config, spec, models, base).items():
                     collected[path][0].append(est)
                     collected[path][1].append(truth)
         for path in paths:

@@ -219,7 +219,7 @@ def test_a_person_hidden_for_most_of_a_second_keeps_the_id_and_noise_never_becom
 
 def _session_clouds(config, spec, frames):
     scene = SimulatedScene(config, spec)
-    chain = RawChain(PipelineParams().with_mounting(scene.mounting))
+    chain = _chain(scene)
     period = int(config.frame_period_s * 1e9)
     for k in range(frames):
         words, truths = scene.frame(k)

@@ -215,12 +215,6 @@ class PipelineParams:
                              else table[name].default for name in table}
         return cls(**values)
 
-    def with_values(self, sections: dict[str, dict[str, Any]], where: str = "") -> "PipelineParams":
-        """These values, with those of ``sections`` ({stage: {name: value}}) in their place; checked as
-        ``from_values`` checks them."""
-        return self.from_values({stage: {**getattr(self, stage), **(sections.get(stage) or {})}
-                                 for stage in STAGE_PARAMETERS}, where)
-
     @classmethod
     def from_file(cls, path: str | Path) -> "PipelineParams":
         """A ROS parameter file (``node: {ros__parameters: {...}}``, as config/*.yaml and ``radarpose run
