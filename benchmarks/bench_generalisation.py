@@ -10,8 +10,8 @@ truth. Categories:
   chair; not the study's);
 - the study's poses with floor multipath off and on;
 - mountings: the radar 0.6, 1.0 and 1.5 m above the floor (MOUNTINGS: the highest pitched down 10 deg);
-- a person holding poses 1 m to the left and 1 m to the right of boresight (SIDES; the region of interest
-  widened to y +-1.6 m for them).
+- a person holding poses 1 m to the left and 1 m to the right of boresight (SIDES; inside the default
+  region of interest, y +-2 m).
 
 Every session but the multipath-off one has floor multipath and a calibrated board's residual channel
 error (3 deg, 0.3 dB rms). Each category is run for ``--people`` held-out people (new body sizes: seeds

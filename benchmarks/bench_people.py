@@ -98,7 +98,7 @@ def main() -> int:
     parser.add_argument("--alone", action="store_true",
                         help="also each person of the sessions of several people on their own (mpjpe_alone_m)")
     parser.add_argument("--params", help="ROS parameter file (as `radarpose evaluate --params`): the pipeline's "
-                                         "values, the region of interest widened over them")
+                                         "values over the defaults")
     parser.add_argument("--json")
     args = parser.parse_args()
     config = load_cfg(REPO / "config" / "awr1843_pose.cfg", log=lambda _: None)
