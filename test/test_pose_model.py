@@ -291,6 +291,46 @@ def test_training_inputs_are_normalised_per_batch_and_leave_the_dataset_alone(ma
     np.testing.assert_array_equal(data.features, raw)
 
 
+def test_feature_maps_held_as_float16_train_as_the_float32_ones(mars_bag, tmp_path):
+    """`train --features-float16`: the maps held as half (half the memory) give the network the float32 maps'
+    inputs within float16's rounding, and a training of the same validation error within 3 % (two epochs on
+    300 samples, where any difference in the inputs grows); the report says the dtype. A
+    dtype that is not floating point is refused."""
+    import subprocess
+    import sys
+
+    from radarpose_ros.training.train import InputAssembler
+
+    full = dataset_from_bag(mars_bag, FeatureSpec.views(("count", "intensity", "velocity", "recent", "age")))
+    data = full.subset(np.arange(300))
+    half = data.with_features_dtype(np.float16)
+    assert half.features.dtype == np.float16 and half.features.nbytes * 2 == data.features.nbytes
+    assert data.features.dtype == np.float32 and data.with_features_dtype(np.float32) is data
+    mean, std = data.features.mean(axis=(0, 2, 3)), data.features.std(axis=(0, 2, 3)) + 1e-6
+    idx = np.array([7, 3, 250, 100])
+    wide, narrow = InputAssembler(data, mean, std, (), 0.0)(idx), InputAssembler(half, mean, std, (), 0.0)(idx)
+    assert narrow.dtype == np.float32
+    # float16 keeps 11 significant bits: each raw value within 2^-11 of itself, so within that over std
+    bound = (np.abs(data.features[idx]) * 2.0 ** -11 / std[None, :, None, None]).max() + 1e-6
+    assert 0 < np.abs(wide - narrow).max() <= bound
+    with pytest.raises(ValueError, match="floating point"):
+        data.with_features_dtype(np.int8)
+
+    path = data.save(tmp_path / "five.npz")
+    reports = {}
+    for name, extra in (("full", []), ("half", ["--features-float16"])):
+        result = subprocess.run([sys.executable, "-m", "radarpose_ros.cli", "train", "--dataset", str(path),
+                                 "--features", "views", "--epochs", "2", "--no-progress",
+                                 "--out", str(tmp_path / f"{name}.onnx"), *extra],
+                                capture_output=True, text=True, timeout=300)
+        assert result.returncode == 0, result.stderr
+        reports[name] = json.loads((tmp_path / f"{name}_report.json").read_text())
+    assert reports["full"]["features_dtype"] == "float32" and reports["half"]["features_dtype"] == "float16"
+    assert reports["half"]["validation"]["mpjpe_m"] == pytest.approx(reports["full"]["validation"]["mpjpe_m"],
+                                                                     rel=0.03)
+    assert PoseModel(tmp_path / "half.onnx").metadata.channels == list(data.channels)
+
+
 def test_mirror_augmentation_is_the_mirrored_cloud():
     """Mirroring a views sample (columns of the front view reversed, joints y -> -y, left <-> right) gives
     exactly the views of the cloud mirrored about the sample's origin."""

@@ -4,6 +4,8 @@ from __future__ import annotations
 import argparse
 from pathlib import Path
 
+import numpy as np
+
 from radarpose_ros.cli.common import (
     CliError,
     add_feature_arguments,
@@ -30,11 +32,12 @@ def _train(args: argparse.Namespace) -> int:
         writable_folder(str(Path(args.out).parent), "--out")
         check_dataset_path(args.save_dataset)
         spec = feature_spec(args)
-        parts = [dataset_from_bag(bag, spec, group=i, max_slop_s=args.max_slop, window=args.window)
+        held = (lambda part: part.with_features_dtype(np.float16)) if args.features_float16 else (lambda part: part)
+        parts = [held(dataset_from_bag(bag, spec, group=i, max_slop_s=args.max_slop, window=args.window))
                  for i, bag in enumerate(args.bag or [])]
         for path in args.dataset or []:  # only the channels asked for, before the parts are combined
             part = Dataset.load(path)
-            parts.append(part.with_channels(stored_channels(args, spec, part.kind, part.channels)))
+            parts.append(held(part.with_channels(stored_channels(args, spec, part.kind, part.channels))))
         if not parts:
             raise ValueError("give at least one --bag or --dataset")
         dataset = Dataset.concatenate(parts)
@@ -141,6 +144,10 @@ def add_commands(commands) -> None:
     tr.add_argument("--centre", default="", choices=("", "xy", "xyz"),
                     help="these coordinates and the joints relative to each sample's mean point (the model stores "
                          "it and inference adds it back): xy keeps heights absolute")
+    tr.add_argument("--features-float16", action="store_true",
+                    help="hold the feature maps in memory as float16: half the memory (a 5-channel views sample 20 "
+                         "instead of 40 kB), each value within 0.05 %% of the stored one; every batch is normalised in "
+                         "float32 as before (docs/models.md, \"Memory\")")
     tr.add_argument("--description", default="", help="stored in the model's metadata")
     tr.add_argument("--seed", type=int, default=0)
     tr.add_argument("--no-progress", action="store_true")

@@ -110,6 +110,16 @@ class Dataset:
         index = [self.channels.index(c) for c in channels]
         return dataclasses.replace(self, features=np.ascontiguousarray(self.features[:, index]), channels=channels)
 
+    def with_features_dtype(self, dtype) -> "Dataset":
+        """The dataset with its feature maps held as ``dtype`` (float16: half the memory of float32; training
+        normalises every batch in float32, InputAssembler)."""
+        dtype = np.dtype(dtype)
+        if dtype.kind != "f":
+            raise ValueError(f"feature maps are floating point, not {dtype}")
+        if self.features.dtype == dtype:
+            return self
+        return dataclasses.replace(self, features=self.features.astype(dtype))
+
     ARRAYS = REQUIRED[:6] + ("origins",)  # the per-sample arrays
 
     @classmethod

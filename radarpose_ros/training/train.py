@@ -394,7 +394,10 @@ class InputAssembler:
         self.earlier = dataset.earlier_windows(context_s)
 
     def _own(self, idx: np.ndarray) -> np.ndarray:
-        x = normalise(self.features[idx], self.stored_mean, self.stored_std)  # a new array: the dataset stays raw
+        x = self.features[idx]
+        if x.dtype == np.float16:  # held as half (train --features-float16): torch widens it 6 times as fast as NumPy
+            x = torch.from_numpy(x).float().numpy()
+        x = normalise(x, self.stored_mean, self.stored_std)  # a new array: the dataset stays raw
         if not self.extra_channels:
             return x
         constants = ((origin_channels(self.origins[idx], self.extra_channels) - self.mean) / self.std)
@@ -589,6 +592,7 @@ def train(dataset: Dataset, out: str | Path, params: TrainParams = TrainParams()
               else None,
               "validation_by_group": {}, "test_by_group": {},
               "epochs_run": len(history["train_mae_m"]), "params": dataclasses.asdict(params),
+              "features_dtype": str(dataset.features.dtype),
               "seconds": time.time() - started, "history": history}
     for part, indices in (("validation", val_idx), ("test", test_idx)):
         predicted = predict(model, inputs_of, indices)
