@@ -502,3 +502,60 @@ def test_people_holding_their_first_pose_are_found_by_their_breathing_and_the_ta
     clutter = [c for c in candidates if min(np.linalg.norm(c.centre - p) for p in pelvises) > 0.5]
     assert clutter and not any(c.moving for c in clutter), [(c.centre, c.points, c.moving_points) for c in clutter]
     assert all(np.median(cloud["micro_motion"][c.indices]) < 0.05 for c in clutter)
+
+
+def test_person_shares_split_a_cloud_between_the_nearest_people():
+    """core.pose.people.person_shares: each point to the nearest person within the radius, nobody's beyond."""
+    from radarpose_ros.core.pose.people import person_shares
+
+    xy = np.array([[2.0, 0.1], [2.0, 0.4], [2.0, 0.6], [2.1, 1.0], [5.0, 0.0], [2.0, -0.69]])
+    shares = person_shares(xy, np.array([[2.0, 0.0], [2.0, 0.9]]))
+    assert [s.tolist() for s in shares] == [[0, 1, 5], [2, 3]]
+    assert person_shares(xy, np.zeros((0, 2))) == []
+    assert [len(s) for s in person_shares(np.zeros((0, 2)), np.array([[2.0, 0.0]]))] == [0]
+
+
+def test_a_dataset_of_several_people_pairs_each_persons_share_with_their_skeleton(config, tmp_path):
+    """simulate --randomise --subjects N --dataset: every frame gives one sample per person, their share of the
+    cloud (the views centred on them) with their own skeleton; the first person's room, board and clothing are
+    those of the one-person session of the seed; temporal context refuses such a dataset in one line."""
+    import subprocess
+    import sys
+
+    from radarpose_ros.core.pose.features import FeatureSpec
+    from radarpose_ros.core.sim.body import STUDY_POSES
+    from radarpose_ros.core.sim.scene import randomised_spec
+    from radarpose_ros.offline.dataset import Dataset, dataset_from_simulation
+
+    spec = randomised_spec(31, 1.5, poses=STUDY_POSES, subjects=3)
+    one = randomised_spec(31, 1.5, poses=STUDY_POSES)
+    assert dataclasses.replace(spec, subjects=1, reflectivity_scale=spec.reflectivity_scale[:1]) == one
+    assert len(spec.reflectivity_scale) == 3
+    data = dataset_from_simulation(config, spec, FeatureSpec.views(), group=31)
+    scene = SimulatedScene(config, spec)
+    period_ns = int(round(config.frame_period_s * 1e9))
+    frames = np.unique(data.stamps_ns) // period_ns
+    assert len(frames) == scene.frames - 8 and len(data) == 3 * len(frames)  # every person has their share
+    for k, frame in enumerate(frames[::9]):
+        _, truths = scene.paths(int(frame))
+        rows = np.flatnonzero(data.stamps_ns == frame * period_ns)
+        for row, truth in zip(rows, truths):
+            joints = scene.mounting.radar_to_canonical(truth.joints)
+            np.testing.assert_allclose(data.joints[row], joints, atol=1e-6)
+            pelvis = joints[[JOINT_INDEX["left_hip"], JOINT_INDEX["right_hip"]], :2].mean(axis=0)
+            assert np.linalg.norm(data.origins[row, :2] - pelvis) < 0.35  # the views are of this person
+    with pytest.raises(ValueError, match="one sample per stamp"):
+        data.earlier_windows(0.3)
+    assert data.subset(np.arange(0, len(data), 3)).earlier_windows(0.3) is not None  # one person: fine
+
+    out = tmp_path / "two.npz"
+    result = subprocess.run([sys.executable, "-m", "radarpose_ros.cli", "simulate", "--dataset", str(out),
+                             "--duration", "1", "--seed", "8", "--randomise", "--subjects", "2", "--features",
+                             "views", "--no-progress"], capture_output=True, text=True, timeout=300)
+    assert result.returncode == 0, result.stderr
+    assert len(Dataset.load(out)) == 2 * (30 - 8)
+    result = subprocess.run([sys.executable, "-m", "radarpose_ros.cli", "simulate", "--dataset", str(out),
+                             "--randomise", "--subjects", "0", "--no-progress"], capture_output=True, text=True,
+                            timeout=120)
+    assert result.returncode != 0 and "at least one of --subjects" in result.stderr
+    assert "Traceback" not in result.stderr and len(result.stderr.strip().splitlines()) == 1

@@ -178,7 +178,8 @@ def add_scene_arguments(parser: argparse.ArgumentParser, duration_help: str, dur
                              "calibrate`; default none)")
     parser.add_argument("--randomise", action="store_true",
                         help="draw the room, furniture, materials, multipath, mounting, channel errors, noise and "
-                             "clothing from the seed (core.sim.scene.randomised_spec; one subject): training data")
+                             "clothing from the seed (core.sim.scene.randomised_spec; with --subjects, people side by "
+                             "side): training data")
 
 
 MAX_SCENE_DURATION_S = 3600.0
@@ -216,9 +217,9 @@ def scene_spec(args: argparse.Namespace, seed: int):
         raise ValueError(f"--motion-rate must be {MIN_MOTION_RATE:g} to {MAX_MOTION_RATE:g}")
     load_clips(tuple(args.motion_arms), 1.0)
     if args.randomise:
-        if args.subjects != 1 or args.no_room:
-            raise ValueError("--randomise simulates one person in a room: no --subjects or --no-room with it")
-        spec = randomised_spec(seed, args.scene_duration, motions, args.poses)
+        if args.subjects < 1 or args.no_room:
+            raise ValueError("--randomise simulates people in a room: at least one of --subjects, no --no-room")
+        spec = randomised_spec(seed, args.scene_duration, motions, args.poses, args.subjects)
     else:
         spec = SceneSpec(duration_s=args.scene_duration, seed=seed, subjects=args.subjects, poses=args.poses,
                          room=None if args.no_room else Room(), multipath=bool(args.multipath), motions=motions,

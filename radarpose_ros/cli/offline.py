@@ -191,7 +191,8 @@ def add_commands(commands) -> None:
     sim.add_argument("--frame-id", default="radar_link", help="frame_id of the messages")
     sim.add_argument("--storage", choices=("mcap", "sqlite3"), default="mcap", help="rosbag2 storage")
     sim.add_argument("--dataset", help="also (or instead) run the default DSP chain on the frames and write a "
-                                       "training dataset (.npz) pairing each cloud with its exact ground truth")
+                                       "training dataset (.npz) pairing each cloud with its exact ground truth "
+                                       "(several --subjects: each person's share of it with their own)")
     add_feature_arguments(sim, "of --dataset")
     sim.add_argument("--group", type=int, default=0, help="group (subject) number of the --dataset samples")
     sim.set_defaults(func=_simulate)

@@ -55,7 +55,13 @@ class Dataset:
     def earlier_windows(self, context_s: float) -> np.ndarray | None:
         """[N] each sample's earlier window for a temporal context of ``context_s`` (an index, -1: none;
         core.pose.features.context_indices), or None for no context (0)."""
-        return context_indices(self.groups, self.stamps_ns, context_s) if context_s > 0 else None
+        if context_s <= 0:
+            return None
+        pairs = np.stack([self.groups.astype(np.int64), self.stamps_ns.astype(np.int64)], axis=1)
+        if len(np.unique(pairs, axis=0)) < len(pairs):
+            raise ValueError("temporal context needs one sample per stamp of a recording: this dataset has several "
+                             "(a session of several people); train it without --context")
+        return context_indices(self.groups, self.stamps_ns, context_s)
 
     @property
     def spec(self) -> FeatureSpec:
@@ -213,20 +219,28 @@ def dataset_from_bag(path: str | Path, spec: FeatureSpec = FeatureSpec(), group:
 
 def dataset_from_simulation(config, scene_spec, spec: FeatureSpec = FeatureSpec(), group: int = 0,
                             start_ns: int = 0, progress=None, params=None) -> Dataset:
-    """Simulate a session and pair every frame's cloud with its exact ground truth (one subject).
+    """Simulate a session and pair every frame's cloud with its exact ground truth.
 
     The cloud is what /radar/points carries: the nodes' pipeline (core.dsp.pipeline.RawChain with ``params``,
     default the nodes' defaults, for the scene's mounting: range-Doppler, CA-CFAR, MVDR, region of
     interest, 9-frame window) applied to the simulated raw frames. Features and joints are stored in the
     canonical frame of the mounting (core.radar.mounting), as the model sees and predicts them. The first
     frames, whose window is not full yet, are skipped. ``progress(done, total)`` is called now and then.
+    With several subjects every frame gives one sample per person: their share of the cloud
+    (core.pose.people.person_shares about the true pelvises, as pose_inference runs the model on each
+    tracked person's points) with their skeleton, where the share has at least the points a person candidate
+    needs (core.pose.people.SegmentParams.min_points); the samples of one frame follow each other, person by
+    person, with the frame's stamp.
     """
     from radarpose_ros.core.dsp.pipeline import PipelineParams, RawChain
     from radarpose_ros.core.radar.adc import raw_to_cube
     from radarpose_ros.core.sim.scene import SimulatedScene
 
-    if scene_spec.subjects != 1:
-        raise ValueError("a training dataset is simulated with exactly one subject")
+    from radarpose_ros.core.pose.metrics import pelvis_xy
+    from radarpose_ros.core.pose.people import SegmentParams, person_shares
+
+    if scene_spec.subjects < 1:
+        raise ValueError("a training dataset needs at least one subject")
     scene = SimulatedScene(config, scene_spec)
     mounting = scene.mounting
     chain = RawChain((params or PipelineParams()).with_mounting(mounting))
@@ -240,12 +254,21 @@ def dataset_from_simulation(config, scene_spec, spec: FeatureSpec = FeatureSpec(
             progress(index + 1, scene.frames)
         if index + 1 < warm_up:
             continue
-        feature, origin = encode(mounting.cloud_to_canonical(cloud), spec)
-        features.append(feature)
-        origins.append(origin)
-        joints.append(mounting.radar_to_canonical(truths[0].joints))
-        stamps.append(start_ns + index * period_ns)
-        labels.append(truths[0].pose_label)
+        if len(truths) == 1:
+            parts = [cloud]
+        else:
+            shares = person_shares(np.stack([cloud["x"], cloud["y"]], axis=1),
+                                   np.array([pelvis_xy(t.joints) for t in truths]))
+            parts = [cloud[share] for share in shares]
+        for part, truth in zip(parts, truths):
+            if len(truths) > 1 and len(part) < SegmentParams().min_points:
+                continue  # too few points to be a person for pose_inference: not a sample it would see
+            feature, origin = encode(mounting.cloud_to_canonical(part), spec)
+            features.append(feature)
+            origins.append(origin)
+            joints.append(mounting.radar_to_canonical(truth.joints))
+            stamps.append(start_ns + index * period_ns)
+            labels.append(truth.pose_label)
     n = len(features)
     return Dataset(np.array(features, dtype=np.float32).reshape(n, *spec.shape), np.array(joints, dtype=np.float32),
                    np.ones((n, NUM_JOINTS), dtype=bool), np.full(n, group, dtype=np.int32),

@@ -171,3 +171,20 @@ def _without_ghosts(candidates: list[Candidate], params: SegmentParams) -> list[
         if not ghost:
             kept.append(candidate)
     return kept
+
+
+SHARE_RADIUS_M = 0.7  # a person's share of a cloud: at most this far from them on the floor plane
+
+
+def person_shares(xy: np.ndarray, positions: np.ndarray, radius_m: float = SHARE_RADIUS_M) -> list[np.ndarray]:
+    """Indices of each person's share of a cloud, given where the people are: the points [N, 2] (floor plane)
+    nearer to them than to anyone else of ``positions`` [P, 2] and within ``radius_m`` of them. With the true
+    positions this is the best split a segmentation could make: training data of several people
+    (offline.dataset.dataset_from_simulation) and the diagnostic tools/people_split.py use it."""
+    xy = np.asarray(xy, dtype=np.float64).reshape(-1, 2)
+    positions = np.asarray(positions, dtype=np.float64).reshape(-1, 2)
+    if not len(positions):
+        return []
+    distance = np.linalg.norm(xy[:, None, :] - positions[None], axis=2)  # [N, P]
+    nearest = distance.argmin(axis=1) if len(xy) else np.zeros(0, dtype=np.int64)
+    return [np.flatnonzero((nearest == p) & (distance[:, p] < radius_m)) for p in range(len(positions))]

@@ -365,14 +365,17 @@ class SimulatedScene:
 
 
 def randomised_spec(seed: int, duration_s: float = 20.0, motions: tuple[str, ...] = (),
-                    poses: tuple[str, ...] = STUDY_POSES) -> SceneSpec:
-    """A session of one person with everything a real room and board vary drawn at random from ``seed``:
+                    poses: tuple[str, ...] = STUDY_POSES, subjects: int = 1) -> SceneSpec:
+    """A session of ``subjects`` people (one by default) with everything a real room and board vary drawn at
+    random from ``seed``:
 
     room size (back wall 3.5-7 m, side walls 1.8-4 m, ceiling 2.3-3.2 m), wall and floor materials,
     furniture (0-4 boxes of wood or metal along the walls), floor multipath (on in 90 % of sessions,
     reflection 0.15-0.5), radar mounting height 0.5-2.0 m and pitch -20 to +10 deg, the board's residual
     channel errors after calibration (phase rms 0-8 deg, gain rms 0-1 dB), the receiver's noise figure
-    (12-18 dB) and the clothing's reflectivity (x 0.6-1.5). ``motions`` (clips) or ``poses`` drive the person.
+    (12-18 dB) and the clothing's reflectivity (x 0.6-1.5, per person). ``motions`` (clips) or ``poses`` drive
+    the people; several stand or follow their clips side by side as in any scene (SimulatedScene). The draws
+    for one person do not depend on ``subjects`` beyond the second person's clothing.
     """
     rng = np.random.default_rng([seed, 0x7A2D])
     height = float(rng.uniform(0.5, 2.0))
@@ -389,9 +392,10 @@ def randomised_spec(seed: int, duration_s: float = 20.0, motions: tuple[str, ...
                 ceiling_height_m=float(max(rng.uniform(2.3, 3.2), height + 0.3)),
                 wall_reflectivity=float(rng.uniform(0.01, 0.1)), floor_reflectivity=float(rng.uniform(0.005, 0.03)),
                 furniture=tuple(furniture))
-    return SceneSpec(duration_s=duration_s, seed=seed, subjects=1, poses=poses, room=room,
+    return SceneSpec(duration_s=duration_s, seed=seed, subjects=subjects, poses=poses, room=room,
                      multipath=bool(rng.random() < 0.9), floor_reflection=float(rng.uniform(0.15, 0.5)),
                      front_end=FrontEnd(noise_figure_db=float(rng.uniform(12, 18))), motions=tuple(motions),
                      mount_height_m=height, mount_pitch_deg=float(rng.uniform(-20, 10)),
                      channel_phase_deg=float(rng.uniform(0, 8)), channel_gain_db=float(rng.uniform(0, 1)),
-                     reflectivity_scale=(float(rng.uniform(0.6, 1.5)),))
+                     reflectivity_scale=(float(rng.uniform(0.6, 1.5)),)
+                     + tuple(float(v) for v in rng.uniform(0.6, 1.5, max(subjects - 1, 0))))
