@@ -233,11 +233,10 @@ def dataset_from_simulation(config, scene_spec, spec: FeatureSpec = FeatureSpec(
     person, with the frame's stamp.
     """
     from radarpose_ros.core.dsp.pipeline import PipelineParams, RawChain
-    from radarpose_ros.core.radar.adc import raw_to_cube
-    from radarpose_ros.core.sim.scene import SimulatedScene
-
     from radarpose_ros.core.pose.metrics import pelvis_xy
     from radarpose_ros.core.pose.people import SegmentParams, person_shares
+    from radarpose_ros.core.radar.adc import raw_to_cube
+    from radarpose_ros.core.sim.scene import SimulatedScene
 
     if scene_spec.subjects < 1:
         raise ValueError("a training dataset needs at least one subject")
