@@ -1,6 +1,6 @@
 #!/usr/bin/env bash
 # Training sessions of config/models/pose_motion.onnx (docs/models.md, "Shipped: pose_motion.onnx").
-#   tools/make_pose_motion_data.sh OUT_DIR FIRST_SEED COUNT [mixed|varied|augmented|study|procedural|poses|placed]
+#   tools/make_pose_motion_data.sh OUT_DIR FIRST_SEED COUNT [mixed|varied|augmented|study|procedural|poses|placed|people]
 # Session s (seed s, group s) is randomised (room, furniture, multipath, mounting, channel residue, noise,
 # body, clothing: core.sim.scene.randomised_spec) and drives its person by, in turn:
 #   a training motion-capture clip (never a held-out person's: benchmarks/bench_generalisation.py),
@@ -11,6 +11,9 @@
 # 'study': the study's poses and arms down; 'procedural': bending, crouching or all of core.sim.procedural;
 # 'placed': poses (the study's with everyday ones, or random ones) held 1.0 m right to 1.4 m left of boresight
 #   (simulate --stand-y, drawn from the seed): people who do not stand in front of the radar;
+# 'people': two or three people side by side (seed odd: three, 0.9 m apart; even: two, 1.8 m apart), each
+#   person's share of the cloud a sample with their skeleton (simulate --subjects; docs/models.md, "Several
+#   people"): in turn holding the study's and everyday poses, random poses, or following training clips in lanes;
 # 'poses' (config/models/pose_sim.onnx): in turn the study's poses with arms down (two sessions in four),
 #   everyday poses with two of the study's, random poses with sitting and the freeze.
 # 12 s each; one process per call (run two calls side by side on two cores). The views channels stored are
@@ -38,6 +41,15 @@ for ((s = first; s < first + count; s++)); do
     side=$(awk -v s="$s" 'BEGIN { srand(s); printf "%.2f", -1.0 + 2.4 * rand() }')
     (( s % 2 == 0 )) && source=(--poses "$poses") || source=(--poses "random,neutral,random,sit,random,arms_forward")
     source+=(--stand-y "$side")
+  elif [[ $mode == people ]]; then
+    n=$((2 + s % 2))
+    case $((s / 2 % 3)) in
+      0) source=(--poses "$poses") ;;
+      1) source=(--poses "random,neutral,random,sit,random,arms_forward") ;;
+      2) source=()
+        for ((k = 0; k < n; k++)); do source+=(--motion "$mocap/${clips[$(( (s + 3 * k) % ${#clips[@]} ))]}.npz"); done ;;
+    esac
+    source+=(--subjects "$n")
   elif [[ $mode == augmented ]]; then
     # A training clip with the arms of another (or of procedural turning: arms anywhere in their ranges),
     # played 0.7-1.4 times as fast; clip, donor and rate drawn from the seed.
