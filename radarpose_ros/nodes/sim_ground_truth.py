@@ -55,7 +55,7 @@ class SimGroundTruthNode(Node):
                                            range=(-60.0, 60.0))
         self._crossing = params.declare("crossing", False, "with motions: the people walk across the view, passing "
                                         "each other (the fake DCA1000's --crossing)")
-        self._randomise = params.declare("randomise", False, "the scene drawn as `--randomise` draws it (one person)")
+        self._randomise = params.declare("randomise", False, "the scene drawn as `--randomise` draws it (with `subjects` people)")
         self._stand_y = params.declare("stand_y_m", 0.0, "one person holding poses stands this far to the side of "
                                        "boresight (the fake DCA1000's --stand-y), m", range=(-MAX_STAND_Y_M, MAX_STAND_Y_M))
         if self._stand_y and (self._subjects != 1 or self._motions):
@@ -120,7 +120,7 @@ class SimGroundTruthNode(Node):
     def _spec(self) -> SceneSpec:
         """The fake card's scene, people only: no room, noise or leakage to build (they do not move people)."""
         if self._randomise:
-            spec = randomised_spec(self._seed, self._duration, self._motions, self._poses)
+            spec = randomised_spec(self._seed, self._duration, self._motions, self._poses, self._subjects)
         else:
             spec = SceneSpec(duration_s=self._duration, seed=self._seed, subjects=self._subjects, poses=self._poses,
                              motions=self._motions, crossing=self._crossing and bool(self._motions))
