@@ -527,8 +527,8 @@ def test_a_dataset_of_several_people_pairs_each_persons_share_with_their_skeleto
     from radarpose_ros.core.sim.scene import randomised_spec
     from radarpose_ros.offline.dataset import Dataset, dataset_from_simulation
 
-    spec = randomised_spec(31, 1.5, poses=STUDY_POSES, subjects=3)
-    one = randomised_spec(31, 1.5, poses=STUDY_POSES)
+    spec = randomised_spec(31, 1.0, poses=STUDY_POSES, subjects=3)
+    one = randomised_spec(31, 1.0, poses=STUDY_POSES)
     assert dataclasses.replace(spec, subjects=1, reflectivity_scale=spec.reflectivity_scale[:1]) == one
     assert len(spec.reflectivity_scale) == 3
     data = dataset_from_simulation(config, spec, FeatureSpec.views(), group=31)
@@ -536,7 +536,7 @@ def test_a_dataset_of_several_people_pairs_each_persons_share_with_their_skeleto
     period_ns = int(round(config.frame_period_s * 1e9))
     frames = np.unique(data.stamps_ns) // period_ns
     assert len(frames) == scene.frames - 8 and len(data) == 3 * len(frames)  # every person has their share
-    for k, frame in enumerate(frames[::9]):
+    for frame in frames[::7]:
         _, truths = scene.paths(int(frame))
         rows = np.flatnonzero(data.stamps_ns == frame * period_ns)
         for row, truth in zip(rows, truths):

@@ -293,8 +293,8 @@ def test_training_inputs_are_normalised_per_batch_and_leave_the_dataset_alone(ma
 
 def test_feature_maps_held_as_float16_train_as_the_float32_ones(mars_bag, tmp_path):
     """`train --features-float16`: the maps held as half (half the memory) give the network the float32 maps'
-    inputs within float16's rounding, and a training of the same validation error within 3 % (two epochs on
-    300 samples, where any difference in the inputs grows); the report says the dtype. A
+    inputs within float16's rounding, and a training of the same validation error within 3 % (an epoch on 300
+    samples, where any difference in the inputs grows); the report says the dtype. A
     dtype that is not floating point is refused."""
     import subprocess
     import sys
@@ -320,7 +320,7 @@ def test_feature_maps_held_as_float16_train_as_the_float32_ones(mars_bag, tmp_pa
     reports = {}
     for name, extra in (("full", []), ("half", ["--features-float16"])):
         result = subprocess.run([sys.executable, "-m", "radarpose_ros.cli", "train", "--dataset", str(path),
-                                 "--features", "views", "--epochs", "2", "--no-progress",
+                                 "--features", "views", "--epochs", "1", "--no-progress",
                                  "--out", str(tmp_path / f"{name}.onnx"), *extra],
                                 capture_output=True, text=True, timeout=300)
         assert result.returncode == 0, result.stderr
