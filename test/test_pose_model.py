@@ -331,6 +331,45 @@ def test_feature_maps_held_as_float16_train_as_the_float32_ones(mars_bag, tmp_pa
     assert PoseModel(tmp_path / "half.onnx").metadata.channels == list(data.channels)
 
 
+def test_training_writes_a_checkpoint_that_another_training_starts_from(mars_bag, tmp_path):
+    """`train` writes <model>_checkpoint.pt: the network before compaction (the exported model's outputs) and its
+    normalisation. `train --init` starts from it (its first epoch's loss far below a fresh network's) with its
+    normalisation; a checkpoint of another input, or a file that is none, is one error naming the cause."""
+    from radarpose_ros.training.train import InputAssembler, build_model, checkpoint_path
+
+    data = dataset_from_bag(mars_bag, FeatureSpec.views()).subset(np.arange(300))
+    params = TrainParams(epochs=3, progress=False, augment_mirror=True)
+    first = train(data, tmp_path / "first.onnx", params)
+    path = checkpoint_path(tmp_path / "first.onnx")
+    assert first["checkpoint"] == str(path) and path.is_file()
+    state = torch.load(path, weights_only=True)
+    network = build_model(data, params.dropout)
+    network.load_state_dict(state["state_dict"])
+    network.eval()
+    mean, std = np.array(state["mean"]), np.array(state["std"])
+    model = PoseModel(tmp_path / "first.onnx")
+    np.testing.assert_allclose(model._mean, mean, rtol=1e-6)
+    idx = np.arange(0, 300, 37)
+    with torch.no_grad():
+        joints = network(torch.from_numpy(InputAssembler(data, mean, std, (), 0.0)(idx))).numpy()
+    np.testing.assert_allclose(model.predict_features(normalise(data.features[idx], mean, std)), joints, atol=1e-4)
+
+    again = train(data, tmp_path / "again.onnx", dataclasses.replace(params, epochs=1, init=str(path)))
+    fresh = first["history"]["train_mae_m"][0]
+    assert again["history"]["train_mae_m"][0] < 0.8 * fresh
+    np.testing.assert_allclose(PoseModel(tmp_path / "again.onnx")._mean, mean, rtol=1e-6)
+
+    four = dataset_from_bag(mars_bag, FeatureSpec.views(("count", "intensity", "velocity", "range"))).subset(
+        np.arange(300))
+    with pytest.raises(ValueError, match="another input.*channels"):
+        train(four, tmp_path / "four.onnx", dataclasses.replace(params, epochs=1, init=str(path)))
+    (tmp_path / "junk.pt").write_bytes(b"not a checkpoint")
+    with pytest.raises(ValueError, match="junk.pt: not a checkpoint"):
+        train(data, tmp_path / "x.onnx", dataclasses.replace(params, epochs=1, init=str(tmp_path / "junk.pt")))
+    with pytest.raises(ValueError, match="no such file"):
+        train(data, tmp_path / "x.onnx", dataclasses.replace(params, epochs=1, init=str(tmp_path / "none.pt")))
+
+
 def test_mirror_augmentation_is_the_mirrored_cloud():
     """Mirroring a views sample (columns of the front view reversed, joints y -> -y, left <-> right) gives
     exactly the views of the cloud mirrored about the sample's origin."""

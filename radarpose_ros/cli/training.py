@@ -51,7 +51,7 @@ def _train(args: argparse.Namespace) -> int:
                          augment_shift_m=args.augment_shift, augment_mirror=args.augment_mirror, centre=args.centre,
                          time_limit_s=args.time_limit * 60.0, lr_schedule=args.lr_schedule, extra_channels=extra,
                          context_s=args.context, head=args.head, weight_decay=args.weight_decay,
-                         dropout=args.dropout)
+                         dropout=args.dropout, init=args.init or "")
     try:
         report = train(dataset, args.out, params, test_groups=tuple(args.test_group or ()),
                        description=args.description, window=args.window, k_folds=args.folds,
@@ -144,6 +144,9 @@ def add_commands(commands) -> None:
     tr.add_argument("--centre", default="", choices=("", "xy", "xyz"),
                     help="these coordinates and the joints relative to each sample's mean point (the model stores "
                          "it and inference adds it back): xy keeps heights absolute")
+    tr.add_argument("--init", metavar="CHECKPOINT",
+                    help="start from the weights and normalisation of a checkpoint that train wrote "
+                         "(<model>_checkpoint.pt, next to every model it exports): fine-tuning on new data")
     tr.add_argument("--features-float16", action="store_true",
                     help="hold the feature maps in memory as float16: half the memory (a 5-channel views sample 20 "
                          "instead of 40 kB), each value within 0.05 %% of the stored one; every batch is normalised in "

@@ -205,6 +205,41 @@ class TrainParams:
     # "temporal context"; 0: none), from the same recording, shifted to the sample's centre.
     context_s: float = 0.0
     head: str = "dense"  # views: "dense" (ViewCnn) or "integral" (IntegralViewCnn)
+    init: str = ""  # a checkpoint that ``train`` wrote (<model>_checkpoint.pt): start from its weights and normalisation
+
+
+CHECKPOINT_FORMAT = "radarpose-checkpoint-1"
+
+
+def checkpoint_path(out: str | Path) -> Path:
+    """Where ``train`` writes the checkpoint of the model ``out`` (.onnx): its weights before compaction."""
+    out = Path(out)
+    return out.with_name(out.stem + "_checkpoint.pt")
+
+
+def _checkpoint_input(dataset: Dataset, params: TrainParams) -> dict:
+    """What a checkpoint's network takes: it must match to start from it."""
+    return {"kind": dataset.kind, "channels": list(dataset.channels) + list(params.extra_channels),
+            "shape": list(dataset.features.shape[2:]), "head": params.head, "context_s": float(params.context_s)}
+
+
+def load_checkpoint(path: str | Path, dataset: Dataset, params: TrainParams) -> dict:
+    """The checkpoint ``path`` for training on ``dataset`` with ``params``; ValueError naming the file and the
+    cause when it cannot be read or its network takes another input."""
+    try:
+        state = torch.load(Path(path), map_location="cpu", weights_only=True)
+    except FileNotFoundError:
+        raise ValueError(f"--init {path}: no such file") from None
+    except Exception as error:  # torch raises a variety of errors for what is not a checkpoint
+        raise ValueError(f"--init {path}: not a checkpoint of radarpose train ({type(error).__name__})") from None
+    if not isinstance(state, dict) or state.get("format") != CHECKPOINT_FORMAT:
+        raise ValueError(f"--init {path}: not a checkpoint of radarpose train (format {CHECKPOINT_FORMAT})")
+    wanted = _checkpoint_input(dataset, params)
+    different = {k: (state["input"].get(k), v) for k, v in wanted.items() if state["input"].get(k) != v}
+    if different:
+        raise ValueError(f"--init {path}: its network takes another input than this training's: "
+                         + "; ".join(f"{k} {a} against {b}" for k, (a, b) in different.items()))
+    return state
 
 
 def stretches(stamps_ns: np.ndarray, gap_s: float) -> list[np.ndarray]:
@@ -308,11 +343,20 @@ def train_model(dataset: Dataset, train_idx: np.ndarray, val_idx: np.ndarray, pa
     extra = origin_channels(dataset.origins[train_idx], params.extra_channels)  # one value per sample and channel
     mean = np.concatenate([mean, extra.mean(axis=0, dtype=np.float64)])
     std = np.concatenate([std, extra.std(axis=0, dtype=np.float64) + 1e-6])
+    start = load_checkpoint(params.init, dataset, params) if params.init else None
+    if start is not None:  # its normalisation: the weights were learnt on inputs scaled that way
+        mean, std = np.array(start["mean"], dtype=np.float64), np.array(start["std"], dtype=np.float64)
 
     inputs_of = InputAssembler(dataset, mean, std, params.extra_channels, params.context_s)
     yt, vt = torch.from_numpy(dataset.joints), torch.from_numpy(dataset.valid)
     xyz = [dataset.channels.index(c) for c in ("x", "y", "z")] if params.augment_shift_m > 0 else []
     model = build_model(dataset, params.dropout, len(params.extra_channels), params.context_s > 0, params.head)
+    if start is not None:
+        try:
+            model.load_state_dict(start["state_dict"])
+        except RuntimeError as error:
+            raise ValueError(f"--init {params.init}: its weights do not fit the network "
+                             f"({str(error).splitlines()[0]})") from None
     model = model.to(memory_format=torch.channels_last)
     optimiser = torch.optim.Adam(model.parameters(), lr=params.learning_rate, weight_decay=params.weight_decay)
     scheduler = torch.optim.lr_scheduler.ReduceLROnPlateau(optimiser, factor=0.5, patience=params.lr_patience)
@@ -612,6 +656,10 @@ def train(dataset: Dataset, out: str | Path, params: TrainParams = TrainParams()
     input_channels = (spec.shape[0] + len(params.extra_channels)) * (2 if params.context_s > 0 else 1)
     compaction = export_onnx(model, out, metadata, (input_channels,) + spec.shape[1:])
     report["compaction"] = dataclasses.asdict(compaction)
+    torch.save({"format": CHECKPOINT_FORMAT, "input": _checkpoint_input(dataset, params), "dropout": params.dropout,
+                "state_dict": model.state_dict(), "mean": mean.tolist(), "std": std.tolist()},
+               checkpoint_path(out))
+    report["checkpoint"] = str(checkpoint_path(out))
     report["plots"] = write_plots(report, history, out.with_suffix(""))
     if k_folds > 1:
         report["cross_validation"] = cross_validate(dataset, k_folds, params)
