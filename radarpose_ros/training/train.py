@@ -230,8 +230,8 @@ def load_checkpoint(path: str | Path, dataset: Dataset, params: TrainParams) -> 
         state = torch.load(Path(path), map_location="cpu", weights_only=True)
     except FileNotFoundError:
         raise ValueError(f"--init {path}: no such file") from None
-    except Exception as error:  # torch raises a variety of errors for what is not a checkpoint
-        raise ValueError(f"--init {path}: not a checkpoint of radarpose train ({type(error).__name__})") from None
+    except Exception:  # torch raises a variety of errors (KeyError, UnpicklingError, ...) for what is not one
+        raise ValueError(f"--init {path}: not a checkpoint of radarpose train (unreadable)") from None
     if not isinstance(state, dict) or state.get("format") != CHECKPOINT_FORMAT:
         raise ValueError(f"--init {path}: not a checkpoint of radarpose train (format {CHECKPOINT_FORMAT})")
     wanted = _checkpoint_input(dataset, params)
