@@ -21,7 +21,7 @@ from radarpose_ros.training import DROPOUT, HEADS, LR_SCHEDULES, WEIGHT_DECAY
 
 def _train(args: argparse.Namespace) -> int:
     try:
-        from radarpose_ros.training.train import TrainParams, train
+        from radarpose_ros.training.train import TrainParams, read_checkpoint, train
     except ImportError as error:
         raise CliError(f"needs PyTorch and onnx (pip install torch==2.13.0 onnx): {error}") from None
     from radarpose_ros.offline.bags import BagError
@@ -31,6 +31,8 @@ def _train(args: argparse.Namespace) -> int:
         # Before the data are read and the hours of training: an --out that cannot be written fails now.
         writable_folder(str(Path(args.out).parent), "--out")
         check_dataset_path(args.save_dataset)
+        if args.init:
+            read_checkpoint(args.init)  # and its input against the data's once they are read
         spec = feature_spec(args)
         held = (lambda part: part.with_features_dtype(np.float16)) if args.features_float16 else (lambda part: part)
         parts = [held(dataset_from_bag(bag, spec, group=i, max_slop_s=args.max_slop, window=args.window))

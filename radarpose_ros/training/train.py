@@ -223,9 +223,8 @@ def _checkpoint_input(dataset: Dataset, params: TrainParams) -> dict:
             "shape": list(dataset.features.shape[2:]), "head": params.head, "context_s": float(params.context_s)}
 
 
-def load_checkpoint(path: str | Path, dataset: Dataset, params: TrainParams) -> dict:
-    """The checkpoint ``path`` for training on ``dataset`` with ``params``; ValueError naming the file and the
-    cause when it cannot be read or its network takes another input."""
+def read_checkpoint(path: str | Path) -> dict:
+    """The checkpoint ``path`` that ``train`` wrote; ValueError naming the file and the cause otherwise."""
     try:
         state = torch.load(Path(path), map_location="cpu", weights_only=True)
     except FileNotFoundError:
@@ -234,6 +233,13 @@ def load_checkpoint(path: str | Path, dataset: Dataset, params: TrainParams) -> 
         raise ValueError(f"--init {path}: not a checkpoint of radarpose train (unreadable)") from None
     if not isinstance(state, dict) or state.get("format") != CHECKPOINT_FORMAT:
         raise ValueError(f"--init {path}: not a checkpoint of radarpose train (format {CHECKPOINT_FORMAT})")
+    return state
+
+
+def load_checkpoint(path: str | Path, dataset: Dataset, params: TrainParams) -> dict:
+    """The checkpoint ``path`` for training on ``dataset`` with ``params``; ValueError naming the file and the
+    cause when it cannot be read or its network takes another input."""
+    state = read_checkpoint(path)
     wanted = _checkpoint_input(dataset, params)
     different = {k: (state["input"].get(k), v) for k, v in wanted.items() if state["input"].get(k) != v}
     if different:
