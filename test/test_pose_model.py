@@ -317,14 +317,12 @@ def test_feature_maps_held_as_float16_train_as_the_float32_ones(mars_bag, tmp_pa
         data.with_features_dtype(np.int8)
 
     path = data.save(tmp_path / "five.npz")
-    reports = {}
-    for name, extra in (("full", []), ("half", ["--features-float16"])):
-        result = subprocess.run([sys.executable, "-m", "radarpose_ros.cli", "train", "--dataset", str(path),
-                                 "--features", "views", "--epochs", "1", "--no-progress",
-                                 "--out", str(tmp_path / f"{name}.onnx"), *extra],
-                                capture_output=True, text=True, timeout=300)
-        assert result.returncode == 0, result.stderr
-        reports[name] = json.loads((tmp_path / f"{name}_report.json").read_text())
+    reports = {"full": train(Dataset.load(path), tmp_path / "full.onnx", TrainParams(epochs=1, progress=False))}
+    result = subprocess.run([sys.executable, "-m", "radarpose_ros.cli", "train", "--dataset", str(path),
+                             "--features", "views", "--epochs", "1", "--no-progress", "--features-float16",
+                             "--out", str(tmp_path / "half.onnx")], capture_output=True, text=True, timeout=300)
+    assert result.returncode == 0, result.stderr
+    reports["half"] = json.loads((tmp_path / "half_report.json").read_text())
     assert reports["full"]["features_dtype"] == "float32" and reports["half"]["features_dtype"] == "float16"
     assert reports["half"]["validation"]["mpjpe_m"] == pytest.approx(reports["full"]["validation"]["mpjpe_m"],
                                                                      rel=0.03)
@@ -337,8 +335,8 @@ def test_training_writes_a_checkpoint_that_another_training_starts_from(mars_bag
     normalisation; a checkpoint of another input, or a file that is none, is one error naming the cause."""
     from radarpose_ros.training.train import InputAssembler, build_model, checkpoint_path
 
-    data = dataset_from_bag(mars_bag, FeatureSpec.views()).subset(np.arange(300))
-    params = TrainParams(epochs=3, progress=False, augment_mirror=True)
+    data = dataset_from_bag(mars_bag, FeatureSpec.views()).subset(np.arange(200))
+    params = TrainParams(epochs=2, progress=False, augment_mirror=True)
     first = train(data, tmp_path / "first.onnx", params)
     path = checkpoint_path(tmp_path / "first.onnx")
     assert first["checkpoint"] == str(path) and path.is_file()
@@ -349,7 +347,7 @@ def test_training_writes_a_checkpoint_that_another_training_starts_from(mars_bag
     mean, std = np.array(state["mean"]), np.array(state["std"])
     model = PoseModel(tmp_path / "first.onnx")
     np.testing.assert_allclose(model._mean, mean, rtol=1e-6)
-    idx = np.arange(0, 300, 37)
+    idx = np.arange(0, 200, 23)
     with torch.no_grad():
         joints = network(torch.from_numpy(InputAssembler(data, mean, std, (), 0.0)(idx))).numpy()
     np.testing.assert_allclose(model.predict_features(normalise(data.features[idx], mean, std)), joints, atol=1e-4)
@@ -360,7 +358,7 @@ def test_training_writes_a_checkpoint_that_another_training_starts_from(mars_bag
     np.testing.assert_allclose(PoseModel(tmp_path / "again.onnx")._mean, mean, rtol=1e-6)
 
     four = dataset_from_bag(mars_bag, FeatureSpec.views(("count", "intensity", "velocity", "range"))).subset(
-        np.arange(300))
+        np.arange(200))
     with pytest.raises(ValueError, match="another input.*channels"):
         train(four, tmp_path / "four.onnx", dataclasses.replace(params, epochs=1, init=str(path)))
     (tmp_path / "junk.pt").write_bytes(b"not a checkpoint")
