@@ -330,7 +330,7 @@ def test_feature_maps_held_as_float16_train_as_the_float32_ones(mars_bag, tmp_pa
 
 
 def test_training_writes_a_checkpoint_that_another_training_starts_from(mars_bag, tmp_path):
-    """`train` writes <model>_checkpoint.pt: the network before compaction (the exported model's outputs) and its
+    """`train` writes <model>_checkpoint.npz: the network before compaction (the exported model's outputs) and its
     normalisation. `train --init` starts from it (its first epoch's loss far below a fresh network's) with its
     normalisation; a checkpoint of another input, or a file that is none, is one error naming the cause."""
     from radarpose_ros.training.train import InputAssembler, build_model, checkpoint_path
@@ -340,7 +340,9 @@ def test_training_writes_a_checkpoint_that_another_training_starts_from(mars_bag
     first = train(data, tmp_path / "first.onnx", params)
     path = checkpoint_path(tmp_path / "first.onnx")
     assert first["checkpoint"] == str(path) and path.is_file()
-    state = torch.load(path, weights_only=True)
+    from radarpose_ros.training.train import read_checkpoint
+
+    state = read_checkpoint(path)
     network = build_model(data, params.dropout)
     network.load_state_dict(state["state_dict"])
     network.eval()
@@ -361,11 +363,14 @@ def test_training_writes_a_checkpoint_that_another_training_starts_from(mars_bag
         np.arange(200))
     with pytest.raises(ValueError, match="another input.*channels"):
         train(four, tmp_path / "four.onnx", dataclasses.replace(params, epochs=1, init=str(path)))
-    (tmp_path / "junk.pt").write_bytes(b"not a checkpoint")
-    with pytest.raises(ValueError, match="junk.pt: not a checkpoint"):
-        train(data, tmp_path / "x.onnx", dataclasses.replace(params, epochs=1, init=str(tmp_path / "junk.pt")))
+    (tmp_path / "junk.npz").write_bytes(b"not a checkpoint")
+    with pytest.raises(ValueError, match="junk.npz: not a readable .npz"):
+        train(data, tmp_path / "x.onnx", dataclasses.replace(params, epochs=1, init=str(tmp_path / "junk.npz")))
+    np.savez(tmp_path / "other.npz", meta=np.array("{}"), mean=np.zeros(3), std=np.ones(3))
+    with pytest.raises(ValueError, match="other.npz: not a checkpoint of radarpose train"):
+        train(data, tmp_path / "x.onnx", dataclasses.replace(params, epochs=1, init=str(tmp_path / "other.npz")))
     with pytest.raises(ValueError, match="no such file"):
-        train(data, tmp_path / "x.onnx", dataclasses.replace(params, epochs=1, init=str(tmp_path / "none.pt")))
+        train(data, tmp_path / "x.onnx", dataclasses.replace(params, epochs=1, init=str(tmp_path / "none.npz")))
 
 
 def test_mirror_augmentation_is_the_mirrored_cloud():

@@ -148,7 +148,7 @@ def add_commands(commands) -> None:
                          "it and inference adds it back): xy keeps heights absolute")
     tr.add_argument("--init", metavar="CHECKPOINT",
                     help="start from the weights and normalisation of a checkpoint that train wrote "
-                         "(<model>_checkpoint.pt, next to every model it exports): fine-tuning on new data")
+                         "(<model>_checkpoint.npz, next to every model it exports): fine-tuning on new data")
     tr.add_argument("--features-float16", action="store_true",
                     help="hold the feature maps in memory as float16: half the memory (a 5-channel views sample 20 "
                          "instead of 40 kB), each value within 0.05 %% of the stored one; every batch is normalised in "

@@ -205,16 +205,17 @@ class TrainParams:
     # "temporal context"; 0: none), from the same recording, shifted to the sample's centre.
     context_s: float = 0.0
     head: str = "dense"  # views: "dense" (ViewCnn) or "integral" (IntegralViewCnn)
-    init: str = ""  # a checkpoint that ``train`` wrote (<model>_checkpoint.pt): start from its weights and normalisation
+    init: str = ""  # a checkpoint that ``train`` wrote (<model>_checkpoint.npz): start from its weights and normalisation
 
 
 CHECKPOINT_FORMAT = "radarpose-checkpoint-1"
 
 
 def checkpoint_path(out: str | Path) -> Path:
-    """Where ``train`` writes the checkpoint of the model ``out`` (.onnx): its weights before compaction."""
+    """Where ``train`` writes the checkpoint of the model ``out`` (.onnx): its weights before compaction, as
+    plain arrays in an .npz (nothing in it is unpickled)."""
     out = Path(out)
-    return out.with_name(out.stem + "_checkpoint.pt")
+    return out.with_name(out.stem + "_checkpoint.npz")
 
 
 def _checkpoint_input(dataset: Dataset, params: TrainParams) -> dict:
@@ -223,17 +224,31 @@ def _checkpoint_input(dataset: Dataset, params: TrainParams) -> dict:
             "shape": list(dataset.features.shape[2:]), "head": params.head, "context_s": float(params.context_s)}
 
 
+WEIGHT_PREFIX = "weight:"  # the archive's name of every state_dict entry
+
+
+def write_checkpoint(path: Path, model: nn.Module, mean: np.ndarray, std: np.ndarray, dataset: Dataset,
+                     params: TrainParams) -> None:
+    meta = {"format": CHECKPOINT_FORMAT, "input": _checkpoint_input(dataset, params), "dropout": params.dropout}
+    weights = {WEIGHT_PREFIX + k: v.detach().cpu().numpy() for k, v in model.state_dict().items()}
+    np.savez(path, meta=np.array(json.dumps(meta)), mean=np.asarray(mean, np.float64), std=np.asarray(std, np.float64),
+             **weights)
+
+
 def read_checkpoint(path: str | Path) -> dict:
-    """The checkpoint ``path`` that ``train`` wrote; ValueError naming the file and the cause otherwise."""
+    """The checkpoint ``path`` that ``train`` wrote ({"input", "mean", "std", "state_dict", ...}); ValueError
+    naming the file and the cause otherwise."""
+    from radarpose_ros.core.npz import read_npz
+
     try:
-        state = torch.load(Path(path), map_location="cpu", weights_only=True)
-    except FileNotFoundError:
-        raise ValueError(f"--init {path}: no such file") from None
-    except Exception:  # torch raises a variety of errors (KeyError, UnpicklingError, ...) for what is not one
-        raise ValueError(f"--init {path}: not a checkpoint of radarpose train (unreadable)") from None
-    if not isinstance(state, dict) or state.get("format") != CHECKPOINT_FORMAT:
+        arrays = read_npz(path, ("meta", "mean", "std"), "checkpoint of radarpose train")
+        meta = json.loads(str(arrays["meta"]))
+    except ValueError as error:  # NpzError is one; and a meta that is not JSON
+        raise ValueError(f"--init {error}") from None
+    if not isinstance(meta, dict) or meta.get("format") != CHECKPOINT_FORMAT:
         raise ValueError(f"--init {path}: not a checkpoint of radarpose train (format {CHECKPOINT_FORMAT})")
-    return state
+    state = {k[len(WEIGHT_PREFIX):]: torch.from_numpy(v) for k, v in arrays.items() if k.startswith(WEIGHT_PREFIX)}
+    return {**meta, "mean": arrays["mean"], "std": arrays["std"], "state_dict": state}
 
 
 def load_checkpoint(path: str | Path, dataset: Dataset, params: TrainParams) -> dict:
@@ -662,9 +677,7 @@ def train(dataset: Dataset, out: str | Path, params: TrainParams = TrainParams()
     input_channels = (spec.shape[0] + len(params.extra_channels)) * (2 if params.context_s > 0 else 1)
     compaction = export_onnx(model, out, metadata, (input_channels,) + spec.shape[1:])
     report["compaction"] = dataclasses.asdict(compaction)
-    torch.save({"format": CHECKPOINT_FORMAT, "input": _checkpoint_input(dataset, params), "dropout": params.dropout,
-                "state_dict": model.state_dict(), "mean": mean.tolist(), "std": std.tolist()},
-               checkpoint_path(out))
+    write_checkpoint(checkpoint_path(out), model, mean, std, dataset, params)
     report["checkpoint"] = str(checkpoint_path(out))
     report["plots"] = write_plots(report, history, out.with_suffix(""))
     if k_folds > 1:
