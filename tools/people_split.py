@@ -33,7 +33,7 @@ sys.path.insert(0, str(REPO))
 
 from benchmarks.bench_people import WARM_UP, categories  # noqa: E402
 from radarpose_ros.core.dsp.pipeline import PipelineParams, RawChain  # noqa: E402
-from radarpose_ros.core.pose.metrics import pelvis_xy  # noqa: E402
+from radarpose_ros.core.pose.metrics import mpjpe, pelvis_xy  # noqa: E402
 from radarpose_ros.core.pose.model import PoseModel  # noqa: E402
 from radarpose_ros.core.pose.people import person_shares  # noqa: E402
 from radarpose_ros.core.radar.adc import raw_to_cube  # noqa: E402
@@ -92,7 +92,7 @@ def main() -> int:
             for name, c, joints in zip(VARIANTS, clouds.values(),
                                        model.predict_encoded(encoded, [None] * len(encoded), 64)):
                 joints = mounting.canonical_to_radar(joints)
-                errors[name].append(np.linalg.norm(joints - truth.joints, axis=1).mean())
+                errors[name].append(mpjpe(joints[None], truth.joints[None]))
                 points[name].append(len(c))
     print(f"{args.category}, seed {args.seed}, {len(together)} frames x {spec['subjects']} people, "
           f"{Path(args.model).name} (network alone)")
