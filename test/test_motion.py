@@ -387,15 +387,9 @@ def test_presets_are_unchanged_by_the_segment_lengths_option():
     assert kin.lengths is None and kin.torso_frame is None
 
 
-@pytest.mark.parametrize("changes, params", [
-    (dict(mount_height_m=1.4, mount_pitch_deg=-10.0), ["mount_height_m:=1.4", "mount_pitch_deg:=-10.0"]),
-    (dict(motion_rate=1.5, motion_vary_deg=20.0, motion_turn_deg=60.0, motion_arms=("cmu_131_02",)),
-     ["motion_rate:=1.5", "motion_vary_deg:=20.0", "motion_turn_deg:=60.0", "motion_arms:=['{clips}/cmu_131_02.npz']"]),
-])
-def test_sim_ground_truth_follows_a_clip_as_the_fake_card_does(ros_context, config, clips_dir, changes, params):
-    """sim_ground_truth with the fake card's --motion and mounting, or its --motion-rate, -vary, -turn and
-    -arms: for a frame of the stream, the truth it publishes is the scene's (the same clip placement, the
-    mounting's pitch, the same retimed and varied clip)."""
+def _published_truths(ros_context, config, scene, frame, node_params, people=1):
+    """The skeletons sim_ground_truth (run with ``node_params``) publishes for frame ``frame`` of ``scene``'s
+    stream, over real DDS, with the scene's own truths of that frame."""
     import subprocess
 
     import rclpy
@@ -408,33 +402,60 @@ def test_sim_ground_truth_follows_a_clip_as_the_fake_card_does(ros_context, conf
     from radarpose_ros.ros.conversions import array_from_skeleton, radar_frame_from_array
     from radarpose_ros.ros.qos import RELIABLE_QOS, SENSOR_QOS
 
-    clip = str(clips_dir / "cmu_07_01.npz")
-    if "motion_arms" in changes:
-        changes = {**changes, "motion_arms": tuple(str(clips_dir / f"{c}.npz") for c in changes["motion_arms"])}
-    spec = SceneSpec(duration_s=5.0, seed=3, motions=(clip,), **changes)
-    scene = SimulatedScene(config, spec)
-    words, truths = scene.frame(40)
+    words, truths = scene.frame(frame)
     node = rclpy.create_node("truth_listener", context=ros_context)
     executor = SingleThreadedExecutor(context=ros_context)
     executor.add_node(node)
     received = []
     node.create_subscription(Skeleton, "/ground_truth/skeleton", received.append, RELIABLE_QOS)
     publisher = node.create_publisher(RadarFrame, "/radar/adc", SENSOR_QOS)
-    extra = [a for p in params for a in ("-p", p.format(clips=clips_dir))]
-    process = subprocess.Popen(node_command("radarpose_ros.nodes.sim_ground_truth", "-p", "scene_seed:=3", "-p",
-                                            "scene_duration_s:=5.0", "-p", f"motions:=['{clip}']", *extra))
+    extra = [a for p in node_params for a in ("-p", p)]
+    process = subprocess.Popen(node_command("radarpose_ros.nodes.sim_ground_truth", *extra))
     try:
         assert spin_until(executor, lambda: node.count_subscribers("/radar/adc") > 0, 30.0)
         assert spin_until(executor, lambda: (publisher.publish(radar_frame_from_array(
-            words, config, Header(frame_id="radar_link"), 40)), bool(received))[1], 20.0)
+            words, config, Header(frame_id="radar_link"), frame)), len(received) >= people)[1], 20.0)
     finally:
         process.send_signal(2)
         process.wait(20)
         node.destroy_node()
-    joints, _ = array_from_skeleton(received[0])
+    by_track = {msg.track_id: array_from_skeleton(msg)[0] for msg in received[:people]}
+    return [by_track[k] for k in range(people)], truths
+
+
+@pytest.mark.parametrize("changes, params", [
+    (dict(mount_height_m=1.4, mount_pitch_deg=-10.0), ["mount_height_m:=1.4", "mount_pitch_deg:=-10.0"]),
+    (dict(motion_rate=1.5, motion_vary_deg=20.0, motion_turn_deg=60.0, motion_arms=("cmu_131_02",)),
+     ["motion_rate:=1.5", "motion_vary_deg:=20.0", "motion_turn_deg:=60.0", "motion_arms:=['{clips}/cmu_131_02.npz']"]),
+])
+def test_sim_ground_truth_follows_a_clip_as_the_fake_card_does(ros_context, config, clips_dir, changes, params):
+    """sim_ground_truth with the fake card's --motion and mounting, or its --motion-rate, -vary, -turn and
+    -arms: for a frame of the stream, the truth it publishes is the scene's (the same clip placement, the
+    mounting's pitch, the same retimed and varied clip)."""
+    clip = str(clips_dir / "cmu_07_01.npz")
+    if "motion_arms" in changes:
+        changes = {**changes, "motion_arms": tuple(str(clips_dir / f"{c}.npz") for c in changes["motion_arms"])}
+    scene = SimulatedScene(config, SceneSpec(duration_s=5.0, seed=3, motions=(clip,), **changes))
+    node_params = ["scene_seed:=3", "scene_duration_s:=5.0", f"motions:=['{clip}']",
+                   *(p.format(clips=clips_dir) for p in params)]
+    (joints,), truths = _published_truths(ros_context, config, scene, 40, node_params)
     np.testing.assert_allclose(joints, truths[0].joints, atol=1e-5)
     plain = SimulatedScene(config, SceneSpec(duration_s=5.0, seed=3, motions=(clip,))).frame(40)[1][0].joints
     assert np.abs(joints - plain).max() > 0.05  # the parameters changed the truth
+
+
+def test_sim_ground_truth_randomised_with_two_people_is_the_fake_cards_scene(ros_context, config, clips_dir):
+    """sim_ground_truth with ``randomise`` and ``subjects`` 2 (the fake card's --randomise --subjects 2):
+    both people's truths are the randomised scene's, each on its own track, mounting and pitch included."""
+    clips = (str(clips_dir / "cmu_07_01.npz"), str(clips_dir / "cmu_131_02.npz"))
+    scene = SimulatedScene(config, randomised_spec(5, 5.0, clips, (), subjects=2))
+    node_params = ["scene_seed:=5", "scene_duration_s:=5.0", f"motions:=['{clips[0]}', '{clips[1]}']",
+                   "randomise:=true", "subjects:=2"]
+    published, truths = _published_truths(ros_context, config, scene, 40, node_params, people=2)
+    assert len(truths) == 2
+    for joints, truth in zip(published, truths):
+        np.testing.assert_allclose(joints, truth.joints, atol=1e-5)
+    assert np.linalg.norm(published[0][0] - published[1][0]) > 0.5  # two people, not one twice
 
 
 @pytest.mark.parametrize("kind", PROCEDURAL_KINDS)
