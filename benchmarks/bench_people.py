@@ -18,6 +18,8 @@ hold their first pose from the start are not found until then). ``--alone`` also
 the sessions of several people on their own (``SceneSpec.only_person``: the same body, place and poses or
 path, room and noise, the others left out) and reports ``mpjpe_alone_m`` and ``alone_ratio`` (MPJPE with
 the others over MPJPE alone): what the other people cost, apart from where each person stands.
+``--model`` again scores several models side by side on the same sessions: each frame is simulated and
+turned into a cloud once, and each model has its own PeopleStage (tracks, height adaptation, smoothing).
 
     PYTHONPATH=. .venv/bin/python benchmarks/bench_people.py --seconds 10 --sessions 2 --json people.json
 """
@@ -61,37 +63,51 @@ def categories(seconds: float) -> dict[str, list[dict]]:
     }
 
 
-def run_session(config, spec: SceneSpec, model: PoseModel, score: PeopleScore, moved_score: PeopleScore,
+class Scores:
+    """One model's scores of a category: every person-frame after the warm-up, and the people once moved."""
+
+    def __init__(self):
+        self.all, self.moved = PeopleScore(), PeopleScore()
+
+
+def run_session(config, spec: SceneSpec, models: list[PoseModel], scores: list[Scores],
                 base: PipelineParams | None = None) -> None:
-    """Run one session through the pipeline, scoring every frame after the warm-up into ``score``, and into
-    ``moved_score`` the true people who have moved by then (with the estimates not on someone who has not)."""
+    """Run one session through the pipeline once, each model through its own PeopleStage, scoring every
+    frame after the warm-up into its ``Scores``: all true people, and those who have moved by then (with the
+    estimates not on someone who has not)."""
     scene = SimulatedScene(config, spec)
     params = (base or PipelineParams()).with_mounting(scene.mounting)
-    chain, people = RawChain(params), PeopleStage(model, params)
+    chain = RawChain(params)
+    stages = [PeopleStage(model, params) for model in models]
     period_ns = int(round(config.frame_period_s * 1e9))
-    score.new_stream()
-    moved_score.new_stream()
+    for score in scores:
+        score.all.new_stream()
+        score.moved.new_stream()
     last: dict[int, np.ndarray] = {}
     moved: set[int] = set()
     for k in range(scene.frames):
         words, truths = scene.frame(k)
-        estimates = people.push(k * period_ns, chain.cloud(raw_to_cube(words, config), config, k))
+        cloud = chain.cloud(raw_to_cube(words, config), config, k)
+        estimated = [stage.push(k * period_ns, cloud) for stage in stages]
         for t in truths:
             if t.track_id in last and (np.linalg.norm(t.joints - last[t.track_id], axis=1).max()
                                        >= MOVED_M_S * config.frame_period_s):
                 moved.add(t.track_id)
             last[t.track_id] = t.joints
-        if k >= WARM_UP:
-            score.add([(t.track_id, t.joints) for t in truths], [(e.track_id, e.joints) for e in estimates])
-            still = [pelvis_xy(t.joints) for t in truths if t.track_id not in moved]
-            moved_score.add([(t.track_id, t.joints) for t in truths if t.track_id in moved],
+        if k < WARM_UP:
+            continue
+        still = [pelvis_xy(t.joints) for t in truths if t.track_id not in moved]
+        for score, estimates in zip(scores, estimated):
+            score.all.add([(t.track_id, t.joints) for t in truths], [(e.track_id, e.joints) for e in estimates])
+            score.moved.add([(t.track_id, t.joints) for t in truths if t.track_id in moved],
                             [(e.track_id, e.joints) for e in estimates
-                             if all(np.linalg.norm(pelvis_xy(e.joints) - p) > score.gate_m for p in still)])
+                             if all(np.linalg.norm(pelvis_xy(e.joints) - p) > score.all.gate_m for p in still)])
 
 
 def main() -> int:
     parser = argparse.ArgumentParser(description=__doc__.split("\n")[0])
-    parser.add_argument("--model", default=str(REPO / "config" / "models" / "pose_sim.onnx"))
+    parser.add_argument("--model", action="append",
+                        help="models to compare on the same sessions (default: the shipped pose_sim.onnx)")
     parser.add_argument("--seconds", type=float, default=10.0)
     parser.add_argument("--sessions", type=int, default=2, help="sessions (new people) per category")
     parser.add_argument("--only", help="run only the categories whose name contains this")
@@ -103,35 +119,36 @@ def main() -> int:
     args = parser.parse_args()
     config = load_cfg(REPO / "config" / "awr1843_pose.cfg", log=lambda _: None)
     base = PipelineParams.from_file(args.params) if args.params else PipelineParams()
-    model = PoseModel(args.model)
+    names = args.model or [str(REPO / "config" / "models" / "pose_sim.onnx")]
+    models = [PoseModel(name) for name in names]
     started = time.time()
-    results = {}
-    for name, spec in categories(args.seconds).items():
-        if args.only and args.only not in name:
+    results: dict[str, dict] = {name: {} for name in names}
+    for category, spec in categories(args.seconds).items():
+        if args.only and args.only not in category:
             continue
-        score, moved_score = PeopleScore(), PeopleScore()
-        alone, unused = PeopleScore(), PeopleScore()
+        several = args.alone and spec["subjects"] > 1
+        scores, alone = [Scores() for _ in models], [Scores() for _ in models]
         for s in range(args.sessions):
-            run_session(config, SceneSpec(seed=9500 + s, **spec), model, score, moved_score, base)
-            if args.alone and spec["subjects"] > 1:
-                for k in range(spec["subjects"]):
-                    run_session(config, SceneSpec(seed=9500 + s, only_person=k, **spec), model, alone, unused,
-                                base)
-        results[name] = score.summary(config.frame_period_s)
-        results[name]["found_once_moved_rate"] = moved_score.summary(config.frame_period_s)["found_rate"]
-        r = results[name]
-        if args.alone and spec["subjects"] > 1:
-            r["mpjpe_alone_m"] = alone.summary(config.frame_period_s)["mpjpe_m"]
-            r["alone_ratio"] = r["mpjpe_m"] / r["mpjpe_alone_m"]
-        print(f"{name:<30} found {r['found_rate'] * 100:5.1f} % (once moved {r['found_once_moved_rate'] * 100:5.1f} %)  false {r['false_people_rate'] * 100:5.1f} % of "
-              f"frames  id switches {r['id_switches']} ({r['id_switches_per_min']:.1f}/min)  MPJPE "
-              f"{r['mpjpe_m'] * 100:5.1f} cm  ({r['frames']} frames)"
-              + (f"  alone {r['mpjpe_alone_m'] * 100:5.1f} cm (x {r['alone_ratio']:.2f})" if "alone_ratio" in r else ""),
-              flush=True)
+            run_session(config, SceneSpec(seed=9500 + s, **spec), models, scores, base)
+            for k in range(spec["subjects"] if several else 0):
+                run_session(config, SceneSpec(seed=9500 + s, only_person=k, **spec), models, alone, base)
+        for name, score, by_self in zip(names, scores, alone):
+            r = results[name][category] = score.all.summary(config.frame_period_s)
+            r["found_once_moved_rate"] = score.moved.summary(config.frame_period_s)["found_rate"]
+            if several:
+                r["mpjpe_alone_m"] = by_self.all.summary(config.frame_period_s)["mpjpe_m"]
+                r["alone_ratio"] = r["mpjpe_m"] / r["mpjpe_alone_m"]
+            print(f"{category:<30} found {r['found_rate'] * 100:5.1f} % (once moved {r['found_once_moved_rate'] * 100:5.1f} %)  false {r['false_people_rate'] * 100:5.1f} % of "
+                  f"frames  id switches {r['id_switches']} ({r['id_switches_per_min']:.1f}/min)  MPJPE "
+                  f"{r['mpjpe_m'] * 100:5.1f} cm  ({r['frames']} frames)"
+                  + (f"  alone {r['mpjpe_alone_m'] * 100:5.1f} cm (x {r['alone_ratio']:.2f})" if several else "")
+                  + (f"  [{Path(name).name}]" if len(names) > 1 else ""), flush=True)
     print(f"{time.time() - started:.0f} s")
     if args.json:
-        Path(args.json).write_text(json.dumps({"model": args.model, "seconds": args.seconds,
-                                               "sessions": args.sessions, "results": results}, indent=2))
+        runs = {"seconds": args.seconds, "sessions": args.sessions}
+        out = ({"model": names[0], **runs, "results": results[names[0]]} if len(names) == 1 else
+               {"models": names, **runs, "results": results})
+        Path(args.json).write_text(json.dumps(out, indent=2))
     return 0
 
 
