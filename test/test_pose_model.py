@@ -333,15 +333,13 @@ def test_training_writes_a_checkpoint_that_another_training_starts_from(mars_bag
     """`train` writes <model>_checkpoint.npz: the network before compaction (the exported model's outputs) and its
     normalisation. `train --init` starts from it (its first epoch's loss far below a fresh network's) with its
     normalisation; a checkpoint of another input, or a file that is none, is one error naming the cause."""
-    from radarpose_ros.training.train import InputAssembler, build_model, checkpoint_path
+    from radarpose_ros.training.train import InputAssembler, build_model, checkpoint_path, read_checkpoint
 
     data = dataset_from_bag(mars_bag, FeatureSpec.views()).subset(np.arange(200))
     params = TrainParams(epochs=2, progress=False, augment_mirror=True)
     first = train(data, tmp_path / "first.onnx", params)
     path = checkpoint_path(tmp_path / "first.onnx")
     assert first["checkpoint"] == str(path) and path.is_file()
-    from radarpose_ros.training.train import read_checkpoint
-
     state = read_checkpoint(path)
     network = build_model(data, params.dropout)
     network.load_state_dict(state["state_dict"])

@@ -24,6 +24,7 @@ import numpy as np
 import torch
 from torch import nn
 
+from radarpose_ros.core.npz import read_npz
 from radarpose_ros.core.pose.features import (
     MAX_CONTEXT_S,
     MIRROR_NEGATED,
@@ -238,8 +239,6 @@ def write_checkpoint(path: Path, model: nn.Module, mean: np.ndarray, std: np.nda
 def read_checkpoint(path: str | Path) -> dict:
     """The checkpoint ``path`` that ``train`` wrote ({"input", "mean", "std", "state_dict", ...}); ValueError
     naming the file and the cause otherwise."""
-    from radarpose_ros.core.npz import read_npz
-
     try:
         arrays = read_npz(path, ("meta", "mean", "std"), "checkpoint of radarpose train")
         meta = json.loads(str(arrays["meta"]))
