@@ -419,7 +419,7 @@ def test_temporal_context_refuses_the_hidden_channel():
 
 def test_cosine_schedule_anneals_over_the_run(mars_dataset, tmp_path):
     """--lr-schedule cosine: the rate falls from the initial one to its final fraction, by epochs or by the
-    time limit, whichever is further along; an unknown schedule is one clear error."""
+    time limit, whichever is further along; an unknown schedule is one clear error. --lr sets where it starts."""
     from radarpose_ros.training.train import cosine_rate
 
     assert cosine_rate(5e-4, 0.02, 0.0) == pytest.approx(5e-4)
@@ -432,6 +432,14 @@ def test_cosine_schedule_anneals_over_the_run(mars_dataset, tmp_path):
     with pytest.raises(ValueError, match="unknown learning-rate schedule 'step'"):
         train(mars_dataset.subset(np.arange(100)), tmp_path / "bad.onnx",
               TrainParams(epochs=1, progress=False, lr_schedule="step"))
+    # --lr: the schedule starts from the rate asked for (a fine-tune of an --init checkpoint at a lower one)
+    low = train(mars_dataset.subset(np.arange(300)), tmp_path / "low.onnx",
+                dataclasses.replace(params, learning_rate=1e-4))
+    assert low["history"]["learning_rate"] == pytest.approx([r / 5 for r in rates])
+    for bad in (0.0, float("nan")):
+        with pytest.raises(ValueError, match="learning rate must be a finite number above 0"):
+            train(mars_dataset.subset(np.arange(100)), tmp_path / "bad.onnx",
+                  TrainParams(epochs=1, progress=False, learning_rate=bad))
 
 
 def test_regularisation_is_the_one_asked_for(mars_dataset, tmp_path):

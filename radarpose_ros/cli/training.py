@@ -13,10 +13,11 @@ from radarpose_ros.cli.common import (
     derived_channels,
     feature_spec,
     non_negative,
+    positive,
     stored_channels,
     writable_folder,
 )
-from radarpose_ros.training import DROPOUT, HEADS, LR_SCHEDULES, WEIGHT_DECAY
+from radarpose_ros.training import DROPOUT, HEADS, LEARNING_RATE, LR_SCHEDULES, WEIGHT_DECAY
 
 
 def _train(args: argparse.Namespace) -> int:
@@ -53,7 +54,7 @@ def _train(args: argparse.Namespace) -> int:
                          augment_shift_m=args.augment_shift, augment_mirror=args.augment_mirror, centre=args.centre,
                          time_limit_s=args.time_limit * 60.0, lr_schedule=args.lr_schedule, extra_channels=extra,
                          context_s=args.context, head=args.head, weight_decay=args.weight_decay,
-                         dropout=args.dropout, init=args.init or "")
+                         dropout=args.dropout, init=args.init or "", learning_rate=args.lr)
     try:
         report = train(dataset, args.out, params, test_groups=tuple(args.test_group or ()),
                        description=args.description, window=args.window, k_folds=args.folds,
@@ -129,6 +130,9 @@ def add_commands(commands) -> None:
     tr.add_argument("--lr-schedule", default="plateau", choices=LR_SCHEDULES,
                     help="plateau: the study's (halve the rate when validation stops improving); cosine: anneal "
                          "it to 2 %% over --epochs or --time-limit, whichever ends first")
+    tr.add_argument("--lr", type=positive, default=LEARNING_RATE, metavar="RATE",
+                    help="the initial learning rate (Adam; default %(default)g): lower it to fine-tune a "
+                         "trained --init checkpoint without undoing it")
     tr.add_argument("--context", type=float, default=0.0, metavar="SECONDS",
                     help="views: also give the network the views of the window that ended this long before each "
                          "sample's, from the same recording (e.g. 0.3: the 9 frames before a 9-frame window); "

@@ -3,6 +3,8 @@
 Nothing here is imported by the nodes; `pose_inference` only needs onnxruntime.
 """
 
+# The initial learning rate of `radarpose train --lr` (Adam's; the study's).
+LEARNING_RATE = 5e-4
 # Learning-rate schedules of `radarpose train` (here, without torch: the command line lists them).
 LR_SCHEDULES = ("plateau", "cosine")
 # Network heads of `radarpose train --head` (views: "integral" is IntegralViewCnn).

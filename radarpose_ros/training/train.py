@@ -42,7 +42,7 @@ from radarpose_ros.core.pose.metrics import mae, mae_per_axis, mpjpe, pje
 from radarpose_ros.core.pose.model import METADATA_KEY, ModelMetadata
 from radarpose_ros.core.pose.skeleton import JOINT_NAMES, MIRRORED_JOINTS, NUM_JOINTS
 from radarpose_ros.offline.dataset import Dataset
-from radarpose_ros.training import DROPOUT, HEADS, LR_SCHEDULES, WEIGHT_DECAY
+from radarpose_ros.training import DROPOUT, HEADS, LEARNING_RATE, LR_SCHEDULES, WEIGHT_DECAY
 from radarpose_ros.training.compact import CompactionReport, compact_or_flush
 
 MODEL_VERSION = 1
@@ -186,7 +186,7 @@ def build_model(dataset: Dataset, dropout: float, extra_channels: int = 0, conte
 class TrainParams:
     epochs: int = 150
     batch_size: int = 64
-    learning_rate: float = 5e-4
+    learning_rate: float = LEARNING_RATE
     weight_decay: float = WEIGHT_DECAY  # L2, through Adam's weight_decay
     dropout: float = DROPOUT
     patience: int = 20  # early stopping
@@ -614,6 +614,8 @@ def train(dataset: Dataset, out: str | Path, params: TrainParams = TrainParams()
         raise ValueError(f"--centre applies to point maps; '{dataset.kind}' features are centred already")
     if params.lr_schedule not in LR_SCHEDULES:
         raise ValueError(f"unknown learning-rate schedule '{params.lr_schedule}'; one of {LR_SCHEDULES}")
+    if not (math.isfinite(params.learning_rate) and params.learning_rate > 0.0):
+        raise ValueError(f"the learning rate must be a finite number above 0, got {params.learning_rate}")
     if not 0.0 < params.lr_final_fraction <= 1.0:
         raise ValueError(f"the final learning-rate fraction must be in (0, 1], got {params.lr_final_fraction}")
     if not 0.0 <= params.dropout < 1.0:
