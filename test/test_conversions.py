@@ -3,7 +3,7 @@ from __future__ import annotations
 
 import numpy as np
 import pytest
-from radarpose_msgs.msg import RadarFrame, Skeleton
+from radarpose_msgs.msg import RadarDetections, RadarFrame, Skeleton
 from sensor_msgs.msg import PointCloud2, PointField
 from std_msgs.msg import Header
 
@@ -18,6 +18,7 @@ from radarpose_ros.ros.conversions import (
     array_from_pointcloud2,
     array_from_radar_frame,
     array_from_skeleton,
+    detections_from_msg,
     pointcloud2_from_array,
     radar_config_from_frame,
     radar_frame_from_array,
@@ -203,3 +204,14 @@ def test_radar_frame_builder_serialises_as_rclpy_does(study_cfg_path):
             np.testing.assert_array_equal(array_from_radar_frame(msg), words)
     with pytest.raises(ConversionError, match="bytes"):
         builder.serialize(np.zeros(10, dtype=np.uint8), 9, 0, 0, 0)
+
+
+def test_detections_errors_name_what_disagrees():
+    """A RadarDetections whose arrays disagree is one ConversionError saying which, with both counts."""
+    good = dict(snapshots=9, channels=12, channel_azimuth_index=list(range(12)), channel_elevation_index=[0] * 12)
+    assert len(detections_from_msg(RadarDetections(**good)).range_bin) == 0
+    with pytest.raises(ConversionError, match="12 azimuth and 11 elevation indices; 12 channels need 12 of each"):
+        detections_from_msg(RadarDetections(**dict(good, channel_elevation_index=[0] * 11)))
+    with pytest.raises(ConversionError, match="snapshots have 0 values; 2 detections x 9 snapshots x 12 channels"):
+        detections_from_msg(RadarDetections(**dict(good, range_bin=[1, 2], doppler_bin=[0, 0], range_m=[1.0, 1.0],
+                                                    velocity_m_s=[0.0, 0.0], snr_db=[9.0, 9.0], power_db=[0.0, 0.0])))

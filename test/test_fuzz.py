@@ -14,7 +14,6 @@ import array
 import copy
 import math
 import os
-import subprocess
 import time
 
 import numpy as np
@@ -24,7 +23,7 @@ from conftest import REPO, node_command
 from geometry_msgs.msg import PoseArray
 from radarpose_msgs.msg import RadarDetections, RadarFrame, Skeleton, SkeletonArray
 from rclpy.executors import SingleThreadedExecutor
-from ros_helpers import spin_until
+from ros_helpers import log_of, spin_until, start_logged
 from sensor_msgs.msg import PointCloud2
 from std_msgs.msg import Header
 
@@ -129,7 +128,7 @@ def _nonfinite_field(message, path: str = "") -> str | None:
     return None
 
 
-def test_no_node_dies_or_publishes_a_nonfinite_value_under_fuzzed_input(ros_context):
+def test_no_node_dies_or_publishes_a_nonfinite_value_under_fuzzed_input(ros_context, tmp_path):
     config = load_cfg(REPO / "config" / "awr1843_pose.cfg", log=lambda _: None)
     scene = SimulatedScene(config, SceneSpec(duration_s=1.0, seed=2))
     chain = RawChain(PipelineParams())
@@ -178,8 +177,8 @@ def test_no_node_dies_or_publishes_a_nonfinite_value_under_fuzzed_input(ros_cont
              "sim_ground_truth": ("-p", "scene_seed:=2", "-p", "scene_duration_s:=1.0",
                                   "-r", "/ground_truth/skeleton:=/out/ground_truth"),
              "adc_monitor": ("-p", "people:=true")}
-    processes = {name: subprocess.Popen(node_command(f"radarpose_ros.nodes.{name}", *args), stdout=subprocess.PIPE,
-                                        stderr=subprocess.STDOUT, text=True) for name, args in nodes.items()}
+    processes = {name: start_logged(node_command(f"radarpose_ros.nodes.{name}", *args), tmp_path / f"{name}.log")
+                 for name, args in nodes.items()}
     rng = np.random.default_rng(int(os.environ.get("RADARPOSE_FUZZ_SEED", "7")))  # another seed: other cases
     sent = 0
     try:
@@ -217,11 +216,14 @@ def test_no_node_dies_or_publishes_a_nonfinite_value_under_fuzzed_input(ros_cont
         for process in processes.values():
             if process.poll() is None:
                 process.send_signal(2)
-        logs = {name: process.communicate(timeout=30)[0] for name, process in processes.items()}
+        for process in processes.values():
+            process.wait(timeout=30)
+        logs = {name: log_of(process) for name, process in processes.items()}
         node.destroy_node()
     assert all(code is None for code in alive.values()), alive
     assert sent > 500, sent
     for name, process in processes.items():
-        assert process.returncode == 0, (name, logs[name][-3000:])
-        assert "Traceback" not in logs[name], (name, logs[name][logs[name].find("Traceback") - 200:][:3000])
+        # Messages as text, not tuples: pytest shortens a tuple's repr, and with it the log that says what hung.
+        assert process.returncode == 0, f"{name} exited {process.returncode}; its log:\n{logs[name][-3000:]}"
+        assert "Traceback" not in logs[name], f"{name}:\n{logs[name][logs[name].find('Traceback') - 200:][:3000]}"
     assert not nonfinite, sorted(set(nonfinite))

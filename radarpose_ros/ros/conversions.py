@@ -281,8 +281,8 @@ def detections_from_msg(msg: RadarDetections) -> Detections:
         raise ConversionError(f"RadarDetections snapshots have {len(msg.snapshot_real)} values; "
                               f"{n} detections x {m} snapshots x {c} channels need {n * m * c}")
     if len(msg.channel_azimuth_index) != c or len(msg.channel_elevation_index) != c:
-        raise ConversionError(f"RadarDetections channel layout has {len(msg.channel_azimuth_index)} entries, "
-                              f"not {c}")
+        raise ConversionError(f"RadarDetections channel layout has {len(msg.channel_azimuth_index)} azimuth and "
+                              f"{len(msg.channel_elevation_index)} elevation indices; {c} channels need {c} of each")
     snapshots = np.empty((n, m, c), dtype=np.complex64)
     snapshots.real = np.frombuffer(msg.snapshot_real, dtype=np.float32).reshape(n, m, c)
     snapshots.imag = np.frombuffer(msg.snapshot_imag, dtype=np.float32).reshape(n, m, c)
