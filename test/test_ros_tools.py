@@ -8,11 +8,13 @@ import os
 import signal
 import subprocess
 import sys
+import tempfile
 import time
 from pathlib import Path
 
 import pytest
 from conftest import REPO
+from ros_helpers import log_of, start_logged
 
 VENV = Path(sys.prefix)  # the venv running the tests (make setup's .venv)
 ROS2 = VENV / "bin" / "ros2"
@@ -56,8 +58,15 @@ def _launch(name: str, *arguments: str) -> subprocess.Popen:
         from radarpose_ros.graph.demo import free_udp_port
 
         arguments += (f"data_port:={free_udp_port('127.0.0.1')}", f"config_port:={free_udp_port('127.0.0.2')}")
-    return subprocess.Popen([str(ROS2), "launch", "radarpose_ros", name, *arguments], stdout=subprocess.PIPE,
-                            stderr=subprocess.STDOUT, text=True, env=_env(), start_new_session=True)
+    return start_logged([str(ROS2), "launch", "radarpose_ros", name, *arguments], _log_file(name), env=_env(),
+                        start_new_session=True)
+
+
+def _log_file(name: str) -> Path:
+    """A fresh file for a process's output (start_logged: never an unread pipe)."""
+    handle, path = tempfile.mkstemp(prefix=f"{name}_", suffix=".log")
+    os.close(handle)
+    return Path(path)
 
 
 def _wait_for_skeletons(timeout_s: float = 90.0) -> None:
@@ -87,10 +96,12 @@ def _stop(process: subprocess.Popen) -> str:
     if process.poll() is None:
         os.killpg(process.pid, signal.SIGINT)
     try:
-        output, _ = process.communicate(timeout=30)
+        process.wait(timeout=30)
     except subprocess.TimeoutExpired:
         os.killpg(process.pid, signal.SIGKILL)
-        output, _ = process.communicate()
+        process.wait()
+    output = log_of(process)
+    Path(process.log_path).unlink(missing_ok=True)
     return output
 
 
@@ -140,10 +151,9 @@ def test_the_live_launch_files_stop_at_their_clear_hardware_error(name, argument
     """No radar card or camera model here: the launch ends by itself with the node's one-line reason."""
     process = _launch(name, *arguments)
     try:
-        output, _ = process.communicate(timeout=90)
+        process.wait(timeout=90)
     finally:
-        if process.poll() is None:
-            _stop(process)
+        output = _stop(process)
     assert cause in output, output[-3000:]
     assert "[FATAL]" in output and "Traceback" not in output, output[-3000:]
     assert "shutting down launched system" in output or "process has died" in output, output[-3000:]
@@ -156,8 +166,8 @@ RUNNING_NODES = ("adc_test_pattern", "adc_monitor", "range_doppler", "mvdr_point
 def test_ros2_run_starts_every_node():
     """`ros2 run radarpose_ros <node>` for every node: those that need no hardware come up (ros2 node list)
     and stop cleanly on Ctrl-C; the card's and the camera's say in one line what they miss."""
-    processes = {name: subprocess.Popen([str(ROS2), "run", "radarpose_ros", name], stdout=subprocess.PIPE,
-                                        stderr=subprocess.STDOUT, text=True, env=_env(), start_new_session=True)
+    processes = {name: start_logged([str(ROS2), "run", "radarpose_ros", name], _log_file(name), env=_env(),
+                                    start_new_session=True)
                  for name in RUNNING_NODES}
     try:
         deadline, nodes = time.monotonic() + 60, set()
