@@ -19,7 +19,7 @@ import numpy as np
 
 from radarpose_ros.core.dsp.calibration import ChannelCalibration
 from radarpose_ros.core.dsp.cfar import Cfar2D, CfarParams
-from radarpose_ros.core.dsp.range_doppler import RangeDopplerParams, RangeDopplerProcessor
+from radarpose_ros.core.dsp.range_doppler import LEAKAGE_RANGE_M, RangeDopplerParams, RangeDopplerProcessor
 from radarpose_ros.core.radar.config import RadarConfig
 
 
@@ -46,7 +46,7 @@ class Detections:
 @dataclasses.dataclass(frozen=True)
 class FrontEndParams:
     snapshots: int = 9  # M, frames of snapshots per detection (the study's 9)
-    min_range_m: float = 0.3  # detections nearer than this are TX-RX leakage
+    min_range_m: float = LEAKAGE_RANGE_M  # detections nearer than this are TX-RX leakage
     max_range_m: float = 0.0  # 0: no limit
     tdm_compensation: bool = True
 

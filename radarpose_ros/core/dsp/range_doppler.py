@@ -151,11 +151,19 @@ def _fft_in_place(x: np.ndarray, axis: int) -> None:
         x[...] = result
 
 
-def strongest_range_m(cube: np.ndarray, config: RadarConfig) -> float:
-    """The range (m) of the strongest return of a raw cube [chirps, channels, samples], the zero bin left
-    out: the magnitude of every chirp's and channel's range FFT, summed (a quick check of a stream)."""
+# Returns nearer than this are the board's TX-to-RX coupling, not a scene: on a real AWR1843 frame (and in the
+# simulator, which copies its level) the coupling's range bins are often stronger than a person's.
+LEAKAGE_RANGE_M = 0.3
+
+
+def strongest_range_m(cube: np.ndarray, config: RadarConfig, min_range_m: float = LEAKAGE_RANGE_M) -> float:
+    """The range (m) of the strongest return of a raw cube [chirps, channels, samples] at ``min_range_m`` or
+    beyond (the coupling left out; the zero bin always): the magnitude of every chirp's and channel's range
+    FFT, summed (a quick check of a stream)."""
     profile = np.abs(scipy.fft.fft(cube, axis=-1)).sum(axis=tuple(range(cube.ndim - 1)))
-    return float(np.argmax(profile[1:]) + 1) * config.range_resolution_m
+    first = max(1, int(np.ceil(min_range_m / config.range_resolution_m)))
+    first = first if first < len(profile) else 1  # a range axis shorter than the coupling's: all but bin 0
+    return float(np.argmax(profile[first:]) + first) * config.range_resolution_m
 
 
 def power_db(power: np.ndarray) -> np.ndarray:
