@@ -54,6 +54,23 @@ def shared_data() -> Path:
 
 
 @pytest.fixture(scope="session")
+def openradar_frame(shared_data):
+    """OpenRadar's doppler_example_1.npy (one real AWR1843 frame, Apache-2.0) as a complex64 cube [128 chirps,
+    8 channels, 128 samples] (I and Q stored as uint16: cast to int16), with the configuration its notebooks
+    state (2 TX x 4 RX TDM, 128 samples at 2500 ksps, 60 MHz/us)."""
+    import numpy as np
+
+    from radarpose_ros.core.radar.config import parse_cfg_text
+
+    raw = np.load(shared_data / "openradar" / "doppler_example_1.npy", allow_pickle=False)
+    cube = (raw.real.astype(np.uint16).view(np.int16) + 1j * raw.imag.astype(np.uint16).view(np.int16))
+    config = parse_cfg_text("\n".join([
+        "channelCfg 15 5 0", "adcCfg 2 1", "adcbufCfg -1 0 0 1 1", "profileCfg 0 77.4201 30 6 62 0 0 60 1 128 2500 0 0 30",
+        "chirpCfg 0 0 0 0 0 0 0 1", "chirpCfg 1 1 0 0 0 0 0 4", "frameCfg 0 1 128 0 100 1 0"]), log=lambda _: None)
+    return cube.astype(np.complex64), config
+
+
+@pytest.fixture(scope="session")
 def study_cfg_path() -> Path:
     return REPO / "config" / "awr1843_pose.cfg"
 

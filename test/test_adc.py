@@ -54,20 +54,10 @@ def test_decoding_matches_the_definition(config, order):
     np.testing.assert_array_equal(out.view(np.complex64), expected.ravel().astype(np.complex64))
 
 
-def test_round_trip_of_a_real_frame(shared_data):
+def test_round_trip_of_a_real_frame(openradar_frame):
     """OpenRadar's doppler_example_1.npy (Apache-2.0): I and Q stored as uint16, cast to int16."""
-    raw = np.load(shared_data / "openradar" / "doppler_example_1.npy", allow_pickle=False)
-    cube = (raw.real.astype(np.uint16).view(np.int16) + 1j * raw.imag.astype(np.uint16).view(np.int16))
-    cube = cube.astype(np.complex64)
+    cube, config = openradar_frame
     assert cube.shape == (128, 8, 128)
-    text = "\n".join([
-        "channelCfg 15 5 0", "adcCfg 2 1", "adcbufCfg -1 0 0 1 1",
-        "profileCfg 0 77.4201 30 6 62 0 0 60 1 128 2500 0 0 30",
-        "chirpCfg 0 0 0 0 0 0 0 1", "chirpCfg 1 1 0 0 0 0 0 4", "frameCfg 0 1 128 0 100 1 0",
-    ])
-    from radarpose_ros.core.radar.config import parse_cfg_text
-
-    config = parse_cfg_text(text, log=lambda _: None)
     words = cube_to_raw(cube, config)
     np.testing.assert_array_equal(raw_to_cube(words, config), cube)
 

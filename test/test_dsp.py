@@ -164,14 +164,9 @@ def test_clutter_removal_with_one_chirp_loop_is_refused_with_a_reason(config):
     assert not RangeDopplerProcessor(study, RangeDopplerParams(clutter_removal=True)).warnings
 
 
-def test_real_frame_matches_a_direct_numpy_fft(shared_data):
+def test_real_frame_matches_a_direct_numpy_fft(openradar_frame):
     """OpenRadar's doppler_example_1.npy (Apache-2.0) through our range-Doppler processing."""
-    raw = np.load(shared_data / "openradar" / "doppler_example_1.npy", allow_pickle=False)
-    cube = (raw.real.astype(np.uint16).view(np.int16) + 1j * raw.imag.astype(np.uint16).view(np.int16))
-    cube = cube.astype(np.complex64)  # [128 chirps, 8 channels, 128 samples]
-    config = parse_cfg_text("\n".join([
-        "channelCfg 15 5 0", "adcCfg 2 1", "profileCfg 0 77.4201 30 6 62 0 0 60 1 128 2500 0 0 30",
-        "chirpCfg 0 0 0 0 0 0 0 1", "chirpCfg 1 1 0 0 0 0 0 4", "frameCfg 0 1 128 0 100 1 0"]), log=lambda _: None)
+    cube, config = openradar_frame  # [128 chirps, 8 channels, 128 samples]
     for params in (RangeDopplerParams(range_window="none", doppler_window="none"), RangeDopplerParams()):
         processor = RangeDopplerProcessor(config, params)
         rd, power = processor.process(cube)
@@ -332,16 +327,12 @@ def test_lobes_without_a_dip_between_them_are_one():
     assert sorted(grid[chosen[det == 1]]) == [-27, -26, -25, -24, -23, 18, 19, 20, 21, 22]
 
 
-def test_strongest_range_is_a_return_not_the_boards_coupling(shared_data):
+def test_strongest_range_is_a_return_not_the_boards_coupling(openradar_frame):
     """The quick check of a stream (adc_monitor's "strongest range"): on OpenRadar's real frame the coupling's
     bin at 0.05 m is the strongest of all; beyond 0.3 m the strongest is the 5.22 m return."""
     from radarpose_ros.core.dsp.range_doppler import strongest_range_m
 
-    raw = np.load(shared_data / "openradar" / "doppler_example_1.npy", allow_pickle=False)
-    cube = (raw.real.astype(np.uint16).view(np.int16) + 1j * raw.imag.astype(np.uint16).view(np.int16))
-    config = parse_cfg_text("\n".join([
-        "channelCfg 15 5 0", "adcCfg 2 1", "profileCfg 0 77.4201 30 6 62 0 0 60 1 128 2500 0 0 30",
-        "chirpCfg 0 0 0 0 0 0 0 1", "chirpCfg 1 1 0 0 0 0 0 4", "frameCfg 0 1 128 0 100 1 0"]), log=lambda _: None)
+    cube, config = openradar_frame
     assert strongest_range_m(cube, config, min_range_m=0.0) == pytest.approx(config.range_resolution_m)
     assert strongest_range_m(cube, config) == pytest.approx(107 * config.range_resolution_m)
     assert strongest_range_m(cube[..., :4], config) >= config.range_resolution_m  # too short for 0.3 m: bins 1-3

@@ -12,7 +12,6 @@ from conftest import REPO
 
 from radarpose_ros.core.pose.metrics import mpjpe
 from radarpose_ros.core.radar.adc import cube_to_raw
-from radarpose_ros.core.radar.config import parse_cfg_text
 from radarpose_ros.offline.bags import BagWriter, bag_topics, read_messages, stamp_ns
 from radarpose_ros.offline.dataset import cloud_from_message
 from radarpose_ros.offline.raw_import import ADC_TOPIC, FRAME_TYPE, radar_frame_message
@@ -47,19 +46,11 @@ def test_process_the_sample_bag(tmp_path):
         assert points.dtype.names[-2:] == ("micro_motion", "frame_age") and points["frame_age"].max() <= 8
 
 
-def _real_frame_config():
-    return parse_cfg_text("\n".join([
-        "channelCfg 15 5 0", "adcCfg 2 1", "adcbufCfg -1 0 0 1 1", "profileCfg 0 77.4201 30 6 62 0 0 60 1 128 2500 0 0 30",
-        "chirpCfg 0 0 0 0 0 0 0 1", "chirpCfg 1 1 0 0 0 0 0 4", "frameCfg 0 1 128 0 100 1 0"]), log=lambda _: None)
-
-
-def test_process_a_real_awr1843_frame_with_an_unreadable_one_among_them(tmp_path, shared_data):
+def test_process_a_real_awr1843_frame_with_an_unreadable_one_among_them(tmp_path, openradar_frame):
     """OpenRadar's doppler_example_1.npy (a real AWR1843 frame, Apache-2.0), repeated, with one frame whose
     layout is broken (no receivers): it is counted and skipped, the others are processed."""
-    raw = np.load(shared_data / "openradar" / "doppler_example_1.npy", allow_pickle=False)
-    cube = (raw.real.astype(np.uint16).view(np.int16) + 1j * raw.imag.astype(np.uint16).view(np.int16))
-    config = _real_frame_config()
-    words = cube_to_raw(cube.astype(np.complex64), config)
+    cube, config = openradar_frame
+    words = cube_to_raw(cube, config)
     bag = tmp_path / "real"
     with BagWriter(bag) as writer:
         writer.add_topic(ADC_TOPIC, FRAME_TYPE)

@@ -1,8 +1,9 @@
 """adc_monitor: checks what flows on /radar/adc (and /radar/points, /radar/skeleton) and reports what it sees.
 
 Decodes every frame into its complex cube, finds the strongest range bin of
-the channel-summed range profile beyond the board's TX-RX coupling (0.3 m), and logs once per period: frames/s, lost
-bytes, incomplete frames and the strongest range; and, when point clouds
+the channel-summed range profile beyond the board's TX-RX coupling (0.3 m),
+and logs once per period: frames/s, lost bytes, incomplete frames and the
+strongest range; and, when point clouds
 arrive, their rate, size and centroid; when skeletons arrive, their rate; and
 when ground truth arrives on /ground_truth/skeleton too (a camera labeller, or
 sim_ground_truth for a simulated session), the MPJPE of the estimated skeletons
