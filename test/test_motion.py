@@ -468,7 +468,10 @@ def test_procedural_clips_keep_their_bones_and_feet_and_load_like_motion_capture
         length = np.linalg.norm(joints[:, j[a]] - joints[:, j[b]], axis=1)
         assert np.ptp(length) < 1e-6, (a, b)
     ankles = joints[:, [j["right_ankle"], j["left_ankle"]], 2]
-    assert np.allclose(ankles, ankles[0, 0])  # feet stay on the floor
+    if kind == "spin":  # one foot always on the floor, the other lifted to the standing knee in turns
+        assert np.allclose(ankles.min(axis=1), ankles[0, 0]) and ankles.max() > 0.4
+    else:
+        assert np.allclose(ankles, ankles[0, 0])  # feet stay on the floor
     assert joints[:, :, 2].min() > 0.0  # nothing goes through it
     # The clip's stature is the body's (upright stretches alternate with the other postures).
     assert abs(clip.stature_m - NOMINAL_STATURE_M) < 0.04
@@ -488,6 +491,15 @@ def test_procedural_clips_keep_their_bones_and_feet_and_load_like_motion_capture
         assert pelvis.max() - pelvis.min() > 0.3
     if kind == "turn":
         assert head.min() > 1.4
+    if kind == "spin":  # whole turns, faster than any training clip turns (290 deg/s), as the pirouette does
+        across = joints[:, j["left_hip"], :2] - joints[:, j["right_hip"], :2]
+        turned = np.degrees(np.abs(np.diff(np.unwrap(np.arctan2(across[:, 1], across[:, 0])))))
+        assert turned.sum() > 720 and turned.max() * clip.fps > 450
+        # The body turns about the foot it stands on: that foot stays put while the hips go round.
+        lifted = ankles[:, 0] > ankles[0, 0] + 0.15  # the right foot lifted: standing on the left
+        standing = joints[lifted, j["left_ankle"], :2]
+        assert lifted.sum() > 10 and np.ptp(standing, axis=0).max() < 0.01
+        assert turned[lifted[1:]].mean() > 3 * turned[~lifted[1:]].mean()  # and turns while the leg is up
 
 
 def test_a_simulated_person_bends_and_the_cloud_follows(config):

@@ -1,6 +1,6 @@
 #!/usr/bin/env bash
 # Training sessions of config/models/pose_motion.onnx (docs/models.md, "Shipped: pose_motion.onnx").
-#   tools/make_pose_motion_data.sh OUT_DIR FIRST_SEED COUNT [mixed|varied|augmented|study|procedural|poses|placed|people]
+#   tools/make_pose_motion_data.sh OUT_DIR FIRST_SEED COUNT [mixed|varied|augmented|study|procedural|spin|poses|placed|people]
 # Session s (seed s, group s) is randomised (room, furniture, multipath, mounting, channel residue, noise,
 # body, clothing: core.sim.scene.randomised_spec) and drives its person by, in turn:
 #   a training motion-capture clip (never a held-out person's: benchmarks/bench_generalisation.py),
@@ -9,6 +9,7 @@
 #   heading and path by up to 45-135 deg either way (simulate --motion-vary, --motion-turn; drawn from the seed);
 # 'augmented': a training clip with another's arms (or procedural arms), played 0.7-1.4 times as fast;
 # 'study': the study's poses and arms down; 'procedural': bending, crouching or all of core.sim.procedural;
+# 'spin': a dancer's turns on one foot (procedural:spin);
 # 'placed': poses (the study's with everyday ones, or random ones) held 1.0 m right to 1.4 m left of boresight
 #   (simulate --stand-y, drawn from the seed): people who do not stand in front of the radar;
 # 'people': two or three people side by side (seed odd: three, 0.9 m apart; even: two, 1.8 m apart), each
@@ -61,6 +62,8 @@ for ((s = first; s < first + count; s++)); do
   elif [[ $mode == procedural ]]; then
     kinds=(bend crouch mixed)
     source=(--motion "procedural:${kinds[$((s % 3))]}")
+  elif [[ $mode == spin ]]; then
+    source=(--motion procedural:spin)
   else case $((s % 5)) in
     0|1|2) source=(--motion "$mocap/${clips[$(( (s / 5 * 3 + s % 5) % ${#clips[@]} ))]}.npz")
       if [[ $mode == varied ]]; then

@@ -145,8 +145,8 @@ def add_scene_arguments(parser: argparse.ArgumentParser, duration_help: str, dur
     parser.add_argument("--no-room", action="store_true", help="no walls, floor or furniture (free space)")
     parser.add_argument("--motion", action="append", default=[], metavar="CLIP",
                         help="a motion-capture clip (.npz in the format of ../shared/data/mocap), a folder of "
-                             "them, or procedural:bend|crouch|turn|mixed (bending, crouching, turning, made for "
-                             "the session): person k follows clip k (repeatable; replaces --poses)")
+                             "them, or procedural:bend|crouch|turn|mixed|spin (bending, crouching, turning, a "
+                             "dancer's turns; made for the session): person k follows clip k (repeatable; replaces --poses)")
     parser.add_argument("--motion-rate", type=float, default=1.0,
                         help="with --motion: play every clip this many times as fast (0.25-4; the same postures, "
                              "other speeds)")

@@ -12,11 +12,16 @@ so that ``ClipPerson`` drives a body through them like through motion capture:
   forward, on the knees or reaching down;
 - ``turn``: standing, turning on the spot, leaning sideways, twisting the trunk, with
   arms anywhere in their ranges (core.sim.body's anatomical ranges) or hanging;
-- ``mixed``: all of these in a random order.
+- ``mixed``: bending, crouching and turning in a random order;
+- ``spin``: a dancer's turns: a plie, one leg lifted to the other knee (passe) and arms held to the sides,
+  rounded in front or overhead, two thirds of a turn to three turns on the standing foot at 250-550
+  deg/s on average, then landing upright or in a plie, arms anywhere (the held-out pirouette of
+  benchmarks/bench_generalisation.py turns twice at up to 720 deg/s; no training clip turns faster
+  than 290 deg/s).
 
 Postures are keyframes of a few angles (trunk flexion, lean and twist; knee
 bends; heading; each arm's abduction and flexion relative to the trunk, elbow
-bend; stance width) held for a while and joined by smoothstep transitions; the
+bend; stance width; each leg's lift) held for a while and joined by smoothstep transitions; the
 joints come from forward kinematics with the ankles on the floor, so every bone
 keeps its length. Upright keyframes alternate with the others, which keeps the
 clip's stature estimate (``MotionClip.stature_m``) that of the body.
@@ -38,12 +43,18 @@ from radarpose_ros.core.sim.body import (
 from radarpose_ros.core.sim.motion import CLIP_JOINTS, MotionClip
 
 PREFIX = "procedural:"
-PROCEDURAL_KINDS = ("bend", "crouch", "turn", "mixed")
+PROCEDURAL_KINDS = ("bend", "crouch", "turn", "mixed", "spin")
 FPS = 30.0
 NOMINAL_STATURE_M = 1.75
-# Keyframe parameters, in this order (degrees but the stance, m).
+# Keyframe parameters, in this order (degrees but the stance, m, and the leg lifts, 0-1: the fraction of a
+# passe, below).
 PARAMS = ("flex", "lean", "twist", "knee_r", "knee_l", "heading", "abd_r", "armflex_r", "elbow_r", "abd_l",
-          "armflex_l", "elbow_l", "stance")
+          "armflex_l", "elbow_l", "stance", "lift_r", "lift_l")
+# A lifted leg at lift 1 (a passe): the thigh this far from hanging straight down, turned out this far from
+# the front, the knee bent this far (the foot comes to the standing knee).
+PASSE_THIGH_DEG, PASSE_TURNOUT_DEG, PASSE_KNEE_DEG = 75.0, 50.0, 120.0
+# Below this lift the leg blends from standing on the floor into the passe's geometry.
+LIFT_BLEND = 0.3
 _P = {name: k for k, name in enumerate(PARAMS)}
 _J = {name: k for k, name in enumerate(CLIP_JOINTS)}
 
@@ -60,6 +71,12 @@ def _arm(rng: np.random.Generator, mode: str, flex: float) -> tuple[float, float
         return rng.uniform(3, 20), flex + rng.uniform(15, 45), rng.uniform(0, 25)
     if mode == "forward":
         return rng.uniform(0, 25), rng.uniform(60, 100), rng.uniform(0, 60)
+    if mode == "second":  # held out to the side, a little below the shoulder
+        return rng.uniform(65, 95), rng.uniform(-5, 25), rng.uniform(5, 35)
+    if mode == "round":  # rounded in front of the chest
+        return rng.uniform(15, 40), rng.uniform(55, 90), rng.uniform(40, 80)
+    if mode == "overhead":
+        return rng.uniform(10, 40), rng.uniform(145, 175), rng.uniform(15, 50)
     return rng.uniform(*SHOULDER_ABDUCTION), rng.uniform(*SHOULDER_FLEXION), rng.uniform(*ELBOW_BEND)
 
 
@@ -99,6 +116,8 @@ def _keyframe(rng: np.random.Generator, kind: str, heading: float) -> np.ndarray
 
 def _keyframes(kind: str, duration_s: float, rng: np.random.Generator) -> tuple[np.ndarray, np.ndarray]:
     """(times [K], postures [K, len(PARAMS)]): holds and transitions covering ``duration_s``."""
+    if kind == "spin":
+        return _spin_keyframes(duration_s, rng)
     choices = ("bend", "crouch", "turn") if kind == "mixed" else (kind,)
     times, frames = [0.0], [_keyframe(rng, "upright", rng.uniform(-30, 30))]
     t, upright_next = 0.0, False
@@ -113,6 +132,41 @@ def _keyframes(kind: str, duration_s: float, rng: np.random.Generator) -> tuple[
         times.append(t)
         frames.append(_keyframe(rng, posture, heading))
         upright_next = not upright_next
+    return np.array(times), np.array(frames)
+
+
+def _spin_keyframes(duration_s: float, rng: np.random.Generator) -> tuple[np.ndarray, np.ndarray]:
+    """(times, postures) of ``spin``: preparation, lift, turn, landing, again until ``duration_s``."""
+    times, frames = [0.0], [_keyframe(rng, "upright", rng.uniform(-30, 30))]
+
+    def to(posture: np.ndarray, hold_s: float, move_s: float) -> None:
+        times.extend([times[-1] + hold_s, times[-1] + hold_s + move_s])
+        frames.extend([frames[-1], posture])
+
+    while times[-1] < duration_s:
+        heading = frames[-1][_P["heading"]]
+        prep = _keyframe(rng, "upright", heading)  # the preparation: a plie, arms forward or to the side
+        prep[_P["knee_r"]], prep[_P["knee_l"]] = rng.uniform(15, 45) + rng.uniform(-5, 5, 2)
+        for side in "rl":
+            mode = str(rng.choice(["forward", "second"]))
+            prep[[_P[f"abd_{side}"], _P[f"armflex_{side}"], _P[f"elbow_{side}"]]] = _arm(rng, mode, 0.0)
+        to(prep, rng.uniform(0.6, 1.8), rng.uniform(0.5, 1.0))
+        spin = prep.copy()  # up on the standing leg, the other in a passe, the arms set for the turn
+        spin[_P["flex"]], spin[_P["lean"]], spin[_P["twist"]] = rng.uniform(-3, 5), rng.uniform(-5, 5), 0.0
+        lifted = str(rng.choice(["r", "l"]))
+        spin[_P["knee_r"]] = spin[_P["knee_l"]] = rng.uniform(0, 8)
+        spin[_P[f"lift_{lifted}"]] = rng.uniform(0.6, 1.0)
+        mode = str(rng.choice(["second", "round", "overhead"]))
+        for side in "rl":
+            spin[[_P[f"abd_{side}"], _P[f"armflex_{side}"], _P[f"elbow_{side}"]]] = _arm(rng, mode, 0.0)
+        to(spin, rng.uniform(0.2, 0.6), rng.uniform(0.2, 0.4))
+        turned = spin.copy()
+        turn_deg = rng.uniform(240, 1080)
+        turned[_P["heading"]] += rng.choice([-1.0, 1.0]) * turn_deg
+        to(turned, 0.0, turn_deg / rng.uniform(250, 550))
+        landing = _keyframe(rng, "upright", turned[_P["heading"]])  # upright or in a plie, arms anywhere
+        landing[_P["knee_r"]], landing[_P["knee_l"]] = rng.uniform(0, 40) + rng.uniform(-5, 5, 2)
+        to(landing, 0.0, rng.uniform(0.3, 0.8))
     return np.array(times), np.array(frames)
 
 
@@ -166,6 +220,7 @@ def joints_of(postures: np.ndarray, shape: BodyShape) -> np.ndarray:
         hip, ankle = out[:, _J[f"{name}_hip"]], out[:, _J[f"{name}_ankle"]]
         out[:, _J[f"{name}_knee"]] = _knee(hip, ankle, shape.thigh, shape.shin)
     out[:, _J["pelvis"]] = pelvis
+    _lift_legs(out, postures, shape)
     # Columns: the trunk's forward, left and up axes (flexed about y, leaned about x, twisted about its axis).
     trunk = Rotation.from_euler("YXZ", p[:, [_P["flex"], _P["lean"], _P["twist"]]]).as_matrix()
     forward, left, up = trunk[:, :, 0], trunk[:, :, 1], trunk[:, :, 2]
@@ -194,8 +249,51 @@ def joints_of(postures: np.ndarray, shape: BodyShape) -> np.ndarray:
             elbow[low], wrist[low] = _lift(shoulder[low], elbow[low], wrist[low])
         out[:, _J[f"{name}_shoulder"]], out[:, _J[f"{name}_elbow"]], out[:, _J[f"{name}_wrist"]] = \
             shoulder, elbow, wrist
+    # A person turns on the foot they stand on: with one leg lifted, about that foot.
+    weight = np.clip(postures[:, [_P["lift_r"], _P["lift_l"]]] / LIFT_BLEND, 0, 1)
+    pivot = weight[:, :1] * out[:, _J["left_ankle"], :2] + weight[:, 1:] * out[:, _J["right_ankle"], :2]
+    out[:, :, :2] -= pivot[:, None]
     heading = Rotation.from_euler("z", p[:, [_P["heading"]]]).as_matrix()
     return np.einsum("tij,tkj->tki", heading, out)
+
+
+def _lift_legs(out: np.ndarray, postures: np.ndarray, shape: BodyShape) -> None:
+    """Knee, ankle and toe of each lifted leg (``lift_r``, ``lift_l`` > 0), in place: towards a passe
+    (PASSE_*) as the lift goes to 1, from the standing leg below LIFT_BLEND; the bones keep their lengths."""
+    for side, sign in (("r", -1.0), ("l", 1.0)):
+        lift = postures[:, _P[f"lift_{side}"]]
+        up = lift > 0
+        if not np.any(up):
+            continue
+        name = "right" if side == "r" else "left"
+        hip = out[up, _J[f"{name}_hip"]]
+        turnout = np.radians(PASSE_TURNOUT_DEG)
+        outward = np.array([np.cos(turnout), sign * np.sin(turnout), 0.0])
+        thigh_angle = np.radians(PASSE_THIGH_DEG) * lift[up]
+        shin_angle = thigh_angle - np.radians(PASSE_KNEE_DEG) * lift[up]
+
+        def along(angle: np.ndarray) -> np.ndarray:  # from hanging straight down, swung towards ``outward``
+            return np.sin(angle)[:, None] * outward - np.cos(angle)[:, None] * np.array([0.0, 0.0, 1.0])
+
+        knee_lifted = hip + shape.thigh * along(thigh_angle)
+        ankle_lifted = knee_lifted + shape.shin * along(shin_angle)
+        blend = np.clip(lift[up] / LIFT_BLEND, 0, 1)[:, None]
+        ankle_standing = out[up, _J[f"{name}_ankle"]]
+        knee = hip + shape.thigh * _unit((1 - blend) * out[up, _J[f"{name}_knee"]] + blend * knee_lifted - hip)
+        ankle = knee + shape.shin * _unit((1 - blend) * ankle_standing + blend * ankle_lifted - knee)
+        low = ankle[:, 2] < ankle_standing[:, 2]  # not below where it stood: the knee bends to keep it there
+        if np.any(low):
+            ankle[low, 2] = ankle_standing[low, 2]
+            knee[low] = _knee(hip[low], ankle[low], shape.thigh, shape.shin)
+        # The foot points along the shin (a dancer's pointed foot) once lifted, its toe above the floor.
+        toe_standing = out[up, _J[f"{name}_toe"]] - ankle_standing
+        toe = (1 - blend) * toe_standing + blend * 0.075 * shape.height * _unit(ankle - knee)
+        toe[:, 2] = np.maximum(toe[:, 2], toe_standing[:, 2] + ankle_standing[:, 2] - ankle[:, 2])
+        out[up, _J[f"{name}_knee"]], out[up, _J[f"{name}_ankle"]], out[up, _J[f"{name}_toe"]] = knee, ankle, ankle + toe
+
+
+def _unit(v: np.ndarray) -> np.ndarray:
+    return v / np.linalg.norm(v, axis=-1, keepdims=True).clip(1e-9)
 
 
 def _knee(hip: np.ndarray, ankle: np.ndarray, thigh: float, shin: float) -> np.ndarray:
