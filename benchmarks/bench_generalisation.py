@@ -18,8 +18,9 @@ error (3 deg, 0.3 dB rms). Each category is run for ``--people`` held-out people
 9000+, never used for training data). Reports MPJPE and MAE per category, the mean over categories and
 the worst, per model, side by side; and where each MPJPE comes from: the centre error (how far the
 skeleton's centre is from the person's; and its rms along x, y, z) and the centred MPJPE (its posture once
-put on the true centre; core.pose.metrics). ``--json`` writes them. ``--seen`` adds clips that
-pose_motion.onnx was trained on (new people and placements; not in the mean or the worst).
+put on the true centre; core.pose.metrics). ``--joints`` prints each joint's mean error per category too.
+``--json`` writes them all. ``--seen`` adds clips that pose_motion.onnx was trained on (new people and
+placements; not in the mean or the worst).
 
     PYTHONPATH=. .venv/bin/python benchmarks/bench_generalisation.py --model config/models/pose_sim.onnx \\
         --people 2 --seconds 8 --json gen.json
@@ -40,6 +41,7 @@ sys.path.insert(0, str(REPO))
 from radarpose_ros.core.dsp.pipeline import PipelineParams, PoseStage, RawChain  # noqa: E402
 from radarpose_ros.core.pose.metrics import centre_error, centre_error_per_axis, centred_mpjpe, mae, mpjpe  # noqa: E402
 from radarpose_ros.core.pose.model import PoseModel  # noqa: E402
+from radarpose_ros.core.pose.skeleton import JOINT_NAMES  # noqa: E402
 from radarpose_ros.core.radar.adc import raw_to_cube  # noqa: E402
 from radarpose_ros.core.radar.config import load_cfg  # noqa: E402
 from radarpose_ros.core.sim.body import STUDY_POSES  # noqa: E402
@@ -112,6 +114,11 @@ def run_session(config, spec: SceneSpec, models: dict[str, PoseModel],
     return {path: (np.array(est), np.array(truths)) for path, (est, truths) in out.items()}
 
 
+def joint_errors(est: np.ndarray, truth: np.ndarray) -> np.ndarray:
+    """Each joint's mean distance [13] (JOINT_NAMES) between estimates and truths [n, 13, 3]."""
+    return np.linalg.norm(est - truth, axis=-1).mean(axis=0)
+
+
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.split("\n")[0])
     parser.add_argument("--model", action="append", help="models to compare (default: the shipped pose_sim.onnx)")
@@ -122,6 +129,8 @@ def main() -> None:
                                                              "for new people; left out of the mean and the worst")
     parser.add_argument("--params", help="ROS parameter file (as `radarpose evaluate --params`): the pipeline's "
                                          "values (default: the nodes' defaults)")
+    parser.add_argument("--joints", action="store_true", help="also each joint's mean error per category (which "
+                                                               "joints hold a category's error)")
     parser.add_argument("--json", help="write the results here")
     args = parser.parse_args()
     config = load_cfg(REPO / "config" / "awr1843_pose.cfg")
@@ -150,11 +159,16 @@ def main() -> None:
             results[path][name] = {"mpjpe_m": mpjpe(est, truth), "mae_m": mae(est, truth), "frames": len(est),
                                    "centre_error_m": centre_error(est, truth),
                                    "centred_mpjpe_m": centred_mpjpe(est, truth),
-                                   "centre_rms_xyz_m": centre_error_per_axis(est, truth).tolist()}
+                                   "centre_rms_xyz_m": centre_error_per_axis(est, truth).tolist(),
+                                   "joint_error_m": dict(zip(JOINT_NAMES, joint_errors(est, truth).tolist()))}
         print(f"{name:<34}" + "".join(f" {r['mpjpe_m'] * 100:6.2f} cm (centre {r['centre_error_m'] * 100:5.2f} = "
                                       + "/".join(f"{v * 100:.1f}" for v in r["centre_rms_xyz_m"]) + " xyz,"
                                       f" centred {r['centred_mpjpe_m'] * 100:5.2f})"
                                       for r in (results[p][name] for p in paths)), flush=True)
+        if args.joints:
+            for joint in JOINT_NAMES:
+                print(f"  {joint:<32}" + "".join(f" {results[p][name]['joint_error_m'][joint] * 100:6.2f} cm"
+                                                  for p in paths), flush=True)
     summary = {}
     for path in paths:
         rows = {name: row for name, row in results[path].items() if not name.startswith(SEEN)}
