@@ -39,7 +39,7 @@ REPO = Path(__file__).resolve().parent.parent
 sys.path.insert(0, str(REPO))
 
 from radarpose_ros.core.dsp.pipeline import PipelineParams, PoseStage, RawChain  # noqa: E402
-from radarpose_ros.core.pose.metrics import centre_error, centre_error_per_axis, centred_mpjpe, mae, mpjpe  # noqa: E402
+from radarpose_ros.core.pose.metrics import centre_error, centre_error_per_axis, centred_mpjpe, mae, mpjpe, pje  # noqa: E402
 from radarpose_ros.core.pose.model import PoseModel  # noqa: E402
 from radarpose_ros.core.pose.skeleton import JOINT_NAMES  # noqa: E402
 from radarpose_ros.core.radar.adc import raw_to_cube  # noqa: E402
@@ -114,11 +114,6 @@ def run_session(config, spec: SceneSpec, models: dict[str, PoseModel],
     return {path: (np.array(est), np.array(truths)) for path, (est, truths) in out.items()}
 
 
-def joint_errors(est: np.ndarray, truth: np.ndarray) -> np.ndarray:
-    """Each joint's mean distance [13] (JOINT_NAMES) between estimates and truths [n, 13, 3]."""
-    return np.linalg.norm(est - truth, axis=-1).mean(axis=0)
-
-
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.split("\n")[0])
     parser.add_argument("--model", action="append", help="models to compare (default: the shipped pose_sim.onnx)")
@@ -160,7 +155,7 @@ def main() -> None:
                                    "centre_error_m": centre_error(est, truth),
                                    "centred_mpjpe_m": centred_mpjpe(est, truth),
                                    "centre_rms_xyz_m": centre_error_per_axis(est, truth).tolist(),
-                                   "joint_error_m": dict(zip(JOINT_NAMES, joint_errors(est, truth).tolist()))}
+                                   "joint_error_m": dict(zip(JOINT_NAMES, pje(est, truth).tolist()))}
         print(f"{name:<34}" + "".join(f" {r['mpjpe_m'] * 100:6.2f} cm (centre {r['centre_error_m'] * 100:5.2f} = "
                                       + "/".join(f"{v * 100:.1f}" for v in r["centre_rms_xyz_m"]) + " xyz,"
                                       f" centred {r['centred_mpjpe_m'] * 100:5.2f})"
