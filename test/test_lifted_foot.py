@@ -1,0 +1,63 @@
+"""tools/lifted_foot.py: how far a model lifts a lifted foot, on figures known by construction and on a dataset."""
+from __future__ import annotations
+
+import importlib.util
+import re
+import subprocess
+import sys
+
+import numpy as np
+from conftest import REPO
+
+from radarpose_ros.core.pose.skeleton import JOINT_INDEX
+
+RIGHT, LEFT = JOINT_INDEX["right_ankle"], JOINT_INDEX["left_ankle"]
+
+
+def _tool():
+    spec = importlib.util.spec_from_file_location("lifted_foot", REPO / "tools" / "lifted_foot.py")
+    module = importlib.util.module_from_spec(spec)
+    spec.loader.exec_module(module)
+    return module
+
+
+def test_lift_statistics_of_known_skeletons():
+    tool = _tool()
+    truth = np.zeros((4, 13, 3))
+    truth[:, :, 2] = 1.0                      # every other joint well above the feet
+    truth[:, RIGHT, 2] = truth[:, LEFT, 2] = 0.0
+    truth[0, RIGHT, 2] = 0.4                  # the right foot lifted
+    truth[1, LEFT, 2] = 0.3                   # the left foot lifted
+    truth[2, RIGHT, 2] = 0.1                  # below the threshold: not counted
+    predicted = truth.copy()
+    predicted[0, RIGHT, 2] = 0.1              # lifted a quarter as high: 0.3 m off
+    predicted[1, LEFT, 2], predicted[1, RIGHT, 2] = 0.0, 0.2   # the wrong foot lifted: 0.3 m off the lifted one
+    stats = tool.lift_statistics(predicted, truth, min_lift=0.15)
+    assert stats["frames"] == 4 and stats["lifted_frames"] == 2
+    assert np.isclose(stats["true_lift_m"], 0.35)
+    assert np.isclose(stats["predicted_lift_m"], (0.1 + 0.2) / 2)
+    assert np.isclose(stats["right_foot_share"], 0.5)
+    assert np.isclose(stats["lifted_ankle_error_m"], 0.3)
+    assert tool.lift_statistics(predicted, truth, min_lift=0.5) is None
+
+
+def test_the_tool_on_a_simulated_dataset_and_a_bad_file(tmp_path):
+    dataset = tmp_path / "spin.npz"
+    made = subprocess.run([sys.executable, "-m", "radarpose_ros.cli", "simulate", "--dataset", str(dataset),
+                           "--duration", "1.5", "--seed", "45999", "--motion", "procedural:spin", "--features",
+                           "views", "--channels", "count,intensity,velocity,recent,age", "--no-progress"],
+                          capture_output=True, text=True, timeout=300, cwd=REPO)
+    assert made.returncode == 0, made.stderr
+    model = REPO / "config" / "models" / "pose_motion.onnx"
+    result = subprocess.run([sys.executable, str(REPO / "tools" / "lifted_foot.py"), str(model), str(dataset),
+                             "--min-lift", "0"], capture_output=True, text=True, timeout=300)
+    assert result.returncode == 0, result.stderr
+    found = re.search(r"(\d+) of (\d+) frames .*true lift ([\d.]+) m, predicted (-?[\d.]+) m, right foot (\d+) %, "
+                      r"lifted ankle off ([\d.]+) cm", result.stdout)
+    assert found, result.stdout
+    lifted, frames = int(found.group(1)), int(found.group(2))
+    assert lifted == frames > 20                # --min-lift 0: every frame
+    assert 0.0 <= float(found.group(3)) < 0.6 and float(found.group(6)) < 100.0
+    bad = subprocess.run([sys.executable, str(REPO / "tools" / "lifted_foot.py"), str(model), str(REPO / "README.md")],
+                         capture_output=True, text=True, timeout=120)
+    assert bad.returncode == 2 and "README.md" in bad.stderr and "Traceback" not in bad.stderr
