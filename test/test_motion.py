@@ -500,6 +500,18 @@ def test_procedural_clips_keep_their_bones_and_feet_and_load_like_motion_capture
         standing = joints[lifted, j["left_ankle"], :2]
         assert lifted.sum() > 10 and np.ptp(standing, axis=0).max() < 0.01
         assert turned[lifted[1:]].mean() > 3 * turned[~lifted[1:]].mean()  # and turns while the leg is up
+        # A passe: at its highest the lifted foot is at the front of the standing knee, across from its own
+        # hip towards the standing leg (not out to its own side).
+        for lifted_side, standing_side in (("right", "left"), ("left", "right")):
+            lift = joints[:, j[f"{lifted_side}_ankle"], 2] - joints[:, j[f"{standing_side}_ankle"], 2]
+            top = lift > np.percentile(lift, 97)
+            if lift.max() < 0.25:
+                continue
+            foot, knee = joints[top, j[f"{lifted_side}_ankle"]], joints[top, j[f"{standing_side}_knee"]]
+            assert np.linalg.norm(foot - knee, axis=1).max() < 0.15
+            hips = joints[top, j[f"{standing_side}_hip"], :2] - joints[top, j[f"{lifted_side}_hip"], :2]
+            crossed = np.sum((foot[:, :2] - joints[top, j[f"{lifted_side}_hip"], :2]) * hips, axis=1)
+            assert np.all(crossed > 0)
 
 
 def test_a_simulated_person_bends_and_the_cloud_follows(config):

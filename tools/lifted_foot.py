@@ -12,6 +12,8 @@ frames whose true ankles differ in height by ``--min-lift`` or more; in those fr
 - ``right foot``: the share of the frames in which the model's higher ankle is the one the person lifted;
 - ``lifted ankle off``: the distance of the model's lifted ankle (the one the person lifted) from the truth.
 
+With several datasets, a last line ``all`` gives the same over all their frames.
+
 The network runs on the datasets' stored maps (``PoseModel.predict_maps``: no height adaptation, no
 smoothing). ``--first-part 0.8`` scores only the first 80 % of every dataset, the part `radarpose train`
 fits on when the dataset was one of its training sessions (the rest is validation): whether the
@@ -60,6 +62,17 @@ def lift_statistics(predicted: np.ndarray, truth: np.ndarray, min_lift: float = 
     }
 
 
+def report(name: str, predicted: np.ndarray, truth: np.ndarray, min_lift: float) -> None:
+    stats = lift_statistics(predicted, truth, min_lift)
+    if stats is None:
+        print(f"{name}: {len(truth)} frames, none with a foot {min_lift:.2f} m above the other")
+        return
+    print(f"{name}: {stats['lifted_frames']} of {stats['frames']} frames with a foot lifted; "
+          f"true lift {stats['true_lift_m']:.3f} m, predicted {stats['predicted_lift_m']:.3f} m, "
+          f"right foot {stats['right_foot_share'] * 100:.0f} %, "
+          f"lifted ankle off {stats['lifted_ankle_error_m'] * 100:.1f} cm")
+
+
 def main() -> int:
     parser = argparse.ArgumentParser(description=__doc__.split("\n")[0])
     parser.add_argument("model")
@@ -70,20 +83,18 @@ def main() -> int:
     args = parser.parse_args()
     if not 0.0 < args.first_part <= 1.0:
         parser.error(f"--first-part must be in (0, 1], not {args.first_part}")
+    predictions, truths = [], []
     try:
         model = PoseModel(args.model)
         for path in args.datasets:
             dataset = Dataset.load(path)
             dataset = dataset.subset(np.arange(max(1, int(len(dataset) * args.first_part))))
             predicted = model.predict_maps(dataset.features, dataset.origins, dataset.channels)
-            stats = lift_statistics(predicted, dataset.joints, args.min_lift)
-            if stats is None:
-                print(f"{Path(path).name}: {len(dataset)} frames, none with a foot {args.min_lift:.2f} m above the other")
-                continue
-            print(f"{Path(path).name}: {stats['lifted_frames']} of {stats['frames']} frames with a foot lifted; "
-                  f"true lift {stats['true_lift_m']:.3f} m, predicted {stats['predicted_lift_m']:.3f} m, "
-                  f"right foot {stats['right_foot_share'] * 100:.0f} %, "
-                  f"lifted ankle off {stats['lifted_ankle_error_m'] * 100:.1f} cm")
+            predictions.append(predicted)
+            truths.append(dataset.joints)
+            report(Path(path).name, predicted, dataset.joints, args.min_lift)
+        if len(args.datasets) > 1:
+            report("all", np.concatenate(predictions), np.concatenate(truths), args.min_lift)
     except (RadarposeError, ValueError, OSError) as error:
         sys.stderr.write(f"lifted_foot: {error}\n")
         return 2

@@ -13,7 +13,8 @@ so that ``ClipPerson`` drives a body through them like through motion capture:
 - ``turn``: standing, turning on the spot, leaning sideways, twisting the trunk, with
   arms anywhere in their ranges (core.sim.body's anatomical ranges) or hanging;
 - ``mixed``: bending, crouching and turning in a random order;
-- ``spin``: a dancer's turns: a plie, one leg lifted to the other knee (passe) and arms held to the sides,
+- ``spin``: a dancer's turns: a plie, one leg lifted, its foot to the front of the other knee (a passe, the
+  knee forward or turned out), and arms held to the sides,
   rounded in front or overhead, two thirds of a turn to three turns on the standing foot at 250-550
   deg/s on average, then landing upright or in a plie, arms anywhere (the held-out pirouette of
   benchmarks/bench_generalisation.py turns twice at up to 720 deg/s; no training clip turns faster
@@ -49,10 +50,13 @@ NOMINAL_STATURE_M = 1.75
 # Keyframe parameters, in this order (degrees but the stance, m, and the leg lifts, 0-1: the fraction of a
 # passe, below).
 PARAMS = ("flex", "lean", "twist", "knee_r", "knee_l", "heading", "abd_r", "armflex_r", "elbow_r", "abd_l",
-          "armflex_l", "elbow_l", "stance", "lift_r", "lift_l")
-# A lifted leg at lift 1 (a passe): the thigh this far from hanging straight down, turned out this far from
-# the front, the knee bent this far (the foot comes to the standing knee).
-PASSE_THIGH_DEG, PASSE_TURNOUT_DEG, PASSE_KNEE_DEG = 75.0, 50.0, 120.0
+          "armflex_l", "elbow_l", "stance", "lift_r", "lift_l", "turnout")
+# A lifted leg at lift 1 (a passe): its ankle this far in front of the standing leg's knee (the toe at the
+# front of that knee), its knee pointing forward and out to its own side by ``turnout`` degrees (0: a
+# parallel passe, knee in front; 90: fully turned out, knee to the side). Between 0 and 1 the ankle goes
+# from where it stood towards there.
+PASSE_FORWARD_M = 0.08
+PASSE_KNEE_UP = 0.6  # the lifted knee bends towards (cos turnout, sin turnout, this): up as well as out
 # Below this lift the leg blends from standing on the floor into the passe's geometry.
 LIFT_BLEND = 0.3
 _P = {name: k for k, name in enumerate(PARAMS)}
@@ -155,7 +159,8 @@ def _spin_keyframes(duration_s: float, rng: np.random.Generator) -> tuple[np.nda
         spin[_P["flex"]], spin[_P["lean"]], spin[_P["twist"]] = rng.uniform(-3, 5), rng.uniform(-5, 5), 0.0
         lifted = str(rng.choice(["r", "l"]))
         spin[_P["knee_r"]] = spin[_P["knee_l"]] = rng.uniform(0, 8)
-        spin[_P[f"lift_{lifted}"]] = rng.uniform(0.6, 1.0)
+        spin[_P[f"lift_{lifted}"]] = rng.uniform(0.75, 1.0)
+        spin[_P["turnout"]] = rng.uniform(0, 70)
         mode = str(rng.choice(["second", "round", "overhead"]))
         for side in "rl":
             spin[[_P[f"abd_{side}"], _P[f"armflex_{side}"], _P[f"elbow_{side}"]]] = _arm(rng, mode, 0.0)
@@ -259,24 +264,23 @@ def joints_of(postures: np.ndarray, shape: BodyShape) -> np.ndarray:
 
 def _lift_legs(out: np.ndarray, postures: np.ndarray, shape: BodyShape) -> None:
     """Knee, ankle and toe of each lifted leg (``lift_r``, ``lift_l`` > 0), in place: towards a passe
-    (PASSE_*) as the lift goes to 1, from the standing leg below LIFT_BLEND; the bones keep their lengths."""
-    for side, sign in (("r", -1.0), ("l", 1.0)):
+    (PASSE_FORWARD_M, ``turnout``: the ankle at the front of the standing knee) as the lift goes to 1, from
+    the standing leg below LIFT_BLEND; the bones keep their lengths."""
+    for side, sign, other in (("r", -1.0, "left"), ("l", 1.0, "right")):
         lift = postures[:, _P[f"lift_{side}"]]
         up = lift > 0
         if not np.any(up):
             continue
         name = "right" if side == "r" else "left"
         hip = out[up, _J[f"{name}_hip"]]
-        turnout = np.radians(PASSE_TURNOUT_DEG)
-        outward = np.array([np.cos(turnout), sign * np.sin(turnout), 0.0])
-        thigh_angle = np.radians(PASSE_THIGH_DEG) * lift[up]
-        shin_angle = thigh_angle - np.radians(PASSE_KNEE_DEG) * lift[up]
-
-        def along(angle: np.ndarray) -> np.ndarray:  # from hanging straight down, swung towards ``outward``
-            return np.sin(angle)[:, None] * outward - np.cos(angle)[:, None] * np.array([0.0, 0.0, 1.0])
-
-        knee_lifted = hip + shape.thigh * along(thigh_angle)
-        ankle_lifted = knee_lifted + shape.shin * along(shin_angle)
+        ankle_standing = out[up, _J[f"{name}_ankle"]]
+        passe = out[up, _J[f"{other}_knee"]] + np.array([PASSE_FORWARD_M, 0.0, 0.0])
+        target = ankle_standing + lift[up, None] * (passe - ankle_standing)
+        turnout = np.radians(postures[up, _P["turnout"]])
+        # Forward and out, and up: a dancer lifts the knee as high as the foot at the other knee lets it.
+        outward = np.stack([np.cos(turnout), sign * np.sin(turnout), np.full_like(turnout, PASSE_KNEE_UP)], -1)
+        knee_lifted = _knee(hip, target, shape.thigh, shape.shin, outward)
+        ankle_lifted = knee_lifted + shape.shin * _unit(target - knee_lifted)
         blend = np.clip(lift[up] / LIFT_BLEND, 0, 1)[:, None]
         ankle_standing = out[up, _J[f"{name}_ankle"]]
         knee = hip + shape.thigh * _unit((1 - blend) * out[up, _J[f"{name}_knee"]] + blend * knee_lifted - hip)
@@ -296,15 +300,18 @@ def _unit(v: np.ndarray) -> np.ndarray:
     return v / np.linalg.norm(v, axis=-1, keepdims=True).clip(1e-9)
 
 
-def _knee(hip: np.ndarray, ankle: np.ndarray, thigh: float, shin: float) -> np.ndarray:
-    """The knee [T, 3] of legs from ``hip`` to ``ankle`` with the given bone lengths, bending forward (+x)."""
+def _knee(hip: np.ndarray, ankle: np.ndarray, thigh: float, shin: float,
+          bend: np.ndarray | None = None) -> np.ndarray:
+    """The knee [T, 3] of legs from ``hip`` to ``ankle`` with the given bone lengths, bending towards
+    ``bend`` ([T, 3] or [3]; default forward, +x)."""
     leg = ankle - hip
     d = np.clip(np.linalg.norm(leg, axis=1), 1e-6, thigh + shin - 1e-9)
     axis = leg / np.linalg.norm(leg, axis=1, keepdims=True).clip(1e-6)
     along = (thigh ** 2 - shin ** 2 + d ** 2) / (2 * d)
     out_of_line = np.sqrt(np.clip(thigh ** 2 - along ** 2, 0, None))
-    # Forward, perpendicular to the leg, in the leg's vertical plane.
-    perp = np.array([1.0, 0.0, 0.0]) - (axis @ np.array([1.0, 0.0, 0.0]))[:, None] * axis
+    # Towards ``bend``, perpendicular to the leg, in the plane of the leg and ``bend``.
+    bend = np.broadcast_to(np.array([1.0, 0.0, 0.0]) if bend is None else bend, leg.shape)
+    perp = bend - np.sum(axis * bend, axis=1, keepdims=True) * axis
     perp /= np.linalg.norm(perp, axis=1, keepdims=True).clip(1e-6)
     return hip + along[:, None] * axis + out_of_line[:, None] * perp
 
