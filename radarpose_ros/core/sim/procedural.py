@@ -282,7 +282,6 @@ def _lift_legs(out: np.ndarray, postures: np.ndarray, shape: BodyShape) -> None:
         knee_lifted = _knee(hip, target, shape.thigh, shape.shin, outward)
         ankle_lifted = knee_lifted + shape.shin * _unit(target - knee_lifted)
         blend = np.clip(lift[up] / LIFT_BLEND, 0, 1)[:, None]
-        ankle_standing = out[up, _J[f"{name}_ankle"]]
         knee = hip + shape.thigh * _unit((1 - blend) * out[up, _J[f"{name}_knee"]] + blend * knee_lifted - hip)
         ankle = knee + shape.shin * _unit((1 - blend) * ankle_standing + blend * ankle_lifted - knee)
         low = ankle[:, 2] < ankle_standing[:, 2]  # not below where it stood: the knee bends to keep it there
