@@ -45,6 +45,16 @@ if not SHARED_DATA.is_dir():  # CI lays shared/ beside the clone
     SHARED_DATA = Path(os.environ.get("RADARPOSE_SHARED_DATA", "/work/shared/data"))
 
 
+def load_tool(name: str):
+    """tools/NAME.py as a module (the tools are scripts, not a package)."""
+    import importlib.util
+
+    spec = importlib.util.spec_from_file_location(name, REPO / "tools" / f"{name}.py")
+    module = importlib.util.module_from_spec(spec)
+    spec.loader.exec_module(module)
+    return module
+
+
 @pytest.fixture(scope="session")
 def shared_data() -> Path:
     """../shared/data: real third-party recordings (see its README for sources and licenses)."""

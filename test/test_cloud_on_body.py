@@ -1,22 +1,18 @@
 """tools/cloud_on_body.py: the distance of points to the true bones, and a short run of the tool."""
 from __future__ import annotations
 
-import importlib.util
 import re
 import subprocess
 import sys
 
 import numpy as np
-from conftest import REPO
+from conftest import REPO, load_tool
 
 from radarpose_ros.core.pose.skeleton import BONES, JOINT_INDEX
 
 
 def _tool():
-    spec = importlib.util.spec_from_file_location("cloud_on_body", REPO / "tools" / "cloud_on_body.py")
-    module = importlib.util.module_from_spec(spec)
-    spec.loader.exec_module(module)
-    return module
+    return load_tool("cloud_on_body")
 
 
 def test_bone_distances_are_those_to_segments():

@@ -1,13 +1,12 @@
 """tools/lifted_foot.py: how far a model lifts a lifted foot, on figures known by construction and on a dataset."""
 from __future__ import annotations
 
-import importlib.util
 import re
 import subprocess
 import sys
 
 import numpy as np
-from conftest import REPO
+from conftest import REPO, load_tool
 
 from radarpose_ros.core.pose.skeleton import JOINT_INDEX
 
@@ -15,10 +14,7 @@ RIGHT, LEFT = JOINT_INDEX["right_ankle"], JOINT_INDEX["left_ankle"]
 
 
 def _tool():
-    spec = importlib.util.spec_from_file_location("lifted_foot", REPO / "tools" / "lifted_foot.py")
-    module = importlib.util.module_from_spec(spec)
-    spec.loader.exec_module(module)
-    return module
+    return load_tool("lifted_foot")
 
 
 def test_lift_statistics_of_known_skeletons():

@@ -9,8 +9,7 @@ import sys
 from pathlib import Path
 
 import pytest
-
-REPO = Path(__file__).resolve().parent.parent
+from conftest import REPO, load_tool
 
 
 def run_setup(path_dirs: list[Path]) -> subprocess.CompletedProcess:
@@ -81,11 +80,7 @@ def test_the_wheels_cmake_paths_are_this_machines_for_numpy_2_and_numpy_1():
     """The ROS wheels' CMake exports name the build host's Python (/opt/python/cp311-cp311/...) and numpy 2's
     header folder; setup points them at this machine's, also when its numpy is 1.x (Ubuntu 24.04: 1.26,
     headers in numpy/core/include)."""
-    import importlib.util
-
-    spec = importlib.util.spec_from_file_location("setup_env", REPO / "tools" / "setup_env.py")
-    setup_env = importlib.util.module_from_spec(spec)
-    spec.loader.exec_module(setup_env)
+    setup_env = load_tool("setup_env")
     text = ('INTERFACE_INCLUDE_DIRECTORIES "/opt/python/cp311-cp311/include/python3.11;'
             '/opt/python/cp311-cp311/lib/python3.11/site-packages/numpy/_core/include"\n'
             'set(_IMPORT_PREFIX "/opt/python/cp311-cp311/lib/python3.11/site-packages/rclpy")')
