@@ -458,6 +458,19 @@ def test_sim_ground_truth_randomised_with_two_people_is_the_fake_cards_scene(ros
     assert np.linalg.norm(published[0][0] - published[1][0]) > 0.5  # two people, not one twice
 
 
+def test_spin_lifts_a_foot_without_turning_and_turns_on_both_feet_too():
+    """A lifted foot and a fast turn do not always come together (else a network learns one for the other)."""
+    clip = procedural_clip("procedural:spin", 60.0, seed=4)
+    j = {name: k for k, name in enumerate(CLIP_JOINTS)}
+    ankles = clip.joints[:, [j["right_ankle"], j["left_ankle"]], 2]
+    up = (ankles.max(axis=1) - ankles.min(axis=1) > 0.25)[1:]
+    across = clip.joints[:, j["left_hip"], :2] - clip.joints[:, j["right_hip"], :2]
+    rate = np.degrees(np.abs(np.diff(np.unwrap(np.arctan2(across[:, 1], across[:, 0]))))) * clip.fps
+    assert np.sum(up & (rate > 300)) > 30       # turns in the passe
+    assert np.sum(up & (rate < 30)) > 30        # balances in it
+    assert np.sum(~up & (rate > 300)) > 30      # turns on both feet
+
+
 @pytest.mark.parametrize("kind", PROCEDURAL_KINDS)
 def test_procedural_clips_keep_their_bones_and_feet_and_load_like_motion_capture(tmp_path, kind):
     clip = procedural_clip(f"procedural:{kind}", 20.0, seed=4)
@@ -499,7 +512,6 @@ def test_procedural_clips_keep_their_bones_and_feet_and_load_like_motion_capture
         lifted = ankles[:, 0] > ankles[0, 0] + 0.15  # the right foot lifted: standing on the left
         standing = joints[lifted, j["left_ankle"], :2]
         assert lifted.sum() > 10 and np.ptp(standing, axis=0).max() < 0.01
-        assert turned[lifted[1:]].mean() > 3 * turned[~lifted[1:]].mean()  # and turns while the leg is up
         # A passe: at its highest the lifted foot is at the front of the standing knee, across from its own
         # hip towards the standing leg (not out to its own side).
         for lifted_side, standing_side in (("right", "left"), ("left", "right")):

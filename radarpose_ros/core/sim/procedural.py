@@ -16,7 +16,9 @@ so that ``ClipPerson`` drives a body through them like through motion capture:
 - ``spin``: a dancer's turns: a plie, one leg lifted, its foot to the front of the other knee (a passe, the
   knee forward or turned out), and arms held to the sides,
   rounded in front or overhead, two thirds of a turn to three turns on the standing foot at 250-550
-  deg/s on average, then landing upright or in a plie, arms anywhere (the held-out pirouette of
+  deg/s on average, then landing upright or in a plie, arms anywhere; one time in four a balance in
+  the passe instead (0.8-2.5 s, turning by 30 deg at most), one in four the turn on both feet (the
+  held-out pirouette of
   benchmarks/bench_generalisation.py turns twice at up to 720 deg/s; no training clip turns faster
   than 290 deg/s).
 
@@ -140,7 +142,8 @@ def _keyframes(kind: str, duration_s: float, rng: np.random.Generator) -> tuple[
 
 
 def _spin_keyframes(duration_s: float, rng: np.random.Generator) -> tuple[np.ndarray, np.ndarray]:
-    """(times, postures) of ``spin``: preparation, lift, turn, landing, again until ``duration_s``."""
+    """(times, postures) of ``spin``: preparation, lift, turn (or balance, or a turn on both feet), landing,
+    again until ``duration_s``."""
     times, frames = [0.0], [_keyframe(rng, "upright", rng.uniform(-30, 30))]
 
     def to(posture: np.ndarray, hold_s: float, move_s: float) -> None:
@@ -164,11 +167,20 @@ def _spin_keyframes(duration_s: float, rng: np.random.Generator) -> tuple[np.nda
         mode = str(rng.choice(["second", "round", "overhead"]))
         for side in "rl":
             spin[[_P[f"abd_{side}"], _P[f"armflex_{side}"], _P[f"elbow_{side}"]]] = _arm(rng, mode, 0.0)
+        # Half of them a turn in the passe; the others a balance in it, hardly turning, or a turn on both
+        # feet: a lifted foot does not always come with a fast turn, nor a fast turn with a lifted foot.
+        variant = str(rng.choice(["turn", "turn", "balance", "both_feet"]))
+        if variant == "both_feet":
+            spin[_P[f"lift_{lifted}"]] = 0.0
         to(spin, rng.uniform(0.2, 0.6), rng.uniform(0.2, 0.4))
         turned = spin.copy()
-        turn_deg = rng.uniform(240, 1080)
-        turned[_P["heading"]] += rng.choice([-1.0, 1.0]) * turn_deg
-        to(turned, 0.0, turn_deg / rng.uniform(250, 550))
+        if variant == "balance":
+            turned[_P["heading"]] += rng.uniform(-30, 30)
+            to(turned, 0.0, rng.uniform(0.8, 2.5))
+        else:
+            turn_deg = rng.uniform(240, 1080)
+            turned[_P["heading"]] += rng.choice([-1.0, 1.0]) * turn_deg
+            to(turned, 0.0, turn_deg / rng.uniform(250, 550))
         landing = _keyframe(rng, "upright", turned[_P["heading"]])  # upright or in a plie, arms anywhere
         landing[_P["knee_r"]], landing[_P["knee_l"]] = rng.uniform(0, 40) + rng.uniform(-5, 5, 2)
         to(landing, 0.0, rng.uniform(0.3, 0.8))
