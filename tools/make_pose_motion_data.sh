@@ -9,7 +9,7 @@
 #   heading and path by up to 45-135 deg either way (simulate --motion-vary, --motion-turn; drawn from the seed);
 # 'augmented': a training clip with another's arms (or procedural arms), played 0.7-1.4 times as fast;
 # 'study': the study's poses and arms down; 'procedural': bending, crouching or all of core.sim.procedural;
-# 'spin': a dancer's turns on one foot (procedural:spin);
+# 'spin': a dancer's turns on one foot, balances in the passe and turns on both feet (procedural:spin);
 # 'placed': poses (the study's with everyday ones, or random ones) held 1.0 m right to 1.4 m left of boresight
 #   (simulate --stand-y, drawn from the seed): people who do not stand in front of the radar;
 # 'people': two or three people side by side (seed odd: three, 0.9 m apart; even: two, 1.8 m apart), each
