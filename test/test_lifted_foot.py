@@ -32,7 +32,7 @@ def test_lift_statistics_of_known_skeletons():
     assert stats["frames"] == 4 and stats["lifted_frames"] == 2
     assert np.isclose(stats["true_lift_m"], 0.35)
     assert np.isclose(stats["predicted_lift_m"], (0.1 + 0.2) / 2)
-    assert np.isclose(stats["right_foot_share"], 0.5)
+    assert np.isclose(stats["lifted_foot_share"], 0.5)
     assert np.isclose(stats["lifted_ankle_error_m"], 0.3)
     assert tool.lift_statistics(predicted, truth, min_lift=0.5) is None
 
@@ -58,7 +58,7 @@ def test_the_tool_on_a_simulated_dataset_and_a_bad_file(tmp_path):
     result = subprocess.run([sys.executable, str(REPO / "tools" / "lifted_foot.py"), str(model), str(dataset),
                              "--min-lift", "0", "--by-turn"], capture_output=True, text=True, timeout=300)
     assert result.returncode == 0, result.stderr
-    found = re.search(r"(\d+) of (\d+) frames .*true lift ([\d.]+) m, predicted (-?[\d.]+) m, right foot (\d+) %, "
+    found = re.search(r"(\d+) of (\d+) frames .*true lift ([\d.]+) m, predicted (-?[\d.]+) m, lifted foot higher (\d+) %, "
                       r"lifted ankle off ([\d.]+) cm", result.stdout)
     assert found, result.stdout
     lifted, frames = int(found.group(1)), int(found.group(2))

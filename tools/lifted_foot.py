@@ -9,7 +9,7 @@ frames whose true ankles differ in height by ``--min-lift`` or more; in those fr
 - ``true lift``: the lifted ankle's height above the standing one;
 - ``predicted``: the model's higher ankle above the true standing ankle (0 when it keeps both feet down,
   the true lift when it lifts as high as the person);
-- ``right foot``: the share of the frames in which the model's higher ankle is the one the person lifted;
+- ``lifted foot higher``: the share of the frames in which the model's higher ankle is the one the person lifted;
 - ``lifted ankle off``: the distance of the model's lifted ankle (the one the person lifted) from the truth.
 
 With several datasets, a last line ``all`` gives the same over all their frames; ``--by-turn`` also splits
@@ -58,7 +58,7 @@ def lift_statistics(predicted: np.ndarray, truth: np.ndarray, min_lift: float = 
         "lifted_frames": len(frames),
         "true_lift_m": float(np.mean(truth[frames, lifted, 2] - floor)),
         "predicted_lift_m": float(np.mean(predicted[frames, predicted_higher, 2] - floor)),
-        "right_foot_share": float(np.mean(predicted_higher == lifted)),
+        "lifted_foot_share": float(np.mean(predicted_higher == lifted)),
         "lifted_ankle_error_m": float(np.mean(np.linalg.norm(predicted[frames, lifted] - truth[frames, lifted],
                                                              axis=1))),
     }
@@ -83,7 +83,7 @@ def report(name: str, predicted: np.ndarray, truth: np.ndarray, min_lift: float)
         return
     print(f"{name}: {stats['lifted_frames']} of {stats['frames']} frames with a foot lifted; "
           f"true lift {stats['true_lift_m']:.3f} m, predicted {stats['predicted_lift_m']:.3f} m, "
-          f"right foot {stats['right_foot_share'] * 100:.0f} %, "
+          f"lifted foot higher {stats['lifted_foot_share'] * 100:.0f} %, "
           f"lifted ankle off {stats['lifted_ankle_error_m'] * 100:.1f} cm")
 
 
