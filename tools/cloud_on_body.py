@@ -8,8 +8,10 @@ segments); printed per session and parameter set: the share of points within 15 
 median distance, the share of detections whose velocity was disambiguated, and the points near the wrists
 (within 15 cm of the forearm). ``--legs`` adds each shin's own points (within 15 cm of it and nearer to it than
 to any other bone) in the frames where one foot is at least 15 cm higher than the other (the lifted shin, the
-standing one) and in the others. The people are the generalisation benchmark's (seeds 9000+), in the default
-room with floor multipath and a calibrated board's residual channel error.
+standing one) and in the others, and whether the cloud tells which foot is lifted: how often the legs'
+points (within 30 cm of a leg bone) lie nearer the true legs than the legs mirrored and swapped (the other
+foot lifted; 50 % would be no telling). The people are the generalisation benchmark's (seeds 9000+), in
+the default room with floor multipath and a calibrated board's residual channel error.
 
     PYTHONPATH=. .venv/bin/python tools/cloud_on_body.py --motion cmu_pirouette --motion procedural:spin \\
         --set velocity_disambiguation=false --set velocity_disambiguation=true
@@ -41,6 +43,9 @@ def _bone(a: str, b: str) -> int:
 FOREARMS = (_bone("left_elbow", "left_wrist"), _bone("right_elbow", "right_wrist"))
 SHINS = {"right": _bone("right_knee", "right_ankle"), "left": _bone("left_knee", "left_ankle")}
 LIFTED_M = 0.15  # a foot this much higher than the other is lifted
+LEGS = tuple(_bone(f"{side}_{a}", f"{side}_{b}") for side in ("right", "left") for a, b in (("hip", "knee"),
+                                                                                           ("knee", "ankle")))
+LEG_POINT_M = 0.3  # a point this near a leg bone (of either skeleton) counts as the legs'
 
 
 def bone_distances(points: np.ndarray, joints: np.ndarray) -> np.ndarray:
@@ -52,6 +57,30 @@ def bone_distances(points: np.ndarray, joints: np.ndarray) -> np.ndarray:
                 0.0, 1.0)
     nearest = a[None] + t[..., None] * ab[None]
     return np.linalg.norm(points[:, None, :] - nearest, axis=-1)
+
+
+def legs_swapped(joints: np.ndarray) -> np.ndarray:
+    """The skeleton with its legs mirrored across the body's midplane (through the hips' centre, normal to
+    the horizontal hip axis) and swapped: the other foot lifted, the trunk and arms as they are."""
+    right, left = joints[JOINT_INDEX["right_hip"]], joints[JOINT_INDEX["left_hip"]]
+    axis = (left - right) * np.array([1.0, 1.0, 0.0])
+    normal = axis / max(float(np.linalg.norm(axis)), 1e-9)
+    mirrored = joints - 2.0 * ((joints - (left + right) / 2.0) @ normal)[:, None] * normal
+    out = joints.copy()
+    for side, other in (("right", "left"), ("left", "right")):
+        for joint in ("hip", "knee", "ankle"):
+            out[JOINT_INDEX[f"{side}_{joint}"]] = mirrored[JOINT_INDEX[f"{other}_{joint}"]]
+    return out
+
+
+def leg_side_fit(points: np.ndarray, joints: np.ndarray) -> tuple[float, float] | None:
+    """(true, swapped): the mean distance of the legs' points to the legs of the true skeleton and to those
+    of ``legs_swapped``; the legs' points are those within LEG_POINT_M of a leg bone of either (None if none).
+    The true legs fit better where the cloud tells which foot is lifted."""
+    true = bone_distances(points, joints)[:, LEGS].min(axis=1)
+    swapped = bone_distances(points, legs_swapped(joints))[:, LEGS].min(axis=1)
+    near = np.minimum(true, swapped) < LEG_POINT_M
+    return (float(true[near].mean()), float(swapped[near].mean())) if near.any() else None
 
 
 def parse_set(text: str) -> tuple[str, dict]:
@@ -92,7 +121,8 @@ def main() -> None:
             for _, sections in sets:
                 params = PipelineParams.from_values(sections).with_mounting(scene.mounting)
                 chains.append((params, RawChain(params)))
-            stats = [{"near": [], "far": [], "median": [], "wrist": [], "lifted": [], "standing": [], "down": []}
+            stats = [{"near": [], "far": [], "median": [], "wrist": [], "lifted": [], "standing": [], "down": [],
+                      "side": []}
                      for _ in sets]
             for index in range(scene.frames):
                 words, truth = scene.frame(index)
@@ -117,6 +147,9 @@ def main() -> None:
                         up, down = ("right", "left") if right > left else ("left", "right")
                         row["lifted"].append(own[SHINS[up]])
                         row["standing"].append(own[SHINS[down]])
+                        fit = leg_side_fit(points, truth[0].joints)
+                        if fit is not None:
+                            row["side"].append(fit)
                     else:
                         row["down"].extend(own[list(SHINS.values())])
             for (label, _), (_, chain), row in zip(sets, chains, stats):
@@ -132,6 +165,11 @@ def main() -> None:
                           f"{np.mean(row['standing']) if row['standing'] else float('nan'):5.1f} on the standing "
                           f"one; both feet down ({len(row['down']) // 2} frames) "
                           f"{np.mean(row['down']) if row['down'] else float('nan'):5.1f} a shin", flush=True)
+                    if row["side"]:
+                        fits = np.array(row["side"])
+                        print(f"  the lifted side: the legs' points nearer the true legs than the legs swapped in "
+                              f"{100 * np.mean(fits[:, 0] < fits[:, 1]):5.1f} % of {len(fits)} frames (mean "
+                              f"{100 * fits[:, 0].mean():.1f} against {100 * fits[:, 1].mean():.1f} cm)", flush=True)
 
 
 if __name__ == "__main__":
