@@ -152,6 +152,15 @@ def test_radar_frame_errors(study_cfg_path):
     with pytest.raises(ConversionError, match="empty layout"):
         radar_config_from_frame(msg)
 
+    # A chirp shorter than its samples (found by test_fuzz: idle and ramp end times of 1e-45 s made the
+    # velocity bins infinite): refused as load_cfg refuses such a .cfg.
+    msg = radar_frame_from_array(point_target_frame(config, 1.0), config, Header(), 0)
+    msg.idle_time_s = msg.ramp_end_time_s = 1e-45
+    with pytest.raises(ConversionError, match="ramp_end_time_s .* the samples do not fit in the ramp"):
+        radar_config_from_frame(msg)
+    msg.ramp_end_time_s = config.profile.adc_start_time_s + config.sampling_time_s  # just fits
+    assert np.isfinite(radar_config_from_frame(msg).velocity_resolution_m_s)
+
 
 def test_skeleton_round_trip():
     joints = np.arange(NUM_JOINTS * 3, dtype=float).reshape(NUM_JOINTS, 3) / 10
