@@ -54,6 +54,8 @@ def _crafted(msg: RadarFrame, case: str) -> RadarFrame:
         msg.tx_order = [0, 3, 1]
     elif case == "zero chirp time":
         msg.idle_time_s, msg.ramp_end_time_s = 0.0, 0.0
+    elif case == "tiny chirp time":  # positive, but shorter than the samples: infinite velocities
+        msg.idle_time_s, msg.ramp_end_time_s = 1e-45, 1e-45
     elif case == "frame period inf":
         msg.frame_period_s = float("inf")
     elif case == "short samples":
@@ -62,7 +64,7 @@ def _crafted(msg: RadarFrame, case: str) -> RadarFrame:
 
 
 CASES = ("sample rate 0", "sample rate NaN", "slope 0", "slope NaN", "TX index 3", "zero chirp time",
-         "frame period inf", "short samples")
+         "tiny chirp time", "frame period inf", "short samples")
 
 
 def test_range_doppler_counts_frames_no_radar_could_send_and_goes_on(ros_context):
@@ -103,7 +105,8 @@ def test_range_doppler_counts_frames_no_radar_could_send_and_goes_on(ros_context
         node.destroy_node()
     assert process.returncode == 0, stderr
     assert "Traceback" not in stderr
-    assert all(np.all(np.isfinite(np.asarray(d.range_m))) for d in detections)
+    assert all(np.all(np.isfinite(np.asarray(d.range_m))) and np.all(np.isfinite(np.asarray(d.velocity_m_s)))
+               for d in detections)
 
 
 def test_pose_inference_never_publishes_a_nonfinite_skeleton(node_processes, ros_context, shared_data):
