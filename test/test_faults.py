@@ -271,15 +271,21 @@ def test_a_failing_callback_is_counted_and_the_node_goes_on(ros_context):
                                cwd=REPO)
     try:
         assert spin_until(executor, lambda: node.count_subscribers("/echo_in") > 0, 30.0)
+        # The graph can list the echo's subscription before DDS has matched it, and a message published then
+        # is lost: an echo back shows the way there and back is open.
+        assert spin_until(executor, lambda: (publisher.publish(String(data="hello")), bool(echoes))[1], 30.0)
         for data in ("boom", "ok", "boom", "ok"):
             publisher.publish(String(data=data))
-        assert spin_until(executor, lambda: len(echoes) >= 2, 10.0)
-        assert spin_until(executor, lambda: diagnostics.get("echo: echo", {}).get("failed_callbacks") == "2", 10.0)
+        assert spin_until(executor, lambda: sum(echo.data == "ok" for echo in echoes) >= 2, 10.0)
+        assert spin_until(executor, lambda: diagnostics.get("echo: echo", {}).get("failed_callbacks") == "2", 10.0), \
+            (diagnostics, [echo.data for echo in echoes])
     finally:
         process.send_signal(2)
-        _, stderr = process.communicate(timeout=20)
+        # Longer than run_nodes's cleanup limit (ros.spin.CLEANUP_LIMIT_S): a cleanup that hangs ends the
+        # process with its threads' stacks in stderr, which the failure then shows.
+        _, stderr = process.communicate(timeout=45)
         node.destroy_node()
-    assert process.returncode == 0 and "ZeroDivisionError: a bug in the callback" in stderr
+    assert process.returncode == 0 and "ZeroDivisionError: a bug in the callback" in stderr, stderr
     assert "Traceback" not in stderr
     result = subprocess.run([sys.executable, "-c", script, "unguarded"], capture_output=True, text=True,
                             timeout=60, cwd=REPO)

@@ -6,6 +6,7 @@ import os
 import signal
 import sys
 import threading
+import time
 from typing import Callable
 
 import rclpy
@@ -42,7 +43,11 @@ def run_nodes(factories: list[Callable[[], Node]], args: list[str] | None = None
     """
     stop = threading.Event()
     failure: list[str] = []
-    with on_signals(lambda signum, frame: stop.set()):
+    # The handler only notes the signal. Event.set() there would take the Event's lock, which the main thread
+    # holds while it waits on the Event: a signal arriving then deadlocked the process for good (seen in CI:
+    # a node that never ended at Ctrl-C). The main loop below turns the note into stop.set().
+    signalled: list[int] = []
+    with on_signals(lambda signum, frame: signalled.append(signum)):
         if STOP_REQUESTED.is_set():  # stopped while still importing (radarpose_ros.graph.signals): nothing to stop
             return 0
         try:
@@ -50,14 +55,15 @@ def run_nodes(factories: list[Callable[[], Node]], args: list[str] | None = None
         except ValueError as error:
             print(f"[FATAL] {error}", file=sys.stderr, flush=True)
             return 1
-        code = _spin_nodes(factories, args, threads, stop_when, stop, failure)
+        code = _spin_nodes(factories, args, threads, stop_when, stop, failure, signalled)
     if failure:
         print(f"[FATAL] the executor stopped: {failure[0]}", file=sys.stderr, flush=True)
         code = 1
     return code
 
 
-def _spin_nodes(factories, args, threads: int, stop_when, stop: threading.Event, failure: list[str]) -> int:
+def _spin_nodes(factories, args, threads: int, stop_when, stop: threading.Event, failure: list[str],
+                signalled: list[int]) -> int:
     """run_nodes's part between rclpy.init and rclpy.try_shutdown; returns its exit code so far."""
     rclpy.init(args=args, signal_handler_options=SignalHandlerOptions.NO)
     nodes: list[Node] = []
@@ -80,7 +86,8 @@ def _spin_nodes(factories, args, threads: int, stop_when, stop: threading.Event,
             executor.add_node(node)
         spinner = threading.Thread(target=_spin, args=(executor, stop, failure), name="executor", daemon=True)
         spinner.start()
-        while not stop.wait(0.2):
+        while not (stop.is_set() or signalled):  # no Event.wait: see run_nodes
+            time.sleep(0.2)
             if stop_when is not None and stop_when():
                 break
     except (KeyboardInterrupt, ExternalShutdownException):
