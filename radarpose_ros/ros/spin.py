@@ -86,9 +86,13 @@ def _spin_nodes(factories, args, threads: int, stop_when, stop: threading.Event,
             executor.add_node(node)
         spinner = threading.Thread(target=_spin, args=(executor, stop, failure), name="executor", daemon=True)
         spinner.start()
-        while not (stop.is_set() or signalled):  # no Event.wait: see run_nodes
-            time.sleep(0.2)
-            if stop_when is not None and stop_when():
+        # No Event.wait (see run_nodes). A short poll: the nodes of a graph stopped together end about as
+        # promptly as they did on the Event (a few microseconds of CPU 100 times a second).
+        polls = 0
+        while not (stop.is_set() or signalled):
+            time.sleep(0.01)
+            polls += 1
+            if stop_when is not None and polls % 20 == 0 and stop_when():
                 break
     except (KeyboardInterrupt, ExternalShutdownException):
         pass
