@@ -89,7 +89,10 @@ def _spin_nodes(factories, args, threads: int, stop_when, stop: threading.Event,
         # No Event.wait (see run_nodes). A short poll: the nodes of a graph stopped together end about as
         # promptly as they did on the Event (a few microseconds of CPU 100 times a second).
         polls = 0
-        while not (stop.is_set() or signalled):
+        while not stop.is_set():
+            if signalled:
+                stop.set()  # the executor stops before the nodes close, as a handler's stop.set() had it
+                break
             time.sleep(0.01)
             polls += 1
             if stop_when is not None and polls % 20 == 0 and stop_when():
