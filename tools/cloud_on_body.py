@@ -30,7 +30,7 @@ sys.path.insert(0, str(REPO))
 from benchmarks.bench_generalisation import MOCAP, RESIDUAL  # noqa: E402
 from radarpose_ros.core.dsp.pipeline import PipelineParams, RawChain  # noqa: E402
 from radarpose_ros.core.dsp.pointcloud import FRAME_AGE  # noqa: E402
-from radarpose_ros.core.pose.skeleton import BONES, JOINT_INDEX  # noqa: E402
+from radarpose_ros.core.pose.skeleton import BONES, JOINT_INDEX, MIRRORED_JOINTS  # noqa: E402
 from radarpose_ros.core.radar.adc import raw_to_cube  # noqa: E402
 from radarpose_ros.core.radar.config import load_cfg  # noqa: E402
 from radarpose_ros.core.sim.scene import SceneSpec, SimulatedScene  # noqa: E402
@@ -45,6 +45,7 @@ SHINS = {"right": _bone("right_knee", "right_ankle"), "left": _bone("left_knee",
 LIFTED_M = 0.15  # a foot this much higher than the other is lifted
 LEGS = tuple(_bone(f"{side}_{a}", f"{side}_{b}") for side in ("right", "left") for a, b in (("hip", "knee"),
                                                                                            ("knee", "ankle")))
+LEG_JOINTS = [JOINT_INDEX[f"{side}_{joint}"] for side in ("right", "left") for joint in ("hip", "knee", "ankle")]
 LEG_POINT_M = 0.3  # a point this near a leg bone (of either skeleton) counts as the legs'
 
 
@@ -67,9 +68,7 @@ def legs_swapped(joints: np.ndarray) -> np.ndarray:
     normal = axis / max(float(np.linalg.norm(axis)), 1e-9)
     mirrored = joints - 2.0 * ((joints - (left + right) / 2.0) @ normal)[:, None] * normal
     out = joints.copy()
-    for side, other in (("right", "left"), ("left", "right")):
-        for joint in ("hip", "knee", "ankle"):
-            out[JOINT_INDEX[f"{side}_{joint}"]] = mirrored[JOINT_INDEX[f"{other}_{joint}"]]
+    out[LEG_JOINTS] = mirrored[[MIRRORED_JOINTS[k] for k in LEG_JOINTS]]
     return out
 
 

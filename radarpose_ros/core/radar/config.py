@@ -110,6 +110,12 @@ class Profile:
     sample_rate_hz: float
     rx_gain_db: float
 
+    @property
+    def sampling_end_s(self) -> float:
+        """When the last ADC sample is taken, from the ramp's start (adcStartTime + numAdcSamples /
+        digOutSampleRate): at most ``ramp_end_time_s`` on a radar, the samples being taken during the ramp."""
+        return self.adc_start_time_s + self.samples_per_chirp / self.sample_rate_hz
+
 
 @dataclasses.dataclass(frozen=True)
 class RadarConfig:
@@ -527,7 +533,7 @@ def parse_cfg_text(text: str, source: str = "<cfg>", iq_order: IqOrder | None = 
                                ("adcStartTime", profile.adc_start_time_s, AWR1843_MAX_ADC_START_S)):
         if value > limit + 1e-12:
             raise profile_error(f"{name} {value * 1e6:g} us is above the device's {limit * 1e6:g} us")
-    sampling_end_s = profile.adc_start_time_s + profile.samples_per_chirp / profile.sample_rate_hz
+    sampling_end_s = profile.sampling_end_s
     if sampling_end_s > profile.ramp_end_time_s + 1e-12:
         raise profile_error(
             f"ramp too short for the samples: adcStartTime + numAdcSamples / digOutSampleRate = "

@@ -77,13 +77,6 @@ def _check_layout(msg: Any) -> None:
         value = float(getattr(msg, name))
         if not low <= value <= high * (1 + 1e-6):
             raise ValueError(f"RadarFrame {name} is {value:g}; the AWR1843's is {low:g} to {high:g}")
-    # As load_cfg: the samples are taken during the ramp (so a chirp lasts at least its sampling time, and the
-    # velocity bins are finite).
-    sampling_end_s = float(msg.adc_start_time_s) + int(msg.samples_per_chirp) / float(msg.sample_rate_hz)
-    if sampling_end_s > float(msg.ramp_end_time_s) + 1e-12:
-        raise ValueError(f"RadarFrame ramp_end_time_s {float(msg.ramp_end_time_s) * 1e6:g} us is shorter than "
-                         f"adc_start_time_s + samples_per_chirp / sample_rate_hz = {sampling_end_s * 1e6:.2f} us: "
-                         "the samples do not fit in the ramp")
     if not AWR1843_MIN_FREQUENCY_HZ <= float(msg.start_frequency_hz) < AWR1843_MAX_FREQUENCY_HZ:
         raise ValueError(f"RadarFrame start_frequency_hz {float(msg.start_frequency_hz) / 1e9:g} GHz is outside "
                          "the AWR1843's 76-81 GHz band")
@@ -109,6 +102,12 @@ def config_from_frame(msg: Any) -> RadarConfig:
         slope_hz_per_s=float(msg.slope_hz_per_s), tx_start_time_s=0.0, samples_per_chirp=int(msg.samples_per_chirp),
         sample_rate_hz=float(msg.sample_rate_hz), rx_gain_db=0.0,
     )
+    # As load_cfg: the samples are taken during the ramp (so a chirp lasts at least its sampling time, and the
+    # velocity bins are finite).
+    if profile.sampling_end_s > profile.ramp_end_time_s + 1e-12:
+        raise ValueError(f"RadarFrame ramp_end_time_s {profile.ramp_end_time_s * 1e6:g} us is shorter than "
+                         f"adc_start_time_s + samples_per_chirp / sample_rate_hz = {profile.sampling_end_s * 1e6:.2f} "
+                         "us: the samples do not fit in the ramp")
     tx_order = tuple(int(t) for t in msg.tx_order)
     tx_mask = 0
     for t in tx_order:

@@ -278,12 +278,11 @@ def _lift_legs(out: np.ndarray, postures: np.ndarray, shape: BodyShape) -> None:
     """Knee, ankle and toe of each lifted leg (``lift_r``, ``lift_l`` > 0), in place: towards a passe
     (PASSE_FORWARD_M, ``turnout``: the ankle at the front of the standing knee) as the lift goes to 1, from
     the standing leg below LIFT_BLEND; the bones keep their lengths."""
-    for side, sign, other in (("r", -1.0, "left"), ("l", 1.0, "right")):
+    for side, sign, name, other in (("r", -1.0, "right", "left"), ("l", 1.0, "left", "right")):
         lift = postures[:, _P[f"lift_{side}"]]
         up = lift > 0
         if not np.any(up):
             continue
-        name = "right" if side == "r" else "left"
         hip = out[up, _J[f"{name}_hip"]]
         ankle_standing = out[up, _J[f"{name}_ankle"]]
         passe = out[up, _J[f"{other}_knee"]] + np.array([PASSE_FORWARD_M, 0.0, 0.0])
